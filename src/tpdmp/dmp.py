@@ -1,0 +1,567 @@
+r"""Dynamic movement primitives in the goal-change-safe form of Pastor et al. (2009), paper Sect. 2.1.
+
+Canonical system (shared by all DOFs) and transformation system (one per DOF)::
+
+    tau * ds/dt = -alpha_s * s                          ->  s(t) = exp(-alpha_s t / tau)
+    tau * dv/dt = k (g - x) - d v - k (g - x0) s + s k F(s)
+    tau * dx/dt = v
+
+so ``v = tau * xdot``. The forcing target of a demonstration (paper Sect. 2.1, algorithm.md §1.2)::
+
+    F_tar(s_t) = (tau^2 xdd_t + d tau xd_t - k (g - x_t) + k (g - x0) s_t) / (k s_t)
+
+Integration is *exact* for a forcing term that is linear in time between samples (first-order
+hold; zero-order hold as an option): the system is linear in (x, v) and driven by
+``s(t) c(t)`` with ``c = k (F - (g - x0))`` and by the constant goal, so one step is
+``z_{j+1} = E z_j + u_j`` with ``E = expm(A h)`` and input columns from one augmented matrix
+exponential (Van Loan). A rollout is then a 2nd-order IIR filter (``scipy.signal.lfilter``), stable at
+any ``dt``, needing no sub-steps and vectorized over DOFs. :func:`integrate_reference` is a plain
+semi-implicit Euler integrator kept for tests (algorithm.md §1.4).
+
+All functions are pure functions of arrays; time is the first axis of every trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.signal import lfilter
+
+from .validation import FloatArray, as_finite_array, check_positive
+
+#: alpha_s = ln(100): s(tau) = 0.01 (algorithm.md §1.3).
+ALPHA_S_DEFAULT = float(np.log(100.0))
+#: spring constant k (algorithm.md §1.3); the damping default is critical, d = 2 sqrt(k).
+K_DEFAULT = 156.25
+
+
+def critical_damping(k: float) -> float:
+    """Damping ``d = 2 sqrt(k)`` that makes the unit-mass system critically damped."""
+    return 2.0 * float(np.sqrt(k))
+
+
+def phase(t: FloatArray | float, tau: float, alpha_s: float = ALPHA_S_DEFAULT) -> FloatArray:
+    """Canonical-system phase ``s(t) = exp(-alpha_s t / tau)`` (paper Eq. 1).
+
+    Parameters
+    ----------
+    t : float or ndarray, shape (n_steps,)
+        Times.
+    tau : float
+        Temporal scaling (the movement duration).
+    alpha_s : float
+        Decay constant.
+
+    Returns
+    -------
+    s : ndarray, shape like ``t``
+    """
+    return np.exp(-alpha_s * np.asarray(t, dtype=float) / tau)
+
+
+# ----------------------------------------------------------------------------------------------
+# Preprocessing (paper Sect. 3): common duration, linear resampling, derivatives
+# ----------------------------------------------------------------------------------------------
+
+
+def resample_demos(
+    demos: Sequence[FloatArray],
+    times: Sequence[FloatArray] | None = None,
+    n_steps: int | None = None,
+    duration: float | None = None,
+) -> tuple[FloatArray, FloatArray, float]:
+    """Give all demonstrations one duration and one sample count (paper Sect. 3, steps 1-2).
+
+    Each demo's own time axis is mapped linearly onto ``[0, duration]`` and its positions are
+    linearly interpolated at ``n_steps`` equally spaced samples.
+
+    Parameters
+    ----------
+    demos : sequence of ndarray, each shape (n_steps_o, n_dofs)
+        Demonstrated positions (already validated).
+    times : sequence of ndarray, each shape (n_steps_o,), optional
+        Time stamps. ``None`` means every demo is sampled uniformly over one second.
+    n_steps : int, optional
+        Common number of samples; default the largest demo length.
+    duration : float, optional
+        Common duration; default the mean demo duration.
+
+    Returns
+    -------
+    t : ndarray, shape (n_steps,)
+        Common time grid ``linspace(0, duration, n_steps)``.
+    positions : ndarray, shape (n_demos, n_steps, n_dofs)
+        Resampled demonstrations.
+    duration : float
+    """
+    if times is None:
+        times = [np.linspace(0.0, 1.0, d.shape[0]) for d in demos]
+    if n_steps is None:
+        n_steps = max(d.shape[0] for d in demos)
+    if duration is None:
+        duration = float(np.mean([t[-1] - t[0] for t in times]))
+    duration = check_positive(duration, "duration")
+    u = np.linspace(0.0, 1.0, n_steps)
+    out = np.empty((len(demos), n_steps, demos[0].shape[1]))
+    for o, (d, t) in enumerate(zip(demos, times, strict=True)):
+        span = t[-1] - t[0]
+        if span <= 0:
+            raise ValueError(f"times[{o}] has zero duration")
+        uo = (t - t[0]) / span
+        for j in range(d.shape[1]):
+            out[o, :, j] = np.interp(u, uo, d[:, j])
+    return u * duration, out, duration
+
+
+def derivatives(positions: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+    """First and second time derivatives by second-order finite differences (algorithm.md §1.2).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (..., n_steps, n_dofs)
+    dt : float
+
+    Returns
+    -------
+    velocities, accelerations : ndarray, shape like ``positions``
+    """
+    xd = np.gradient(positions, dt, axis=-2, edge_order=2)
+    xdd = np.gradient(xd, dt, axis=-2, edge_order=2)
+    return xd, xdd
+
+
+def forcing_targets(
+    positions: FloatArray,
+    dt: float,
+    tau: float | None = None,
+    alpha_s: float = ALPHA_S_DEFAULT,
+    k: float = K_DEFAULT,
+    d: float | None = None,
+    velocities: FloatArray | None = None,
+    accelerations: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    r"""Forcing-term targets ``F_tar`` of demonstrations (paper Sect. 2.1, algorithm.md §1.2).
+
+    ``F_tar = (tau^2 xdd + d tau xd) / (k s) - (g - x) / s + (g - x0)`` with ``g`` the last and
+    ``x0`` the first sample. Derivatives are finite differences unless given.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_steps, n_dofs) or (n_demos, n_steps, n_dofs)
+    dt : float
+        Sample spacing.
+    tau : float, optional
+        Temporal scaling; default the duration ``(n_steps - 1) dt``.
+    alpha_s, k, d : float
+        DMP constants (``d`` defaults to critical damping).
+    velocities, accelerations : ndarray, optional
+        Analytic derivatives, same shape as ``positions``.
+
+    Returns
+    -------
+    s : ndarray, shape (n_steps,)
+        Phase at the samples.
+    F : ndarray, shape like ``positions``
+        Forcing targets.
+    """
+    x = np.asarray(positions, dtype=float)
+    n = x.shape[-2]
+    if tau is None:
+        tau = (n - 1) * dt
+    if d is None:
+        d = critical_damping(k)
+    if velocities is None or accelerations is None:
+        xd, xdd = derivatives(x, dt)
+    else:
+        xd, xdd = velocities, accelerations
+    s = phase(np.arange(n) * dt, tau, alpha_s)
+    g = x[..., -1:, :]
+    x0 = x[..., :1, :]
+    sc = s[:, None]
+    F = (tau**2 * xdd + d * tau * xd) / (k * sc) - (g - x) / sc + (g - x0)
+    return s, F
+
+
+# ----------------------------------------------------------------------------------------------
+# Exact discretization and rollout
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Discretization:
+    """Exact one-step map of the transformation system for a sample spacing ``h``.
+
+    ``z_{j+1} = E z_j + k g e_goal + s_j (c_j e_s + (c_{j+1} - c_j) e_p)`` with ``z = (x, v)``,
+    ``c = k (F - (g - x0))`` held linearly between samples, and ``s_{j+1} = decay * s_j``.
+    """
+
+    E: FloatArray  # (2, 2)
+    e_goal: FloatArray  # (2,)
+    e_s: FloatArray  # (2,)
+    e_p: FloatArray  # (2,)
+    decay: float
+    h: float
+    tau: float
+
+
+@lru_cache(maxsize=64)
+def _discretize_cached(h: float, tau: float, k: float, d: float, alpha_s: float) -> Discretization:
+    # Augmented state (x, v, s, p, 1) with p = s * (t - t_j) / h; three Van Loan exponentials,
+    # one per input coupling, because the coupling columns interact through p.
+    base = np.zeros((5, 5))
+    base[0, 1] = 1.0 / tau
+    base[1, 0] = -k / tau
+    base[1, 1] = -d / tau
+    base[2, 2] = -alpha_s / tau
+    base[3, 3] = -alpha_s / tau
+    base[3, 2] = 1.0 / h
+    cols = []
+    for src in (2, 3, 4):  # s, p, constant one
+        a = base.copy()
+        a[1, src] = 1.0 / tau
+        phi = expm(a * h)
+        cols.append(phi)
+    E = cols[0][:2, :2].copy()
+    e_s = cols[0][:2, 2].copy()
+    e_p = cols[1][:2, 2].copy()
+    e_goal = cols[2][:2, 4].copy()
+    return Discretization(E, e_goal, e_s, e_p, float(np.exp(-alpha_s * h / tau)), h, tau)
+
+
+def discretize(
+    h: float, tau: float, k: float = K_DEFAULT, d: float | None = None,
+    alpha_s: float = ALPHA_S_DEFAULT,
+) -> Discretization:
+    """Exact discretization of the DMP for sample spacing ``h`` and temporal scaling ``tau``.
+
+    Parameters
+    ----------
+    h : float
+        Sample spacing (s).
+    tau : float
+        Temporal scaling.
+    k, d, alpha_s : float
+        DMP constants (``d`` defaults to critical damping).
+
+    Returns
+    -------
+    Discretization
+    """
+    if d is None:
+        d = critical_damping(k)
+    return _discretize_cached(float(h), float(tau), float(k), float(d), float(alpha_s))
+
+
+def gate(F: FloatArray, s: FloatArray) -> FloatArray:
+    """Gradual activation ``(1 - s**10) F`` of paper Sect. 6.2.2; ``s`` broadcasts on axis 0."""
+    s = np.asarray(s, dtype=float)
+    return (1.0 - s**10).reshape(s.shape + (1,) * (F.ndim - s.ndim)) * F
+
+
+def _inputs(
+    disc: Discretization, F0: FloatArray, F1: FloatArray, s0: FloatArray,
+    start: FloatArray, goal: FloatArray, k: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Input sequence u_j (two components) of the recurrence for F held linearly."""
+    c0 = k * (F0 - (goal - start))
+    c1 = k * (F1 - (goal - start))
+    sc = s0[:, None]
+    u = (
+        k * goal[..., None] * disc.e_goal
+        + (sc * c0)[..., None] * disc.e_s
+        + (sc * (c1 - c0))[..., None] * disc.e_p
+    )
+    return u[..., 0], u[..., 1]
+
+
+def rollout(
+    F0: FloatArray,
+    F1: FloatArray,
+    start: FloatArray,
+    goal: FloatArray,
+    tau: float,
+    dt: float,
+    k: float = K_DEFAULT,
+    d: float | None = None,
+    alpha_s: float = ALPHA_S_DEFAULT,
+    v0: FloatArray | None = None,
+    s_init: float = 1.0,
+    gating: bool = False,
+) -> tuple[FloatArray, FloatArray]:
+    """Exact rollout for a forcing term given at the ends of each sample interval.
+
+    On interval ``j`` (from ``t_j`` to ``t_j + dt``) the forcing term is linear in time from
+    ``F0[j]`` to ``F1[j]``; with ``F1[j] == F0[j + 1]`` this is a first-order hold of a sampled
+    forcing term, with ``F1 == F0`` a zero-order hold. The phase is integrated exactly.
+
+    Parameters
+    ----------
+    F0, F1 : ndarray, shape (n_steps - 1, n_dofs)
+        Forcing term at the start and end of each interval.
+    start : ndarray, shape (n_dofs,)
+        Start position ``x0`` (also the DMP's ``x0`` term).
+    goal : ndarray, shape (n_dofs,) or (n_steps - 1, n_dofs)
+        Goal, constant or held per interval.
+    tau, dt : float
+        Temporal scaling and sample spacing.
+    k, d, alpha_s : float
+        DMP constants.
+    v0 : ndarray, shape (n_dofs,), optional
+        Initial scaled velocity ``v = tau xdot`` (default rest).
+    s_init : float
+        Phase at the first sample.
+    gating : bool
+        Multiply the forcing term by ``(1 - s**10)`` (paper Sect. 6.2.2).
+
+    Returns
+    -------
+    positions : ndarray, shape (n_steps, n_dofs)
+    velocities : ndarray, shape (n_steps, n_dofs)
+        Time derivatives ``xdot = v / tau``.
+    """
+    if d is None:
+        d = critical_damping(k)
+    F0 = np.asarray(F0, dtype=float)
+    F1 = np.asarray(F1, dtype=float)
+    m, n_dofs = F0.shape
+    n = m + 1
+    disc = discretize(dt, tau, k, d, alpha_s)
+    s = s_init * disc.decay ** np.arange(n)
+    if gating:
+        F0 = gate(F0, s[:-1])
+        F1 = gate(F1, s[1:])
+    start = np.asarray(start, dtype=float)
+    goal_arr = np.broadcast_to(np.asarray(goal, dtype=float), (m, n_dofs))
+    v_init = np.zeros(n_dofs) if v0 is None else np.asarray(v0, dtype=float)
+    u0, u1 = _inputs(disc, F0, F1, s[:-1], start, goal_arr, k)
+    E = disc.E
+    a = np.array([1.0, -np.trace(E), np.linalg.det(E)])
+    # Zero-padded inputs: y_j depends on u_{0..j-1}.
+    U0 = np.vstack([np.zeros((1, n_dofs)), u0])
+    U1 = np.vstack([np.zeros((1, n_dofs)), u1])
+    delta = np.zeros(n)
+    delta[0] = 1.0
+    # x-output: X(z) = [(z - E11)(z x0 + U0) + E01 (z v0 + U1)] / det(zI - E)
+    x = (
+        lfilter([1.0, -E[1, 1]], a, U0, axis=0)
+        + lfilter([E[0, 1]], a, np.vstack([np.zeros((1, n_dofs)), U1[:-1]]), axis=0)
+    )
+    x += np.outer(lfilter([1.0, -E[1, 1]], a, delta), start)
+    x += np.outer(lfilter([0.0, E[0, 1]], a, delta), v_init)
+    # v-output: V(z) = [E10 (z x0 + U0) + (z - E00)(z v0 + U1)] / det(zI - E)
+    v = (
+        lfilter([1.0, -E[0, 0]], a, U1, axis=0)
+        + lfilter([E[1, 0]], a, np.vstack([np.zeros((1, n_dofs)), U0[:-1]]), axis=0)
+    )
+    v += np.outer(lfilter([0.0, E[1, 0]], a, delta), start)
+    v += np.outer(lfilter([1.0, -E[0, 0]], a, delta), v_init)
+    return x, v / tau
+
+
+def step(
+    x: FloatArray, v: FloatArray, s: float, F0: FloatArray, F1: FloatArray,
+    start: FloatArray, goal: FloatArray, disc: Discretization, k: float = K_DEFAULT,
+    gating: bool = False,
+) -> tuple[FloatArray, FloatArray, float]:
+    """One exact step of the recurrence (the kernel of online execution).
+
+    Parameters
+    ----------
+    x, v : ndarray, shape (n_dofs,)
+        Position and scaled velocity ``v = tau xdot`` at ``t_j``.
+    s : float
+        Phase at ``t_j``.
+    F0, F1 : ndarray, shape (n_dofs,)
+        Forcing term at ``s_j`` and at ``s_{j+1} = decay * s_j``.
+    start, goal : ndarray, shape (n_dofs,)
+    disc : Discretization
+    k : float
+    gating : bool
+
+    Returns
+    -------
+    x, v : ndarray, shape (n_dofs,)
+    s : float
+    """
+    s1 = s * disc.decay
+    if gating:
+        F0 = (1.0 - s**10) * F0
+        F1 = (1.0 - s1**10) * F1
+    c0 = k * (F0 - (goal - start))
+    c1 = k * (F1 - (goal - start))
+    w_s = s * c0
+    w_p = s * (c1 - c0)
+    E = disc.E
+    kg = k * goal
+    xn = E[0, 0] * x + E[0, 1] * v + disc.e_goal[0] * kg + disc.e_s[0] * w_s + disc.e_p[0] * w_p
+    vn = E[1, 0] * x + E[1, 1] * v + disc.e_goal[1] * kg + disc.e_s[1] * w_s + disc.e_p[1] * w_p
+    return xn, vn, s1
+
+
+def rollout_loop(
+    F0: FloatArray, F1: FloatArray, start: FloatArray, goal: FloatArray, tau: float, dt: float,
+    k: float = K_DEFAULT, d: float | None = None, alpha_s: float = ALPHA_S_DEFAULT,
+    gating: bool = False,
+) -> tuple[FloatArray, FloatArray]:
+    """Reference for :func:`rollout`: the same exact recurrence, one :func:`step` at a time.
+
+    Parameters and returns as :func:`rollout` (goal constant, start at rest).
+    """
+    disc = discretize(dt, tau, k, d, alpha_s)
+    m, n_dofs = np.shape(F0)
+    x = np.empty((m + 1, n_dofs))
+    v = np.empty((m + 1, n_dofs))
+    x[0] = start
+    v[0] = 0.0
+    s = 1.0
+    for j in range(m):
+        x[j + 1], v[j + 1], s = step(
+            x[j], v[j], s, F0[j], F1[j], start, goal, disc, k, gating
+        )
+    return x, v / tau
+
+
+def integrate_reference(
+    forcing: Callable[[float], FloatArray],
+    start: FloatArray,
+    goal: FloatArray,
+    tau: float,
+    times: FloatArray,
+    k: float = K_DEFAULT,
+    d: float | None = None,
+    alpha_s: float = ALPHA_S_DEFAULT,
+    n_sub: int = 10,
+) -> FloatArray:
+    """Plain semi-implicit Euler integration with sub-steps (algorithm.md §1.4), for tests.
+
+    Parameters
+    ----------
+    forcing : callable
+        ``forcing(s) -> ndarray, shape (n_dofs,)``, evaluated at every sub-step.
+    start, goal : ndarray, shape (n_dofs,)
+    tau : float
+    times : ndarray, shape (n_steps,)
+        Output times (uniform).
+    k, d, alpha_s : float
+    n_sub : int
+        Sub-steps per sample.
+
+    Returns
+    -------
+    positions : ndarray, shape (n_steps, n_dofs)
+    """
+    if d is None:
+        d = critical_damping(k)
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    x = start.copy()
+    v = np.zeros_like(x)
+    out = [x.copy()]
+    t = float(times[0])
+    for t_next in times[1:]:
+        h = (t_next - t) / n_sub
+        for _ in range(n_sub):
+            s = float(np.exp(-alpha_s * t / tau))
+            vdot = (k * (goal - x) - d * v - k * (goal - start) * s + s * k * forcing(s)) / tau
+            v = v + h * vdot
+            x = x + h * v / tau
+            t += h
+        t = float(t_next)
+        out.append(x.copy())
+    return np.array(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# RBF forcing terms (used by the two-step baselines, algorithm.md §6.1)
+# ----------------------------------------------------------------------------------------------
+
+
+def rbf_centers_widths(n_basis: int, alpha_s: float = ALPHA_S_DEFAULT) -> tuple[FloatArray, FloatArray]:
+    """Centres equally spaced in time, ``c_i = exp(-alpha_s (i-1)/(n_basis-1))``, and widths
+    ``h_i = 4 ln 2 / (c_i - c_{i+1})^2`` (neighbours cross at 0.5), algorithm.md §6.1.
+
+    Returns
+    -------
+    centers, widths : ndarray, shape (n_basis,)
+    """
+    if n_basis < 2:
+        raise ValueError(f"n_basis must be >= 2, got {n_basis}")
+    c = np.exp(-alpha_s * np.arange(n_basis) / (n_basis - 1))
+    h = 4.0 * np.log(2.0) / np.diff(c) ** 2
+    return c, np.append(h, h[-1])
+
+
+def rbf_features(s: FloatArray, centers: FloatArray, widths: FloatArray) -> FloatArray:
+    """Normalized basis activations ``Phi_i(s) = psi_i(s) / sum_j psi_j(s)``.
+
+    Parameters
+    ----------
+    s : ndarray, shape (n_steps,)
+    centers, widths : ndarray, shape (n_basis,)
+
+    Returns
+    -------
+    Phi : ndarray, shape (n_steps, n_basis)
+    """
+    logpsi = -widths * (np.asarray(s, dtype=float)[:, None] - centers) ** 2
+    logpsi -= logpsi.max(axis=1, keepdims=True)
+    psi = np.exp(logpsi)
+    return psi / psi.sum(axis=1, keepdims=True)
+
+
+def fit_rbf_weights(Phi: FloatArray, F: FloatArray, ridge: float = 1e-8) -> FloatArray:
+    """Least-squares weights minimizing ``J = sum_t (F_tar(s_t) - Phi(s_t) w)^2`` (§6.1).
+
+    A tiny ridge ``ridge * tr(Phi^T Phi) / n_basis`` keeps the system well posed.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (n_steps, n_basis)
+    F : ndarray, shape (n_steps, n_outputs)
+
+    Returns
+    -------
+    weights : ndarray, shape (n_basis, n_outputs)
+    """
+    G = Phi.T @ Phi
+    lam = ridge * np.trace(G) / G.shape[0]
+    G = G + lam * np.eye(G.shape[0])
+    L = np.linalg.cholesky(G)
+    from scipy.linalg import cho_solve
+
+    return cho_solve((L, True), Phi.T @ F)
+
+
+def check_times_grid(duration: float, n_steps: int) -> tuple[float, FloatArray]:
+    """Validated ``dt`` and time grid for a rollout of ``n_steps`` samples over ``duration``."""
+    duration = check_positive(duration, "duration")
+    if n_steps < 2:
+        raise ValueError(f"n_steps must be >= 2, got {n_steps}")
+    t = np.linspace(0.0, duration, n_steps)
+    return float(t[1] - t[0]), t
+
+
+__all__ = [
+    "ALPHA_S_DEFAULT",
+    "K_DEFAULT",
+    "Discretization",
+    "as_finite_array",
+    "critical_damping",
+    "derivatives",
+    "discretize",
+    "fit_rbf_weights",
+    "forcing_targets",
+    "gate",
+    "integrate_reference",
+    "phase",
+    "rbf_centers_widths",
+    "rbf_features",
+    "resample_demos",
+    "rollout",
+    "rollout_loop",
+    "step",
+]

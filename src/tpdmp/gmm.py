@@ -1,0 +1,532 @@
+r"""Gaussian mixture models in log space: densities, EM with an eigenvalue floor, GMR, conditioning.
+
+Paper Sect. 2.2 (GMM over (s, F) and GMR) and Sect. 6 (time-segment initialization).
+
+* Densities use Cholesky factors and triangular solves; no covariance is ever inverted.
+* EM (full covariances) floors the eigenvalues of every covariance at ``eps`` after every M-step
+  and after initialization (paper Sect. 2.2, ref. [5]): ``Sigma <- V diag(max(lambda, eps)) V^T``.
+* GMR (paper Sect. 2.2; the paper's ``mu_k^C`` is read ``mu_k^O``, algorithm.md §2.2)::
+
+      E[x_O | x_I] = sum_k h_k(x_I) [mu_k^O + Sigma_k^{OI} (Sigma_k^{II})^{-1} (x_I - mu_k^I)]
+      log h_k = log pi_k + log N(x_I; mu_k^I, Sigma_k^{II}) - LSE_l(...)
+
+  with the covariance by the law of total covariance.
+
+Array functions accept any number of leading batch dimensions, so many small GMMs (one per demo
+and DOF) are fitted in one vectorized EM.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .validation import FloatArray, as_finite_array, check_int, check_positive
+
+LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+# ----------------------------------------------------------------------------------------------
+# Linear algebra kernels
+# ----------------------------------------------------------------------------------------------
+
+
+def solve_lower(L: FloatArray, b: FloatArray) -> FloatArray:
+    """Batched forward substitution ``L y = b`` for lower-triangular ``L``.
+
+    Parameters
+    ----------
+    L : ndarray, shape (..., D, D)
+        Lower-triangular factors (broadcast against ``b``).
+    b : ndarray, shape (..., D)
+
+    Returns
+    -------
+    y : ndarray, shape broadcast of (..., D)
+    """
+    D = L.shape[-1]
+    shape = np.broadcast_shapes(L.shape[:-1], b.shape)
+    y = np.empty(shape)
+    for i in range(D):
+        acc = b[..., i]
+        if i:
+            acc = acc - np.einsum("...j,...j->...", L[..., i, :i], y[..., :i])
+        y[..., i] = acc / L[..., i, i]
+    return y
+
+
+def chol_solve(L: FloatArray, B: FloatArray) -> FloatArray:
+    """Solve ``(L L^T) X = B`` for matrices ``B`` of shape (..., D, R) by two triangular solves."""
+    Bt = np.swapaxes(B, -1, -2)  # (..., R, D)
+    Lb = L[..., None, :, :]
+    y = solve_lower(Lb, Bt)
+    # back substitution with L^T
+    D = L.shape[-1]
+    x = np.empty_like(y)
+    for i in range(D - 1, -1, -1):
+        acc = y[..., i]
+        if i < D - 1:
+            acc = acc - np.einsum("...j,...j->...", Lb[..., i + 1 :, i], x[..., i + 1 :])
+        x[..., i] = acc / Lb[..., i, i]
+    return np.swapaxes(x, -1, -2)
+
+
+def symmetrize(S: FloatArray) -> FloatArray:
+    """``(S + S^T) / 2`` over the last two axes."""
+    return 0.5 * (S + np.swapaxes(S, -1, -2))
+
+
+def eigen_floor(cov: FloatArray, eps: float) -> FloatArray:
+    """The paper's eigenvalue regularization: ``V diag(max(lambda, eps)) V^T`` (Sect. 2.2).
+
+    Parameters
+    ----------
+    cov : ndarray, shape (..., D, D)
+    eps : float
+        Eigenvalue floor (explicit; ``0`` only symmetrizes).
+
+    Returns
+    -------
+    cov : ndarray, shape (..., D, D)
+        Symmetric, all eigenvalues ``>= eps``.
+    """
+    S = symmetrize(cov)
+    if eps <= 0:
+        return S
+    lam, V = np.linalg.eigh(S)
+    if np.all(lam >= eps):
+        return S
+    lam = np.maximum(lam, eps)
+    return symmetrize((V * lam[..., None, :]) @ np.swapaxes(V, -1, -2))
+
+
+def cholesky(cov: FloatArray, name: str = "covariance") -> FloatArray:
+    """Batched Cholesky factor with a clear error for a non positive-definite matrix."""
+    try:
+        return np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            f"{name} is not positive definite; raise the eigenvalue floor eps"
+        ) from None
+
+
+def log_gaussian(X: FloatArray, means: FloatArray, chol: FloatArray) -> FloatArray:
+    """Log-density of each point under each Gaussian.
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., n, D)
+    means : ndarray, shape (..., K, D)
+    chol : ndarray, shape (..., K, D, D)
+        Lower Cholesky factors of the covariances.
+
+    Returns
+    -------
+    logp : ndarray, shape (..., n, K)
+    """
+    diff = X[..., :, None, :] - means[..., None, :, :]
+    z = solve_lower(chol[..., None, :, :, :], diff)
+    maha = np.einsum("...d,...d->...", z, z)
+    logdet = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)
+    D = X.shape[-1]
+    return -0.5 * (maha + logdet[..., None, :] + D * LOG_2PI)
+
+
+# ----------------------------------------------------------------------------------------------
+# Initialization and EM
+# ----------------------------------------------------------------------------------------------
+
+
+def _moments(X: FloatArray, resp: FloatArray, eps: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Weighted means, covariances and weights (M-step). X (..., n, D), resp (..., n, K)."""
+    nk = resp.sum(axis=-2)  # (..., K)
+    safe = np.maximum(nk, 1e-300)
+    means = np.einsum("...nk,...nd->...kd", resp, X) / safe[..., None]
+    diff = X[..., :, None, :] - means[..., None, :, :]
+    covs = np.einsum("...nk,...nkd,...nke->...kde", resp, diff, diff) / safe[..., None, None]
+    weights = nk / nk.sum(axis=-1, keepdims=True)
+    return weights, means, eigen_floor(covs, eps)
+
+
+def init_time_segments(X: FloatArray, n_components: int, eps: float) -> tuple[FloatArray, ...]:
+    """Paper Sect. 6 initialization: equal contiguous segments of the samples (in time order).
+
+    Means are segment means, covariances the unbiased sample covariances (as MATLAB ``cov``),
+    weights ``n_k / n``; the eigenvalue floor follows.
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., n, D)
+        Samples in time order.
+    n_components : int
+    eps : float
+
+    Returns
+    -------
+    weights (..., K), means (..., K, D), covariances (..., K, D, D)
+    """
+    n = X.shape[-2]
+    if n_components > n:
+        raise ValueError(f"n_components ({n_components}) exceeds the number of samples ({n})")
+    segs = np.array_split(np.arange(n), n_components)
+    means = np.stack([X[..., idx, :].mean(axis=-2) for idx in segs], axis=-2)
+    covs = []
+    for k, idx in enumerate(segs):
+        diff = X[..., idx, :] - means[..., k : k + 1, :]
+        covs.append(np.einsum("...nd,...ne->...de", diff, diff) / max(len(idx) - 1, 1))
+    weights = np.broadcast_to(
+        np.array([len(idx) / n for idx in segs]), X.shape[:-2] + (n_components,)
+    ).copy()
+    return weights, means, eigen_floor(np.stack(covs, axis=-3), eps)
+
+
+def _kmeans_labels(x: FloatArray, K: int, rng: np.random.Generator, n_init: int) -> np.ndarray:
+    """Lloyd's k-means with k-means++ seeding; best of ``n_init`` restarts. x (n, D)."""
+    best, best_cost = None, np.inf
+    for _ in range(n_init):
+        centers = [x[rng.integers(len(x))]]
+        for _k in range(1, K):
+            d2 = np.min(((x[:, None, :] - np.array(centers)[None]) ** 2).sum(-1), axis=1)
+            p = d2 / d2.sum() if d2.sum() > 0 else None
+            centers.append(x[rng.choice(len(x), p=p)])
+        C = np.array(centers)
+        for _it in range(100):
+            lab = np.argmin(((x[:, None, :] - C[None]) ** 2).sum(-1), axis=1)
+            newC = np.array([x[lab == k].mean(0) if np.any(lab == k) else C[k] for k in range(K)])
+            if np.allclose(newC, C):
+                break
+            C = newC
+        cost = ((x - C[lab]) ** 2).sum()
+        if cost < best_cost:
+            best, best_cost = lab, cost
+    assert best is not None
+    return best
+
+
+def init_kmeans(
+    X: FloatArray, n_components: int, eps: float, random_state: int = 0, n_init: int = 5
+) -> tuple[FloatArray, ...]:
+    """k-means initialization (algorithm.md §11, option): hard clusters -> moments.
+
+    Parameters and returns as :func:`init_time_segments`. Deterministic for a given seed.
+    """
+    lead = X.shape[:-2]
+    Xf = X.reshape((-1,) + X.shape[-2:])
+    rng = np.random.default_rng(random_state)
+    resp = np.zeros(Xf.shape[:-1] + (n_components,))
+    for b in range(Xf.shape[0]):
+        lab = _kmeans_labels(Xf[b], n_components, rng, n_init)
+        # order clusters by their first-coordinate mean (descending: time order when it is s)
+        order = np.argsort([-Xf[b][lab == k, 0].mean() if np.any(lab == k) else 0.0
+                            for k in range(n_components)])
+        resp[b, np.arange(len(lab)), np.argsort(order)[lab]] = 1.0
+    w, m, c = _moments(Xf, resp, eps)
+    # unbiased covariances, as in the time-segment initialization
+    nk = resp.sum(axis=-2)
+    c = eigen_floor(c * (nk / np.maximum(nk - 1, 1))[..., None, None], eps)
+    return (w.reshape(lead + w.shape[1:]), m.reshape(lead + m.shape[1:]),
+            c.reshape(lead + c.shape[1:]))
+
+
+@dataclass
+class EMResult:
+    """Fitted GMM parameters (with batch dims) and the EM trace."""
+
+    weights: FloatArray
+    means: FloatArray
+    covariances: FloatArray
+    log_likelihood: list[FloatArray] = field(default_factory=list)
+    n_iter: int = 0
+
+
+def e_step(
+    X: FloatArray, weights: FloatArray, means: FloatArray, covs: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Log-responsibilities and per-batch mean log-likelihood.
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., n, D)
+    weights, means, covs : GMM parameters with batch dims (..., K[, D[, D]])
+
+    Returns
+    -------
+    log_resp : ndarray, shape (..., n, K)
+    mean_ll : ndarray, shape (...)
+    """
+    lp = log_gaussian(X, means, cholesky(covs)) + np.log(weights)[..., None, :]
+    norm = logsumexp(lp, axis=-1, keepdims=True)
+    return lp - norm, norm[..., 0].mean(axis=-1)
+
+
+def fit_em(
+    X: FloatArray,
+    n_components: int,
+    eps: float = 1e-6,
+    init: str = "time",
+    tol: float = 1e-6,
+    min_iter: int = 5,
+    max_iter: int = 500,
+    random_state: int = 0,
+) -> EMResult:
+    """EM for full-covariance GMMs, vectorized over leading batch dimensions (paper Sect. 2.2).
+
+    Stops when every batch member's mean log-likelihood gain is below ``tol`` (after
+    ``min_iter`` and at most ``max_iter`` iterations, algorithm.md §2.1).
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., n, D)
+        Samples (in time order for ``init='time'``).
+    n_components : int
+    eps : float
+        Eigenvalue floor applied after initialization and every M-step.
+    init : {'time', 'kmeans'}
+        Time-segment initialization (paper) or k-means (option).
+    tol, min_iter, max_iter : stopping rule.
+    random_state : int
+        Seed for k-means.
+
+    Returns
+    -------
+    EMResult
+        ``log_likelihood`` holds the mean log-likelihood (shape (...)) before each M-step.
+    """
+    if init == "time":
+        w, m, c = init_time_segments(X, n_components, eps)
+    elif init == "kmeans":
+        w, m, c = init_kmeans(X, n_components, eps, random_state)
+    else:
+        raise ValueError(f"init must be 'time' or 'kmeans', got {init!r}")
+    trace: list[FloatArray] = []
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007
+        log_resp, ll = e_step(X, w, m, c)
+        trace.append(ll)
+        if it > min_iter and np.all(ll - trace[-2] < tol):
+            break
+        resp = np.exp(log_resp)
+        nk = resp.sum(axis=-2)
+        w_new, m_new, c_new = _moments(X, resp, eps)
+        dead = nk < 1e-10 * X.shape[-2]  # keep a component that lost all its data
+        if np.any(dead):
+            m_new = np.where(dead[..., None], m, m_new)
+            c_new = np.where(dead[..., None, None], c, c_new)
+            w_new = np.maximum(w_new, 1e-300)
+            w_new /= w_new.sum(axis=-1, keepdims=True)
+        w, m, c = w_new, m_new, c_new
+    return EMResult(w, m, c, trace, it)
+
+
+# ----------------------------------------------------------------------------------------------
+# GMR and conditioning
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ConditionalTerms:
+    """Precomputed pieces of ``p(x_O | x_I)`` for every component (batch dims allowed).
+
+    ``log_w`` are log mixture weights; ``chol_in`` the Cholesky factors of ``Sigma^{II}``;
+    ``regression`` the matrices ``Sigma^{OI} (Sigma^{II})^{-1}``; ``cond_cov`` the Schur complements.
+    """
+
+    log_w: FloatArray  # (..., K)
+    mean_in: FloatArray  # (..., K, Di)
+    mean_out: FloatArray  # (..., K, Do)
+    chol_in: FloatArray  # (..., K, Di, Di)
+    regression: FloatArray  # (..., K, Do, Di)
+    cond_cov: FloatArray  # (..., K, Do, Do)
+
+
+def conditional_terms(
+    weights: FloatArray, means: FloatArray, covs: FloatArray,
+    in_idx: Sequence[int], out_idx: Sequence[int],
+) -> ConditionalTerms:
+    """Precompute GMR terms for an input/output split (once per model, not per query)."""
+    ii = np.asarray(in_idx)
+    oo = np.asarray(out_idx)
+    S_ii = covs[..., ii[:, None], ii]
+    S_oi = covs[..., oo[:, None], ii]
+    S_oo = covs[..., oo[:, None], oo]
+    L = cholesky(S_ii, "input covariance block")
+    reg = np.swapaxes(chol_solve(L, np.swapaxes(S_oi, -1, -2)), -1, -2)  # S_oi S_ii^-1
+    cond = symmetrize(S_oo - reg @ np.swapaxes(S_oi, -1, -2))
+    return ConditionalTerms(np.log(weights), means[..., ii], means[..., oo], L, reg, cond)
+
+
+def gmr(
+    terms: ConditionalTerms, x_in: FloatArray, return_cov: bool = True
+) -> tuple[FloatArray, FloatArray | None]:
+    """Gaussian mixture regression ``E[x_O | x_I]`` and ``Cov[x_O | x_I]`` (paper Sect. 2.2).
+
+    Parameters
+    ----------
+    terms : ConditionalTerms
+        From :func:`conditional_terms`, batch dims ``(...)``.
+    x_in : ndarray, shape (..., n, Di)
+        Query inputs.
+    return_cov : bool
+
+    Returns
+    -------
+    mean : ndarray, shape (..., n, Do)
+    cov : ndarray, shape (..., n, Do, Do) or None
+    """
+    lp = log_gaussian(x_in, terms.mean_in, terms.chol_in) + terms.log_w[..., None, :]
+    h = np.exp(lp - logsumexp(lp, axis=-1, keepdims=True))  # (..., n, K)
+    diff = x_in[..., :, None, :] - terms.mean_in[..., None, :, :]  # (..., n, K, Di)
+    mk = terms.mean_out[..., None, :, :] + np.einsum(
+        "...koi,...nki->...nko", terms.regression, diff
+    )
+    mean = np.einsum("...nk,...nko->...no", h, mk)
+    if not return_cov:
+        return mean, None
+    dev = mk - mean[..., :, None, :]
+    cov = np.einsum("...nk,...koe->...noe", h, terms.cond_cov) + np.einsum(
+        "...nk,...nko,...nke->...noe", h, dev, dev
+    )
+    return mean, cov
+
+
+def condition(
+    weights: FloatArray, means: FloatArray, covs: FloatArray,
+    in_idx: Sequence[int], x_in: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Condition a GMM on fixed input values: the GMM ``p(x_rest | x_in)`` (paper Sect. 4.3).
+
+    Parameters
+    ----------
+    weights : ndarray, shape (..., K)
+    means : ndarray, shape (..., K, D)
+    covs : ndarray, shape (..., K, D, D)
+    in_idx : sequence of int
+        Conditioned dimensions.
+    x_in : ndarray, shape (..., len(in_idx))
+
+    Returns
+    -------
+    weights (..., K), means (..., K, D - Di), covariances (..., K, D - Di, D - Di)
+        Over the remaining dimensions, in their original order.
+    """
+    D = means.shape[-1]
+    out_idx = [i for i in range(D) if i not in set(in_idx)]
+    t = conditional_terms(weights, means, covs, in_idx, out_idx)
+    xq = np.asarray(x_in, dtype=float)[..., None, :]  # (..., 1, Di)
+    lp = log_gaussian(xq, t.mean_in, t.chol_in)[..., 0, :] + t.log_w
+    w = np.exp(lp - logsumexp(lp, axis=-1, keepdims=True))
+    mu = t.mean_out + np.einsum("...koi,...ki->...ko", t.regression, xq - t.mean_in)
+    return w, mu, t.cond_cov
+
+
+class GMM:
+    """A Gaussian mixture model (a thin object over the array functions of this module).
+
+    Parameters
+    ----------
+    weights : array_like, shape (n_components,)
+    means : array_like, shape (n_components, n_features)
+    covariances : array_like, shape (n_components, n_features, n_features)
+    """
+
+    def __init__(self, weights: Any, means: Any, covariances: Any) -> None:
+        w = as_finite_array(weights, "weights", ndim=1)
+        m = as_finite_array(means, "means", ndim=2)
+        c = as_finite_array(covariances, "covariances", ndim=3)
+        if m.shape[0] != w.shape[0] or c.shape != (m.shape[0], m.shape[1], m.shape[1]):
+            raise ValueError(
+                f"inconsistent shapes: weights {w.shape}, means {m.shape}, covariances {c.shape}"
+            )
+        if np.any(w < 0) or not np.isclose(w.sum(), 1.0):
+            raise ValueError("weights must be non-negative and sum to 1")
+        self.weights = w
+        self.means = m
+        self.covariances = c
+        self._chol = cholesky(c)
+
+    @property
+    def n_components(self) -> int:
+        return int(self.weights.shape[0])
+
+    @property
+    def n_features(self) -> int:
+        return int(self.means.shape[1])
+
+    @classmethod
+    def fit(
+        cls, X: Any, n_components: int, eps: float = 1e-6, init: str = "time",
+        tol: float = 1e-6, max_iter: int = 500, random_state: int = 0,
+    ) -> GMM:
+        """Fit by EM (see :func:`fit_em`). ``X`` has shape (n_samples, n_features)."""
+        Xa = as_finite_array(X, "X", ndim=2)
+        check_int(n_components, "n_components")
+        check_positive(eps, "eps", strict=False)
+        r = fit_em(Xa, n_components, eps, init, tol, max_iter=max_iter, random_state=random_state)
+        g = cls(r.weights, r.means, r.covariances)
+        g.log_likelihood_ = np.array(r.log_likelihood)
+        return g
+
+    def log_prob(self, X: Any) -> FloatArray:
+        """Log-density, ``X`` shape (n, n_features) -> (n,)."""
+        Xa = as_finite_array(X, "X", ndim=2)
+        if Xa.shape[1] != self.n_features:
+            raise ValueError(f"X must have {self.n_features} columns, got {Xa.shape[1]}")
+        lp = log_gaussian(Xa, self.means, self._chol) + np.log(self.weights)
+        return logsumexp(lp, axis=-1)
+
+    def _check_idx(self, idx: Sequence[int], name: str) -> list[int]:
+        out = [int(i) for i in np.atleast_1d(idx)]
+        if len(set(out)) != len(out) or any(i < 0 or i >= self.n_features for i in out):
+            raise ValueError(f"{name} must be distinct feature indices in [0, {self.n_features})")
+        return out
+
+    def condition(self, in_idx: Sequence[int], x_in: Any) -> GMM:
+        """The conditional GMM over the other features given ``x[in_idx] = x_in``."""
+        idx = self._check_idx(in_idx, "in_idx")
+        xv = as_finite_array(x_in, "x_in", ndim=1)
+        if xv.shape != (len(idx),):
+            raise ValueError(f"x_in must have shape ({len(idx)},), got {xv.shape}")
+        return GMM(*condition(self.weights, self.means, self.covariances, idx, xv))
+
+    def marginal(self, idx: Sequence[int]) -> GMM:
+        """The marginal GMM over features ``idx``."""
+        ii = np.asarray(self._check_idx(idx, "idx"))
+        return GMM(self.weights, self.means[:, ii], self.covariances[:, ii[:, None], ii])
+
+    def predict(
+        self, in_idx: Sequence[int], X_in: Any, return_cov: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
+        """GMR: conditional mean (and covariance) of the other features.
+
+        Parameters
+        ----------
+        in_idx : sequence of int
+        X_in : array_like, shape (n, len(in_idx))
+        return_cov : bool
+
+        Returns
+        -------
+        mean : ndarray, shape (n, n_out)
+        cov : ndarray, shape (n, n_out, n_out), if ``return_cov``
+        """
+        idx = self._check_idx(in_idx, "in_idx")
+        Xa = as_finite_array(X_in, "X_in", ndim=(1, 2))
+        if Xa.ndim == 1:
+            Xa = Xa[:, None]
+        if Xa.shape[1] != len(idx):
+            raise ValueError(f"X_in must have {len(idx)} columns, got {Xa.shape[1]}")
+        out = [i for i in range(self.n_features) if i not in set(idx)]
+        t = conditional_terms(self.weights, self.means, self.covariances, idx, out)
+        mean, cov = gmr(t, Xa, return_cov)
+        return (mean, cov) if return_cov else mean  # type: ignore[return-value]
+
+    def sample(self, n_samples: int, random_state: int = 0) -> FloatArray:
+        """Draw samples, shape (n_samples, n_features)."""
+        rng = np.random.default_rng(random_state)
+        comp = rng.choice(self.n_components, size=n_samples, p=self.weights)
+        z = rng.standard_normal((n_samples, self.n_features))
+        return self.means[comp] + np.einsum("nij,nj->ni", self._chol[comp], z)

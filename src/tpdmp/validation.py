@@ -1,0 +1,168 @@
+"""Argument checks that raise :class:`ValueError` naming the offending argument.
+
+Every public function of tpdmp validates user input through these helpers, so the messages are
+uniform and no bare ``assert`` guards user input.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = None) -> FloatArray:
+    """Convert ``value`` to a float64 array and check it is finite (and has ``ndim`` dims).
+
+    Parameters
+    ----------
+    value : array_like
+        Input.
+    name : str
+        Argument name used in the error message.
+    ndim : int or tuple of int, optional
+        Allowed number(s) of dimensions.
+
+    Returns
+    -------
+    array : ndarray of float64
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array ({exc})") from None
+    if ndim is not None:
+        allowed = (ndim,) if isinstance(ndim, int) else ndim
+        if arr.ndim not in allowed:
+            raise ValueError(
+                f"{name} must have {' or '.join(map(str, allowed))} dimension(s), "
+                f"got shape {arr.shape}"
+            )
+    if arr.size and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return arr
+
+
+def check_positive(value: Any, name: str, strict: bool = True) -> float:
+    """Return ``value`` as a finite float, > 0 (or >= 0 if not ``strict``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(v) or (v <= 0 if strict else v < 0):
+        raise ValueError(f"{name} must be {'>' if strict else '>='} 0 and finite, got {value!r}")
+    return v
+
+
+def check_int(value: Any, name: str, minimum: int = 1) -> int:
+    """Return ``value`` as an int >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def check_demos(
+    demos: Sequence[Any], times: Sequence[Any] | None = None
+) -> tuple[list[FloatArray], list[FloatArray] | None]:
+    """Validate a list of demonstrations (and optional per-demo time stamps).
+
+    Parameters
+    ----------
+    demos : sequence of array_like, each shape (n_steps_o, n_dofs)
+        Demonstrated positions; 1-D arrays are read as one DOF.
+    times : sequence of array_like, each shape (n_steps_o,), optional
+        Strictly increasing time stamps of each demonstration.
+
+    Returns
+    -------
+    demos, times : lists of float arrays
+    """
+    if isinstance(demos, np.ndarray) and demos.ndim == 3:
+        demos = list(demos)
+    if not isinstance(demos, (list, tuple)):
+        raise ValueError("demos must be a list of arrays of shape (n_steps, n_dofs)")
+    if len(demos) < 2:
+        raise ValueError(
+            f"demos must contain at least 2 demonstrations to generalize, got {len(demos)}"
+        )
+    out: list[FloatArray] = []
+    for i, d in enumerate(demos):
+        a = as_finite_array(d, f"demos[{i}]", ndim=(1, 2))
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.shape[0] < 3:
+            raise ValueError(f"demos[{i}] needs at least 3 samples, got {a.shape[0]}")
+        out.append(a)
+    n_dofs = {a.shape[1] for a in out}
+    if len(n_dofs) != 1:
+        raise ValueError(f"demos must all have the same number of DOFs, got {sorted(n_dofs)}")
+    if times is None:
+        return out, None
+    if len(times) != len(out):
+        raise ValueError(f"times must have one array per demo ({len(out)}), got {len(times)}")
+    tout: list[FloatArray] = []
+    for i, (t, a) in enumerate(zip(times, out, strict=True)):
+        ta = as_finite_array(t, f"times[{i}]", ndim=1)
+        if ta.shape[0] != a.shape[0]:
+            raise ValueError(
+                f"times[{i}] has {ta.shape[0]} samples but demos[{i}] has {a.shape[0]}"
+            )
+        if np.any(np.diff(ta) <= 0):
+            raise ValueError(f"times[{i}] must be strictly increasing")
+        tout.append(ta)
+    return out, tout
+
+
+def check_task_params(task_params: Any, n_demos: int, name: str = "task_params") -> FloatArray:
+    """Validate training task parameters, shape (n_demos, n_task_dims).
+
+    A 1-D array of length ``n_demos`` is read as one task dimension. Task dimensions that are
+    constant across demos are rejected: nothing can be generalized along them.
+    """
+    arr = as_finite_array(task_params, name, ndim=(1, 2))
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.shape[0] != n_demos:
+        raise ValueError(f"{name} must have one row per demo ({n_demos}), got shape {arr.shape}")
+    if arr.shape[1] < 1:
+        raise ValueError(f"{name} must have at least one task dimension")
+    spread = np.ptp(arr, axis=0)
+    scale = np.maximum(np.max(np.abs(arr), axis=0), 1.0)
+    const = np.nonzero(spread <= 1e-12 * scale)[0]
+    if const.size:
+        raise ValueError(
+            f"{name} dimension(s) {const.tolist()} are constant across demos: drop them, "
+            "nothing can be learned along a task dimension that never varies"
+        )
+    if n_demos > 1:
+        _, counts = np.unique(arr, axis=0, return_counts=True)
+        if np.any(counts > 1):
+            raise ValueError(f"{name} contains duplicated rows (two demos with the same task)")
+    return arr
+
+
+def check_query_task(task_params: Any, n_task_dims: int, name: str = "task_params") -> FloatArray:
+    """Validate one query vector of task parameters, shape (n_task_dims,)."""
+    arr = as_finite_array(task_params, name, ndim=(0, 1))
+    arr = np.atleast_1d(arr)
+    if arr.shape != (n_task_dims,):
+        raise ValueError(
+            f"{name} must have {n_task_dims} task dimension(s), got shape {arr.shape}"
+        )
+    return arr
+
+
+def check_vector(value: Any, size: int, name: str) -> FloatArray:
+    """Validate a vector of length ``size`` (a scalar is broadcast)."""
+    arr = as_finite_array(value, name, ndim=(0, 1))
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    return arr
