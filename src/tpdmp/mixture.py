@@ -1,0 +1,486 @@
+r"""Mixture of per-demonstration GMMs over (s, T, [g], F), fitted by DAEM with incomplete data.
+
+Paper Sects. 3.1, 4 and the Appendix; corrected equations in ``shared/design/algorithm.md`` §3-§5.
+One mixture per DOF; all DOFs are fitted in one batched EM (leading axis ``B = n_dofs``).
+
+Model (Sect. 3.1)::
+
+    p(x) = sum_o phi_o sum_m pi_{o,m} N(x; mu_{o,m}, Sigma_{o,m}),   sum_o phi_o = 1
+    mu_{o,m} = (mu^s_{o,m}, T_o, [g_o], mu^F_{o,m}),  Sigma_{o,m} = blkdiag-embedded per-demo
+    covariance with eps_task * I on the task (and goal) dims.
+
+Only ``phi`` and the full ``Sigma`` are updated; ``mu`` and ``pi`` stay those of the per-demo GMMs.
+
+Incomplete data (Sect. 4.1): the IDGMM over the observed dims ``O = (s, T)`` is a W-component GMM on
+``s`` times independent Gaussians on each task dim with the sample mean and (ddof=1) variance; it
+stands for ``N`` virtual points (weight ``pi_w N``).
+
+DAEM E-step at temperature beta (Sect. 3.1, 4.2; log space)::
+
+    l_{i,o,m}   = log phi_o + log pi_{o,m} + log N(x_i; mu_{o,m}, Sigma_{o,m})
+    log q_{i,o,m} = beta l_{i,o,m} - LSE_{r,l}(beta l_{i,r,l})
+    l^c_{w,o,m} = log phi_o + log pi_{o,m} + log N(mu^obs_w; mu^O_{o,m}, Sigma^obs_w + Sigma^OO_{o,m})
+    log d_{w,o,m} = beta l^c_{w,o,m} - LSE_{r,l}(beta l^c_{w,r,l}) + log(pi_w N)
+
+M-step (Sect. 4.2 and Appendix, *corrected* A blocks of algorithm.md §4.4 — the printed A21/A22
+are garbled: A21 uses the whole block A where the calligraphic A is meant, and A22 has a wrong
+transpose and a missing term)::
+
+    phi_o   = (sum_i b_{i,o} + sum_{w,m} d_{w,o,m}) / (2N)
+    Sigma   = (sum_i q (x_i - mu)(x_i - mu)^T + sum_w A_w) / (sum_i q + sum_w d_w)
+    A_w     = d_w [ J calA_w J^T + diag(0, C) ],  J = (I; B),  B = Sigma^UO (Sigma^OO)^-1,
+    C       = Sigma^UU - B Sigma^OU,  calA_w = Sigma^obs_w + delta delta^T,  delta = mu^obs_w - mu^O
+
+followed by the eigenvalue floor ``eps``. The printed phi sentence ("to learn a having the same
+constraints") is read as: phi has the constraints of pi (positive, summing to one).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .gmm import LOG_2PI, chol_solve, cholesky, eigen_floor, log_gaussian, solve_lower
+from .validation import FloatArray
+
+
+@dataclass
+class Mixture:
+    """Arrays of the mixture of GMMs for ``B`` DOFs, ``M`` demos, ``K`` components, ``D`` dims.
+
+    Attributes
+    ----------
+    log_phi : ndarray, shape (B, M)
+    log_pi : ndarray, shape (B, M, K)
+    means : ndarray, shape (B, M, K, D)
+    covariances : ndarray, shape (B, M, K, D, D)
+    task_idx : ndarray of int
+        Indices of the task (and goal) dims in ``D``; ``0`` is ``s``, ``D - 1`` is ``F``.
+    """
+
+    log_phi: FloatArray
+    log_pi: FloatArray
+    means: FloatArray
+    covariances: FloatArray
+    task_idx: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        B, M, K, D = self.means.shape
+        return B, M, K, D
+
+    def flat(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Joint weights ``phi_o pi_{o,m}`` (B, MK), means (B, MK, D), covariances (B, MK, D, D)."""
+        B, M, K, D = self.shape
+        w = np.exp(self.log_phi[..., None] + self.log_pi).reshape(B, M * K)
+        return (w / w.sum(axis=-1, keepdims=True), self.means.reshape(B, M * K, D),
+                self.covariances.reshape(B, M * K, D, D))
+
+
+@dataclass
+class IDGMM:
+    """Incomplete-data GMM over the observed dims (Sect. 4.1).
+
+    Attributes
+    ----------
+    log_pi : ndarray, shape (W,)
+    means : ndarray, shape (B, W, Do)
+    variances : ndarray, shape (B, W, Do)
+        Diagonal covariances.
+    obs_idx : ndarray of int, shape (Do,)
+        Which mixture dims are observed (``s`` first, then the task dims).
+    """
+
+    log_pi: FloatArray
+    means: FloatArray
+    variances: FloatArray
+    obs_idx: np.ndarray
+
+
+def build_mixture(
+    demo_weights: FloatArray, demo_means: FloatArray, demo_covs: FloatArray,
+    task_params: FloatArray, goals: FloatArray | None = None, eps_task: float = 1e-6,
+) -> Mixture:
+    """Embed per-demo (s, F) GMMs into (s, T, [g], F) (Sect. 3.1).
+
+    Parameters
+    ----------
+    demo_weights : ndarray, shape (B, M, K)
+    demo_means : ndarray, shape (B, M, K, 2)
+        Means over (s, F).
+    demo_covs : ndarray, shape (B, M, K, 2, 2)
+    task_params : ndarray, shape (M, D_T)
+    goals : ndarray, shape (M, B), optional
+        Per-demo goal of each DOF, appended as an extra task variable (Sect. 6.2.2).
+    eps_task : float
+        Variance on the task (and goal) dims; cross-covariances with them are zero.
+
+    Returns
+    -------
+    Mixture
+    """
+    B, M, K, _ = demo_means.shape
+    D_T = task_params.shape[1]
+    n_extra = D_T + (0 if goals is None else 1)
+    D = 2 + n_extra
+    means = np.empty((B, M, K, D))
+    means[..., 0] = demo_means[..., 0]
+    means[..., -1] = demo_means[..., 1]
+    means[..., 1 : 1 + D_T] = task_params[None, :, None, :]
+    if goals is not None:
+        means[..., 1 + D_T] = goals.T[:, :, None]
+    covs = np.zeros((B, M, K, D, D))
+    covs[..., 0, 0] = demo_covs[..., 0, 0]
+    covs[..., 0, -1] = demo_covs[..., 0, 1]
+    covs[..., -1, 0] = demo_covs[..., 1, 0]
+    covs[..., -1, -1] = demo_covs[..., 1, 1]
+    idx = np.arange(1, 1 + n_extra)
+    covs[..., idx, idx] = eps_task
+    log_phi = np.full((B, M), -np.log(M))
+    return Mixture(log_phi, np.log(demo_weights), means, covs, idx)
+
+
+def complete_data(
+    s: FloatArray, task_params: FloatArray, forcing: FloatArray, goals: FloatArray | None = None
+) -> FloatArray:
+    """Complete data points ``x_i = (s_t, T_o, [g_o], F_o(s_t))`` for all demos.
+
+    Parameters
+    ----------
+    s : ndarray, shape (n,)
+    task_params : ndarray, shape (M, D_T)
+    forcing : ndarray, shape (M, n, B)
+    goals : ndarray, shape (M, B), optional
+
+    Returns
+    -------
+    X : ndarray, shape (B, M * n, D)
+    """
+    M, n, B = forcing.shape
+    D_T = task_params.shape[1]
+    D = 2 + D_T + (0 if goals is None else 1)
+    X = np.empty((B, M, n, D))
+    X[..., 0] = s
+    X[..., 1 : 1 + D_T] = task_params[None, :, None, :]
+    if goals is not None:
+        X[..., 1 + D_T] = goals.T[:, :, None]
+    X[..., -1] = np.moveaxis(forcing, 2, 0)
+    return X.reshape(B, M * n, D)
+
+
+def build_idgmm(
+    s_weights: FloatArray, s_means: FloatArray, s_vars: FloatArray, task_params: FloatArray,
+    n_dofs: int, goals: FloatArray | None = None,
+) -> IDGMM:
+    """Assemble the IDGMM (Sect. 4.1) from a univariate GMM on ``s`` and the task sample stats.
+
+    Parameters
+    ----------
+    s_weights, s_means, s_vars : ndarray, shape (W,)
+        Univariate GMM fitted to the ``s`` samples.
+    task_params : ndarray, shape (M, D_T)
+        Task parameters; each dim gets the sample mean and the ``ddof=1`` variance.
+    n_dofs : int
+    goals : ndarray, shape (M, B), optional
+        Variant B of algorithm.md §4.5: the goal is an extra *observed* dim with its own stats.
+
+    Returns
+    -------
+    IDGMM
+    """
+    W = s_weights.shape[0]
+    M, D_T = task_params.shape
+    if M < 2:
+        raise ValueError("the IDGMM needs at least 2 demonstrations (task variance undefined)")
+    t_mean = task_params.mean(axis=0)
+    t_var = task_params.var(axis=0, ddof=1)
+    cols_m = [np.broadcast_to(s_means, (n_dofs, W))[..., None],
+              np.broadcast_to(t_mean, (n_dofs, W, D_T))]
+    cols_v = [np.broadcast_to(s_vars, (n_dofs, W))[..., None],
+              np.broadcast_to(t_var, (n_dofs, W, D_T))]
+    obs = list(range(1 + D_T))
+    if goals is not None:
+        cols_m.append(np.broadcast_to(goals.mean(axis=0)[:, None, None], (n_dofs, W, 1)))
+        cols_v.append(np.broadcast_to(goals.var(axis=0, ddof=1)[:, None, None], (n_dofs, W, 1)))
+        obs.append(1 + D_T)
+    return IDGMM(np.log(s_weights), np.concatenate(cols_m, -1), np.concatenate(cols_v, -1),
+                 np.array(obs))
+
+
+# ----------------------------------------------------------------------------------------------
+# E-step and M-step
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class EStep:
+    """Responsibilities of one E-step (all in log space), with the complete-data log-likelihood."""
+
+    log_q: FloatArray  # (B, N, MK)
+    log_d: FloatArray | None  # (B, W, MK)
+    log_likelihood: FloatArray  # (B,) mean over points of LSE(l), at beta = 1
+
+
+def _joint_log_weights(mix: Mixture) -> FloatArray:
+    B, M, K, _ = mix.shape
+    return (mix.log_phi[..., None] + mix.log_pi).reshape(B, M * K)
+
+
+def expected_log_density(idg: IDGMM, means_obs: FloatArray, covs_obs: FloatArray) -> FloatArray:
+    """``log N(mu^obs_w; mu^O, Sigma^obs_w + Sigma^OO)`` (Appendix Eq. 3), shape (B, W, MK).
+
+    Parameters
+    ----------
+    idg : IDGMM
+    means_obs : ndarray, shape (B, MK, Do)
+    covs_obs : ndarray, shape (B, MK, Do, Do)
+    """
+    S = covs_obs[:, None] + _diag(idg.variances)[:, :, None]  # (B, W, MK, Do, Do)
+    L = cholesky(S, "IDGMM-convolved covariance")
+    diff = idg.means[:, :, None, :] - means_obs[:, None]  # (B, W, MK, Do)
+    z = solve_lower(L, diff)
+    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    Do = diff.shape[-1]
+    return -0.5 * (np.einsum("...d,...d->...", z, z) + logdet + Do * LOG_2PI)
+
+
+def _diag(v: FloatArray) -> FloatArray:
+    out = np.zeros(v.shape + (v.shape[-1],))
+    idx = np.arange(v.shape[-1])
+    out[..., idx, idx] = v
+    return out
+
+
+def e_step(
+    mix: Mixture, X: FloatArray, beta: float, idg: IDGMM | None = None,
+    idgmm_weight: float = 1.0,
+) -> EStep:
+    """DAEM E-step (Sects. 3.1, 4.2) in log space.
+
+    Parameters
+    ----------
+    mix : Mixture
+    X : ndarray, shape (B, N, D)
+        Complete data.
+    beta : float
+        Temperature in (0, 1].
+    idg : IDGMM, optional
+        Incomplete data; ``None`` gives the Sect. 3.1 model.
+    idgmm_weight : float
+        The IDGMM stands for ``idgmm_weight * N`` points (paper: 1).
+
+    Returns
+    -------
+    EStep
+    """
+    B, M, K, D = mix.shape
+    lw = _joint_log_weights(mix)
+    means = mix.means.reshape(B, M * K, D)
+    covs = mix.covariances.reshape(B, M * K, D, D)
+    ell = log_gaussian(X, means, cholesky(covs, "mixture covariance")) + lw[:, None, :]
+    ll = logsumexp(ell, axis=-1).mean(axis=-1)
+    bl = beta * ell
+    log_q = bl - logsumexp(bl, axis=-1, keepdims=True)
+    log_d = None
+    if idg is not None:
+        o = idg.obs_idx
+        ellc = expected_log_density(idg, means[..., o], covs[..., o[:, None], o]) + lw[:, None, :]
+        bc = beta * ellc
+        N = X.shape[1]
+        log_d = (bc - logsumexp(bc, axis=-1, keepdims=True)
+                 + idg.log_pi[None, :, None] + np.log(idgmm_weight * N))
+    return EStep(log_q, log_d, ll)
+
+
+def incomplete_scatter(
+    d: FloatArray, idg: IDGMM, means: FloatArray, covs: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Sum over w of the corrected A blocks (algorithm.md §4.4) and of ``d``.
+
+    Parameters
+    ----------
+    d : ndarray, shape (B, W, MK)
+        Incomplete-data responsibilities (already scaled by ``pi_w N``).
+    idg : IDGMM
+    means : ndarray, shape (B, MK, D)
+    covs : ndarray, shape (B, MK, D, D)
+        Current covariances (iteration t).
+
+    Returns
+    -------
+    A_sum : ndarray, shape (B, MK, D, D)
+        ``sum_w A_{w,o,m}`` in the original dim order.
+    d_sum : ndarray, shape (B, MK)
+    """
+    D = means.shape[-1]
+    o = idg.obs_idx
+    u = np.array([i for i in range(D) if i not in set(o.tolist())])
+    S_oo = covs[..., o[:, None], o]
+    S_uo = covs[..., u[:, None], o]
+    S_uu = covs[..., u[:, None], u]
+    L = cholesky(S_oo, "observed covariance block")
+    Bm = np.swapaxes(chol_solve(L, np.swapaxes(S_uo, -1, -2)), -1, -2)  # S_uo S_oo^-1
+    C = S_uu - Bm @ np.swapaxes(S_uo, -1, -2)
+    delta = idg.means[:, :, None, :] - means[:, None, :, o]  # (B, W, MK, Do)
+    d_sum = d.sum(axis=1)  # (B, MK)
+    # sum_w d_w calA_w = sum_w d_w (diag(var_w) + delta delta^T)
+    S_d = _diag(np.einsum("bwk,bwd->bkd", d, idg.variances)) + np.einsum(
+        "bwk,bwkd,bwke->bkde", d, delta, delta
+    )
+    A_oo = S_d
+    A_uo = Bm @ S_d
+    A_uu = A_uo @ np.swapaxes(Bm, -1, -2) + d_sum[..., None, None] * C
+    A = np.empty(covs.shape)
+    A[..., o[:, None], o] = A_oo
+    A[..., u[:, None], o] = A_uo
+    A[..., o[:, None], u] = np.swapaxes(A_uo, -1, -2)
+    A[..., u[:, None], u] = A_uu
+    return A, d_sum
+
+
+def m_step(
+    mix: Mixture, X: FloatArray, est: EStep, idg: IDGMM | None, eps: float,
+    idgmm_weight: float = 1.0,
+) -> Mixture:
+    """M-step updating only ``phi`` and ``Sigma`` (Sects. 3.1 and 4.2, corrected).
+
+    Parameters
+    ----------
+    mix : Mixture
+        Current parameters.
+    X : ndarray, shape (B, N, D)
+    est : EStep
+    idg : IDGMM or None
+    eps : float
+        Eigenvalue floor applied to every updated covariance.
+    idgmm_weight : float
+
+    Returns
+    -------
+    Mixture
+        New parameters (means and pi unchanged). ``sum(phi) == 1`` up to rounding.
+    """
+    B, M, K, D = mix.shape
+    N = X.shape[1]
+    means = mix.means.reshape(B, M * K, D)
+    covs = mix.covariances.reshape(B, M * K, D, D)
+    q = np.exp(est.log_q)  # (B, N, MK)
+    q_sum = q.sum(axis=1)
+    diff = X[:, :, None, :] - means[:, None]
+    scatter = np.einsum("bnk,bnkd,bnke->bkde", q, diff, diff)
+    total = q_sum
+    phi_num = q_sum.reshape(B, M, K).sum(-1)
+    denom = float(N)
+    if idg is not None and est.log_d is not None:
+        d = np.exp(est.log_d)
+        A, d_sum = incomplete_scatter(d, idg, means, covs)
+        scatter = scatter + A
+        total = total + d_sum
+        phi_num = phi_num + d_sum.reshape(B, M, K).sum(-1)
+        denom += idgmm_weight * N
+    new = eigen_floor(scatter / np.maximum(total, 1e-300)[..., None, None], eps)
+    dead = total < 1e-10 * N
+    if np.any(dead):  # a component with no responsibility keeps its covariance
+        new = np.where(dead[..., None, None], covs, new)
+    log_phi = np.log(np.maximum(phi_num, 1e-300)) - np.log(denom)
+    log_phi -= logsumexp(log_phi, axis=-1, keepdims=True)  # exact normalization
+    return Mixture(log_phi, mix.log_pi, mix.means, new.reshape(B, M, K, D, D), mix.task_idx)
+
+
+def change(old: Mixture, new: Mixture) -> float:
+    """Stopping statistic of algorithm.md §3.3: max(|dphi|, max ||dSigma||_F / ||Sigma||_F)."""
+    dphi = np.max(np.abs(np.exp(new.log_phi) - np.exp(old.log_phi)))
+    num = np.linalg.norm(new.covariances - old.covariances, axis=(-2, -1))
+    den = np.linalg.norm(old.covariances, axis=(-2, -1))
+    return float(max(dphi, np.max(num / den)))
+
+
+@dataclass
+class DAEMTrace:
+    """What happened during annealing: iterations and final change per beta, LL per iteration."""
+
+    betas: list[float] = field(default_factory=list)
+    n_iter: list[int] = field(default_factory=list)
+    final_change: list[float] = field(default_factory=list)
+    log_likelihood: list[FloatArray] = field(default_factory=list)
+
+
+def fit_daem(
+    mix: Mixture,
+    X: FloatArray,
+    idg: IDGMM | None,
+    betas: FloatArray,
+    eps: float,
+    tol: float = 1e-4,
+    min_iter: int = 5,
+    max_iter: int = 200,
+    iters_per_beta: int | None = None,
+    idgmm_weight: float = 1.0,
+) -> tuple[Mixture, DAEMTrace]:
+    """Deterministic-annealing EM (Ueda & Nakano 1998; paper Sects. 3.1 and 4.2).
+
+    At each temperature EM runs until the change statistic (:func:`change`) is below ``tol``
+    (after ``min_iter``, at most ``max_iter`` iterations), or exactly ``iters_per_beta``
+    iterations when given; the result initializes the next temperature.
+
+    Parameters
+    ----------
+    mix : Mixture
+        Initial parameters (from :func:`build_mixture`).
+    X : ndarray, shape (B, N, D)
+    idg : IDGMM or None
+        ``None`` disables incomplete data (ablation).
+    betas : ndarray, shape (n_betas,)
+        Temperature schedule, ending at 1 (``[1.0]`` = no DAEM, ablation).
+    eps : float
+        Eigenvalue floor.
+    tol, min_iter, max_iter, iters_per_beta :
+        Per-temperature stopping rule.
+    idgmm_weight : float
+
+    Returns
+    -------
+    mix : Mixture
+    trace : DAEMTrace
+    """
+    trace = DAEMTrace()
+    for beta in betas:
+        n_it = 0
+        delta = np.inf
+        cap = iters_per_beta if iters_per_beta is not None else max_iter
+        while n_it < cap:
+            est = e_step(mix, X, float(beta), idg, idgmm_weight)
+            new = m_step(mix, X, est, idg, eps, idgmm_weight)
+            trace.log_likelihood.append(est.log_likelihood)
+            delta = change(mix, new)
+            mix = new
+            n_it += 1
+            if iters_per_beta is None and n_it >= min_iter and delta < tol:
+                break
+        trace.betas.append(float(beta))
+        trace.n_iter.append(n_it)
+        trace.final_change.append(delta)
+    return mix, trace
+
+
+def project_to_demos(mix: Mixture, initial: Mixture) -> Mixture:
+    """Optional post-DAEM projection (algorithm.md §11, change 2; *not in the paper*).
+
+    Keeps ``Sigma^TT`` and the regression ``B = Sigma^{RT} (Sigma^TT)^-1`` of every component and
+    resets the conditional covariance of the other dims ``R`` to the per-demo one:
+    ``Sigma^RR = Sigma0^RR + B Sigma^TT B^T``. Each demo's components conditioned on its own task
+    parameters then equal its per-demo GMM exactly.
+    """
+    t = mix.task_idx
+    D = mix.shape[3]
+    r = np.array([i for i in range(D) if i not in set(t.tolist())])
+    S = mix.covariances
+    S_tt = S[..., t[:, None], t]
+    S_rt = S[..., r[:, None], t]
+    L = cholesky(S_tt, "task covariance block")
+    Bm = np.swapaxes(chol_solve(L, np.swapaxes(S_rt, -1, -2)), -1, -2)
+    new = S.copy()
+    new[..., r[:, None], r] = initial.covariances[..., r[:, None], r] + Bm @ np.swapaxes(S_rt, -1, -2)
+    return Mixture(mix.log_phi, mix.log_pi, mix.means, new, mix.task_idx)
