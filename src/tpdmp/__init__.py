@@ -5,8 +5,10 @@ GMMs", Intelligent Service Robotics 11:61-78 (2018): DMPs whose forcing terms ar
 per-demonstration GMMs over (s, T, F), fitted by deterministic-annealing EM with incomplete data.
 """
 
-from . import dmp, gmm
+from . import dmp, gmm, mixture
 from .base import BaseTaskDMP, DMPState
+from .io import load, save
+from .model import PAPER_PROCEDURE, TPDMP
 
-__all__ = ["BaseTaskDMP", "DMPState", "dmp", "gmm"]
+__all__ = ["PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "DMPState", "dmp", "gmm", "load", "mixture", "save"]
 __version__ = "0.1.0"

@@ -51,6 +51,17 @@ from .validation import (
 
 PAPER_BETAS = tuple(np.round(np.linspace(0.1, 1.0, 10), 10).tolist())
 
+#: Keyword arguments of :class:`TPDMP` that follow the paper's procedure literally: K = 6,
+#: W = 15, EM to convergence at every temperature, time-segment initialization, no projection.
+PAPER_PROCEDURE: dict[str, Any] = {
+    "n_components": 6,
+    "n_input_components": 15,
+    "betas": PAPER_BETAS,
+    "iters_per_beta": None,
+    "init": "time",
+    "projection": False,
+}
+
 
 class TPDMP(BaseTaskDMP):
     r"""Task-parameterized DMP with a mixture of GMMs, DAEM and incomplete data (GMR1S).
