@@ -405,22 +405,26 @@ def step(
 def rollout_loop(
     F0: FloatArray, F1: FloatArray, start: FloatArray, goal: FloatArray, tau: float, dt: float,
     k: float = K_DEFAULT, d: float | None = None, alpha_s: float = ALPHA_S_DEFAULT,
-    gating: bool = False,
+    v0: FloatArray | None = None, s_init: float = 1.0, gating: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """Reference for :func:`rollout`: the same exact recurrence, one :func:`step` at a time.
 
-    Parameters and returns as :func:`rollout` (goal constant, start at rest).
+    Parameters and returns as :func:`rollout` (goal constant or held per interval).
     """
     disc = discretize(dt, tau, k, d, alpha_s)
-    m, n_dofs = np.shape(F0)
+    F0 = np.asarray(F0, dtype=float)
+    F1 = np.asarray(F1, dtype=float)
+    m, n_dofs = F0.shape
+    start = np.asarray(start, dtype=float)
+    goal_arr = np.broadcast_to(np.asarray(goal, dtype=float), (m, n_dofs))
     x = np.empty((m + 1, n_dofs))
     v = np.empty((m + 1, n_dofs))
     x[0] = start
-    v[0] = 0.0
-    s = 1.0
+    v[0] = 0.0 if v0 is None else np.asarray(v0, dtype=float)
+    s = float(s_init)
     for j in range(m):
         x[j + 1], v[j + 1], s = step(
-            x[j], v[j], s, F0[j], F1[j], start, goal, disc, k, gating
+            x[j], v[j], s, F0[j], F1[j], start, goal_arr[j], disc, k, gating
         )
     return x, v / tau
 
