@@ -216,9 +216,10 @@ def init_kmeans(
     """
     lead = X.shape[:-2]
     Xf = X.reshape((-1,) + X.shape[-2:])
-    rng = np.random.default_rng(random_state)
     resp = np.zeros(Xf.shape[:-1] + (n_components,))
     for b in range(Xf.shape[0]):
+        # a fresh generator per batch member: member b gets the same seeding as when fitted alone
+        rng = np.random.default_rng(random_state)
         lab = _kmeans_labels(Xf[b], n_components, rng, n_init)
         # order clusters by their first-coordinate mean (descending: time order when it is s)
         order = np.argsort([-Xf[b][lab == k, 0].mean() if np.any(lab == k) else 0.0
@@ -304,11 +305,16 @@ def fit_em(
         raise ValueError(f"init must be 'time' or 'kmeans', got {init!r}")
     trace: list[FloatArray] = []
     it = 0
+    # Batch members stop independently: a converged member keeps its parameters while the others
+    # iterate, so a batched fit equals fitting every member on its own.
+    active = np.ones(X.shape[:-2], dtype=bool)
     for it in range(1, max_iter + 1):  # noqa: B007
         log_resp, ll = e_step(X, w, m, c)
         trace.append(ll)
-        if it > min_iter and np.all(ll - trace[-2] < tol):
-            break
+        if it > min_iter:
+            active = active & ~(ll - trace[-2] < tol)
+            if not np.any(active):
+                break
         resp = np.exp(log_resp)
         nk = resp.sum(axis=-2)
         w_new, m_new, c_new = _moments(X, resp, eps)
@@ -318,7 +324,9 @@ def fit_em(
             c_new = np.where(dead[..., None, None], c, c_new)
             w_new = np.maximum(w_new, 1e-300)
             w_new /= w_new.sum(axis=-1, keepdims=True)
-        w, m, c = w_new, m_new, c_new
+        w = np.where(active[..., None], w_new, w)
+        m = np.where(active[..., None, None], m_new, m)
+        c = np.where(active[..., None, None, None], c_new, c)
     return EMResult(w, m, c, trace, it)
 
 
