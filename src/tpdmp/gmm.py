@@ -277,7 +277,8 @@ def fit_em(
     """EM for full-covariance GMMs, vectorized over leading batch dimensions (paper Sect. 2.2).
 
     Stops when every batch member's mean log-likelihood gain is below ``tol`` (after
-    ``min_iter`` and at most ``max_iter`` iterations, algorithm.md §2.1).
+    ``min_iter`` and at most ``max_iter`` iterations, algorithm.md §2.1). A member that has
+    converged is frozen while the others iterate, so a batched fit equals separate fits.
 
     Parameters
     ----------
