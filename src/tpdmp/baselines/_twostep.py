@@ -1,0 +1,214 @@
+r"""Common machinery of the two-step ("2S") DMP baselines (algorithm.md §6.1).
+
+Step 1 fits, for every demonstration ``o`` and DOF ``j``, the weights ``omega_{o,j}`` of a
+normalized-RBF forcing term (paper Sect. 6.1; algorithm.md §1.1, §6.1)::
+
+    F_j(s) = Phi(s)^T omega_j,   Phi_i(s) = psi_i(s) / sum_l psi_l(s),
+    psi_i(s) = exp(-h_i (s - c_i)^2)
+
+with centres equally spaced in time, ``c_i = exp(-alpha_s (i-1)/(K_bf-1))``, widths
+``h_i = 4 ln 2 / (c_i - c_{i+1})^2`` (neighbours cross at 0.5, ``h_K = h_{K-1}``), and weights
+minimizing ``J = sum_t (F_tar(s_t) - Phi(s_t)^T omega)^2`` by least squares with the tiny ridge
+``1e-8 tr(Phi^T Phi) / K_bf``. The per-demo parameter vector is
+``theta_o = (omega_{o,1}, ..., omega_{o,n_dofs}[, g_o])``; the goals ``g_o`` are appended when
+``predict_goal=True`` (striking task, paper Sect. 6.2.2: "goal positions predicted in the first
+step along with the DMP parameters").
+
+Step 2 learns a regressor ``T -> theta`` (subclasses: LWR, GP, linear). Reproduction runs the DMP
+of :class:`tpdmp.base.BaseTaskDMP` with ``F(s, T) = Phi(s)^T omega(T)`` and, with
+``predict_goal``, the goal ``g(T)``. When ``T`` changes during execution, ``theta`` is
+recomputed immediately (algorithm.md §6.2, §7.2); the DMP state stays continuous.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .. import dmp
+from ..base import BaseTaskDMP
+from ..validation import FloatArray, as_finite_array, check_int
+
+WEIGHT_FITS = ("ls", "lwr")
+
+
+def fit_demo_weights(
+    s: FloatArray, forcing: FloatArray, centers: FloatArray, widths: FloatArray,
+    method: str = "ls", ridge: float = 1e-8,
+) -> FloatArray:
+    """Step 1: RBF weights of every demonstration and DOF (algorithm.md §6.1).
+
+    Parameters
+    ----------
+    s : ndarray, shape (n_steps,)
+        Phase at the samples (shared by all demos).
+    forcing : ndarray, shape (n_demos, n_steps, n_dofs)
+        Forcing targets ``F_tar``.
+    centers, widths : ndarray, shape (n_basis,)
+        From :func:`tpdmp.dmp.rbf_centers_widths`.
+    method : {'ls', 'lwr'}
+        ``'ls'``: global least squares on ``J`` with a tiny ridge (default, the paper's ``J``);
+        ``'lwr'``: per-kernel locally weighted means ``omega_i = sum_t psi_i F / sum_t psi_i``
+        (the paper's "weighted least squares" wording).
+    ridge : float
+        Relative ridge of the least-squares fit.
+
+    Returns
+    -------
+    weights : ndarray, shape (n_demos, n_dofs, n_basis)
+    """
+    if method not in WEIGHT_FITS:
+        raise ValueError(f"weight_fit must be one of {WEIGHT_FITS}, got {method!r}")
+    M, n, n_dofs = forcing.shape
+    Fm = np.moveaxis(forcing, 1, 0).reshape(n, M * n_dofs)  # (n, M * n_dofs)
+    if method == "ls":
+        Phi = dmp.rbf_features(s, centers, widths)
+        W = dmp.fit_rbf_weights(Phi, Fm, ridge)  # (n_basis, M * n_dofs)
+    else:
+        psi = np.exp(-widths * (s[:, None] - centers) ** 2)  # (n, n_basis)
+        W = (psi.T @ Fm) / np.maximum(psi.sum(axis=0), 1e-300)[:, None]
+    return np.moveaxis(W.reshape(-1, M, n_dofs), 0, -1)
+
+
+class TwoStepDMP(BaseTaskDMP):
+    """Base class of the two-step baselines: per-demo RBF weights, then a regressor ``T -> theta``.
+
+    Subclasses implement ``_fit_regressor(T, Theta)`` and ``_predict_theta(T) -> Theta`` with
+    ``T`` of shape (n, n_task_dims) and ``Theta`` of shape (n, n_params); ``output_groups_``
+    lists the column slices of ``Theta`` belonging to one DOF's weights (and, last, the goals),
+    for regressors that share hyper-parameters within a group.
+
+    Parameters
+    ----------
+    n_basis : int
+        RBF basis functions per DOF (``K_bf``: 10 obstacle, 60 sweeping, 100 striking).
+    predict_goal : bool
+        Append the demo goals to ``theta`` and predict the goal from ``T`` (striking task).
+    weight_fit : {'ls', 'lwr'}
+        Step-1 weight estimator, see :func:`fit_demo_weights`.
+    alpha_s, k, d, gating :
+        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+
+    Attributes
+    ----------
+    centers_, widths_ : ndarray, shape (n_basis,)
+        RBF centres and widths in phase.
+    demo_weights_ : ndarray, shape (n_demos, n_dofs, n_basis)
+        Step-1 weights ``omega_o``.
+    demo_params_ : ndarray, shape (n_demos, n_params)
+        ``theta_o``: flattened weights (DOF-major) and, with ``predict_goal``, the goals.
+    """
+
+    def __init__(
+        self, n_basis: int = 10, predict_goal: bool = False, weight_fit: str = "ls",
+        alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
+        d: float | None = None, gating: bool = False,
+    ) -> None:
+        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating)
+        self.n_basis = n_basis
+        self.predict_goal = predict_goal
+        self.weight_fit = weight_fit
+
+    # -- fitting ----------------------------------------------------------------------------------
+    def _fit_forcing(self) -> None:
+        n_basis = check_int(self.n_basis, "n_basis", minimum=2)
+        if self.weight_fit not in WEIGHT_FITS:
+            raise ValueError(f"weight_fit must be one of {WEIGHT_FITS}, got {self.weight_fit!r}")
+        self._check_hyperparameters()
+        self.centers_, self.widths_ = dmp.rbf_centers_widths(n_basis, self.alpha_s)
+        W = fit_demo_weights(self.s_, self.forcing_targets_, self.centers_, self.widths_,
+                             self.weight_fit)
+        self.demo_weights_ = W
+        M, n_dofs = W.shape[0], W.shape[1]
+        parts = [W.reshape(M, n_dofs * n_basis)]
+        groups = [slice(j * n_basis, (j + 1) * n_basis) for j in range(n_dofs)]
+        if self.predict_goal:
+            parts.append(self.goals_)
+            groups.append(slice(n_dofs * n_basis, n_dofs * (n_basis + 1)))
+        self.demo_params_ = np.hstack(parts)
+        self.output_groups_ = groups
+        self.learns_goal_ = bool(self.predict_goal)
+        self._cache: tuple[bytes, FloatArray] | None = None
+        self._fit_regressor(self.task_params_, self.demo_params_)
+
+    def _check_hyperparameters(self) -> None:
+        """Validate subclass hyper-parameters (called at the start of ``fit``)."""
+
+    def _fit_regressor(self, T: FloatArray, Theta: FloatArray) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def _predict_theta(self, T: FloatArray) -> FloatArray:  # pragma: no cover
+        raise NotImplementedError
+
+    # -- step 2 evaluation ------------------------------------------------------------------------
+    def _theta_one(self, T: FloatArray) -> FloatArray:
+        """``theta`` for one task vector, cached for the last one seen (cheap online ``step``)."""
+        key = np.ascontiguousarray(T, dtype=float).tobytes()
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1]
+        theta = self._predict_theta(np.asarray(T, dtype=float)[None, :])[0]
+        self._cache = (key, theta)
+        return theta
+
+    def _theta_rows(self, T: FloatArray) -> tuple[FloatArray, np.ndarray]:
+        """``theta`` of the unique rows of ``T`` (n, n_task_dims) and each row's index into them."""
+        if np.all(T == T[:1]):
+            return self._theta_one(T[0])[None, :], np.zeros(T.shape[0], dtype=int)
+        uniq, inv = np.unique(T, axis=0, return_inverse=True)
+        return self._predict_theta(uniq), np.asarray(inv).reshape(-1)
+
+    def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
+        theta, inv = self._theta_rows(T)
+        n_dofs, B = self.n_dofs_, self.centers_.shape[0]
+        W = theta[:, : n_dofs * B].reshape(-1, n_dofs, B)
+        Phi = dmp.rbf_features(s, self.centers_, self.widths_)  # (n, B)
+        if W.shape[0] == 1:
+            return Phi @ W[0].T
+        return np.einsum("nb,ndb->nd", Phi, W[inv])
+
+    def _predict_goal(self, T: FloatArray) -> FloatArray:
+        if not self.learns_goal_:
+            return super()._predict_goal(T)
+        theta, inv = self._theta_rows(T)
+        return theta[inv, -self.n_dofs_ :]
+
+    # -- public accessors -------------------------------------------------------------------------
+    def predict_params(self, task_params: Any) -> FloatArray:
+        """Step-2 prediction of the parameter vector ``theta(T)``.
+
+        Parameters
+        ----------
+        task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
+
+        Returns
+        -------
+        theta : ndarray, shape (n, n_params)
+            Flattened weights (DOF-major, ``n_dofs * n_basis``) and, with ``predict_goal``,
+            the ``n_dofs`` goals.
+        """
+        self._check_fitted()
+        T = self._query_rows(task_params)
+        return self._predict_theta(T)
+
+    def predict_weights(self, task_params: Any) -> FloatArray:
+        """Predicted RBF weights ``omega(T)``.
+
+        Parameters
+        ----------
+        task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
+
+        Returns
+        -------
+        weights : ndarray, shape (n, n_dofs, n_basis)
+        """
+        theta = self.predict_params(task_params)
+        B = self.centers_.shape[0]
+        return theta[:, : self.n_dofs_ * B].reshape(-1, self.n_dofs_, B)
+
+    def _query_rows(self, task_params: Any) -> FloatArray:
+        if callable(task_params):
+            raise ValueError("task_params must be an array here, not a callable")
+        arr = as_finite_array(task_params, "task_params", ndim=(0, 1, 2))
+        n = arr.shape[0] if arr.ndim == 2 else 1
+        return np.ascontiguousarray(self._task_matrix(arr, n))

@@ -1,0 +1,232 @@
+r"""GPR1S: one-step DMP whose forcing term is a GP over ``(s, T)`` (Stulp et al. 2013).
+
+Pervez & Lee (2018) Sect. 6 (the GPR1S baseline), specified in algorithm.md §6.4.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from .. import dmp
+from ..base import BaseTaskDMP, DMPState, TaskInput
+from ..validation import FloatArray, check_int, check_query_task
+from .gpr2s import (
+    GPHyperparameters,
+    GPPosterior,
+    _import_sklearn,
+    check_nu,
+    fit_gp_hyperparameters,
+    matern,
+)
+
+
+def even_subsample(n: int, m: int) -> np.ndarray:
+    """Indices of at most ``m`` points spread evenly over ``range(n)`` (all if ``n <= m``).
+
+    Parameters
+    ----------
+    n : int
+        Number of points.
+    m : int
+        Maximum number to keep.
+
+    Returns
+    -------
+    idx : ndarray of int, shape (min(n, m),) at most
+    """
+    if n <= m:
+        return np.arange(n)
+    return np.unique(np.round(np.linspace(0, n - 1, m)).astype(int))
+
+
+class GPR1S(BaseTaskDMP):
+    r"""One-step DMP with a zero-mean GP forcing term ``F_j(s, T)`` per DOF (algorithm.md §6.4).
+
+    Training data of DOF ``j``: all ``N = M n`` complete points ``x_i = (s_t, T_o)`` with targets
+    ``F_tar,o,j(s_t)``. Kernel (isotropic over the *raw* concatenated input, one length scale
+    for ``s`` and ``T`` alike, as in the paper; ``s`` spans ~1 and ``T`` far less, which is part of
+    why GPR1S extrapolates poorly)::
+
+        k(x, x') = sigma_f^2 (1 + sqrt3 r / ell) exp(-sqrt3 r / ell) + sigma_n^2 [x = x'],
+        r = |x - x'|                                                   (Matern nu = 3/2)
+
+    ``(ell, sigma_f, sigma_n)`` by type-II maximum likelihood (scikit-learn, L-BFGS-B with
+    restarts) on at most ``max_fit_points`` evenly subsampled points, with
+    ``ell in [1e-2 min_d range_d, 1e2 max_d range_d]`` over the input columns and
+    ``sigma_n >= 1e-6 std(F)``; then the GP is conditioned on all ``N`` points,
+    ``alpha = (K + sigma_n^2 I)^{-1} y``, and the forcing term is the posterior mean
+    ``F(x*) = k(x*, X) alpha`` (cheap enough for the online ``step``).
+
+    With ``predict_goal`` (striking task, paper Sect. 6.2.2) a separate GP per DOF maps
+    ``(s, T)`` to the (constant-per-demo) goal and is evaluated at every step: the goal is
+    time-varying, held on each sample interval at its value at the interval's start.
+
+    Parameters
+    ----------
+    nu : float
+        Matern smoothness, one of 0.5, 1.5, 2.5, inf (ours: 1.5).
+    max_fit_points : int
+        Maximum number of points for the hyper-parameter fit.
+    n_restarts : int
+        Optimizer restarts (default 1: each ML-II evaluation costs O(n^3) for up to 1000
+        points; on the obstacle task 0 and 5 restarts reached the same optimum).
+    random_state : int
+        Seed of the restarts.
+    standardize_inputs : bool
+        Variant beyond the paper (clearly not the literal baseline): z-score ``s`` and each task
+        dimension before the isotropic kernel.
+    predict_goal : bool
+        Learn the time-varying goal GP.
+    alpha_s, k, d, gating :
+        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+
+    Attributes
+    ----------
+    gps_ : list of GPPosterior
+        Forcing-term GP of each DOF (inputs in the possibly standardized space).
+    goal_gps_ : list of GPPosterior
+        Goal GP of each DOF (empty without ``predict_goal``).
+    hyperparameters_ : list of GPHyperparameters
+        Forcing GPs' hyper-parameters, then the goal GPs'.
+    input_mean_, input_scale_ : ndarray, shape (1 + n_task_dims,)
+        Input standardization (zeros and ones for the literal baseline).
+    """
+
+    def __init__(
+        self, nu: float = 1.5, max_fit_points: int = 1000, n_restarts: int = 1,
+        random_state: int = 0, standardize_inputs: bool = False, predict_goal: bool = False,
+        alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
+        d: float | None = None, gating: bool = False,
+    ) -> None:
+        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating)
+        self.nu = nu
+        self.max_fit_points = max_fit_points
+        self.n_restarts = n_restarts
+        self.random_state = random_state
+        self.standardize_inputs = standardize_inputs
+        self.predict_goal = predict_goal
+
+    # -- fitting ----------------------------------------------------------------------------------
+    def _fit_forcing(self) -> None:
+        nu = check_nu(self.nu)
+        m = check_int(self.max_fit_points, "max_fit_points", minimum=2)
+        check_int(self.n_restarts, "n_restarts", minimum=0)
+        check_int(self.random_state, "random_state", minimum=0)
+        _import_sklearn()
+        M, n = self.n_demos_, self.n_steps_
+        X = np.column_stack([np.tile(self.s_, M), np.repeat(self.task_params_, n, axis=0)])
+        if self.standardize_inputs:
+            self.input_mean_ = X.mean(axis=0)
+            self.input_scale_ = X.std(axis=0)
+        else:
+            self.input_mean_ = np.zeros(X.shape[1])
+            self.input_scale_ = np.ones(X.shape[1])
+        Xs = (X - self.input_mean_) / self.input_scale_
+        span = np.ptp(Xs, axis=0)
+        bounds = (1e-2 * float(span.min()), 1e2 * float(span.max()))
+        idx = even_subsample(X.shape[0], m)
+        self.fit_indices_ = idx
+
+        def fit_one(y: FloatArray) -> GPPosterior:
+            hyper = fit_gp_hyperparameters(Xs[idx], y[idx, None], nu, bounds,
+                                           self.n_restarts, self.random_state)
+            return GPPosterior.fit(Xs, y[:, None], hyper)
+
+        self.gps_ = [fit_one(self.forcing_targets_[:, :, j].ravel())
+                     for j in range(self.n_dofs_)]
+        self.goal_gps_: list[GPPosterior] = []
+        if self.predict_goal:
+            self.goal_gps_ = [fit_one(np.repeat(self.goals_[:, j], n))
+                              for j in range(self.n_dofs_)]
+        self.hyperparameters_: list[GPHyperparameters] = [
+            gp.hyper for gp in self.gps_ + self.goal_gps_
+        ]
+        self.learns_goal_ = bool(self.predict_goal)
+
+    # -- prediction -------------------------------------------------------------------------------
+    def _eval(self, gps: list[GPPosterior], s: FloatArray, T: FloatArray) -> FloatArray:
+        Xq = (np.column_stack([s, T]) - self.input_mean_) / self.input_scale_
+        D = cdist(Xq, gps[0].X)  # all GPs share the training inputs
+        out = np.empty((Xq.shape[0], len(gps)))
+        for j, gp in enumerate(gps):
+            h = gp.hyper
+            out[:, j] = (h.signal_var * matern(D / h.length_scale, h.nu)) @ gp.alpha[:, 0]
+        return out
+
+    def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
+        return self._eval(self.gps_, s, T)
+
+    def goal_at(self, s: Any, task_params: Any) -> FloatArray:
+        """Time-varying goal ``g(s, T)`` of the goal GPs (``predict_goal=True`` only).
+
+        Parameters
+        ----------
+        s : array_like, shape (n,)
+        task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
+
+        Returns
+        -------
+        goal : ndarray, shape (n, n_dofs)
+        """
+        self._check_fitted()
+        if not self.learns_goal_:
+            raise ValueError("goal_at needs a model fitted with predict_goal=True")
+        sv = np.atleast_1d(np.asarray(s, dtype=float))
+        if sv.ndim != 1 or not np.all(np.isfinite(sv)):
+            raise ValueError("s must be a finite 1-D array")
+        return self._eval(self.goal_gps_, sv, self._task_matrix(task_params, sv.shape[0]))
+
+    def _predict_goal(self, T: FloatArray) -> FloatArray:
+        if not self.learns_goal_:
+            return super()._predict_goal(T)
+        # the goal at the end of the demonstrated phase range
+        return self._eval(self.goal_gps_, np.full(T.shape[0], self.s_[-1]), T)
+
+    # -- generation with a time-varying goal ------------------------------------------------------
+    def generate(
+        self, task_params: TaskInput, start: Any = None, goal: Any = None,
+        duration: Any = None, n_steps: Any = None, return_velocities: bool = False,
+    ) -> tuple[FloatArray, ...]:
+        """Generate a trajectory; see :meth:`tpdmp.base.BaseTaskDMP.generate`.
+
+        With ``predict_goal`` and no given ``goal`` the goal GP is evaluated on every sample
+        interval at ``(s_j, T_j)`` (time-varying goal, algorithm.md §6.4).
+
+        Returns
+        -------
+        times : ndarray, shape (n_steps,)
+        positions : ndarray, shape (n_steps, n_dofs)
+        velocities : ndarray, shape (n_steps, n_dofs), if ``return_velocities``
+        """
+        self._check_fitted()
+        if not self.learns_goal_ or goal is not None:
+            return super().generate(task_params, start, goal, duration, n_steps,
+                                    return_velocities)
+        x0, _, tau, n = self._resolve(start, goal, duration, n_steps)
+        dt, t = dmp.check_times_grid(tau, n)
+        Ti = self._task_sequence(task_params, t)[:-1]
+        s = dmp.phase(t, tau, self.alpha_s)
+        F01 = self._predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
+        goals = self._eval(self.goal_gps_, s[:-1], Ti)
+        x, xd = dmp.rollout(F01[: n - 1], F01[n - 1 :], x0, goals, tau, dt, self.k, self.d_,
+                            self.alpha_s, gating=self.gating)
+        return (t, x, xd) if return_velocities else (t, x)
+
+    def step(self, state: DMPState, task_params: Any) -> DMPState:
+        """Advance one control period; see :meth:`tpdmp.base.BaseTaskDMP.step`.
+
+        With a learned goal it is ``g(s_j, T)`` at the current phase.
+        """
+        if state.fixed_goal:
+            return super().step(state, task_params)
+        T = check_query_task(task_params, self.n_task_dims_)
+        disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
+        F = self._predict_forcing(np.array([state.s, state.s * disc.decay]), np.vstack([T, T]))
+        goal = self._eval(self.goal_gps_, np.array([state.s]), T[None])[0]
+        x, v, s = dmp.step(state.x, state.xd * state.duration, state.s, F[0], F[1],
+                           state.start, goal, disc, self.k, self.gating)
+        return state._replace(index=state.index + 1, t=state.t + state.dt, s=s, x=x,
+                              xd=v / state.duration, goal=goal)

@@ -1,0 +1,261 @@
+r"""GPR2S: two-step DMP with Gaussian-process regression ``T -> theta`` (Forte et al. 2012).
+
+Pervez & Lee (2018) Sect. 6.1 ("as in [27], GPR is used with the covariance function of the
+Matern form, with isotropic distance measure and hyperparameters optimization"), specified in
+algorithm.md §6.3. This module also holds the small GP kernels shared with :mod:`.gpr1s`:
+hyper-parameters come from scikit-learn's type-II maximum likelihood; prediction is our own
+``k(x*, X) @ alpha`` with the fitted kernel (fast, and usable in the online ``step``).
+
+scikit-learn is an optional dependency (``pip install tpdmp[baselines]``), imported only in
+``fit``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+from scipy.spatial.distance import cdist
+
+from .. import dmp
+from ..validation import FloatArray, check_int
+from ._twostep import TwoStepDMP
+
+#: Matern smoothness values with a closed form (``inf`` is the squared-exponential kernel).
+MATERN_NUS = (0.5, 1.5, 2.5, float("inf"))
+#: diagonal jitter added to every kernel matrix (scikit-learn's ``alpha`` default)
+GP_JITTER = 1e-10
+
+
+def _import_sklearn() -> Any:
+    try:
+        from sklearn.gaussian_process import GaussianProcessRegressor, kernels
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "the GP baselines need scikit-learn: pip install tpdmp[baselines]"
+        ) from exc
+    return GaussianProcessRegressor, kernels
+
+
+def check_nu(nu: Any) -> float:
+    """Validate the Matern smoothness ``nu`` (one of :data:`MATERN_NUS`)."""
+    try:
+        v = float(nu)
+    except (TypeError, ValueError):
+        raise ValueError(f"nu must be one of {MATERN_NUS}, got {nu!r}") from None
+    if v not in MATERN_NUS:
+        raise ValueError(f"nu must be one of {MATERN_NUS}, got {nu!r}")
+    return v
+
+
+def matern(r: FloatArray, nu: float) -> FloatArray:
+    r"""Unit-variance Matern correlation of scaled distances ``r = |x - x'| / ell``.
+
+    ``nu = 1/2: exp(-r)``; ``3/2: (1 + sqrt3 r) exp(-sqrt3 r)`` (GPML ``covMaterniso``, d=3);
+    ``5/2: (1 + sqrt5 r + 5 r^2 / 3) exp(-sqrt5 r)``; ``inf: exp(-r^2 / 2)``.
+
+    Parameters
+    ----------
+    r : ndarray, any shape
+    nu : float
+
+    Returns
+    -------
+    k : ndarray, shape like ``r``
+    """
+    if nu == 0.5:
+        return np.exp(-r)
+    if nu == 1.5:
+        a = np.sqrt(3.0) * r
+        return (1.0 + a) * np.exp(-a)
+    if nu == 2.5:
+        a = np.sqrt(5.0) * r
+        return (1.0 + a + a**2 / 3.0) * np.exp(-a)
+    if np.isinf(nu):
+        return np.exp(-0.5 * r**2)
+    raise ValueError(f"nu must be one of {MATERN_NUS}, got {nu!r}")
+
+
+@dataclass(frozen=True)
+class GPHyperparameters:
+    """ML-II hyper-parameters of ``k = sigma_f^2 Matern_nu(r / ell) + sigma_n^2 delta``.
+
+    ``at_bounds`` names the hyper-parameters that ended within 1 % (in log space: 0.01) of a
+    bound, e.g. ``'length_scale:upper'``.
+    """
+
+    signal_var: float
+    length_scale: float
+    noise_var: float
+    nu: float
+    log_marginal_likelihood: float
+    at_bounds: tuple[str, ...] = field(default_factory=tuple)
+
+
+def fit_gp_hyperparameters(
+    X: FloatArray, Y: FloatArray, nu: float, length_scale_bounds: tuple[float, float],
+    n_restarts: int = 5, random_state: int = 0,
+) -> GPHyperparameters:
+    r"""Type-II maximum likelihood for a zero-mean isotropic Matern GP with white noise.
+
+    Kernel ``ConstantKernel * Matern(nu, isotropic) + WhiteKernel``; for a 2-D ``Y`` the log
+    marginal likelihoods of the outputs are summed, i.e. the hyper-parameters are shared across
+    the outputs (algorithm.md §6.3). Bounds: length scale as given; ``sigma_f^2`` within
+    ``[1e-5, 1e5]`` times the second moment of ``Y`` about the prior mean 0;
+    ``sigma_n >= 1e-6 std(Y)`` (and ``sigma_n^2 <= 10`` times that second moment).
+    L-BFGS-B from the initial point and ``n_restarts`` random restarts.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, n_inputs)
+    Y : ndarray, shape (n, n_outputs)
+    nu : float
+        Matern smoothness.
+    length_scale_bounds : (float, float)
+    n_restarts : int
+    random_state : int
+
+    Returns
+    -------
+    GPHyperparameters
+    """
+    GPR, kernels = _import_sklearn()
+    m2 = float(np.mean(Y**2))
+    scale2 = m2 if m2 > 0 else 1.0
+    sd = float(np.std(Y))
+    sd = sd if sd > 0 else np.sqrt(scale2)
+    lo, hi = float(length_scale_bounds[0]), float(length_scale_bounds[1])
+    noise_lo = (1e-6 * sd) ** 2
+    noise_hi = 10.0 * scale2
+    kernel = (
+        kernels.ConstantKernel(scale2, (1e-5 * scale2, 1e5 * scale2))
+        * kernels.Matern(length_scale=float(np.sqrt(lo * hi)), length_scale_bounds=(lo, hi),
+                         nu=nu)
+        + kernels.WhiteKernel(max(1e-4 * scale2, noise_lo), (noise_lo, noise_hi))
+    )
+    gp = GPR(kernel=kernel, alpha=GP_JITTER, normalize_y=False,
+             n_restarts_optimizer=n_restarts, random_state=random_state, copy_X_train=False)
+    with warnings.catch_warnings():
+        # bound hits are reported in ``at_bounds`` instead of a ConvergenceWarning
+        warnings.simplefilter("ignore")
+        gp.fit(X, Y)
+    k = gp.kernel_
+    names = ("signal_var", "length_scale", "noise_var")
+    at_bounds = []
+    for name, hp, theta in zip(names, k.hyperparameters, k.theta, strict=True):
+        blo, bhi = np.log(hp.bounds[0])
+        if theta - blo < 1e-2:
+            at_bounds.append(f"{name}:lower")
+        elif bhi - theta < 1e-2:
+            at_bounds.append(f"{name}:upper")
+    return GPHyperparameters(
+        signal_var=float(k.k1.k1.constant_value), length_scale=float(k.k1.k2.length_scale),
+        noise_var=float(k.k2.noise_level), nu=nu,
+        log_marginal_likelihood=float(gp.log_marginal_likelihood_value_),
+        at_bounds=tuple(at_bounds),
+    )
+
+
+@dataclass(frozen=True)
+class GPPosterior:
+    """Posterior mean of a zero-mean GP: ``m(x*) = sigma_f^2 Matern(|x* - X| / ell) @ alpha``.
+
+    ``alpha = (K + (sigma_n^2 + jitter) I)^{-1} Y`` is precomputed (Cholesky).
+    """
+
+    X: FloatArray  # (n, n_inputs)
+    alpha: FloatArray  # (n, n_outputs)
+    hyper: GPHyperparameters
+
+    @classmethod
+    def fit(cls, X: FloatArray, Y: FloatArray, hyper: GPHyperparameters) -> GPPosterior:
+        """Condition on data ``X`` (n, n_inputs), ``Y`` (n, n_outputs)."""
+        K = hyper.signal_var * matern(cdist(X, X) / hyper.length_scale, hyper.nu)
+        K[np.diag_indices_from(K)] += hyper.noise_var + GP_JITTER
+        alpha = cho_solve(cho_factor(K, lower=True), Y)
+        return cls(np.array(X, dtype=float), alpha, hyper)
+
+    def predict(self, Xq: FloatArray) -> FloatArray:
+        """Posterior mean at ``Xq`` (m, n_inputs) -> (m, n_outputs)."""
+        Ks = self.hyper.signal_var * matern(cdist(Xq, self.X) / self.hyper.length_scale,
+                                            self.hyper.nu)
+        return Ks @ self.alpha
+
+
+class GPR2S(TwoStepDMP):
+    r"""Two-step DMP: RBF weights per demo, then zero-mean GPs ``T -> theta`` (algorithm.md §6.3).
+
+    Step 1 (algorithm.md §6.1): per-demo weights ``theta_o``. Step 2: for each DOF ``j`` one GP
+    with the ``n_basis`` weights ``omega_j`` as outputs (and, with ``predict_goal``, one more GP
+    for the goals), kernel::
+
+        k(T, T') = sigma_f^2 (1 + sqrt3 r / ell) exp(-sqrt3 r / ell) + sigma_n^2 [T = T'],
+        r = |T - T'|                                          (Matern nu = 3/2, isotropic)
+
+    zero prior mean (the GPML default, so far from the data the weights revert to 0 and the
+    DMP to its spring-damper part), hyper-parameters ``(ell, sigma_f, sigma_n)`` by type-II
+    maximum likelihood shared across the outputs of one GP (summed log marginal likelihood; with
+    two demos per-output ML-II is degenerate), ``ell in [1e-2, 1e2] * range(T)`` (``range`` is
+    the largest per-dimension span), ``sigma_n >= 1e-6 std``, L-BFGS-B with ``n_restarts``
+    restarts. Prediction is the posterior mean.
+
+    Parameters
+    ----------
+    n_basis : int
+        RBF basis functions per DOF.
+    nu : float
+        Matern smoothness, one of 0.5, 1.5, 2.5, inf (paper: unspecified; ours 1.5).
+    n_restarts : int
+        Optimizer restarts.
+    random_state : int
+        Seed of the restarts.
+    predict_goal : bool
+        Also regress the goals (their own GP and hyper-parameters).
+    weight_fit : {'ls', 'lwr'}
+        Step-1 weight estimator.
+    alpha_s, k, d, gating :
+        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+
+    Attributes
+    ----------
+    gps_ : list of GPPosterior
+        One per DOF (outputs ``n_basis``), then the goal GP (outputs ``n_dofs``).
+    hyperparameters_ : list of GPHyperparameters
+        The fitted hyper-parameters of each GP (see ``at_bounds`` for bound hits).
+    """
+
+    def __init__(
+        self, n_basis: int = 10, nu: float = 1.5, n_restarts: int = 5, random_state: int = 0,
+        predict_goal: bool = False, weight_fit: str = "ls",
+        alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
+        d: float | None = None, gating: bool = False,
+    ) -> None:
+        super().__init__(n_basis=n_basis, predict_goal=predict_goal, weight_fit=weight_fit,
+                         alpha_s=alpha_s, k=k, d=d, gating=gating)
+        self.nu = nu
+        self.n_restarts = n_restarts
+        self.random_state = random_state
+
+    def _check_hyperparameters(self) -> None:
+        check_nu(self.nu)
+        check_int(self.n_restarts, "n_restarts", minimum=0)
+        check_int(self.random_state, "random_state", minimum=0)
+        _import_sklearn()
+
+    def _fit_regressor(self, T: FloatArray, Theta: FloatArray) -> None:
+        span = float(np.max(np.ptp(T, axis=0)))
+        nu = check_nu(self.nu)
+        self.gps_: list[GPPosterior] = []
+        self.hyperparameters_: list[GPHyperparameters] = []
+        for g in self.output_groups_:
+            Y = Theta[:, g]
+            hyper = fit_gp_hyperparameters(T, Y, nu, (1e-2 * span, 1e2 * span),
+                                           self.n_restarts, self.random_state)
+            self.gps_.append(GPPosterior.fit(T, Y, hyper))
+            self.hyperparameters_.append(hyper)
+
+    def _predict_theta(self, T: FloatArray) -> FloatArray:
+        return np.hstack([gp.predict(T) for gp in self.gps_])

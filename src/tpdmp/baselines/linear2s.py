@@ -1,0 +1,60 @@
+r"""Linear2S: two-step DMP whose parameters are affine in the task parameters.
+
+**Beyond the paper.** This baseline is not in Pervez & Lee (2018); it is the simplest
+two-step model and a useful reference: with two demos and one task dimension it is the line
+through both demos, i.e. what local *linear* LWR would reduce to (algorithm.md §6.2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import dmp
+from ..validation import FloatArray
+from ._twostep import TwoStepDMP
+
+
+class Linear2S(TwoStepDMP):
+    r"""Two-step DMP with ``theta(T) = b + B T`` fitted by least squares (beyond the paper).
+
+    Step 1 (algorithm.md §6.1): per-demo RBF weights (and goals) ``theta_o``. Step 2::
+
+        [b, B] = argmin sum_o || theta_o - b - B T_o ||^2
+
+    solved with :func:`numpy.linalg.lstsq` (the minimum-norm solution when there are fewer
+    demos than ``n_task_dims + 1``). With two demos and one task dimension the fit is the exact
+    line through both. Because the DMP rollout is linear in the forcing term, the reproduced
+    trajectory is then also affine in ``T`` (with start and goal fixed): it extrapolates
+    linearly.
+
+    Parameters
+    ----------
+    n_basis : int
+        RBF basis functions per DOF.
+    predict_goal : bool
+        Also regress the goals (affine in ``T``).
+    weight_fit : {'ls', 'lwr'}
+        Step-1 weight estimator.
+    alpha_s, k, d, gating :
+        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+
+    Attributes
+    ----------
+    coef_ : ndarray, shape (1 + n_task_dims, n_params)
+        Intercept row ``b`` then slopes ``B^T``.
+    """
+
+    def __init__(
+        self, n_basis: int = 10, predict_goal: bool = False, weight_fit: str = "ls",
+        alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
+        d: float | None = None, gating: bool = False,
+    ) -> None:
+        super().__init__(n_basis=n_basis, predict_goal=predict_goal, weight_fit=weight_fit,
+                         alpha_s=alpha_s, k=k, d=d, gating=gating)
+
+    def _fit_regressor(self, T: FloatArray, Theta: FloatArray) -> None:
+        X = np.hstack([np.ones((T.shape[0], 1)), T])
+        self.coef_ = np.linalg.lstsq(X, Theta, rcond=None)[0]
+
+    def _predict_theta(self, T: FloatArray) -> FloatArray:
+        return self.coef_[0] + T @ self.coef_[1:]

@@ -1,0 +1,546 @@
+r"""TP-GMM: task-parameterized GMM with time-driven GMR (Calinon 2016; PbDlib). Not a DMP.
+
+Baseline of Pervez & Lee (2018) Sect. 6 ("three frames of reference ... one at the starting
+point, one above the starting point with height equal to the desired height and one at the
+ending point"; 4 components), specified in algorithm.md §6.5.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .. import dmp, gmm
+from ..validation import (
+    FloatArray,
+    as_finite_array,
+    check_demos,
+    check_int,
+    check_positive,
+    check_query_task,
+    check_task_params,
+    check_vector,
+)
+
+FramesFn = Callable[[FloatArray, FloatArray, FloatArray], tuple[Any, Any]]
+
+
+def obstacle_frames(
+    task_params: FloatArray, start: FloatArray, goal: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The three frames of the obstacle task (paper Sect. 6.1; algorithm.md §6.5 and §8.22).
+
+    Start ``(0, x0, y0)``, above the start at the desired height ``(0, x0, y0 + T)``, and end
+    ``(0, xg, yg)``; all ``A_j = I``. The first entry of ``xi`` is time.
+
+    Parameters
+    ----------
+    task_params : ndarray, shape (1,)
+        Desired height ``T``.
+    start, goal : ndarray, shape (2,)
+        Planar start and goal ``(x, y)``.
+
+    Returns
+    -------
+    A : ndarray, shape (3, 3, 3)
+    b : ndarray, shape (3, 3)
+    """
+    T = np.atleast_1d(np.asarray(task_params, dtype=float))
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if T.shape != (1,):
+        raise ValueError(f"task_params must have 1 dimension for obstacle_frames, got {T.shape}")
+    if start.shape != (2,) or goal.shape != (2,):
+        raise ValueError(
+            f"obstacle_frames needs 2 DOFs (x, y), got start {start.shape}, goal {goal.shape}"
+        )
+    b = np.array([
+        [0.0, start[0], start[1]],
+        [0.0, start[0], start[1] + T[0]],
+        [0.0, goal[0], goal[1]],
+    ])
+    return np.broadcast_to(np.eye(3), (3, 3, 3)).copy(), b
+
+
+def product_of_gaussians(
+    means: FloatArray, covs: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    r"""Product of Gaussians over the first axis (precision form, Cholesky solves).
+
+    ``Sigma = (sum_j Sigma_j^{-1})^{-1}``, ``mu = Sigma sum_j Sigma_j^{-1} mu_j``.
+
+    Parameters
+    ----------
+    means : ndarray, shape (P, ..., D)
+    covs : ndarray, shape (P, ..., D, D)
+
+    Returns
+    -------
+    mean : ndarray, shape (..., D)
+    cov : ndarray, shape (..., D, D)
+    """
+    means = np.asarray(means, dtype=float)
+    covs = np.asarray(covs, dtype=float)
+    D = means.shape[-1]
+    eye = np.broadcast_to(np.eye(D), covs.shape)
+    L = gmm.cholesky(covs, "frame covariance")
+    prec = gmm.chol_solve(L, eye).sum(axis=0)  # sum_j Sigma_j^{-1}
+    info = gmm.chol_solve(L, means[..., None])[..., 0].sum(axis=0)  # sum_j Sigma_j^{-1} mu_j
+    Lp = gmm.cholesky(gmm.symmetrize(prec), "precision")
+    cov = gmm.symmetrize(gmm.chol_solve(Lp, np.broadcast_to(np.eye(D), prec.shape)))
+    mean = gmm.chol_solve(Lp, info[..., None])[..., 0]
+    return mean, cov
+
+
+def frame_gaussians(
+    means: FloatArray, covs: FloatArray, A: FloatArray, b: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Map per-frame components to the global frame: ``A_j mu + b_j``, ``A_j Sigma A_j^T``.
+
+    Parameters
+    ----------
+    means : ndarray, shape (P, K, D)
+    covs : ndarray, shape (P, K, D, D)
+    A : ndarray, shape (P, D, D)
+    b : ndarray, shape (P, D)
+
+    Returns
+    -------
+    means : ndarray, shape (P, K, D)
+    covs : ndarray, shape (P, K, D, D)
+    """
+    mu = np.einsum("pde,pke->pkd", A, means) + b[:, None, :]
+    S = np.einsum("pde,pkef,pgf->pkdg", A, covs, A)
+    return mu, gmm.symmetrize(S)
+
+
+class TPGMMState(NamedTuple):
+    """State of an online TP-GMM rollout (see :meth:`TPGMM.step`); fields as ``DMPState``.
+
+    Attributes
+    ----------
+    index : int
+        Sample index ``j``.
+    t : float
+        Time ``j * dt``.
+    x : ndarray, shape (n_dofs,)
+        Position (the GMR output at ``t``).
+    xd : ndarray, shape (n_dofs,)
+        Backward-difference velocity (zero at ``j = 0``).
+    start, goal : ndarray, shape (n_dofs,)
+        Start and goal used to place the frames.
+    duration, dt : float
+        Movement duration and control period.
+    """
+
+    index: int  # type: ignore[assignment]  # same field name as DMPState
+    t: float
+    x: FloatArray
+    xd: FloatArray
+    start: FloatArray
+    goal: FloatArray
+    duration: float
+    dt: float
+
+
+class TPGMM:
+    r"""Task-parameterized GMM with time-driven GMR (algorithm.md §6.5; Calinon 2016).
+
+    Data ``xi_t = (t, x_t)`` of every demo are seen from ``P`` frames ``{A_j, b_j}`` given by
+    ``frames(T_o, start_o, goal_o)``: ``X^(j)_t = A_j^{-1} (xi_t - b_j)``. EM fits one shared
+    mixing vector ``pi`` and per-frame Gaussians (in log space)::
+
+        gamma_{t,k} ∝ pi_k prod_j N(X^(j)_t; mu^(j)_k, Sigma^(j)_k)
+        pi_k = sum_t gamma_{t,k} / N,  mu^(j)_k = sum_t gamma X^(j)_t / sum_t gamma,
+        Sigma^(j)_k = weighted scatter, then the eigenvalue floor eps
+
+    initialized by equal time bins (PbDlib ``init_tensorGMM_timeBased``) and stopped after
+    ``min_iter``..``max_iter`` iterations when the mean log-likelihood gain is below ``tol``.
+    For new frames the components are the products of Gaussians
+
+        Sigma_k = (sum_j (A_j Sigma^(j)_k A_j^T)^{-1})^{-1},
+        mu_k = Sigma_k sum_j (A_j Sigma^(j)_k A_j^T)^{-1} (A_j mu^(j)_k + b_j)
+
+    and the trajectory is the GMR ``E[x | t]``. It is the output itself (no DMP), so it may not
+    start at the requested start and jumps when a frame moves during execution (§7.2).
+
+    Parameters
+    ----------
+    n_components : int
+        Components ``K`` (paper: 4 obstacle, 6 sweeping, 4 striking).
+    frames : callable
+        ``frames(task_params (n_task_dims,), start (n_dofs,), goal (n_dofs,)) -> (A, b)`` with
+        ``A`` of shape (P, D, D) and ``b`` of shape (P, D), ``D = 1 + n_dofs`` (time first);
+        default :func:`obstacle_frames`.
+    eps : float
+        Eigenvalue floor of every covariance.
+    tol : float
+        Tolerance on the mean log-likelihood gain.
+    min_iter, max_iter : int
+        EM iteration limits (PbDlib: 5 / 100).
+
+    Attributes
+    ----------
+    weights_ : ndarray, shape (K,)
+    means_ : ndarray, shape (P, K, D)
+        Per-frame means.
+    covariances_ : ndarray, shape (P, K, D, D)
+        Per-frame covariances.
+    log_likelihood_ : ndarray, shape (n_iter,)
+        Mean log-likelihood before each M-step.
+    """
+
+    def __init__(
+        self, n_components: int = 4, frames: FramesFn = obstacle_frames, eps: float = 1e-6,
+        tol: float = 1e-5, min_iter: int = 5, max_iter: int = 100,
+    ) -> None:
+        self.n_components = n_components
+        self.frames = frames
+        self.eps = eps
+        self.tol = tol
+        self.min_iter = min_iter
+        self.max_iter = max_iter
+
+    def get_params(self) -> dict[str, Any]:
+        """Constructor parameters (hyper-parameters) as a dict."""
+        return {n: getattr(self, n) for n in
+                ("n_components", "frames", "eps", "tol", "min_iter", "max_iter")}
+
+    # -- frames -----------------------------------------------------------------------------------
+    def _frames(
+        self, T: FloatArray, start: FloatArray, goal: FloatArray, D: int
+    ) -> tuple[FloatArray, FloatArray]:
+        try:
+            out = self.frames(T, start, goal)
+            A, b = out
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"frames(task_params, start, goal) failed: {exc}") from None
+        A = as_finite_array(A, "frames(...)[0] (A)", ndim=3)
+        b = as_finite_array(b, "frames(...)[1] (b)", ndim=2)
+        P = A.shape[0]
+        if A.shape != (P, D, D) or b.shape != (P, D):
+            raise ValueError(
+                f"frames must return A of shape (P, {D}, {D}) and b of shape (P, {D}), "
+                f"got {A.shape} and {b.shape}"
+            )
+        if np.any(np.abs(np.linalg.det(A)) < 1e-12):
+            raise ValueError("frames returned a singular A")
+        return A, b
+
+    # -- fitting ----------------------------------------------------------------------------------
+    def fit(self, demos: Any, task_params: Any, times: Any = None) -> TPGMM:
+        """Learn from demonstrations.
+
+        Parameters
+        ----------
+        demos : list of array_like, each shape (n_steps_o, n_dofs)
+            At least two demonstrations (resampled to a common duration and length).
+        task_params : array_like, shape (n_demos, n_task_dims)
+        times : list of array_like, each shape (n_steps_o,), optional
+            Time stamps; default each demo spans one second.
+
+        Returns
+        -------
+        self
+        """
+        K = check_int(self.n_components, "n_components")
+        eps = check_positive(self.eps, "eps")
+        tol = check_positive(self.tol, "tol", strict=False)
+        min_iter = check_int(self.min_iter, "min_iter", minimum=1)
+        max_iter = check_int(self.max_iter, "max_iter", minimum=min_iter)
+        if not callable(self.frames):
+            raise ValueError(f"frames must be a callable, got {self.frames!r}")
+        demo_list, time_list = check_demos(demos, times)
+        T = check_task_params(task_params, len(demo_list))
+        t, X, duration = dmp.resample_demos(demo_list, time_list)
+        M, n, n_dofs = X.shape
+        if K > n:
+            raise ValueError(f"n_components ({K}) exceeds the samples per demo ({n})")
+        D = 1 + n_dofs
+        self.n_demos_, self.n_steps_, self.n_dofs_ = M, n, n_dofs
+        self.n_task_dims_ = T.shape[1]
+        self.duration_, self.times_, self.positions_, self.task_params_ = duration, t, X, T
+        self.starts_, self.goals_ = X[:, 0].copy(), X[:, -1].copy()
+        self.start_, self.goal_ = self.starts_.mean(axis=0), self.goals_.mean(axis=0)
+        frames = [self._frames(T[o], self.starts_[o], self.goals_[o], D) for o in range(M)]
+        P = frames[0][0].shape[0]
+        if any(f[0].shape[0] != P for f in frames):
+            raise ValueError("frames must return the same number of frames for every demo")
+        self.n_frames_ = P
+        # data in every frame: Xf (P, N, D), demo-major
+        Xf = np.empty((P, M * n, D))
+        for o, (A, b) in enumerate(frames):
+            xi = np.column_stack([t, X[o]])  # (n, D)
+            for j in range(P):
+                Xf[j, o * n:(o + 1) * n] = np.linalg.solve(A[j], (xi - b[j]).T).T
+        self.frame_data_ = Xf
+        w, mu, S, trace = fit_tpgmm_em(Xf, np.tile(t, M), K, eps, tol, min_iter, max_iter)
+        self.weights_, self.means_, self.covariances_ = w, mu, S
+        self.log_likelihood_ = np.array(trace)
+        self.n_iter_ = len(trace)
+        self._cache: tuple[bytes, gmm.ConditionalTerms] | None = None
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "weights_"):
+            raise ValueError(f"this {type(self).__name__} is not fitted; call fit() first")
+
+    # -- reproduction -----------------------------------------------------------------------------
+    def gmm_for(self, task_params: Any, start: Any = None, goal: Any = None) -> gmm.GMM:
+        """The global GMM over ``(t, x)`` for new task parameters (product over frames).
+
+        Parameters
+        ----------
+        task_params : array_like, shape (n_task_dims,)
+        start, goal : array_like, shape (n_dofs,), optional
+            Default: the mean demonstrated start / goal.
+
+        Returns
+        -------
+        GMM
+            ``n_components`` Gaussians over ``D = 1 + n_dofs`` dims (time first).
+        """
+        self._check_fitted()
+        T = check_query_task(task_params, self.n_task_dims_)
+        x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
+        g = self.goal_ if goal is None else check_vector(goal, self.n_dofs_, "goal")
+        mu, S = self._product(T, x0, g)
+        return gmm.GMM(self.weights_, mu, S)
+
+    def _product(
+        self, T: FloatArray, start: FloatArray, goal: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        A, b = self._frames(T, start, goal, 1 + self.n_dofs_)
+        if A.shape[0] != self.n_frames_:
+            raise ValueError(
+                f"frames returned {A.shape[0]} frames, the model was fitted with {self.n_frames_}"
+            )
+        mu, S = frame_gaussians(self.means_, self.covariances_, A, b)
+        return product_of_gaussians(mu, S)
+
+    def _terms(self, T: FloatArray, start: FloatArray, goal: FloatArray) -> gmm.ConditionalTerms:
+        key = np.concatenate([T, start, goal]).tobytes()
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1]
+        mu, S = self._product(T, start, goal)
+        D = 1 + self.n_dofs_
+        terms = gmm.conditional_terms(self.weights_, mu, S, [0], list(range(1, D)))
+        self._cache = (key, terms)
+        return terms
+
+    def _gmr(self, terms: gmm.ConditionalTerms, t_model: FloatArray) -> FloatArray:
+        return gmm.gmr(terms, np.asarray(t_model, dtype=float)[:, None], return_cov=False)[0]
+
+    def _resolve(
+        self, start: Any, goal: Any, duration: Any, n_steps: Any
+    ) -> tuple[FloatArray, FloatArray, float, int]:
+        x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
+        g = self.goal_ if goal is None else check_vector(goal, self.n_dofs_, "goal")
+        tau = self.duration_ if duration is None else check_positive(duration, "duration")
+        n = self.n_steps_ if n_steps is None else check_int(n_steps, "n_steps", minimum=2)
+        return x0, g, tau, n
+
+    def _task_sequence(self, task_params: Any, t: FloatArray) -> FloatArray:
+        if callable(task_params):
+            return np.array([check_query_task(task_params(float(ti)), self.n_task_dims_,
+                                              "task_params(t)") for ti in t])
+        arr = as_finite_array(task_params, "task_params", ndim=(0, 1, 2))
+        if arr.ndim < 2:
+            v = check_query_task(arr, self.n_task_dims_)
+            return np.broadcast_to(v, (t.shape[0], self.n_task_dims_))
+        if arr.shape != (t.shape[0], self.n_task_dims_):
+            raise ValueError(
+                f"task_params must have shape ({t.shape[0]}, {self.n_task_dims_}), "
+                f"got {arr.shape}"
+            )
+        return arr
+
+    def generate(
+        self, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
+        n_steps: Any = None, return_velocities: bool = False,
+    ) -> tuple[FloatArray, ...]:
+        """Reproduce for new task parameters by time-driven GMR.
+
+        Parameters
+        ----------
+        task_params : array_like or callable
+            Shape (n_task_dims,) fixed, (n_steps, n_task_dims) per sample, or a callable
+            ``t -> (n_task_dims,)``. As for the DMP estimators, the value at the start of each
+            sample interval is used for the sample at its end (sample 0 uses the first value);
+            when it changes the frames move and the output may jump.
+        start, goal : array_like, shape (n_dofs,), optional
+            Frame placement; default the mean demonstrated start / goal.
+        duration : float, optional
+            Duration; the GMR time input is rescaled to the demonstrated duration.
+        n_steps : int, optional
+            Number of samples; default the demonstrated one.
+        return_velocities : bool
+            Also return backward-difference velocities (zero at the first sample, as
+            :meth:`step`).
+
+        Returns
+        -------
+        times : ndarray, shape (n_steps,)
+        positions : ndarray, shape (n_steps, n_dofs)
+        velocities : ndarray, shape (n_steps, n_dofs), if ``return_velocities``
+        """
+        self._check_fitted()
+        x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
+        dt, t = dmp.check_times_grid(tau, n)
+        T = self._task_sequence(task_params, t)
+        Tq = np.vstack([T[:1], T[:-1]])  # sample j uses the value of interval j - 1
+        t_model = t * (self.duration_ / tau)
+        x = np.empty((n, self.n_dofs_))
+        uniq, inv = np.unique(Tq, axis=0, return_inverse=True)
+        inv = np.asarray(inv).reshape(-1)
+        for u in range(uniq.shape[0]):
+            sel = inv == u
+            x[sel] = self._gmr(self._terms(uniq[u], x0, g), t_model[sel])
+        if not return_velocities:
+            return t, x
+        xd = np.vstack([np.zeros((1, self.n_dofs_)), np.diff(x, axis=0) / dt])
+        return t, x, xd
+
+    def initial_state(
+        self, start: Any = None, goal: Any = None, duration: Any = None, n_steps: Any = None,
+        task_params: Any = None,
+    ) -> TPGMMState:
+        """State at ``t = 0`` for online execution with :meth:`step`.
+
+        Parameters
+        ----------
+        start, goal, duration, n_steps :
+            As in :meth:`generate`.
+        task_params : array_like, shape (n_task_dims,), optional
+            If given, ``x`` is the GMR output at ``t = 0`` for these task parameters (the first
+            sample of :meth:`generate`); otherwise ``x`` is ``start``.
+
+        Returns
+        -------
+        TPGMMState
+        """
+        self._check_fitted()
+        x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
+        dt, _ = dmp.check_times_grid(tau, n)
+        x = x0.copy()
+        if task_params is not None:
+            T = check_query_task(task_params, self.n_task_dims_)
+            x = self._gmr(self._terms(T, x0, g), np.zeros(1))[0]
+        return TPGMMState(0, 0.0, x, np.zeros(self.n_dofs_), x0, g, tau, dt)
+
+    def step(self, state: TPGMMState, task_params: Any) -> TPGMMState:
+        """Advance one control period: ``x_{j+1} = E[x | t_{j+1}]`` for the current frames.
+
+        Parameters
+        ----------
+        state : TPGMMState
+        task_params : array_like, shape (n_task_dims,)
+
+        Returns
+        -------
+        TPGMMState
+        """
+        self._check_fitted()
+        T = check_query_task(task_params, self.n_task_dims_)
+        t1 = (state.index + 1) * state.dt
+        x = self._gmr(self._terms(T, state.start, state.goal),
+                      np.array([t1 * self.duration_ / state.duration]))[0]
+        return state._replace(index=state.index + 1, t=t1, x=x, xd=(x - state.x) / state.dt)
+
+
+def init_time_bins(
+    Xf: FloatArray, t: FloatArray, n_components: int, eps: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Time-based initialization (as PbDlib ``init_tensorGMM_timeBased``, eigen floor ``eps``).
+
+    The time range is split into ``K`` equal bins; each component gets the mean and unbiased
+    covariance (per frame) of the samples in its bin, and the weight ``n_k / N``.
+
+    Parameters
+    ----------
+    Xf : ndarray, shape (P, N, D)
+        Data in every frame.
+    t : ndarray, shape (N,)
+        Time of every sample.
+    n_components : int
+    eps : float
+
+    Returns
+    -------
+    weights (K,), means (P, K, D), covariances (P, K, D, D)
+    """
+    edges = np.linspace(t.min(), t.max(), n_components + 1)
+    lab = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, n_components - 1)
+    P, _, D = Xf.shape
+    w = np.empty(n_components)
+    mu = np.empty((P, n_components, D))
+    S = np.empty((P, n_components, D, D))
+    for k in range(n_components):
+        sel = lab == k
+        nk = int(sel.sum())
+        if nk == 0:
+            raise ValueError(f"time bin {k} is empty; use fewer n_components")
+        w[k] = nk / t.shape[0]
+        Z = Xf[:, sel]
+        mu[:, k] = Z.mean(axis=1)
+        diff = Z - mu[:, k, None]
+        S[:, k] = np.einsum("pnd,pne->pde", diff, diff) / max(nk - 1, 1)
+    return w, mu, gmm.eigen_floor(S, eps)
+
+
+def tpgmm_log_joint(
+    Xf: FloatArray, weights: FloatArray, means: FloatArray, covs: FloatArray
+) -> FloatArray:
+    """``log pi_k + sum_j log N(X^(j)_t; mu^(j)_k, Sigma^(j)_k)``, shape (N, K)."""
+    lp = gmm.log_gaussian(Xf, means, gmm.cholesky(covs))  # (P, N, K)
+    return lp.sum(axis=0) + np.log(weights)
+
+
+def fit_tpgmm_em(
+    Xf: FloatArray, t: FloatArray, n_components: int, eps: float = 1e-6, tol: float = 1e-5,
+    min_iter: int = 5, max_iter: int = 100,
+) -> tuple[FloatArray, FloatArray, FloatArray, list[float]]:
+    """EM of a TP-GMM (shared ``pi``, per-frame ``mu``/``Sigma``) in log space (§6.5).
+
+    Parameters
+    ----------
+    Xf : ndarray, shape (P, N, D)
+        Data in every frame.
+    t : ndarray, shape (N,)
+        Sample times (for the initialization).
+    n_components : int
+    eps : float
+        Eigenvalue floor after initialization and every M-step.
+    tol, min_iter, max_iter :
+        Stop after ``min_iter`` iterations once the mean log-likelihood gain is below ``tol``,
+        at most ``max_iter`` iterations.
+
+    Returns
+    -------
+    weights (K,), means (P, K, D), covariances (P, K, D, D), log_likelihood trace (list)
+    """
+    w, mu, S = init_time_bins(Xf, t, n_components, eps)
+    N = Xf.shape[1]
+    trace: list[float] = []
+    for it in range(max_iter):
+        lj = tpgmm_log_joint(Xf, w, mu, S)
+        norm = logsumexp(lj, axis=1, keepdims=True)
+        trace.append(float(norm.mean()))
+        if it >= min_iter and trace[-1] - trace[-2] < tol:
+            break
+        resp = np.exp(lj - norm)  # (N, K)
+        nk = resp.sum(axis=0)
+        alive = nk > 1e-10 * N
+        safe = np.maximum(nk, 1e-300)
+        mu_new = np.einsum("nk,pnd->pkd", resp, Xf) / safe[:, None]
+        diff = Xf[:, :, None, :] - mu_new[:, None, :, :]  # (P, N, K, D)
+        S_new = np.einsum("nk,pnkd,pnke->pkde", resp, diff, diff) / safe[:, None, None]
+        S_new = gmm.eigen_floor(S_new, eps)
+        mu = np.where(alive[None, :, None], mu_new, mu)
+        S = np.where(alive[None, :, None, None], S_new, S)
+        w = np.maximum(nk / N, 1e-300)
+        w = w / w.sum()
+    return w, mu, S, trace
