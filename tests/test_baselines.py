@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from tpdmp import gmm
+from tpdmp import dmp, gmm
 from tpdmp.baselines import (
     GPR1S,
     GPR2S,
@@ -18,6 +18,7 @@ from tpdmp.baselines import (
     obstacle_frames,
     product_of_gaussians,
 )
+from tpdmp.baselines._twostep import fit_demo_weights
 
 T_DEMO = np.array([0.0903, 0.1598])
 N_STEPS = 200
@@ -116,6 +117,27 @@ def test_two_step_recovers_demo_parameters_at_own_T(shape_demos, cls):
     # LWR: the kernel two spacings away (weight 2^-16) is an equal blend of both demos
     spread = np.abs(model.demo_params_[1] - model.demo_params_[0]).max()
     assert np.abs(theta - model.demo_params_).max() < 1e-4 * spread
+
+
+def test_step_one_weights_recover_an_rbf_forcing_term():
+    rng = np.random.default_rng(0)
+    c, h = dmp.rbf_centers_widths(10)
+    s = dmp.phase(np.linspace(0, 1, 200), 1.0)
+    w_true = rng.normal(size=(2, 3, 10))  # (demos, dofs, basis)
+    Phi = dmp.rbf_features(s, c, h)
+    F = np.einsum("nb,odb->ond", Phi, w_true)
+    np.testing.assert_allclose(fit_demo_weights(s, F, c, h, "ls"), w_true, atol=1e-5)
+    # per-kernel LWR: locally weighted means, so a constant target gives constant weights
+    const = np.full((2, 200, 3), 0.7)
+    np.testing.assert_allclose(fit_demo_weights(s, const, c, h, "lwr"), 0.7, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["LWR2S", "GPR2S", "Linear2S", "TPGMM"])
+def test_get_params_clones_the_estimator(models, prop_demos, name):
+    model = models[name]
+    clone = type(model)(**model.get_params()).fit(prop_demos, T_DEMO[:, None])
+    np.testing.assert_allclose(clone.generate([0.13])[1], model.generate([0.13])[1],
+                               atol=1e-12)
 
 
 def test_more_basis_functions_reproduce_better(prop_demos):
@@ -356,6 +378,26 @@ def test_tpgmm_switching_T_jumps_to_the_new_reproduction(tpgmm):
     # memoryless: each sample is the GMR for the frames of the previous interval
     np.testing.assert_allclose(x[: switch + 1], x_old[: switch + 1], atol=1e-12)
     np.testing.assert_allclose(x[switch + 1 :], x_new[switch + 1 :], atol=1e-12)
+
+
+def test_tpgmm_rotated_frame_rotates_output(prop_demos):
+    # demos are rotated copies of one motion; a single frame rotated by T sees identical data
+    def rot(a):
+        return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+    def rotating_frame(T, start, goal):
+        A = np.eye(3)
+        A[1:, 1:] = rot(T[0])
+        return A[None], np.concatenate([[0.0], start])[None]
+
+    base = prop_demos[1]
+    angles = np.array([0.0, 0.4])
+    demos = [base @ rot(a).T for a in angles]
+    m = TPGMM(frames=rotating_frame).fit(demos, angles[:, None])
+    _, x0 = m.generate([0.0], start=[0.0, 0.0])
+    _, x1 = m.generate([1.2], start=[0.0, 0.0])
+    np.testing.assert_allclose(x1, x0 @ rot(1.2).T, atol=1e-10)
+    assert np.abs(x0 - base).max() < 0.03  # and the local GMR resembles the motion
 
 
 def test_tpgmm_em_likelihood_is_monotone(tpgmm):
