@@ -35,6 +35,13 @@ def random_gmm(rng, K, D):
     return w, m, C
 
 
+def assert_floored(covs, eps):
+    """All eigenvalues >= eps, up to rounding of order 1e-16 |Sigma| (per matrix)."""
+    ev = np.linalg.eigvalsh(covs)
+    scale = np.abs(covs).max(axis=(-1, -2))
+    assert np.all(ev.min(axis=-1) >= eps - 1e-13 * scale), (ev.min(axis=-1) - eps, scale)
+
+
 def sample_gmm(rng, w, m, C, n):
     """Independent sampler (not tpdmp's): component labels + numpy multivariate normal."""
     lab = rng.choice(len(w), size=n, p=w)
@@ -225,8 +232,9 @@ def test_em_log_likelihood_non_decreasing(seed, n, D, K, init, duplicates):
     ll = np.array(r.log_likelihood)
     assert np.all(np.isfinite(ll))
     assert np.all(np.diff(ll) >= -1e-10 * max(1.0, np.abs(ll).max())), np.diff(ll).min()
-    # the floor holds after every M-step, hence for the result
-    assert np.linalg.eigvalsh(r.covariances).min() >= 1e-6 * (1 - 1e-9)
+    # the floor holds after every M-step, hence for the result (up to the rounding of the
+    # V diag V^T reconstruction, which scales with |Sigma|, not with eps)
+    assert_floored(r.covariances, 1e-6)
 
 
 def test_em_stopping_rule():
@@ -320,8 +328,7 @@ def test_fit_floors_degenerate_data():
     t = np.linspace(0, 1, 50)
     X = np.stack([t, 2 * t + 1], axis=1)
     g = gmm.GMM.fit(X, 3, eps=1e-5)
-    ev = np.linalg.eigvalsh(g.covariances)
-    assert ev.min() >= 1e-5 * (1 - 1e-9)
+    assert_floored(g.covariances, 1e-5)
     assert np.all(np.isfinite(g.log_likelihood_))
 
 
