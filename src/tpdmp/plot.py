@@ -306,6 +306,7 @@ def plot_trajectories(
     names = _method_names(result, methods)
     _mpl()
     import matplotlib
+    from matplotlib.collections import LineCollection
 
     cmap = matplotlib.colormaps[TASK_CMAP]
     norm = _task_norm(result.grid)
@@ -314,8 +315,8 @@ def plot_trajectories(
                       if np.any(np.isfinite(result.trajectories[n]))] + [result.grid.max()])
     for ax, name in zip(axes, names, strict=True):
         X = result.trajectories[name]
-        for T, x in zip(result.grid, X, strict=True):
-            ax.plot(x[:, 0], x[:, 1], color=cmap(norm(T)), lw=0.9)
+        ax.add_collection(LineCollection(list(X), colors=cmap(norm(result.grid)), lw=0.9))
+        ax.autoscale_view()
         for d in result.demos:
             ax.plot(d[:, 0], d[:, 1], "k--", lw=1.3)
         tb = result.table[name]
@@ -356,6 +357,7 @@ def plot_varying(
     names = _method_names(result, methods)
     _mpl()
     import matplotlib
+    from matplotlib.collections import LineCollection
 
     cmap = matplotlib.colormaps[TASK_CMAP]
     norm = _task_norm(v.final)
@@ -363,11 +365,11 @@ def plot_varying(
     j = v.switch_index
     for ax, name in zip(axes, names, strict=True):
         X = v.trajectories[name]
-        for Tf, x in zip(v.final, X, strict=True):
-            c = cmap(norm(Tf))
-            ax.plot(x[:, 0], x[:, 1], color=c, lw=0.9)
-            ax.plot(x[j, 0], x[j, 1], "o", color=c, ms=2.5)
-            ax.plot(0.25, Tf, "x", color=c, ms=4)
+        colors = cmap(norm(v.final))
+        ax.add_collection(LineCollection(list(X), colors=colors, lw=0.9))
+        ax.scatter(X[:, j, 0], X[:, j, 1], c=colors, s=6, marker="o")
+        ax.scatter(np.full(v.final.size, 0.25), v.final, c=colors, s=14, marker="x")
+        ax.autoscale_view()
         tb = v.table[name]
         ax.set_title(f"{name}\nME {1e3 * tb['me']:.1f} mm, SD {1e3 * tb['sd']:.1f} mm",
                      fontsize=9)
