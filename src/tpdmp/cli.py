@@ -204,13 +204,16 @@ def build_cli() -> Any:
             methods = {m: methods[m] for m in methods if m in method_names}
         fams = list(FAMILIES) if family == "both" else [family]
         err_console = Console(stderr=True)
+        # no auto-refresh thread: the runner forks worker processes while the bar is shown
         with Progress("[progress.description]{task.description}", BarColumn(),
                       MofNCompleteColumn(), TimeElapsedColumn(), console=err_console,
-                      transient=True) as bar:
+                      transient=True, auto_refresh=False) as bar:
             task = bar.add_task("fitting", total=len(fams) * len(methods))
+            bar.refresh()
 
             def progress(done: int, total: int, label: str) -> None:
                 bar.update(task, completed=done, total=total, description=f"done: {label}")
+                bar.refresh()
 
             results = run_families(fams, methods, progress=progress, n_jobs=jobs)
         t_fit = time.perf_counter() - t0
@@ -218,8 +221,8 @@ def build_cli() -> Any:
             _print_obstacle(console, res)
         written: list[Path] = []
         if out_dir is not None and not no_plots:
-            with console.status("writing figures"):
-                written = _save_figures(list(results.values()), out_dir, jobs)
+            err_console.print("writing figures ...")
+            written = _save_figures(list(results.values()), out_dir, jobs)
         if json_path is None and out_dir is not None:
             json_path = str(Path(out_dir) / "results.json")
         runtime = time.perf_counter() - t0
