@@ -40,7 +40,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import logsumexp
+from ._numerics import logsumexp
 
 from .gmm import LOG_2PI, chol_solve, cholesky, eigen_floor, log_gaussian, solve_lower
 from .validation import FloatArray
@@ -368,8 +368,9 @@ def m_step(
     covs = mix.covariances.reshape(B, M * K, D, D)
     q = np.exp(est.log_q)  # (B, N, MK)
     q_sum = q.sum(axis=1)
-    diff = X[:, :, None, :] - means[:, None]
-    scatter = np.einsum("bnk,bnkd,bnke->bkde", q, diff, diff)
+    diff = X[:, None, :, :] - means[:, :, None, :]  # (B, MK, N, D)
+    qt = np.swapaxes(q, 1, 2)[..., None]  # (B, MK, N, 1)
+    scatter = np.swapaxes(diff * qt, -1, -2) @ diff  # sum_i q (x_i - mu)(x_i - mu)^T
     total = q_sum
     phi_num = q_sum.reshape(B, M, K).sum(-1)
     denom = float(N)

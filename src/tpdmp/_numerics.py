@@ -1,0 +1,32 @@
+"""Small numerical kernels shared by the hot paths.
+
+``logsumexp`` here is the textbook max-shifted log-sum-exp. It gives the same values as
+:func:`scipy.special.logsumexp` (a test checks this) without its array-API dispatch, which costs
+~0.2 ms per call and dominated the DAEM iteration (hundreds of calls per fit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .validation import FloatArray
+
+
+def logsumexp(a: FloatArray, axis: int | tuple[int, ...] = -1, keepdims: bool = False) -> FloatArray:
+    """``log(sum(exp(a), axis))`` computed stably; rows that are all ``-inf`` give ``-inf``.
+
+    Parameters
+    ----------
+    a : ndarray
+    axis : int or tuple of int
+    keepdims : bool
+
+    Returns
+    -------
+    ndarray
+    """
+    m = np.max(a, axis=axis, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    with np.errstate(divide="ignore"):
+        out = np.log(np.sum(np.exp(a - m), axis=axis, keepdims=True)) + m
+    return out if keepdims else np.squeeze(out, axis=axis)
