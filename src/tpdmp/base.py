@@ -55,7 +55,7 @@ class DMPState(NamedTuple):
         Temporal scaling ``tau`` and control period.
     """
 
-    index: int
+    index: int  # type: ignore[assignment]  # shadows tuple.index on purpose: the sample index
     t: float
     s: float
     x: FloatArray
@@ -190,7 +190,9 @@ class BaseTaskDMP:
             )
         return arr
 
-    def predict_forcing(self, s: Any, task_params: Any) -> FloatArray:
+    def predict_forcing(
+        self, s: Any, task_params: Any, return_cov: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
         """Predicted forcing term.
 
         Parameters
@@ -198,12 +200,16 @@ class BaseTaskDMP:
         s : array_like, shape (n,)
             Phase values.
         task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
+        return_cov : bool
+            Also return the predictive variance (models that have one override this).
 
         Returns
         -------
         F : ndarray, shape (n, n_dofs)
         """
         self._check_fitted()
+        if return_cov:
+            raise ValueError(f"{type(self).__name__} does not provide a forcing-term variance")
         sv = np.atleast_1d(as_finite_array(s, "s", ndim=(0, 1)))
         return self._predict_forcing(sv, self._task_matrix(task_params, sv.shape[0]))
 

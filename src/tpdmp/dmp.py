@@ -178,7 +178,7 @@ def forcing_targets(
         xd, xdd = derivatives(x, dt)
     else:
         xd, xdd = velocities, accelerations
-    s = phase(np.arange(n) * dt, tau, alpha_s)
+    s = phase(np.arange(n, dtype=float) * dt, tau, alpha_s)
     g = x[..., -1:, :]
     x0 = x[..., :1, :]
     sc = s[:, None]

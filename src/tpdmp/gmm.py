@@ -107,11 +107,12 @@ def eigen_floor(cov: FloatArray, eps: float) -> FloatArray:
 def cholesky(cov: FloatArray, name: str = "covariance") -> FloatArray:
     """Batched Cholesky factor with a clear error for a non positive-definite matrix."""
     try:
-        return np.linalg.cholesky(cov)
+        L: FloatArray = np.asarray(np.linalg.cholesky(cov), dtype=np.float64)
     except np.linalg.LinAlgError:
         raise ValueError(
             f"{name} is not positive definite; raise the eigenvalue floor eps"
         ) from None
+    return L
 
 
 def log_gaussian(X: FloatArray, means: FloatArray, chol: FloatArray) -> FloatArray:
@@ -259,7 +260,9 @@ def e_step(
     log_resp : ndarray, shape (..., n, K)
     mean_ll : ndarray, shape (...)
     """
-    lp = log_gaussian(X, means, cholesky(covs)) + np.log(weights)[..., None, :]
+    with np.errstate(divide="ignore"):
+        log_w = np.log(weights)
+    lp = log_gaussian(X, means, cholesky(covs)) + log_w[..., None, :]
     norm = logsumexp(lp, axis=-1, keepdims=True)
     return lp - norm, norm[..., 0].mean(axis=-1)
 
@@ -365,7 +368,9 @@ def conditional_terms(
     L = cholesky(S_ii, "input covariance block")
     reg = np.swapaxes(chol_solve(L, np.swapaxes(S_oi, -1, -2)), -1, -2)  # S_oi S_ii^-1
     cond = symmetrize(S_oo - reg @ np.swapaxes(S_oi, -1, -2))
-    return ConditionalTerms(np.log(weights), means[..., ii], means[..., oo], L, reg, cond)
+    with np.errstate(divide="ignore"):  # a weight that underflowed to 0 gives log w = -inf
+        log_w = np.log(weights)
+    return ConditionalTerms(log_w, means[..., ii], means[..., oo], L, reg, cond)
 
 
 def gmr(
@@ -441,6 +446,9 @@ class GMM:
     means : array_like, shape (n_components, n_features)
     covariances : array_like, shape (n_components, n_features, n_features)
     """
+
+    #: mean log-likelihood per EM iteration (set by :meth:`fit`)
+    log_likelihood_: FloatArray
 
     def __init__(self, weights: Any, means: Any, covariances: Any) -> None:
         w = as_finite_array(weights, "weights", ndim=1)

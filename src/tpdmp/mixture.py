@@ -40,8 +40,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from ._numerics import logsumexp
 
+from ._numerics import logsumexp
 from .gmm import LOG_2PI, chol_solve, cholesky, eigen_floor, log_gaussian, solve_lower
 from .validation import FloatArray
 
