@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
+from ._numerics import logsumexp
 from .validation import FloatArray, as_finite_array, check_int, check_positive
 
 LOG_2PI = float(np.log(2.0 * np.pi))
