@@ -51,7 +51,15 @@ from .validation import (
 
 PAPER_BETAS = tuple(np.round(np.linspace(0.1, 1.0, 10), 10).tolist())
 
-#: Keyword arguments of :class:`TPDMP` that follow the paper's procedure literally: K = 6,
+#: Library defaults of the DMP constants and the per-temperature tolerance. The paper states none
+#: of them; they were chosen by the sensitivity sweep of ``benchmarks/sensitivity.py`` on the
+#: ``bump`` and ``shape`` obstacle families (docs/sensitivity.md), and judged on two others.
+ALPHA_S = 3.0
+K_SPRING = 100.0
+TOL = 1e-3
+
+#: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
+#: ``shared/design/algorithm.md`` (§1.3: alpha_s = ln 100, k = 156.25; §3.3: tol = 1e-4): K = 6,
 #: W = 15, EM to convergence at every temperature, time-segment initialization, no projection.
 PAPER_PROCEDURE: dict[str, Any] = {
     "n_components": 6,
@@ -60,6 +68,9 @@ PAPER_PROCEDURE: dict[str, Any] = {
     "iters_per_beta": None,
     "init": "time",
     "projection": False,
+    "alpha_s": dmp.ALPHA_S_DEFAULT,
+    "k": dmp.K_DEFAULT,
+    "tol": 1e-4,
 }
 
 
@@ -95,7 +106,8 @@ class TPDMP(BaseTaskDMP):
         The IDGMM stands for ``idgmm_weight * N`` virtual points (paper: 1).
     tol, min_iter, max_iter : float, int, int
         EM at each temperature stops when the change in ``phi`` and relative change in ``Sigma``
-        is below ``tol`` (algorithm.md §3.3).
+        is below ``tol`` (algorithm.md §3.3; default 1e-3, the spec's 1e-4 is in
+        :data:`PAPER_PROCEDURE`). At mid temperatures the cap ``max_iter`` is usually reached.
     iters_per_beta : int, optional
         If given, run exactly this many EM iterations per temperature instead (algorithm.md
         §11 change 1, not in the paper).
@@ -112,7 +124,9 @@ class TPDMP(BaseTaskDMP):
     gmm_tol, gmm_max_iter : float, int
         Stopping rule of the per-demo and IDGMM EM (mean log-likelihood gain).
     alpha_s, k, d : float
-        DMP constants (algorithm.md §1.3; the paper does not state them).
+        DMP constants. The paper does not state them; the defaults ``alpha_s = 3`` and
+        ``k = 100`` (``d = 2 sqrt(k)``) come from the sensitivity sweep (docs/sensitivity.md);
+        algorithm.md §1.3 suggests ``ln 100`` and ``156.25``.
     gating : bool
         Gradual activation ``(1 - s**10)`` of the forcing term (paper Sect. 6.2.2).
     random_state : int
@@ -138,7 +152,7 @@ class TPDMP(BaseTaskDMP):
         eps_task: float | None = None,
         incomplete_data: bool = True,
         idgmm_weight: float = 1.0,
-        tol: float = 1e-4,
+        tol: float = TOL,
         min_iter: int = 5,
         max_iter: int = 200,
         iters_per_beta: int | None = None,
@@ -147,8 +161,8 @@ class TPDMP(BaseTaskDMP):
         goal_in_idgmm: bool = False,
         gmm_tol: float = 1e-6,
         gmm_max_iter: int = 500,
-        alpha_s: float = dmp.ALPHA_S_DEFAULT,
-        k: float = dmp.K_DEFAULT,
+        alpha_s: float = ALPHA_S,
+        k: float = K_SPRING,
         d: float | None = None,
         gating: bool = False,
         random_state: int = 0,
