@@ -69,7 +69,7 @@ def evaluate(model: TPDMP) -> dict[str, float]:
 
 
 PROCEDURES = {
-    "paper": dict(iters_per_beta=None, projection=False, init="time"),
+    "paper": dict(iters_per_beta=None, projection=False, init="time", tol=1e-4),
     "fixed20": dict(iters_per_beta=20, projection=False, init="time"),
     "fixed20+proj": dict(iters_per_beta=20, projection=True, init="time"),
     "fixed20+proj+kmeans": dict(iters_per_beta=20, projection=True, init="kmeans"),

@@ -1,0 +1,123 @@
+"""Exploratory variants of GMR1S used to find out *why* it is fragile (docs/sensitivity.md §3).
+
+Each variant changes one mechanism of the fitted model by wrapping a library function; none is a
+library option, because none made the method robust. Usage::
+
+    python benchmarks/explore_mechanisms.py [--variant NAME ...]
+
+Variants: ``fixed-phi`` (phi kept at 1/M), ``observed-q`` (complete-data responsibilities from the
+(s, T) marginal only), ``task-only-idgmm`` (IDGMM over the task dims only, no s), and
+``decompose`` (own-T error of all components vs. the demo's own components only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from sensitivity import T_DEMO, evaluate, family_demos  # noqa: E402
+
+import tpdmp.mixture as mx  # noqa: E402
+import tpdmp.model as tm  # noqa: E402
+from tpdmp import TPDMP, dmp  # noqa: E402
+from tpdmp._numerics import logsumexp  # noqa: E402
+from tpdmp.gmm import cholesky, condition, conditional_terms, gmr, log_gaussian  # noqa: E402
+
+FAMILIES = ("bump", "shape", "warp", "shift")
+CONFIGS = (dict(), dict(projection=True), dict(k=300.0), dict(n_input_components=30))
+
+
+def _row(kw):
+    cells = []
+    for fam in FAMILIES:
+        m = TPDMP(**kw).fit(family_demos(fam), np.array(T_DEMO)[:, None])
+        r = evaluate(m)
+        cells.append(f"{r['interp']:.1f} / {r['extrap']:.1f} / {r['own']:.1f}"
+                     f"{'' if r['monotone'] else ' (not monotone)'}")
+    return cells
+
+
+def run_variant(name: str) -> None:
+    orig_m, orig_e, orig_b = mx.m_step, mx.e_step, tm.build_idgmm
+    if name == "fixed-phi":
+        def m_step(mix, X, est, idg, eps, w=1.0):
+            new = orig_m(mix, X, est, idg, eps, w)
+            return mx.Mixture(mix.log_phi, new.log_pi, new.means, new.covariances, new.task_idx)
+        mx.m_step = m_step
+    elif name == "observed-q":
+        def e_step(mix, X, beta, idg=None, w=1.0):
+            est = orig_e(mix, X, beta, idg, w)
+            B, M, K, D = mix.shape
+            o = np.arange(D - 1)
+            lw = (mix.log_phi[..., None] + mix.log_pi).reshape(B, M * K)
+            means = mix.means.reshape(B, M * K, D)[..., o]
+            covs = mix.covariances.reshape(B, M * K, D, D)[..., o[:, None], o]
+            bl = beta * (log_gaussian(X[..., o], means, cholesky(covs)) + lw[:, None, :])
+            est.log_q = bl - logsumexp(bl, axis=-1, keepdims=True)
+            return est
+        mx.e_step = e_step
+    elif name == "task-only-idgmm":
+        def build(s_w, s_m, s_v, T, n_dofs, goals=None):
+            idg = orig_b(s_w, s_m, s_v, T, n_dofs, goals)
+            return mx.IDGMM(np.zeros(1), idg.means[:, :1, 1:], idg.variances[:, :1, 1:],
+                            idg.obs_idx[1:])
+        tm.build_idgmm = build
+    elif name == "decompose":
+        decompose()
+        return
+    else:
+        raise SystemExit(f"unknown variant {name}")
+    try:
+        print(f"\n### {name} (interp / extrap / own-T, mm)\n")
+        print("| config | " + " | ".join(FAMILIES) + " |\n|---|" + "---|" * len(FAMILIES))
+        for kw in CONFIGS:
+            print(f"| {kw or 'defaults'} | " + " | ".join(_row(kw)) + " |", flush=True)
+    finally:
+        mx.m_step, mx.e_step, tm.build_idgmm = orig_m, orig_e, orig_b
+
+
+def decompose(configs=(dict(), dict(projection=True))) -> None:
+    """Own-T error with all components vs. with the demo's own components only (y DOF)."""
+    print("\n### own-T decomposition\n")
+    print("| config | family | T_o | other-demo weight | own-T error, all (mm) | own components only (mm) |")
+    print("|---|---|---|---|---|---|")
+    for kw in configs:
+        for fam in FAMILIES:
+            m = TPDMP(**kw).fit(family_demos(fam), np.array(T_DEMO)[:, None])
+            w, mu, S = m.mixture_.flat()
+            for o, T in enumerate(T_DEMO):
+                cw, cmu, cS = condition(w, mu, S, [1], np.full((m.n_dofs_, 1), T))
+                B, MK = cw.shape
+                K = MK // m.n_demos_
+                other = cw.reshape(B, m.n_demos_, K).sum(-1)[1, 1 - o]
+                errs = []
+                for own_only in (False, True):
+                    ww = cw.copy()
+                    if own_only:
+                        ww.reshape(B, m.n_demos_, K)[:, 1 - o] = 0.0
+                        ww /= ww.sum(-1, keepdims=True)
+                    t = conditional_terms(np.maximum(ww, 1e-300), cmu, cS, [0], [1])
+                    F = gmr(t, np.broadcast_to(m.s_[None, :, None], (B, m.n_steps_, 1)), False)[0]
+                    F = F[..., 0].T
+                    x, _ = dmp.rollout(F[:-1], F[1:], m.start_, m.goal_, m.duration_, m.times_[1],
+                                       m.k, m.d_, m.alpha_s)
+                    errs.append(1e3 * abs(x[:, 1].max() - T))
+                print(f"| {kw or 'defaults'} | {fam} | {T} | {other:.2f} | {errs[0]:.1f} | {errs[1]:.1f} |",
+                      flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variant", action="append",
+                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose")
+    a = ap.parse_args()
+    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm"]:
+        run_variant(v)
+
+
+if __name__ == "__main__":
+    main()
