@@ -81,8 +81,11 @@ def test_start_and_goal_reached(fitted):
     _, demos, models, _ = fitted
     _, x = models["full"].generate([0.25])
     np.testing.assert_allclose(x[0], demos[0][0], atol=1e-12)
-    _, xl = models["full"].generate([0.25], duration=3.0, n_steps=600)  # run long: converges
-    np.testing.assert_allclose(xl[-1], demos[0][-1], atol=2e-3)
+    # past the duration the forcing term fades (s k F -> 0) and the DMP settles at the goal
+    _, xl = models["full"].generate([0.25], t_end=4.0)
+    np.testing.assert_allclose(xl[-1], demos[0][-1], atol=1e-3)
+    _, xg = models["full"].generate([0.25], goal=[0.7, 0.1], t_end=4.0)
+    np.testing.assert_allclose(xg[-1], [0.7, 0.1], atol=1e-3)
 
 
 # -- equivalences of the fast paths -------------------------------------------------------------
@@ -207,8 +210,8 @@ def test_goal_learned_as_task_variable(variant_b):
     assert abs(g_mid - 0.55) < 0.05
     # a DOF whose goal is the same in every demo keeps it
     np.testing.assert_allclose(m.predict_goal([0.5])[1], -0.2, atol=1e-3)
-    _, x = m.generate([0.5])
-    np.testing.assert_allclose(x[-1, 0], g_mid, atol=5e-3)
+    _, x = m.generate([0.5], t_end=4.0)  # settles at the predicted goal
+    np.testing.assert_allclose(x[-1, 0], g_mid, atol=1e-3)
 
 
 def test_goal_variant_b_extrapolates_further_than_a():
@@ -307,6 +310,8 @@ def test_bad_input_raises_named_value_errors(model):
         TPDMP().fit(demos, T_DEMO, times=[np.zeros(200), np.linspace(0, 1, 200)])
     with pytest.raises(ValueError, match="duration"):
         model.generate([0.1], duration=0.0)
+    with pytest.raises(ValueError, match="t_end"):
+        model.generate([0.1], t_end=0.5)
     with pytest.raises(ValueError, match="task_params"):
         model.generate([0.1, 0.2])
     with pytest.raises(ValueError, match="task_params"):

@@ -234,6 +234,7 @@ class BaseTaskDMP:
     def generate(
         self, task_params: TaskInput, start: Any = None, goal: Any = None,
         duration: Any = None, n_steps: Any = None, return_velocities: bool = False,
+        t_end: Any = None,
     ) -> tuple[FloatArray, ...]:
         """Generate a trajectory for new task parameters.
 
@@ -253,6 +254,10 @@ class BaseTaskDMP:
             Number of samples; default the demonstrated one.
         return_velocities : bool
             Also return velocities.
+        t_end : float, optional
+            End time of the rollout, ``>= duration`` (default ``duration``). Samples past the
+            duration continue at the same spacing; there ``s k F -> 0`` and the system settles at
+            the goal (the returned arrays then have more than ``n_steps`` rows).
 
         Returns
         -------
@@ -263,6 +268,13 @@ class BaseTaskDMP:
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
         dt, t = dmp.check_times_grid(tau, n)
+        if t_end is not None:
+            t_stop = check_positive(t_end, "t_end")
+            if t_stop < tau * (1 - 1e-12):
+                raise ValueError(f"t_end ({t_stop}) must be >= the duration ({tau})")
+            extra = int(np.ceil((t_stop - tau) / dt - 1e-9))
+            t = np.concatenate([t, tau + dt * np.arange(1, extra + 1)])
+            n = t.shape[0]
         T = self._task_sequence(task_params, t)
         s = dmp.phase(t, tau, self.alpha_s)
         Ti = T[:-1]
