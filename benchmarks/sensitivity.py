@@ -105,8 +105,33 @@ def summarize(rows, key_fields=("family", "procedure")):
     return "\n".join(lines)
 
 
+def varying_height_error(model: TPDMP) -> float:
+    """Table 3 ME in mm: height x1.5 after a third of the motion, error against the new height."""
+    from tpdmp.experiments.obstacle import varying_initial_heights, varying_task_sequence
+
+    errs = []
+    for T0 in varying_initial_heights():
+        _, x = model.generate(varying_task_sequence(T0, model.n_steps_))
+        errs.append(abs(1.5 * T0 - x[:, 1].max()))
+    return float(np.mean(errs) * 1000)
+
+
+def spring_tradeoff(ks=(100.0, 125.0, 156.25, 200.0, 250.0)) -> None:
+    """Fixed-height extrapolation vs. the varying-height error as the spring constant k grows."""
+    print("| k | family | interp | extrap | own-T | monotone | Table 3 ME |")
+    print("|---|---|---|---|---|---|---|")
+    for k in ks:
+        for fam in ("bump", "shape", "warp", "shift"):
+            m = TPDMP(k=k).fit(family_demos(fam), np.array(T_DEMO)[:, None])
+            r = evaluate(m)
+            print(f"| {k:g} | {fam} | {r['interp']:.1f} | {r['extrap']:.1f} | {r['own']:.1f} | "
+                  f"{'yes' if r['monotone'] else 'no'} | {varying_height_error(m):.1f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spring-tradeoff", action="store_true",
+                    help="only the k study: fixed-height errors vs. the Table 3 error")
     ap.add_argument("--quick", action="store_true", help="a small grid")
     ap.add_argument("--families", default="bump,shape,warp,shift")
     ap.add_argument("--procedures", default=",".join(PROCEDURES))
@@ -116,6 +141,9 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="benchmarks/results/sensitivity.json")
     a = ap.parse_args()
+    if a.spring_tradeoff:
+        spring_tradeoff()
+        return
     fams = a.families.split(",")
     procs = a.procedures.split(",")
     ks = [float(v) for v in a.k.split(",")]
