@@ -14,6 +14,7 @@ goal ``g(T)``); this base class does the rest the same way for all of them, so c
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -332,12 +333,82 @@ class BaseTaskDMP:
         DMPState
             The state one period later.
         """
-        T = check_query_task(task_params, self.n_task_dims_)
+        T = _fast_query_task(task_params, self.n_task_dims_)
+        if T is None:  # anything but a finite float64 vector of the right shape: full validation
+            T = check_query_task(task_params, self.n_task_dims_)
         disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
-        s1 = state.s * disc.decay
-        F = self._predict_forcing(np.array([state.s, s1]), np.vstack([T, T]))
+        s0 = state.s
+        s1 = s0 * disc.decay
+        sv = np.empty(2)
+        sv[0] = s0
+        sv[1] = s1
+        T2 = np.empty((2, T.shape[0]))
+        T2[:] = T
+        F = self._predict_forcing(sv, T2)
         goal = state.goal if state.fixed_goal else self._predict_goal(T[None])[0]
-        x, v, s = dmp.step(state.x, state.xd * state.duration, state.s, F[0], F[1],
-                           state.start, goal, disc, self.k, self.gating)
-        return state._replace(index=state.index + 1, t=state.t + state.dt, s=s, x=x,
-                              xd=v / state.duration, goal=goal)
+        tau = state.duration
+        x, v = _step_kernel(disc, float(self.k), s0, s1, state.x, state.xd * tau, state.start,
+                            goal, F, self.gating)
+        return DMPState(state.index + 1, state.t + state.dt, s1, x, v / tau, state.start, goal,
+                        tau, state.dt, state.fixed_goal)
+
+
+def _fast_query_task(task_params: Any, n_task_dims: int) -> FloatArray | None:
+    """``task_params`` itself if it is already a finite float64 vector of length ``n_task_dims``.
+
+    The cheap check of the :meth:`BaseTaskDMP.step` hot path; ``None`` means "validate fully"
+    (:func:`tpdmp.validation.check_query_task` then raises the ``ValueError``, or converts).
+    """
+    if (type(task_params) is np.ndarray and task_params.dtype == np.float64
+            and task_params.shape == (n_task_dims,)
+            and all(map(math.isfinite, task_params.tolist()))):
+        return task_params
+    return None
+
+
+#: (disc, k, A0, As) of the last call; replaced as a whole, so concurrent readers stay consistent
+_STEP_CACHE: tuple[Any, ...] = (None, None, None, None)
+
+
+def _step_matrices(disc: dmp.Discretization, k: float) -> tuple[FloatArray, FloatArray]:
+    """The step matrix of :func:`_step_kernel` is ``A0 + s0 As`` (columns x, v, g, x0, F0, F1)."""
+    global _STEP_CACHE
+    c = _STEP_CACHE
+    if c[0] is disc and c[1] == k:
+        return c[2], c[3]
+    E, eg, es, ep = disc.E, disc.e_goal, disc.e_s, disc.e_p
+    A0 = np.zeros((2, 6))
+    A0[:, :2] = E
+    A0[:, 2] = k * eg
+    As = np.zeros((2, 6))
+    As[:, 2] = -k * es  # goal
+    As[:, 3] = k * es  # start
+    As[:, 4] = k * (es - ep)  # F0
+    As[:, 5] = k * ep  # F1
+    _STEP_CACHE = (disc, k, A0, As)
+    return A0, As
+
+
+def _step_kernel(
+    disc: dmp.Discretization, k: float, s0: float, s1: float, x: FloatArray, v: FloatArray,
+    start: FloatArray, goal: FloatArray, F: FloatArray, gating: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`tpdmp.dmp.step` as one 2 x 6 matmul (equal to rounding; checked in the tests).
+
+    ``z_{j+1} = E z_j + k g e_goal + s0 (c0 e_s + (c1 - c0) e_p)`` with ``c = k (F - (g - x0))``
+    is linear in ``(x, v, g, x0, F0, F1)``; ``F`` has shape (2, n_dofs) (rows ``F0``, ``F1``).
+    Returns the position and the scaled velocity ``v = tau xdot``.
+    """
+    A0, As = _step_matrices(disc, k)
+    if gating:
+        A = A0 + As * (s0 * np.array([1.0, 1.0, 1.0, 1.0, 1.0 - s0**10, 1.0 - s1**10]))
+    else:
+        A = A0 + s0 * As
+    U = np.empty((6, x.shape[0]))
+    U[0] = x
+    U[1] = v
+    U[2] = goal
+    U[3] = start
+    U[4:] = F
+    z = A @ U
+    return z[0], z[1]

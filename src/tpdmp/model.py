@@ -21,11 +21,11 @@ from typing import Any
 import numpy as np
 
 from . import dmp
+from ._numerics import logsumexp
 from .base import BaseTaskDMP
 from .gmm import (
     GMM,
     LOG_2PI,
-    condition,
     conditional_terms,
     fit_em,
     gmr,
@@ -279,7 +279,11 @@ class TPDMP(BaseTaskDMP):
 
     # ------------------------------------------------------------------------------------------
     def _set_mixture(self, mix: Mixture) -> None:
-        """Store the mixture and precompute everything prediction needs."""
+        """Store the mixture and precompute everything prediction needs.
+
+        The factors are computed here once, by Cholesky factorizations and triangular solves (no
+        covariance is inverted); the prediction hot paths only broadcast and reduce over them.
+        """
         self.mixture_ = mix
         self.learns_goal_ = bool(getattr(self, "goal_as_task_param_", False))
         B, M, K, D = mix.shape
@@ -292,20 +296,60 @@ class TPDMP(BaseTaskDMP):
         # direct GMR (s, T) -> F, goal marginalized (Sect. 3.1, algorithm.md §5.1)
         terms = conditional_terms(w, mu, S, [0] + self._t_idx, [self._f_idx])
         self._direct = terms
-        eye = np.broadcast_to(np.eye(1 + D_T), terms.chol_in.shape)
-        # inverse Cholesky factors (triangular solves, once) and constants for the hot path
-        self._direct_linv = np.swapaxes(solve_lower(terms.chol_in[..., None, :, :],
-                                                    np.swapaxes(eye, -1, -2)), -1, -2)
-        logdet = 2.0 * np.sum(np.log(np.diagonal(terms.chol_in, axis1=-2, axis2=-1)), axis=-1)
-        self._direct_const = terms.log_w - 0.5 * (logdet + (1 + D_T) * LOG_2PI)
-        self._direct_reg = terms.regression[..., 0, :]  # (B, MK, Di)
-        self._direct_mean_out = terms.mean_out[..., 0]  # (B, MK)
+        # One matrix G maps the centered, augmented input (x - x_ref, 1) of a query to, for every
+        # component k (blocks of MK columns):
+        #   w_r = z_r / sqrt(2), z = L^-1 (x - mu_in)      (r < Di, whitened residuals)
+        #   w_Di = sqrt(c_max - c_k)                        (c_k the log-density constant)
+        #   mu_F + Sigma^{FI} (Sigma^{II})^-1 (x - mu_in)   (the regression mean)
+        #   1                                               (to get the weight sum in the same op)
+        # so log h_k = c_max - sum_r w_r^2 and the hot path is one matmul and a few reductions.
+        # x_ref (the mean of the input means) keeps the linear expansion well conditioned.
+        Di = 1 + D_T
+        MK = M * K
+        linv = _inverse_lower(terms.chol_in) * np.sqrt(0.5)  # (B, MK, Di, Di)
+        x_ref = terms.mean_in.mean(axis=(0, 1))  # (Di,)
+        mu_c = terms.mean_in - x_ref  # (B, MK, Di)
+        c = terms.log_w - 0.5 * (_logdet(terms.chol_in) + Di * LOG_2PI)  # (B, MK)
+        reg = terms.regression[..., 0, :]  # (B, MK, Di)
+        G = np.zeros((B, Di + 1, Di + 3, MK))  # (B, input j | constant, block, component)
+        G[:, :Di, :Di] = np.moveaxis(linv, (1, 2, 3), (3, 2, 1))
+        G[:, Di, :Di] = -np.swapaxes(np.sum(linv * mu_c[..., None, :], axis=-1), 1, 2)
+        G[:, Di, Di] = np.sqrt(c.max(axis=-1, keepdims=True) - c)
+        G[:, :Di, Di + 1] = np.swapaxes(reg, 1, 2)
+        G[:, Di, Di + 1] = terms.mean_out[..., 0] - np.sum(reg * mu_c, axis=-1)
+        G[:, Di, Di + 2] = 1.0
+        self._direct_x_ref = x_ref
+        self._direct_G = G.reshape(B, Di + 1, (Di + 3) * MK)
+        # conditional GMM p(s, [g], F | T) (Sect. 4.3): the parts that do not depend on T
+        cond = conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx])
+        self._cond = cond
+        self._cond_linv = _inverse_lower(cond.chol_in)  # (B, MK, D_T, D_T)
+        self._cond_const = cond.log_w - 0.5 * (_logdet(cond.chol_in) + D_T * LOG_2PI)
+        # 1-D GMR of F on s inside the conditional GMM; its covariances do not depend on T
+        cS = cond.cond_cov
+        self._fix_sig = np.sqrt(cS[..., 0, 0])  # the 1x1 Cholesky factor of Sigma^{ss|T}
+        self._fix_slope = cS[..., -1, 0] / cS[..., 0, 0]
+        self._fix_var = cS[..., -1, -1] - self._fix_slope * cS[..., 0, -1]
+        self._fix_const = -np.log(self._fix_sig) - 0.5 * LOG_2PI
+
+    def _conditional_log(self, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Log-weights (B, MK) and means (B, MK, D - D_T) of ``p(s, [g], F | T)``, T (D_T,)."""
+        c = self._cond
+        diff = T - c.mean_in  # (B, MK, D_T)
+        z = np.sum(self._cond_linv * diff[..., None, :], axis=-1)
+        lp = self._cond_const - 0.5 * np.sum(z * z, axis=-1)
+        log_w = lp - logsumexp(lp, axis=-1, keepdims=True)
+        mu = c.mean_out + np.sum(c.regression * diff[..., None, :], axis=-1)
+        return log_w, mu
 
     def _conditional(self, T: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Conditional GMM ``p(s, [g], F | T)`` per DOF (Sect. 4.3). T shape (D_T,)."""
-        w, mu, S = self._flat
-        Tq = np.broadcast_to(T, (w.shape[0], T.shape[0]))
-        return condition(w, mu, S, self._t_idx, Tq)
+        """Conditional GMM ``p(s, [g], F | T)`` per DOF (Sect. 4.3). T shape (D_T,).
+
+        Equals :func:`tpdmp.gmm.condition` on the joint mixture (to rounding), with the
+        T-independent factors precomputed in :meth:`_set_mixture`.
+        """
+        log_w, mu = self._conditional_log(T)
+        return np.exp(log_w), mu, self._cond.cond_cov
 
     def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
         if T.shape[0] > 2 and np.all(T == T[:1]):
@@ -316,26 +360,43 @@ class TPDMP(BaseTaskDMP):
     def _forcing_fixed(
         self, s: FloatArray, T: FloatArray, return_cov: bool
     ) -> tuple[FloatArray, FloatArray | None]:
-        """GMR through the conditional GMM for fixed ``T`` (Sect. 4.3): one 1-D GMR per DOF."""
-        cw, cmu, cS = self._conditional(T)  # dims (s, [g], F)
-        # drop g (marginalize) and regress F on s
-        out = cmu.shape[-1] - 1
-        terms = conditional_terms(cw, cmu, cS, [0], [out])
-        x_in = np.broadcast_to(s[None, :, None], (cw.shape[0], s.shape[0], 1))
-        mean, cov = gmr(terms, x_in, return_cov)
-        F = mean[..., 0].T
-        return F, (None if cov is None else cov[..., 0, 0].T)
+        """GMR through the conditional GMM for fixed ``T`` (Sect. 4.3): one 1-D GMR per DOF.
+
+        The goal dim (if any) is marginalized and ``F`` regressed on ``s``. The mean uses the
+        chunked kernel :func:`_gmr_1d_mean`, which skips components whose weight is provably
+        negligible; the variance path evaluates every component.
+        """
+        log_w, cmu = self._conditional_log(T)  # dims (s, [g], F)
+        c = log_w + self._fix_const
+        mu_s, mu_F = cmu[..., 0], cmu[..., -1]
+        if not return_cov:
+            return _gmr_1d_mean(s, c, mu_s, self._fix_sig, mu_F, self._fix_slope).T, None
+        mean, var = _gmr_1d(s, c, mu_s, self._fix_sig, mu_F, self._fix_slope, self._fix_var)
+        return mean.T, var.T
 
     def _forcing_direct(self, s: FloatArray, T: FloatArray) -> FloatArray:
-        """Direct GMR (s, T) -> F for per-sample task parameters (hot path of ``step``)."""
-        x_in = np.concatenate([s[:, None], T], axis=1)  # (n, Di)
-        diff = x_in[None, :, None, :] - self._direct.mean_in[:, None]  # (B, n, MK, Di)
-        z = np.einsum("bkij,bnkj->bnki", self._direct_linv, diff)
-        lp = self._direct_const[:, None, :] - 0.5 * np.einsum("bnki,bnki->bnk", z, z)
-        lp -= lp.max(axis=-1, keepdims=True)
-        h = np.exp(lp)
-        mk = self._direct_mean_out[:, None, :] + np.einsum("bki,bnki->bnk", self._direct_reg, diff)
-        F = np.einsum("bnk,bnk->bn", h, mk) / h.sum(axis=-1)
+        """Direct GMR (s, T) -> F for per-sample task parameters (hot path of ``step``).
+
+        One matmul with the factors of :meth:`_set_mixture` (linear in the centered input); it
+        agrees with the textbook ``L^-1 (x - mu)`` form to rounding of order
+        ``|z| u ||L^-1|| (||x - x_ref|| + ||mu - x_ref||)`` in the log-weights.
+        """
+        Di = T.shape[1] + 1
+        n = s.shape[0]
+        xa = np.empty((n, Di + 1))
+        xa[:, 0] = s
+        xa[:, 1:Di] = T
+        xa[:, :Di] -= self._direct_x_ref
+        xa[:, Di] = 1.0
+        Y = xa @ self._direct_G  # (B, n, (Di + 3) MK)
+        B = Y.shape[0]
+        Y4 = Y.reshape(B, n, Di + 3, -1)
+        W = Y4[:, :, : Di + 1]
+        q = np.einsum("bnrk,bnrk->bnk", W, W)  # c_max - log h
+        np.subtract(np.minimum.reduce(q, axis=-1, keepdims=True), q, out=q)
+        h = np.exp(np.maximum(q, _LOG_TINY, out=q), out=q)
+        r = np.einsum("bnk,bnrk->bnr", h, Y4[:, :, Di + 1 :])  # (weighted mean, weight sum)
+        F = r[..., 0] / r[..., 1]
         return F.T
 
     # ------------------------------------------------------------------------------------------
@@ -417,3 +478,119 @@ class TPDMP(BaseTaskDMP):
         from .io import save_model
 
         save_model(self, path)
+
+
+# ----------------------------------------------------------------------------------------------
+# Prediction kernels (private; equivalence with the generic GMR is tested in test_fastpaths.py)
+# ----------------------------------------------------------------------------------------------
+
+#: A component is skipped on a chunk of query points only if its log-weight there is provably at
+#: least ``_SKIP_MARGIN + log(K) + log1p(R_k / A)`` below the best one (see :func:`_gmr_1d_mean`).
+_SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
+
+#: Log-weights (relative to the largest, 0) are clipped here before ``exp``: ``exp`` of a value
+#: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
+#: result beyond rounding.
+_LOG_TINY = -700.0
+
+
+def _inverse_lower(L: FloatArray) -> FloatArray:
+    """``L^-1`` of lower-triangular factors (..., D, D) by forward substitution (triangular solves)."""
+    D = L.shape[-1]
+    eye = np.broadcast_to(np.eye(D), L.shape)
+    # solve_lower solves L y = b for every row b of the identity: row i of the result is L^-1 e_i
+    return np.swapaxes(solve_lower(L[..., None, :, :], eye), -1, -2)
+
+
+def _logdet(L: FloatArray) -> FloatArray:
+    """``log det(L L^T)`` from Cholesky factors (..., D, D)."""
+    return 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+
+
+def _gmr_1d(
+    s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
+    slope: FloatArray, var: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """1-D GMR ``E[F | s]`` and ``Var[F | s]`` over every component (reference kernel).
+
+    Parameters
+    ----------
+    s : ndarray, shape (n,)
+    c : ndarray, shape (B, K)
+        ``log w_k - log sigma_k - log(2 pi) / 2``.
+    mu_s, sig, mu_F, slope, var : ndarray, shape (B, K)
+        Input mean and standard deviation, output mean, regression slope and conditional
+        variance of each component.
+
+    Returns
+    -------
+    mean, var : ndarray, shape (B, n)
+    """
+    d = s[None, :, None] - mu_s[:, None, :]  # (B, n, K)
+    z = d / sig[:, None, :]
+    lp = c[:, None, :] - 0.5 * (z * z)
+    lp -= lp.max(axis=-1, keepdims=True)
+    h = np.exp(lp)
+    h /= h.sum(axis=-1, keepdims=True)
+    mk = mu_F[:, None, :] + slope[:, None, :] * d
+    mean = np.sum(h * mk, axis=-1)
+    dev = mk - mean[..., None]
+    return mean, np.sum(h * (var[:, None, :] + dev * dev), axis=-1)
+
+
+def _gmr_1d_mean(
+    s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
+    slope: FloatArray, chunk: int = 25,
+) -> FloatArray:
+    """1-D GMR mean ``E[F | s]`` (arguments as :func:`_gmr_1d`), skipping negligible components.
+
+    The sorted query points are split into chunks ``[a, b]``. On a chunk, component ``k`` has
+    log-weight ``l_k(s) = c_k - z_k(s)^2 / 2 <= U_k`` (``z`` at the point of ``[a, b]`` nearest
+    ``mu_k``), and the largest log-weight is at least ``L = max_j min(l_j(a), l_j(b))`` (each
+    ``l_j`` is concave). Component ``k`` is skipped there only if
+    ``U_k < L - 41.5 - log(K) - log1p(R_k / A)``, where ``R_k`` bounds ``|mu^F_k + slope_k (s -
+    mu_k)|`` on the chunk and ``A = max_k |mu^F_k|``. The skipped components then change the
+    weighted mean by less than ``1e-18 (A + |F|)``, far below the rounding error of the sum;
+    the result equals the full GMR to rounding.
+
+    Returns
+    -------
+    mean : ndarray, shape (B, n)
+    """
+    B, K = c.shape
+    n = s.shape[0]
+    order = np.argsort(s, kind="stable")
+    n_chunks = -(-n // chunk)
+    ss = np.empty(n_chunks * chunk)
+    ss[:n] = s[order]
+    ss[n:] = ss[n - 1]  # pad the last chunk with its last point (results are dropped)
+    sc = ss.reshape(n_chunks, chunk)
+    lo, hi = sc[:, :1], sc[:, -1:]  # (C, 1) chunk ends
+    mu, sg, cc = mu_s[:, None, :], sig[:, None, :], c[:, None, :]  # (B, 1, K)
+    z_lo = (lo - mu) / sg  # (B, C, K)
+    z_hi = (hi - mu) / sg
+    l_lo = cc - 0.5 * (z_lo * z_lo)
+    l_hi = cc - 0.5 * (z_hi * z_hi)
+    lower = np.max(np.minimum(l_lo, l_hi), axis=-1, keepdims=True)  # (B, C, 1)
+    z_near = np.where(z_lo * z_hi <= 0.0, 0.0, np.minimum(np.abs(z_lo), np.abs(z_hi)))
+    upper = cc - 0.5 * (z_near * z_near)
+    a = slope[:, None, :]
+    R = np.maximum(np.abs(mu_F[:, None, :] + a * (lo - mu)), np.abs(mu_F[:, None, :] + a * (hi - mu)))
+    A = max(float(np.max(np.abs(mu_F))), np.finfo(float).tiny)
+    keep = upper - lower >= -(_SKIP_MARGIN + np.log(K) + np.log1p(R / A))
+    W = int(keep.sum(axis=-1).max())
+    idx = np.argsort(~keep, axis=-1, kind="stable")[..., :W]  # kept components first (B, C, W)
+    bi = np.arange(B)[:, None, None]
+    valid = np.take_along_axis(keep, idx, axis=-1)
+    with np.errstate(divide="ignore"):
+        cg = np.where(valid, c[bi, idx], -np.inf)[:, :, None, :]  # padding slots weigh 0
+    d = sc[None, :, :, None] - mu_s[bi, idx][:, :, None, :]  # (B, C, chunk, W)
+    z = d / sig[bi, idx][:, :, None, :]
+    lp = cg - 0.5 * (z * z)
+    lp -= lp.max(axis=-1, keepdims=True)
+    h = np.exp(lp)
+    mk = mu_F[bi, idx][:, :, None, :] + slope[bi, idx][:, :, None, :] * d
+    F = (np.sum(h * mk, axis=-1) / np.sum(h, axis=-1)).reshape(B, -1)
+    out = np.empty((B, n))
+    out[:, order] = F[:, :n]
+    return out

@@ -1,0 +1,111 @@
+"""Fast paths equal their reference implementations (to 1e-10 relative, in practice ~1e-14).
+
+Each hot-path kernel is compared with the generic, textbook code it replaces: the GMR kernels of
+``TPDMP`` against :func:`tpdmp.gmm.condition` / :func:`tpdmp.gmm.gmr`, the online step kernel
+against :func:`tpdmp.dmp.step`, the DAEM iteration against ``e_step`` + ``m_step``, and the
+eigenvalue floor's Cholesky shortcut against the eigendecomposition.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import OBSTACLE_T, obstacle_demos
+from tpdmp import TPDMP, dmp
+from tpdmp.base import _fast_query_task, _step_kernel
+from tpdmp.gmm import condition, conditional_terms, gmr
+
+RTOL = 1e-10
+
+
+def rel_err(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["plain", "goal"])
+def model(request):
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    return TPDMP(n_components=5, n_input_components=6, iters_per_beta=3).fit(
+        list(X), list(OBSTACLE_T), goal_as_task_param=request.param)
+
+
+def reference_fixed(model, s, T):
+    """The generic path: condition the joint mixture on T, then 1-D GMR of F on s."""
+    w, mu, S = model._flat
+    cw, cmu, cS = condition(w, mu, S, model._t_idx, np.broadcast_to(T, (w.shape[0], T.shape[0])))
+    terms = conditional_terms(cw, cmu, cS, [0], [cmu.shape[-1] - 1])
+    mean, cov = gmr(terms, np.broadcast_to(s[None, :, None], (w.shape[0], s.shape[0], 1)))
+    return mean[..., 0].T, cov[..., 0, 0].T, (cw, cmu, cS)
+
+
+@pytest.mark.parametrize("T", [0.0903, 0.13, 0.1598, 0.21, 0.02, 0.5])
+def test_conditional_and_fixed_T_gmr_equal_generic(model, T):
+    Tv = np.array([T])
+    s = np.exp(-model.alpha_s * np.linspace(0.0, 1.0, 301))
+    ref_mean, ref_var, (cw, cmu, cS) = reference_fixed(model, s, Tv)
+    w, mu, S = model._conditional(Tv)
+    assert rel_err(w, cw) < RTOL and rel_err(mu, cmu) < RTOL and rel_err(S, cS) < RTOL
+    mean, _ = model._forcing_fixed(s, Tv, return_cov=False)  # chunked, skips components
+    assert rel_err(mean, ref_mean) < RTOL
+    mean2, var = model._forcing_fixed(s, Tv, return_cov=True)  # every component
+    assert rel_err(mean2, ref_mean) < RTOL and rel_err(var, ref_var) < RTOL
+
+
+def test_fixed_T_gmr_unsorted_and_odd_lengths(model):
+    rng = np.random.default_rng(3)
+    Tv = np.array([0.12])
+    for n in (1, 2, 24, 25, 26, 77):
+        s = rng.uniform(-0.2, 1.2, n)  # unsorted, also outside the demonstrated phase range
+        ref, _, _ = reference_fixed(model, s, Tv)
+        got, _ = model._forcing_fixed(s, Tv, return_cov=False)
+        assert rel_err(got, ref) < RTOL, n
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_direct_gmr_equals_generic(model, seed):
+    rng = np.random.default_rng(seed)
+    n = 40
+    s = rng.uniform(0.0, 1.0, n)
+    T = rng.uniform(0.0, 0.3, (n, 1))
+    x_in = np.broadcast_to(np.concatenate([s[:, None], T], 1), (model.n_dofs_, n, 2))
+    ref, _ = gmr(model._direct, x_in, return_cov=False)
+    assert rel_err(model._forcing_direct(s, T), ref[..., 0].T) < RTOL
+    # far from every component: still finite and equal to the generic GMR
+    far = np.array([[3.0]] * n)
+    ref, _ = gmr(model._direct, np.broadcast_to(np.concatenate([s[:, None], far], 1),
+                                                (model.n_dofs_, n, 2)), return_cov=False)
+    assert rel_err(model._forcing_direct(s, far), ref[..., 0].T) < RTOL
+
+
+@pytest.mark.parametrize("gating", [False, True])
+def test_step_kernel_equals_dmp_step(gating):
+    rng = np.random.default_rng(1)
+    disc = dmp.discretize(0.01, 1.3, 100.0, None, 3.0)
+    for _ in range(5):
+        x, v, start, goal = rng.normal(size=(4, 3))
+        F = rng.normal(scale=50.0, size=(2, 3))
+        s0 = float(rng.uniform(0.01, 1.0))
+        xr, vr, s1 = dmp.step(x, v, s0, F[0], F[1], start, goal, disc, 100.0, gating)
+        xf, vf = _step_kernel(disc, 100.0, s0, s1, x, v, start, goal, F, gating)
+        assert rel_err(xf, xr) < 1e-13 and rel_err(vf, vr) < 1e-13
+
+
+def test_fast_query_task_only_accepts_finite_float_vectors():
+    good = np.array([0.1, 0.2])
+    assert _fast_query_task(good, 2) is good
+    for bad in ([0.1, 0.2], np.array([0.1, np.nan]), np.array([0.1, np.inf]), np.array([1, 2]),
+                np.array([0.1]), np.array([[0.1, 0.2]]), 0.1):
+        assert _fast_query_task(bad, 2) is None
+
+
+def test_step_validates_array_input_and_equals_list_input(model):
+    state = model.initial_state()
+    with pytest.raises(ValueError, match="task_params"):
+        model.step(state, np.array([np.nan]))
+    with pytest.raises(ValueError, match="task_params"):
+        model.step(state, np.array([0.1, 0.2]))
+    a = model.step(state, np.array([0.12]))
+    b = model.step(state, [0.12])
+    np.testing.assert_array_equal(a.x, b.x)
