@@ -530,7 +530,7 @@ def _gmr_1d(
     z = d / sig[:, None, :]
     lp = c[:, None, :] - 0.5 * (z * z)
     lp -= lp.max(axis=-1, keepdims=True)
-    h = np.exp(lp)
+    h = np.exp(np.maximum(lp, _LOG_TINY, out=lp))
     h /= h.sum(axis=-1, keepdims=True)
     mk = mu_F[:, None, :] + slope[:, None, :] * d
     mean = np.sum(h * mk, axis=-1)
@@ -540,7 +540,7 @@ def _gmr_1d(
 
 def _gmr_1d_mean(
     s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
-    slope: FloatArray, chunk: int = 25,
+    slope: FloatArray, chunk: int = 100,
 ) -> FloatArray:
     """1-D GMR mean ``E[F | s]`` (arguments as :func:`_gmr_1d`), skipping negligible components.
 
@@ -551,7 +551,9 @@ def _gmr_1d_mean(
     ``U_k < L - 41.5 - log(K) - log1p(R_k / A)``, where ``R_k`` bounds ``|mu^F_k + slope_k (s -
     mu_k)|`` on the chunk and ``A = max_k |mu^F_k|``. The skipped components then change the
     weighted mean by less than ``1e-18 (A + |F|)``, far below the rounding error of the sum;
-    the result equals the full GMR to rounding.
+    the result equals the full GMR to rounding. Log-weights are shifted per chunk by the upper
+    bound ``max_k U_k`` (the exact per-point maximum only if that bound is loose by > 600) and
+    clipped at -700 before ``exp`` (weights < 1e-304 of the best change nothing).
 
     Returns
     -------
@@ -582,15 +584,32 @@ def _gmr_1d_mean(
     idx = np.argsort(~keep, axis=-1, kind="stable")[..., :W]  # kept components first (B, C, W)
     bi = np.arange(B)[:, None, None]
     valid = np.take_along_axis(keep, idx, axis=-1)
+    # Shift the log-weights of each chunk by their upper bound U >= max_k l_k(s): when
+    # U - L <= 600 the largest weight is >= e^-600 (no underflow of the sum) and none exceeds 1,
+    # so the exact per-point maximum (a full pass over the data) is not needed.
+    top = np.max(upper, axis=-1, keepdims=True)  # (B, C, 1)
+    exact_max = not bool(np.all(top - lower <= 600.0))
     with np.errstate(divide="ignore"):
-        cg = np.where(valid, c[bi, idx], -np.inf)[:, :, None, :]  # padding slots weigh 0
-    d = sc[None, :, :, None] - mu_s[bi, idx][:, :, None, :]  # (B, C, chunk, W)
-    z = d / sig[bi, idx][:, :, None, :]
-    lp = cg - 0.5 * (z * z)
-    lp -= lp.max(axis=-1, keepdims=True)
-    h = np.exp(lp)
-    mk = mu_F[bi, idx][:, :, None, :] + slope[bi, idx][:, :, None, :] * d
-    F = (np.sum(h * mk, axis=-1) / np.sum(h, axis=-1)).reshape(B, -1)
+        cg = np.where(valid, c[bi, idx] - (0.0 if exact_max else top), -np.inf)[:, :, None, :]
+    mu_g = mu_s[bi, idx]  # (B, C, W)
+    d = np.subtract(sc[None, :, :, None], mu_g[:, :, None, :])  # (B, C, chunk, W)
+    np.multiply(d, (np.sqrt(0.5) / sig[bi, idx])[:, :, None, :], out=d)  # z / sqrt(2)
+    np.multiply(d, d, out=d)
+    lp = np.subtract(cg, d, out=d)
+    if exact_max:
+        np.subtract(lp, lp.max(axis=-1, keepdims=True), out=lp)
+    floor = np.full(lp.shape[-1], _LOG_TINY)  # an array operand: ~1.5x faster than a scalar
+    h = np.exp(np.maximum(lp, floor, out=lp), out=lp)
+    # sum_k h_k (mu_F + slope (s - mu_s)) with s - mu_s = (s - s_mid) + (s_mid - mu_s): one
+    # matmul gives it and sum_k h_k; s_mid (the chunk middle) keeps the split well conditioned
+    s_mid = 0.5 * (lo + hi)  # (C, 1)
+    sl = slope[bi, idx]
+    P = np.empty(sl.shape + (3,))
+    P[..., 0] = mu_F[bi, idx] + sl * (s_mid - mu_g)
+    P[..., 1] = sl
+    P[..., 2] = 1.0
+    r = h @ P  # (B, C, chunk, 3)
+    F = ((r[..., 0] + (sc - s_mid) * r[..., 1]) / r[..., 2]).reshape(B, -1)
     out = np.empty((B, n))
     out[:, order] = F[:, :n]
     return out
