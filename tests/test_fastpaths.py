@@ -109,3 +109,39 @@ def test_step_validates_array_input_and_equals_list_input(model):
     a = model.step(state, np.array([0.12]))
     b = model.step(state, [0.12])
     np.testing.assert_array_equal(a.x, b.x)
+
+
+# ----------------------------------------------------------------------------------------------
+# DAEM iteration
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", ["idgmm", "no_idgmm", "goal_missing", "goal_observed"])
+@pytest.mark.parametrize("beta", [0.2, 1.0])
+def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta):
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    goal_tp = variant.startswith("goal")
+    model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=2).fit(
+        list(X), list(OBSTACLE_T), goal_as_task_param=goal_tp)
+    goals = model.goals_ if goal_tp else None
+    data = mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, goals)
+    w, m, c = model.demo_gmms_
+    mix = mx.build_mixture(w, m, c, model.task_params_, goals, 1e-6)
+    idg = None
+    if variant != "no_idgmm":
+        sg = model.idgmm_
+        idg = mx.build_idgmm(np.exp(sg.log_pi), sg.means[0, :, 0], sg.variances[0, :, 0],
+                             model.task_params_, model.n_dofs_,
+                             goals if variant == "goal_observed" else None)
+    kernel = mx._DAEMKernel(mix, data, idg, 1.5)
+    assert mx._DAEMKernel.applies(mix, idg)
+    for _ in range(4):  # a few iterations away from the initialization
+        est = mx.e_step(mix, data, beta, idg, 1.5)
+        ref = mx.m_step(mix, data, est, idg, 1e-6, 1.5)
+        new, ll = kernel.iterate(mix, beta, 1e-6)
+        assert rel_err(new.covariances, ref.covariances) < RTOL
+        assert rel_err(new.log_phi, ref.log_phi) < RTOL
+        assert rel_err(ll, est.log_likelihood) < RTOL
+        mix = ref

@@ -75,6 +75,16 @@ def chol_solve(L: FloatArray, B: FloatArray) -> FloatArray:
     return np.swapaxes(x, -1, -2)
 
 
+def inverse_lower(L: FloatArray) -> FloatArray:
+    """``L^-1`` of lower-triangular factors (..., D, D) by forward substitution.
+
+    Row ``i`` of ``solve_lower(L, I)`` is ``L^-1 e_i``; the transpose gives ``L^-1``. Used to
+    precompute whitening factors ``z = L^-1 (x - mu)`` for matmul-based hot paths.
+    """
+    eye = np.broadcast_to(np.eye(L.shape[-1]), L.shape)
+    return np.swapaxes(solve_lower(L[..., None, :, :], eye), -1, -2)
+
+
 def symmetrize(S: FloatArray) -> FloatArray:
     """``(S + S^T) / 2`` over the last two axes."""
     return 0.5 * (S + np.swapaxes(S, -1, -2))

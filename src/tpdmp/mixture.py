@@ -42,7 +42,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._numerics import logsumexp
-from .gmm import LOG_2PI, chol_solve, cholesky, eigen_floor, log_gaussian, solve_lower
+from .gmm import (
+    LOG_2PI,
+    chol_solve,
+    cholesky,
+    eigen_floor,
+    inverse_lower,
+    log_gaussian,
+    solve_lower,
+)
 from .validation import FloatArray
 
 
@@ -398,6 +406,104 @@ def change(old: Mixture, new: Mixture) -> float:
     return float(max(dphi, np.max(num / den)))
 
 
+class _DAEMKernel:
+    """One DAEM iteration (:func:`e_step` + :func:`m_step`) with the constant parts precomputed.
+
+    The means, ``pi``, the data and the IDGMM never change during DAEM, so the residuals
+    ``x_i - mu_k``, the IDGMM offsets ``mu^obs_w - mu^O_k`` and the matrices
+    ``diag(var_w) + delta delta^T`` are formed once; per iteration only ``phi`` and ``Sigma``
+    enter. The observed dims of the IDGMM must be the leading dims (as built by
+    :func:`build_idgmm`), so ``chol(Sigma^OO)`` is the leading block of ``chol(Sigma)``. Results
+    equal the reference functions to rounding (``tests/test_fastpaths.py``).
+    """
+
+    def __init__(self, mix: Mixture, X: FloatArray, idg: IDGMM | None, idgmm_weight: float) -> None:
+        B, M, K, D = mix.shape
+        self.shape = (B, M, K, D)
+        self.N = X.shape[1]
+        self.log_pi = mix.log_pi.reshape(B, M * K)
+        means = mix.means.reshape(B, M * K, D)
+        diff = X[:, None, :, :] - means[:, :, None, :]  # (B, MK, N, D)
+        self.diff = diff
+        self.diff_t = np.ascontiguousarray(np.swapaxes(diff, -1, -2))  # (B, MK, D, N)
+        self.idg = idg
+        if idg is not None:
+            Do = idg.obs_idx.shape[0]
+            self.Do = Do
+            W = idg.log_pi.shape[0]
+            delta = idg.means[:, :, None, :] - means[:, None, :, :Do]  # (B, W, MK, Do)
+            G = delta[..., :, None] * delta[..., None, :]
+            idx = np.arange(Do)
+            G[..., idx, idx] += idg.variances[:, :, None, :]
+            # (B, MK, W, Do*Do): sum_w d_w G_w is one matmul
+            self.G = np.ascontiguousarray(np.moveaxis(G, 1, 2).reshape(B, M * K, W, Do * Do))
+            self.log_piN = idg.log_pi[None, :, None] + np.log(idgmm_weight * self.N)
+            self.denom = float(self.N) + idgmm_weight * self.N
+        else:
+            self.denom = float(self.N)
+
+    @staticmethod
+    def applies(mix: Mixture, idg: IDGMM | None) -> bool:
+        """Whether the kernel's layout assumption (observed dims leading) holds."""
+        return idg is None or bool(np.array_equal(idg.obs_idx, np.arange(idg.obs_idx.shape[0])))
+
+    def iterate(self, mix: Mixture, beta: float, eps: float) -> tuple[Mixture, FloatArray]:
+        """``m_step(mix, X, e_step(mix, X, beta, idg), idg, eps)`` and the E-step log-likelihood."""
+        B, M, K, D = self.shape
+        MK = M * K
+        covs = mix.covariances.reshape(B, MK, D, D)
+        lw = (mix.log_phi[..., None] + mix.log_pi).reshape(B, MK)
+        L = cholesky(covs, "mixture covariance")
+        # E-step, complete data: z = L^-1 (x - mu) for all points by one matmul
+        z = self.diff @ np.swapaxes(inverse_lower(L), -1, -2)  # (B, MK, N, D)
+        logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+        ell = (lw - 0.5 * (logdet + D * LOG_2PI))[..., None] - 0.5 * np.einsum(
+            "bknd,bknd->bkn", z, z)  # (B, MK, N)
+        m = np.max(ell, axis=1, keepdims=True)
+        m = np.where(np.isfinite(m), m, 0.0)
+        e = np.exp(ell - m)
+        ll = (np.log(np.sum(e, axis=1)) + m[:, 0]).mean(axis=-1)
+        if beta != 1.0:
+            e = np.exp(beta * (ell - m))
+        q = e / np.sum(e, axis=1, keepdims=True)  # (B, MK, N)
+        # M-step, complete data
+        q_sum = q.sum(axis=-1)
+        scatter = (self.diff_t * q[:, :, None, :]) @ self.diff  # (B, MK, D, D)
+        total = q_sum
+        phi_num = q_sum.reshape(B, M, K).sum(-1)
+        idg = self.idg
+        if idg is not None:
+            Do = self.Do
+            o = idg.obs_idx
+            ellc = expected_log_density(idg, mix.means.reshape(B, MK, D)[..., o],
+                                        covs[..., :Do, :Do]) + lw[:, None, :]  # (B, W, MK)
+            bc = beta * ellc
+            mc = np.max(bc, axis=-1, keepdims=True)
+            mc = np.where(np.isfinite(mc), mc, 0.0)
+            ec = np.exp(bc - mc)
+            d = ec / np.sum(ec, axis=-1, keepdims=True) * np.exp(self.log_piN)  # (B, W, MK)
+            d_sum = d.sum(axis=1)
+            S_d = (np.swapaxes(d, 1, 2)[:, :, None, :] @ self.G).reshape(B, MK, Do, Do)
+            S_ou = covs[..., :Do, Do:]
+            Bm = np.swapaxes(chol_solve(L[..., :Do, :Do], S_ou), -1, -2)  # S_uo S_oo^-1
+            C = covs[..., Do:, Do:] - Bm @ S_ou
+            A_uo = Bm @ S_d
+            scatter[..., :Do, :Do] += S_d
+            scatter[..., Do:, :Do] += A_uo
+            scatter[..., :Do, Do:] += np.swapaxes(A_uo, -1, -2)
+            scatter[..., Do:, Do:] += A_uo @ np.swapaxes(Bm, -1, -2) + d_sum[..., None, None] * C
+            total = total + d_sum
+            phi_num = phi_num + d_sum.reshape(B, M, K).sum(-1)
+        new = eigen_floor(scatter / np.maximum(total, 1e-300)[..., None, None], eps)
+        dead = total < 1e-10 * self.N
+        if np.any(dead):
+            new = np.where(dead[..., None, None], covs, new)
+        log_phi = np.log(np.maximum(phi_num, 1e-300)) - np.log(self.denom)
+        log_phi -= logsumexp(log_phi, axis=-1, keepdims=True)
+        return (Mixture(log_phi, mix.log_pi, mix.means, new.reshape(B, M, K, D, D), mix.task_idx),
+                ll)
+
+
 @dataclass
 class DAEMTrace:
     """What happened during annealing: iterations and final change per beta, LL per iteration."""
@@ -447,14 +553,19 @@ def fit_daem(
     trace : DAEMTrace
     """
     trace = DAEMTrace()
+    kernel = _DAEMKernel(mix, X, idg, idgmm_weight) if _DAEMKernel.applies(mix, idg) else None
     for beta in betas:
         n_it = 0
         delta = np.inf
         cap = iters_per_beta if iters_per_beta is not None else max_iter
         while n_it < cap:
-            est = e_step(mix, X, float(beta), idg, idgmm_weight)
-            new = m_step(mix, X, est, idg, eps, idgmm_weight)
-            trace.log_likelihood.append(est.log_likelihood)
+            if kernel is not None:  # the same iteration with the constant parts precomputed
+                new, ll = kernel.iterate(mix, float(beta), eps)
+            else:
+                est = e_step(mix, X, float(beta), idg, idgmm_weight)
+                new = m_step(mix, X, est, idg, eps, idgmm_weight)
+                ll = est.log_likelihood
+            trace.log_likelihood.append(ll)
             delta = change(mix, new)
             mix = new
             n_it += 1

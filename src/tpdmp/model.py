@@ -29,7 +29,7 @@ from .gmm import (
     conditional_terms,
     fit_em,
     gmr,
-    solve_lower,
+    inverse_lower,
 )
 from .mixture import (
     IDGMM,
@@ -306,7 +306,7 @@ class TPDMP(BaseTaskDMP):
         # x_ref (the mean of the input means) keeps the linear expansion well conditioned.
         Di = 1 + D_T
         MK = M * K
-        linv = _inverse_lower(terms.chol_in) * np.sqrt(0.5)  # (B, MK, Di, Di)
+        linv = inverse_lower(terms.chol_in) * np.sqrt(0.5)  # (B, MK, Di, Di)
         x_ref = terms.mean_in.mean(axis=(0, 1))  # (Di,)
         mu_c = terms.mean_in - x_ref  # (B, MK, Di)
         c = terms.log_w - 0.5 * (_logdet(terms.chol_in) + Di * LOG_2PI)  # (B, MK)
@@ -323,7 +323,7 @@ class TPDMP(BaseTaskDMP):
         # conditional GMM p(s, [g], F | T) (Sect. 4.3): the parts that do not depend on T
         cond = conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx])
         self._cond = cond
-        self._cond_linv = _inverse_lower(cond.chol_in)  # (B, MK, D_T, D_T)
+        self._cond_linv = inverse_lower(cond.chol_in)  # (B, MK, D_T, D_T)
         self._cond_const = cond.log_w - 0.5 * (_logdet(cond.chol_in) + D_T * LOG_2PI)
         # 1-D GMR of F on s inside the conditional GMM; its covariances do not depend on T
         cS = cond.cond_cov
@@ -492,14 +492,6 @@ _SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
 #: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
 #: result beyond rounding.
 _LOG_TINY = -700.0
-
-
-def _inverse_lower(L: FloatArray) -> FloatArray:
-    """``L^-1`` of lower-triangular factors (..., D, D) by forward substitution (triangular solves)."""
-    D = L.shape[-1]
-    eye = np.broadcast_to(np.eye(D), L.shape)
-    # solve_lower solves L y = b for every row b of the identity: row i of the result is L^-1 e_i
-    return np.swapaxes(solve_lower(L[..., None, :, :], eye), -1, -2)
 
 
 def _logdet(L: FloatArray) -> FloatArray:
