@@ -406,6 +406,9 @@ def change(old: Mixture, new: Mixture) -> float:
     return float(max(dphi, np.max(num / den)))
 
 
+_LOG_TINY = -700.0
+
+
 class _DAEMKernel:
     """One DAEM iteration (:func:`e_step` + :func:`m_step`) with the constant parts precomputed.
 
@@ -461,10 +464,13 @@ class _DAEMKernel:
             "bknd,bknd->bkn", z, z)  # (B, MK, N)
         m = np.max(ell, axis=1, keepdims=True)
         m = np.where(np.isfinite(m), m, 0.0)
-        e = np.exp(ell - m)
+        # exp of log-weights below _LOG_TINY is clipped (weights < 1e-304 of the best change
+        # nothing): an exp whose result underflows runs ~8x slower
+        rel = np.maximum(ell - m, _LOG_TINY)
+        e = np.exp(rel)
         ll = (np.log(np.sum(e, axis=1)) + m[:, 0]).mean(axis=-1)
         if beta != 1.0:
-            e = np.exp(beta * (ell - m))
+            e = np.exp(np.maximum(beta * (ell - m), _LOG_TINY))
         q = e / np.sum(e, axis=1, keepdims=True)  # (B, MK, N)
         # M-step, complete data
         q_sum = q.sum(axis=-1)
@@ -480,7 +486,7 @@ class _DAEMKernel:
             bc = beta * ellc
             mc = np.max(bc, axis=-1, keepdims=True)
             mc = np.where(np.isfinite(mc), mc, 0.0)
-            ec = np.exp(bc - mc)
+            ec = np.exp(np.maximum(bc - mc, _LOG_TINY))
             d = ec / np.sum(ec, axis=-1, keepdims=True) * np.exp(self.log_piN)  # (B, W, MK)
             d_sum = d.sum(axis=1)
             S_d = (np.swapaxes(d, 1, 2)[:, :, None, :] @ self.G).reshape(B, MK, Do, Do)
