@@ -232,6 +232,18 @@ class BaseTaskDMP:
             return np.array(vals)
         return self._task_matrix(task_params, t.shape[0])
 
+    @staticmethod
+    def _time_grid(tau: float, n: int, t_end: Any = None) -> tuple[float, FloatArray]:
+        """Sample spacing and times: ``n`` samples over ``tau``, continued up to ``t_end``."""
+        dt, t = dmp.check_times_grid(tau, n)
+        if t_end is not None:
+            t_stop = check_positive(t_end, "t_end")
+            if t_stop < tau * (1 - 1e-12):
+                raise ValueError(f"t_end ({t_stop}) must be >= the duration ({tau})")
+            extra = int(np.ceil((t_stop - tau) / dt - 1e-9))
+            t = np.concatenate([t, tau + dt * np.arange(1, extra + 1)])
+        return dt, t
+
     def generate(
         self, task_params: TaskInput, start: Any = None, goal: Any = None,
         duration: Any = None, n_steps: Any = None, return_velocities: bool = False,
@@ -268,14 +280,8 @@ class BaseTaskDMP:
         """
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
-        dt, t = dmp.check_times_grid(tau, n)
-        if t_end is not None:
-            t_stop = check_positive(t_end, "t_end")
-            if t_stop < tau * (1 - 1e-12):
-                raise ValueError(f"t_end ({t_stop}) must be >= the duration ({tau})")
-            extra = int(np.ceil((t_stop - tau) / dt - 1e-9))
-            t = np.concatenate([t, tau + dt * np.arange(1, extra + 1)])
-            n = t.shape[0]
+        dt, t = self._time_grid(tau, n, t_end)
+        n = t.shape[0]
         T = self._task_sequence(task_params, t)
         s = dmp.phase(t, tau, self.alpha_s)
         Ti = T[:-1]

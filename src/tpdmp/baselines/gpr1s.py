@@ -189,6 +189,7 @@ class GPR1S(BaseTaskDMP):
     def generate(
         self, task_params: TaskInput, start: Any = None, goal: Any = None,
         duration: Any = None, n_steps: Any = None, return_velocities: bool = False,
+        t_end: Any = None,
     ) -> tuple[FloatArray, ...]:
         """Generate a trajectory; see :meth:`tpdmp.base.BaseTaskDMP.generate`.
 
@@ -204,9 +205,10 @@ class GPR1S(BaseTaskDMP):
         self._check_fitted()
         if not self.learns_goal_ or goal is not None:
             return super().generate(task_params, start, goal, duration, n_steps,
-                                    return_velocities)
+                                    return_velocities, t_end)
         x0, _, tau, n = self._resolve(start, goal, duration, n_steps)
-        dt, t = dmp.check_times_grid(tau, n)
+        dt, t = self._time_grid(tau, n, t_end)
+        n = t.shape[0]
         Ti = self._task_sequence(task_params, t)[:-1]
         s = dmp.phase(t, tau, self.alpha_s)
         F01 = self._predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
