@@ -102,7 +102,7 @@ def test_preprocess_resamples_to_common_duration():
     assert model.duration_ == pytest.approx(2.0, rel=1e-14)
     assert model.n_steps_ == 230 and model.positions_.shape == (2, 230, 2)
     np.testing.assert_allclose(model.times_, np.linspace(0, 2, 230), atol=1e-14)
-    np.testing.assert_allclose(model.s_, dmp.phase(model.times_, 2.0), rtol=1e-13)
+    np.testing.assert_allclose(model.s_, dmp.phase(model.times_, 2.0, model.alpha_s), rtol=1e-13)
     _, X230 = obstacle_demos("prop", OBSTACLE_T, n_steps=230)
     for o, T in enumerate(OBSTACLE_T):
         t, x = model.generate(T)
@@ -285,9 +285,8 @@ def test_unfitted_model_raises():
 
 
 def test_get_set_params():
-    m = OracleDMP(k=100.0)
-    assert m.get_params() == {"alpha_s": dmp.ALPHA_S_DEFAULT, "k": 100.0, "d": None,
-                              "gating": False}
+    m = OracleDMP(k=100.0, alpha_s=2.5)
+    assert m.get_params() == {"alpha_s": 2.5, "k": 100.0, "d": None, "gating": False}
     assert m.d_ == pytest.approx(20.0)
     m.set_params(d=3.0)
     assert m.d_ == 3.0
