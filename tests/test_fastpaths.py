@@ -33,7 +33,7 @@ def model(request):
 
 def reference_fixed(model, s, T):
     """The generic path: condition the joint mixture on T, then 1-D GMR of F on s."""
-    w, mu, S = model._flat
+    w, mu, S = model.mixture_.flat()
     cw, cmu, cS = condition(w, mu, S, model._t_idx, np.broadcast_to(T, (w.shape[0], T.shape[0])))
     terms = conditional_terms(cw, cmu, cS, [0], [cmu.shape[-1] - 1])
     mean, cov = gmr(terms, np.broadcast_to(s[None, :, None], (w.shape[0], s.shape[0], 1)))

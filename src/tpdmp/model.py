@@ -292,7 +292,6 @@ class TPDMP(BaseTaskDMP):
         self._t_idx = list(range(1, 1 + D_T))
         self._g_idx = [1 + D_T] if self.learns_goal_ else []
         w, mu, S = mix.flat()
-        self._flat = (w, mu, S)
         # direct GMR (s, T) -> F, goal marginalized (Sect. 3.1, algorithm.md §5.1)
         terms = conditional_terms(w, mu, S, [0] + self._t_idx, [self._f_idx])
         self._direct = terms
