@@ -88,6 +88,10 @@ def test_oracle_reproduces_demos_through_fit_and_generate(family):
         err = np.abs(x - X[o]).max(axis=0) / np.ptp(X[o], axis=0)
         assert np.all(err < 1e-3), err
         assert x[:, 1].max() == pytest.approx(T, abs=1e-3 * T)
+    # the same numbers through reproduction_errors()
+    err = model.reproduction_errors()
+    assert err.shape == (2, 2)
+    assert np.all(err / np.ptp(X, axis=1) < 1e-3)
 
 
 def test_preprocess_resamples_to_common_duration():

@@ -63,6 +63,18 @@ def test_each_demo_reproduced_at_its_own_T(fitted):
         assert np.abs(x - demo).max() < 5e-3  # the whole path, not only its peak
 
 
+def test_reproduction_errors_report_the_own_T_deviation(fitted):
+    _, demos, models, _ = fitted
+    m = models["full"]
+    err = m.reproduction_errors()
+    assert err.shape == (2, 2)
+    for o, (demo, T) in enumerate(zip(demos, T_DEMO[:, 0], strict=True)):
+        _, x = m.generate([T])
+        np.testing.assert_allclose(err[o], np.abs(x - demo).max(axis=0), rtol=1e-12)
+    # without incomplete data each demo is reproduced by its own GMM, far better than with it
+    assert models["no_idgmm"].reproduction_errors()[:, 1].max() < err[:, 1].max()
+
+
 def test_full_method_extrapolates_better_than_both_ablations(fitted):
     _, _, _, heights = fitted
     ext = {k: np.abs(GRID[20:] - h[20:]).mean() for k, h in heights.items()}

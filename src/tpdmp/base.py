@@ -302,6 +302,27 @@ class BaseTaskDMP:
                             gating=self.gating)
         return (t, x, xd) if return_velocities else (t, x)
 
+    def reproduction_errors(self) -> FloatArray:
+        """How far the model is from its own demonstrations at their own task parameters.
+
+        GMR1S does not reproduce its demonstrations exactly (docs/sensitivity.md); check this
+        before trusting a model elsewhere.
+
+        Returns
+        -------
+        errors : ndarray, shape (n_demos, n_dofs)
+            ``max_t |x(t) - x_demo(t)|`` per demo and DOF, for ``generate(task_params_[o],
+            start=starts_[o], goal=goals_[o])`` on the resampled demonstration grid (for models
+            that learn goals, the goal is predicted instead).
+        """
+        self._check_fitted()
+        out = np.empty((self.n_demos_, self.n_dofs_))
+        for o in range(self.n_demos_):
+            goal = None if self.learns_goal_ else self.goals_[o]
+            _, x = self.generate(self.task_params_[o], start=self.starts_[o], goal=goal)
+            out[o] = np.abs(x - self.positions_[o]).max(axis=0)
+        return out
+
     def initial_state(
         self, start: Any = None, goal: Any = None, duration: Any = None, n_steps: Any = None,
     ) -> DMPState:
