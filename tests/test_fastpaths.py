@@ -79,6 +79,47 @@ def test_direct_gmr_equals_generic(model, seed):
     assert rel_err(model._forcing_direct(s, far), ref[..., 0].T) < RTOL
 
 
+@pytest.mark.parametrize("T", [0.0903, 0.13, 0.21, 0.02, 3.0])
+def test_quadratic_step_gmr_equals_generic(model, T):
+    """The polynomial-feature GMR of ``step`` (constant shift c_max) equals the generic GMR."""
+    rng = np.random.default_rng(7)
+    s = rng.uniform(0.0, 1.0, 6)
+    Tm = np.full((6, 1), T)
+    ref, _ = gmr(model._direct, np.broadcast_to(np.concatenate([s[:, None], Tm], 1),
+                                                (model.n_dofs_, 6, 2)), return_cov=False)
+    got = model._forcing_quadratic(s.tolist(), Tm.tolist())
+    assert rel_err(got, ref[..., 0].T) < RTOL
+    assert rel_err(model._step_forcing(float(s[0]), float(s[1]), Tm[0]), ref[:, :2, 0].T) < RTOL
+
+
+def test_quadratic_step_gmr_far_query_takes_the_exact_shift(model, monkeypatch):
+    """Far from every component all shifted weights underflow: the exact path must answer."""
+    calls = []
+    direct = model._forcing_direct
+    monkeypatch.setattr(model, "_forcing_direct", lambda s, T: calls.append(1) or direct(s, T))
+    s, T = [0.3, 0.29], [[1e6], [1e6]]
+    got = model._forcing_quadratic(s, T)
+    assert calls and np.all(np.isfinite(got))
+    ref, _ = gmr(model._direct, np.broadcast_to(np.array([[0.3, 1e6], [0.29, 1e6]]),
+                                                (model.n_dofs_, 2, 2)), return_cov=False)
+    assert rel_err(got, ref[..., 0].T) < RTOL
+    calls.clear()
+    model._forcing_quadratic([0.3], [[0.12]])  # in range: the fast path alone
+    assert not calls
+
+
+def test_quadratic_step_gmr_two_task_dims():
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    T2 = np.column_stack([OBSTACLE_T, [0.5, -0.2]])
+    model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=3).fit(list(X), T2)
+    rng = np.random.default_rng(2)
+    s = rng.uniform(0.0, 1.0, 5)
+    T = rng.uniform(-0.3, 0.6, (5, 2))
+    ref, _ = gmr(model._direct, np.broadcast_to(np.concatenate([s[:, None], T], 1),
+                                                (model.n_dofs_, 5, 3)), return_cov=False)
+    assert rel_err(model._forcing_quadratic(s.tolist(), T.tolist()), ref[..., 0].T) < RTOL
+
+
 @pytest.mark.parametrize("gating", [False, True])
 def test_step_kernel_equals_dmp_step(gating):
     rng = np.random.default_rng(1)
@@ -88,8 +129,8 @@ def test_step_kernel_equals_dmp_step(gating):
         F = rng.normal(scale=50.0, size=(2, 3))
         s0 = float(rng.uniform(0.01, 1.0))
         xr, vr, s1 = dmp.step(x, v, s0, F[0], F[1], start, goal, disc, 100.0, gating)
-        xf, vf = _step_kernel(disc, 100.0, s0, s1, x, v, start, goal, F, gating)
-        assert rel_err(xf, xr) < 1e-13 and rel_err(vf, vr) < 1e-13
+        xf, xdf = _step_kernel(disc, 100.0, s0, s1, x, v / disc.tau, start, goal, F, gating)
+        assert rel_err(xf, xr) < 1e-13 and rel_err(xdf * disc.tau, vr) < 1e-13
 
 
 def test_fast_query_task_only_accepts_finite_float_vectors():

@@ -180,6 +180,10 @@ class BaseTaskDMP:
         """Goal for task parameters ``T`` (n, n_task_dims) -> (n, n_dofs); default: mean demo goal."""
         return np.broadcast_to(self.goal_, (T.shape[0], self.n_dofs_))
 
+    def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
+        """Forcing term (2, n_dofs) at the phases ``s0, s1`` of one control period, ``T`` (D_T,)."""
+        return self._predict_forcing(np.array([s0, s1]), np.vstack([T, T]))
+
     def _task_matrix(self, task_params: Any, n: int, name: str = "task_params") -> FloatArray:
         arr = as_finite_array(task_params, name, ndim=(0, 1, 2))
         if arr.ndim < 2:
@@ -366,18 +370,12 @@ class BaseTaskDMP:
         disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
         s0 = state.s
         s1 = s0 * disc.decay
-        sv = np.empty(2)
-        sv[0] = s0
-        sv[1] = s1
-        T2 = np.empty((2, T.shape[0]))
-        T2[:] = T
-        F = self._predict_forcing(sv, T2)
+        F = self._step_forcing(s0, s1, T)
         goal = state.goal if state.fixed_goal else self._predict_goal(T[None])[0]
-        tau = state.duration
-        x, v = _step_kernel(disc, float(self.k), s0, s1, state.x, state.xd * tau, state.start,
-                            goal, F, self.gating)
-        return DMPState(state.index + 1, state.t + state.dt, s1, x, v / tau, state.start, goal,
-                        tau, state.dt, state.fixed_goal)
+        x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,
+                             self.gating)
+        return DMPState(state.index + 1, state.t + state.dt, s1, x, xd, state.start, goal,
+                        state.duration, state.dt, state.fixed_goal)
 
 
 def _fast_query_task(task_params: Any, n_task_dims: int) -> FloatArray | None:
@@ -398,7 +396,11 @@ _STEP_CACHE: tuple[Any, ...] = (None, None, None, None)
 
 
 def _step_matrices(disc: dmp.Discretization, k: float) -> tuple[FloatArray, FloatArray]:
-    """The step matrix of :func:`_step_kernel` is ``A0 + s0 As`` (columns x, v, g, x0, F0, F1)."""
+    """The step matrix of :func:`_step_kernel` is ``A0 + s0 As`` (columns x, xd, g, x0, F0, F1).
+
+    :func:`tpdmp.dmp.step` maps ``(x, v = tau xdot)``; here the velocity column is scaled by
+    ``tau`` and the velocity row by ``1 / tau``, so the kernel maps ``(x, xdot)`` directly.
+    """
     global _STEP_CACHE
     c = _STEP_CACHE
     if c[0] is disc and c[1] == k:
@@ -412,19 +414,22 @@ def _step_matrices(disc: dmp.Discretization, k: float) -> tuple[FloatArray, Floa
     As[:, 3] = k * es  # start
     As[:, 4] = k * (es - ep)  # F0
     As[:, 5] = k * ep  # F1
+    for A in (A0, As):
+        A[:, 1] *= disc.tau
+        A[1] /= disc.tau
     _STEP_CACHE = (disc, k, A0, As)
     return A0, As
 
 
 def _step_kernel(
-    disc: dmp.Discretization, k: float, s0: float, s1: float, x: FloatArray, v: FloatArray,
+    disc: dmp.Discretization, k: float, s0: float, s1: float, x: FloatArray, xd: FloatArray,
     start: FloatArray, goal: FloatArray, F: FloatArray, gating: bool,
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`tpdmp.dmp.step` as one 2 x 6 matmul (equal to rounding; checked in the tests).
 
     ``z_{j+1} = E z_j + k g e_goal + s0 (c0 e_s + (c1 - c0) e_p)`` with ``c = k (F - (g - x0))``
     is linear in ``(x, v, g, x0, F0, F1)``; ``F`` has shape (2, n_dofs) (rows ``F0``, ``F1``).
-    Returns the position and the scaled velocity ``v = tau xdot``.
+    Takes and returns the position and the velocity ``xd`` (not the scaled ``tau xd``).
     """
     A0, As = _step_matrices(disc, k)
     if gating:
@@ -433,7 +438,7 @@ def _step_kernel(
         A = A0 + s0 * As
     U = np.empty((6, x.shape[0]))
     U[0] = x
-    U[1] = v
+    U[1] = xd
     U[2] = goal
     U[3] = start
     U[4:] = F

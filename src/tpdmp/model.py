@@ -319,6 +319,30 @@ class TPDMP(BaseTaskDMP):
         G[:, Di, Di + 2] = 1.0
         self._direct_x_ref = x_ref
         self._direct_G = G.reshape(B, Di + 1, (Di + 3) * MK)
+        # The same GMR as a quadratic polynomial in the centered input x' = x - x_ref, for the
+        # online step (two query points): with P = L^-T L^-1 (from the Cholesky factors),
+        #   log h_k(x') = c_k - 1/2 mu'^T P mu' + (P mu')^T x' - 1/2 x'^T P x'
+        #   m_k(x')     = mu_F - R mu' + R x'
+        # so both are one matmul of the features phi(x') = (1, x'_i, x'_i x'_j (i <= j)).
+        P = np.swapaxes(linv, -1, -2) @ linv * 2.0  # (B, MK, Di, Di); linv carried sqrt(1/2)
+        Pm = np.einsum("bkij,bkj->bki", P, mu_c)
+        iu = np.triu_indices(Di)
+        quad = -0.5 * P[..., iu[0], iu[1]] * np.where(iu[0] == iu[1], 1.0, 2.0)
+        n_feat = 1 + Di + iu[0].size
+        Q = np.zeros((n_feat, B * MK + B * MK * 2))  # (feature, logits (B, MK) | (B, MK, 2))
+        QL = Q[:, : B * MK].reshape(n_feat, B, MK)
+        QM = Q[:, B * MK :].reshape(n_feat, B, MK, 2)  # (mean, one) of each component
+        QL[0] = (c - c.max(axis=-1, keepdims=True)) - 0.5 * np.sum(Pm * mu_c, axis=-1)
+        QL[1 : 1 + Di] = np.moveaxis(Pm, -1, 0)
+        QL[1 + Di :] = np.moveaxis(quad, -1, 0)
+        QM[0, ..., 0] = terms.mean_out[..., 0] - np.sum(reg * mu_c, axis=-1)
+        QM[1 : 1 + Di, ..., 0] = np.moveaxis(reg, -1, 0)
+        QM[0, ..., 1] = 1.0  # the weight sum comes out of the same product as the weighted mean
+        self._quad_pairs = list(zip(iu[0].tolist(), iu[1].tolist(), strict=True))
+        self._quad_Q = Q
+        self._direct_x_ref_list = x_ref.tolist()
+        self._quad_floor = np.full(MK, _LOG_TINY)  # an array operand: faster than a scalar
+        self._quad_split = B * MK
         # conditional GMM p(s, [g], F | T) (Sect. 4.3): the parts that do not depend on T
         cond = conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx])
         self._cond = cond
@@ -397,6 +421,55 @@ class TPDMP(BaseTaskDMP):
         r = np.einsum("bnk,bnrk->bnr", h, Y4[:, :, Di + 1 :])  # (weighted mean, weight sum)
         F = r[..., 0] / r[..., 1]
         return F.T
+
+    def _forcing_quadratic(self, s: Any, T: Any) -> FloatArray:
+        """Direct GMR (s, T) -> F as one matmul of quadratic features (hot path of ``step``).
+
+        Evaluates the polynomial form of :meth:`_set_mixture`: ``log h_k - c_max`` and the
+        regression means of every component come out of one product ``phi(x') Q``. The weights
+        are ``exp`` of the log-weights shifted by the constant ``c_max >= max_k log h_k`` (no
+        per-query maximum is needed for overflow safety). If for some query the weight sum is
+        below ``e^-650`` (far from every component), the largest weight may be within reach of
+        the ``-700`` clip and that query is recomputed by :meth:`_forcing_direct` (exact
+        per-query shift). Otherwise each clipped weight is ``< e^-700`` and their sum below
+        ``e^-39`` of the largest one, beneath rounding. The polynomial form equals the textbook
+        ``L^-1 (x - mu)`` one to rounding of order ``u ||P|| (||x'|| + ||mu'||)^2`` in the
+        log-weights (the tests compare both, also outside the demonstrated range).
+
+        Parameters
+        ----------
+        s : sequence of float, length n
+        T : sequence of sequences of float, shape (n, n_task_dims)
+            Plain Python numbers (the features are built in Python: this is for a few points).
+
+        Returns
+        -------
+        F : ndarray, shape (n, n_dofs)
+        """
+        xr = self._direct_x_ref_list
+        rows = []
+        if len(xr) == 2:  # one task dim, unrolled: (1, s, T, s^2, s T, T^2)
+            for si, Ti in zip(s, T, strict=True):
+                a, b = si - xr[0], Ti[0] - xr[1]
+                rows.append([1.0, a, b, a * a, a * b, b * b])
+        else:
+            for si, Ti in zip(s, T, strict=True):
+                x = [si - xr[0]] + [t - r for t, r in zip(Ti, xr[1:], strict=True)]
+                rows.append([1.0, *x, *[x[i] * x[j] for i, j in self._quad_pairs]])
+        n, B, cut = len(rows), self.n_dofs_, self._quad_split
+        Y = np.array(rows) @ self._quad_Q
+        lg = Y[:, :cut].reshape(n, B, -1)  # log h_k - c_max <= 0
+        h = np.exp(np.maximum(lg, self._quad_floor), out=lg)
+        r = h[:, :, None, :] @ Y[:, cut:].reshape(n, B, -1, 2)  # (n, B, 1, (sum h m, sum h))
+        rl = r.ravel().tolist()  # a handful of numbers: Python beats two NumPy calls here
+        num, den = rl[0::2], rl[1::2]
+        if min(den) < _QUAD_MIN_SUM:
+            return self._forcing_direct(np.asarray(s, dtype=float), np.asarray(T, dtype=float))
+        return np.array([a / b for a, b in zip(num, den, strict=True)]).reshape(n, B)
+
+    def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
+        Tl = T.tolist()
+        return self._forcing_quadratic((s0, s1), (Tl, Tl))
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
@@ -491,6 +564,9 @@ _SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
 #: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
 #: result beyond rounding.
 _LOG_TINY = -700.0
+#: Below this weight sum (shift ``c_max``) :meth:`TPDMP._forcing_quadratic` recomputes a query
+#: with the exact per-query shift.
+_QUAD_MIN_SUM = float(np.exp(-650.0))
 
 
 def _logdet(L: FloatArray) -> FloatArray:
