@@ -8,6 +8,8 @@ eigenvalue floor's Cholesky shortcut against the eigendecomposition.
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -157,9 +159,15 @@ def test_step_validates_array_input_and_equals_list_input(model):
 # ----------------------------------------------------------------------------------------------
 
 
+BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="numba (the 'fast' extra) not installed"))]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("eps", [1e-6, 3e-3])  # 3e-3: the eigenvalue floor binds in most components
 @pytest.mark.parametrize("variant", ["idgmm", "no_idgmm", "goal_missing", "goal_observed"])
 @pytest.mark.parametrize("beta", [0.2, 1.0])
-def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta):
+def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend):
     from tpdmp import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T)
@@ -176,13 +184,49 @@ def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta):
         idg = mx.build_idgmm(np.exp(sg.log_pi), sg.means[0, :, 0], sg.variances[0, :, 0],
                              model.task_params_, model.n_dofs_,
                              goals if variant == "goal_observed" else None)
-    kernel = mx._DAEMKernel(mix, data, idg, 1.5)
+    kernel = mx._DAEMKernel(mix, data, idg, 1.5, backend=backend)
+    assert (kernel.compiled is not None) == (backend == "numba")
     assert mx._DAEMKernel.applies(mix, idg)
+    floored = 0
     for _ in range(4):  # a few iterations away from the initialization
         est = mx.e_step(mix, data, beta, idg, 1.5)
-        ref = mx.m_step(mix, data, est, idg, 1e-6, 1.5)
-        new, ll = kernel.iterate(mix, beta, 1e-6)
+        ref = mx.m_step(mix, data, est, idg, eps, 1.5)
+        new, ll = kernel.iterate(mix, beta, eps)
         assert rel_err(new.covariances, ref.covariances) < RTOL
         assert rel_err(new.log_phi, ref.log_phi) < RTOL
         assert rel_err(ll, est.log_likelihood) < RTOL
+        assert kernel.change(mix, new) == pytest.approx(mx.change(mix, ref), rel=1e-9, abs=1e-15)
+        floored += int(np.sum(np.linalg.eigvalsh(ref.covariances)[..., 0] < eps * (1 + 1e-9)))
         mix = ref
+    if eps > 1e-4:
+        assert floored > 0  # the floor's eigendecomposition branch was exercised
+
+
+def test_daem_backend_selection():
+    from tpdmp import mixture as mx
+
+    with pytest.raises(ValueError, match="backend"):
+        mx._compiled_iteration("fortran")
+    assert mx._compiled_iteration("numpy") is None
+
+
+def test_annealed_objective_is_the_log_likelihood_at_beta_one_and_tempered_below():
+    """The trace value is mean_i (1/beta) LSE(beta l_i): >= the LL (beta < 1), == at beta = 1."""
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=2).fit(
+        list(X), list(OBSTACLE_T))
+    data = mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, None)
+    mix = model.mixture_
+    B, M, K, D = mix.shape
+    lw = (mix.log_phi[..., None] + mix.log_pi).reshape(B, M * K)
+    from tpdmp.gmm import cholesky, log_gaussian
+    ell = log_gaussian(data, mix.means.reshape(B, M * K, D),
+                       cholesky(mix.covariances.reshape(B, M * K, D, D))) + lw[:, None, :]
+    from scipy.special import logsumexp as lse
+    ll = lse(ell, axis=-1).mean(axis=-1)
+    np.testing.assert_allclose(mx.e_step(mix, data, 1.0).log_likelihood, ll, rtol=1e-12)
+    hot = mx.e_step(mix, data, 0.3).log_likelihood
+    np.testing.assert_allclose(hot, (lse(0.3 * ell, axis=-1) / 0.3).mean(axis=-1), rtol=1e-12)
+    assert np.all(hot >= ll)  # ||e^l||_b >= ||e^l||_1 for b < 1 (p-norms decrease in p)

@@ -38,6 +38,7 @@ constraints") is read as: phi has the constraints of pi (positive, summing to on
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -228,7 +229,9 @@ class EStep:
 
     log_q: FloatArray  # (B, N, MK)
     log_d: FloatArray | None  # (B, W, MK)
-    log_likelihood: FloatArray  # (B,) mean over points of LSE(l), at beta = 1
+    #: (B,) the annealed complete-data objective ``mean_i (1/beta) LSE_k(beta l_ik)`` (the
+    #: negative free energy of DAEM per point; the log-likelihood at beta = 1)
+    log_likelihood: FloatArray
 
 
 def _joint_log_weights(mix: Mixture) -> FloatArray:
@@ -288,9 +291,10 @@ def e_step(
     means = mix.means.reshape(B, M * K, D)
     covs = mix.covariances.reshape(B, M * K, D, D)
     ell = log_gaussian(X, means, cholesky(covs, "mixture covariance")) + lw[:, None, :]
-    ll = logsumexp(ell, axis=-1).mean(axis=-1)
     bl = beta * ell
-    log_q = bl - logsumexp(bl, axis=-1, keepdims=True)
+    lse = logsumexp(bl, axis=-1, keepdims=True)
+    ll = lse[..., 0].mean(axis=-1) / beta
+    log_q = bl - lse
     log_d = None
     if idg is not None:
         o = idg.obs_idx
@@ -408,6 +412,30 @@ def change(old: Mixture, new: Mixture) -> float:
 
 _LOG_TINY = -700.0
 
+#: Which DAEM iteration :func:`fit_daem` runs: ``"auto"`` (the compiled one of
+#: :mod:`tpdmp._daem_numba` if numba is installed, else NumPy), ``"numpy"`` or ``"numba"``.
+#: Both compute the same iteration (equal to rounding, see ``tests/test_fastpaths.py``). EM on
+#: this model amplifies rounding differences over hundreds of iterations (docs/sensitivity.md
+#: §4), so a fit with one backend is reproducible bit for bit, but the two backends' fits may
+#: differ in single covariances, not in the reported trajectory errors (README, Speed).
+DAEM_BACKEND = "auto"
+
+
+def _compiled_iteration(backend: str) -> Any:
+    """The compiled iteration for ``backend``, or ``None`` for the NumPy kernel."""
+    if backend not in ("auto", "numpy", "numba"):
+        raise ValueError(f"DAEM backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
+    if backend == "numpy":
+        return None
+    try:
+        from . import _daem_numba
+    except ImportError:
+        if backend == "numba":
+            raise ImportError("the 'numba' DAEM backend needs numba: pip install 'tpdmp[fast]'") \
+                from None
+        return None
+    return _daem_numba
+
 
 class _DAEMKernel:
     """One DAEM iteration (:func:`e_step` + :func:`m_step`) with the constant parts precomputed.
@@ -420,8 +448,10 @@ class _DAEMKernel:
     equal the reference functions to rounding (``tests/test_fastpaths.py``).
     """
 
-    def __init__(self, mix: Mixture, X: FloatArray, idg: IDGMM | None, idgmm_weight: float) -> None:
+    def __init__(self, mix: Mixture, X: FloatArray, idg: IDGMM | None, idgmm_weight: float,
+                 backend: str | None = None) -> None:
         B, M, K, D = mix.shape
+        self.compiled = _compiled_iteration(DAEM_BACKEND if backend is None else backend)
         self.shape = (B, M, K, D)
         self.N = X.shape[1]
         self.log_pi = mix.log_pi.reshape(B, M * K)
@@ -442,8 +472,25 @@ class _DAEMKernel:
             self.G = np.ascontiguousarray(np.moveaxis(G, 1, 2).reshape(B, M * K, W, Do * Do))
             self.log_piN = idg.log_pi[None, :, None] + np.log(idgmm_weight * self.N)
             self.denom = float(self.N) + idgmm_weight * self.N
+            self._c_idg = (self.G, np.ascontiguousarray(means[..., :Do]),
+                           np.ascontiguousarray(idg.means), np.ascontiguousarray(idg.variances),
+                           np.ascontiguousarray(self.log_piN[0, :, 0]))
         else:
             self.denom = float(self.N)
+            Do = min(2, D)  # placeholders of the right rank for the compiled kernel
+            self._c_idg = (np.zeros((B, M * K, 1, Do * Do)), np.zeros((B, M * K, Do)),
+                           np.zeros((B, 1, Do)), np.ones((B, 1, Do)), np.zeros(1))
+        self._c_diff = np.ascontiguousarray(np.swapaxes(diff, 1, 2)) if self.compiled else None
+        self.log_pi = np.ascontiguousarray(self.log_pi)
+
+    def change(self, old: Mixture, new: Mixture) -> float:
+        """:func:`change` (compiled when the iteration is)."""
+        if self.compiled is None:
+            return change(old, new)
+        D = old.shape[3]
+        return float(self.compiled.change_statistic(
+            old.log_phi.ravel(), new.log_phi.ravel(),
+            old.covariances.reshape(-1, D, D), new.covariances.reshape(-1, D, D)))
 
     @staticmethod
     def applies(mix: Mixture, idg: IDGMM | None) -> bool:
@@ -455,6 +502,17 @@ class _DAEMKernel:
         B, M, K, D = self.shape
         MK = M * K
         covs = mix.covariances.reshape(B, MK, D, D)
+        if self.compiled is not None:
+            G, mo, im, iv, lpn = self._c_idg
+            new_c, log_phi_c, ll_c, status = self.compiled.daem_iteration(
+                self._c_diff, G, mo, im, iv, lpn, self.log_pi, np.ascontiguousarray(mix.log_phi),
+                np.ascontiguousarray(covs), float(beta), float(eps), float(self.N),
+                float(self.denom), self.idg is not None)
+            if status:
+                what = "mixture covariance" if status == 1 else "IDGMM-convolved covariance"
+                raise ValueError(f"{what} is not positive definite; raise the eigenvalue floor eps")
+            return (Mixture(log_phi_c, mix.log_pi, mix.means, new_c.reshape(B, M, K, D, D),
+                            mix.task_idx), ll_c)
         lw = (mix.log_phi[..., None] + mix.log_pi).reshape(B, MK)
         L = cholesky(covs, "mixture covariance")
         # E-step, complete data: z = L^-1 (x - mu) for all points by one matmul
@@ -466,12 +524,10 @@ class _DAEMKernel:
         m = np.where(np.isfinite(m), m, 0.0)
         # exp of log-weights below _LOG_TINY is clipped (weights < 1e-304 of the best change
         # nothing): an exp whose result underflows runs ~8x slower
-        rel = np.maximum(ell - m, _LOG_TINY)
-        e = np.exp(rel)
-        ll = (np.log(np.sum(e, axis=1)) + m[:, 0]).mean(axis=-1)
-        if beta != 1.0:
-            e = np.exp(np.maximum(beta * (ell - m), _LOG_TINY))
-        q = e / np.sum(e, axis=1, keepdims=True)  # (B, MK, N)
+        e = np.exp(np.maximum(beta * (ell - m), _LOG_TINY))
+        se = np.sum(e, axis=1, keepdims=True)
+        ll = (np.log(se[:, 0]) / beta + m[:, 0]).mean(axis=-1)
+        q = e / se  # (B, MK, N)
         # M-step, complete data
         q_sum = q.sum(axis=-1)
         scatter = (self.diff_t * q[:, :, None, :]) @ self.diff  # (B, MK, D, D)
@@ -512,7 +568,9 @@ class _DAEMKernel:
 
 @dataclass
 class DAEMTrace:
-    """What happened during annealing: iterations and final change per beta, LL per iteration."""
+    """What happened during annealing: iterations and final change per beta, and per iteration
+    the annealed complete-data objective ``mean_i (1/beta) LSE_k(beta l_ik)`` of shape (B,)
+    (:class:`EStep`; the mean log-likelihood at ``beta = 1``)."""
 
     betas: list[float] = field(default_factory=list)
     n_iter: list[int] = field(default_factory=list)
@@ -572,7 +630,7 @@ def fit_daem(
                 new = m_step(mix, X, est, idg, eps, idgmm_weight)
                 ll = est.log_likelihood
             trace.log_likelihood.append(ll)
-            delta = change(mix, new)
+            delta = change(mix, new) if kernel is None else kernel.change(mix, new)
             mix = new
             n_it += 1
             if iters_per_beta is None and n_it >= min_iter and delta < tol:
