@@ -50,7 +50,8 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
-from tpdmp import PAPER_PROCEDURE, TPDMP  # noqa: E402
+from tpdmp import PAPER_PROCEDURE, TPDMP, set_backend  # noqa: E402
+from tpdmp._backend import compiled_kernels  # noqa: E402
 from tpdmp.experiments.obstacle import (  # noqa: E402
     OBSTACLE_TASK_VALUES,
     default_methods,
@@ -116,7 +117,7 @@ def machine_facts() -> dict[str, Any]:
         facts["cpus_usable"] = len(os.sched_getaffinity(0))
     if hasattr(os, "getloadavg"):
         facts["loadavg_start"] = [round(x, 2) for x in os.getloadavg()]
-    for mod in ("sklearn", "gmr"):
+    for mod in ("sklearn", "gmr", "numba"):
         try:
             facts[mod] = __import__(mod).__version__
         except Exception:  # noqa: BLE001 - optional
@@ -148,7 +149,7 @@ def print_facts(f: dict[str, Any]) -> None:
     print(f"- CPUs: {f['cpu_count']} (usable: {f.get('cpus_usable', '?')}); "
           f"load average at start: {f.get('loadavg_start')}")
     print(f"- python {f['python']}, numpy {f['numpy']}, scipy {f['scipy']}, "
-          f"scikit-learn {f['sklearn']}, gmr {f['gmr']}")
+          f"scikit-learn {f['sklearn']}, gmr {f['gmr']}, numba {f['numba']}")
     if isinstance(f["blas"], list):
         for d in f["blas"]:
             print(f"- BLAS/threads: {d['internal_api']} {d['version']} "
@@ -235,19 +236,26 @@ def run(quick: bool, do_profile: bool) -> dict[str, Any]:
     # 1. fit, obstacle setup -------------------------------------------------------------------
     same = TPDMP().get_params() == TPDMP(**PAPER_PROCEDURE).get_params()
     fit_default: dict[str, Any] | None = None
-    for label, params in (("defaults", {}), ("PAPER_PROCEDURE", PAPER_PROCEDURE)):
-        m = TPDMP(**params).fit(demos, T_obs)
-        n_iter = int(sum(m.trace_.n_iter))
-        t = timeit(lambda p=params: TPDMP(**p).fit(demos, T_obs), repeat=max(3, 9 // r))
-        fit_default = fit_default or t
-        per_beta = "/".join(str(int(i)) for i in m.trace_.n_iter)
-        add(f"1. fit obstacle, TPDMP({label})", t, TARGET_FIT,
-            f"2 demos x 200, 2 DOFs, K={m.n_components}, W={m.n_input_components}, "
-            f"{len(m.trace_.n_iter)} betas; {n_iter} DAEM EM iterations ({per_beta})"
-            + ("; defaults currently equal PAPER_PROCEDURE" if same else ""),
-            em_iterations=n_iter, em_iterations_per_beta=list(map(int, m.trace_.n_iter)))
-        if do_profile and label == "defaults":
-            profiles.append(profile(lambda: TPDMP().fit(demos, T_obs), "TPDMP().fit obstacle", 3))
+    # the EM backend: compiled (numba, the 'fast' extra) when installed, and NumPy for comparison
+    backends = ["numpy"] if compiled_kernels("auto") is None else ["numba", "numpy"]
+    for backend in backends:
+        set_backend(backend)
+        for label, params in (("defaults", {}), ("PAPER_PROCEDURE", PAPER_PROCEDURE)):
+            m = TPDMP(**params).fit(demos, T_obs)  # also compiles the kernels (cached on disk)
+            n_iter = int(sum(m.trace_.n_iter))
+            t = timeit(lambda p=params: TPDMP(**p).fit(demos, T_obs), repeat=max(3, 9 // r))
+            fit_default = fit_default or t
+            per_beta = "/".join(str(int(i)) for i in m.trace_.n_iter)
+            add(f"1. fit obstacle, TPDMP({label}), {backend} EM", t, TARGET_FIT,
+                f"2 demos x 200, 2 DOFs, K={m.n_components}, W={m.n_input_components}, "
+                f"{len(m.trace_.n_iter)} betas; {n_iter} DAEM EM iterations ({per_beta})"
+                + ("; defaults currently equal PAPER_PROCEDURE" if same else ""),
+                em_iterations=n_iter, em_iterations_per_beta=list(map(int, m.trace_.n_iter)),
+                backend=backend)
+            if do_profile and label == "defaults":
+                profiles.append(profile(lambda: TPDMP().fit(demos, T_obs),
+                                        f"TPDMP().fit obstacle ({backend})", 3))
+    set_backend("auto")
 
     # 2. generation, synthetic 3-DOF task, K = 40 --------------------------------------------
     model = fit_synthetic()

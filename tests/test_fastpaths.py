@@ -202,12 +202,65 @@ def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend)
         assert floored > 0  # the floor's eigendecomposition branch was exercised
 
 
-def test_daem_backend_selection():
-    from tpdmp import mixture as mx
+def test_backend_selection():
+    from tpdmp import _backend
 
     with pytest.raises(ValueError, match="backend"):
-        mx._compiled_iteration("fortran")
-    assert mx._compiled_iteration("numpy") is None
+        _backend.set_backend("fortran")
+    with pytest.raises(ValueError, match="backend"):
+        _backend.compiled_kernels("fortran")
+    assert _backend.compiled_kernels("numpy") is None
+    before = _backend.get_backend()
+    try:
+        _backend.set_backend("numpy")
+        assert _backend.compiled_kernels() is None
+    finally:
+        _backend.set_backend(before)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+@pytest.mark.parametrize("eps", [1e-6, 0.05])  # 0.05: the floor binds
+@pytest.mark.parametrize("D", [1, 2, 3])
+def test_compiled_gmm_em_iteration_equals_numpy(D, eps):
+    """One compiled EM iteration == e_step + _moments (+ floor) on a batch of GMMs."""
+    from tpdmp import gmm
+    from tpdmp._daem_numba import gmm_em_iteration
+
+    rng = np.random.default_rng(D)
+    X = np.cumsum(rng.normal(size=(3, 120, D)), axis=1) * 0.1
+    w, m, c = gmm.init_time_segments(X, 5, eps)
+    for _ in range(3):
+        log_resp, ll = gmm.e_step(X, w, m, c)
+        w_ref, m_ref, c_ref = gmm._moments(X, np.exp(log_resp), eps)
+        w_new, m_new, c_new, ll_c, status = gmm_em_iteration(X, w, m, c, eps)
+        assert status == 0
+        assert rel_err(ll_c, ll) < RTOL and rel_err(w_new, w_ref) < RTOL
+        assert rel_err(m_new, m_ref) < RTOL and rel_err(c_new, c_ref) < RTOL
+        w, m, c = w_ref, m_ref, c_ref
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+def test_compiled_fit_em_keeps_the_stopping_rule_and_dead_components():
+    from tpdmp import _backend, gmm
+
+    rng = np.random.default_rng(0)
+    X = np.stack([np.concatenate([rng.normal(0, 1, (60, 2)), rng.normal(8, 1, (60, 2))]),
+                  rng.normal(0, 1, (120, 2))])
+    X[1, :, :] = 1.0  # all points identical: components collapse to the floor / die
+    X[1, :5] += 1e-3 * np.arange(5)[:, None]
+    out = {}
+    before = _backend.get_backend()
+    try:
+        for name in ("numpy", "numba"):
+            _backend.set_backend(name)
+            out[name] = gmm.fit_em(X, 4, 1e-6, "time", 1e-6, max_iter=60)
+    finally:
+        _backend.set_backend(before)
+    a, b = out["numpy"], out["numba"]
+    assert a.n_iter == b.n_iter and len(a.log_likelihood) == len(b.log_likelihood)
+    for x, y in ((a.weights, b.weights), (a.means, b.means), (a.covariances, b.covariances)):
+        assert rel_err(y, x) < 1e-8
+    np.testing.assert_allclose(np.sum(b.weights, axis=-1), 1.0, rtol=1e-14)
 
 
 def test_annealed_objective_is_the_log_likelihood_at_beta_one_and_tempered_below():

@@ -26,7 +26,7 @@ _TINY = math.exp(_LOG_TINY)
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _chol(A, L):
     """Lower Cholesky factor of A (D, D) into L; False if A is not positive definite."""
     D = A.shape[0]
@@ -46,7 +46,38 @@ def _chol(A, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _floor(S, work, eps):
+    """Eigenvalue floor of the symmetric S (D, D) in place (as :func:`tpdmp.gmm.eigen_floor`).
+
+    ``S`` is returned unchanged when ``S - eps I`` has a Cholesky factor (all eigenvalues above
+    ``eps``); otherwise ``V diag(max(lambda, eps)) V^T``, symmetrized.
+    """
+    if eps <= 0.0:
+        return
+    D = S.shape[0]
+    for i in range(D):
+        for j in range(D):
+            work[i, j] = S[i, j]
+        work[i, i] -= eps
+    if _chol(work.copy(), work):
+        return
+    lam, V = np.linalg.eigh(S)
+    for i in range(D):
+        if lam[i] < eps:
+            lam[i] = eps
+    for i in range(D):
+        for j in range(D):
+            s = 0.0
+            for m in range(D):
+                s += V[i, m] * lam[m] * V[j, m]
+            work[i, j] = s
+    for i in range(D):
+        for j in range(D):
+            S[i, j] = 0.5 * (work[i, j] + work[j, i])
+
+
+@njit(cache=True, error_model="numpy")
 def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log_phi, covs,  # noqa: E501
                    beta, eps, n_data, denom, use_idgmm):
     """One DAEM EM iteration; shapes as in :class:`tpdmp.mixture._DAEMKernel`.
@@ -111,19 +142,29 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
         acc_ll = 0.0
         for n in range(N):
             mx = -np.inf
-            for k in range(MK):
-                q = 0.0
-                for i in range(D):
-                    s = diff[b, n, k, i]
-                    for j in range(i):
-                        s -= L[k, i, j] * z[j]
-                    s *= rdiag[k, i]
-                    z[i] = s
-                    q += s * s
-                v = c[k] - 0.5 * q
-                ell[k] = v
-                if v > mx:
-                    mx = v
+            if D == 3:  # (s, T, F), unrolled: z = L^-1 (x - mu) by forward substitution
+                for k in range(MK):
+                    z0 = diff[b, n, k, 0] * rdiag[k, 0]
+                    z1 = (diff[b, n, k, 1] - L[k, 1, 0] * z0) * rdiag[k, 1]
+                    z2 = (diff[b, n, k, 2] - L[k, 2, 0] * z0 - L[k, 2, 1] * z1) * rdiag[k, 2]
+                    v = c[k] - 0.5 * (z0 * z0 + z1 * z1 + z2 * z2)
+                    ell[k] = v
+                    if v > mx:
+                        mx = v
+            else:
+                for k in range(MK):
+                    q = 0.0
+                    for i in range(D):
+                        s = diff[b, n, k, i]
+                        for j in range(i):
+                            s -= L[k, i, j] * z[j]
+                        s *= rdiag[k, i]
+                        z[i] = s
+                        q += s * s
+                    v = c[k] - 0.5 * q
+                    ell[k] = v
+                    if v > mx:
+                        mx = v
             if not math.isfinite(mx):
                 mx = 0.0
             se = 0.0
@@ -139,10 +180,20 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
                     continue
                 q = e[k] * inv
                 total[k] += q
-                for i in range(D):
-                    di = q * diff[b, n, k, i]
-                    for j in range(i + 1):
-                        scatter[k, i, j] += di * diff[b, n, k, j]
+                if D == 3:
+                    d0, d1, d2 = diff[b, n, k, 0], diff[b, n, k, 1], diff[b, n, k, 2]
+                    q0, q1, q2 = q * d0, q * d1, q * d2
+                    scatter[k, 0, 0] += q0 * d0
+                    scatter[k, 1, 0] += q1 * d0
+                    scatter[k, 1, 1] += q1 * d1
+                    scatter[k, 2, 0] += q2 * d0
+                    scatter[k, 2, 1] += q2 * d1
+                    scatter[k, 2, 2] += q2 * d2
+                else:
+                    for i in range(D):
+                        di = q * diff[b, n, k, i]
+                        for j in range(i + 1):
+                            scatter[k, i, j] += di * diff[b, n, k, j]
         ll[b] = acc_ll / N
         if use_idgmm:
             # E-step, incomplete data: log N(mu_w; mu_k^O, Sigma_w + Sigma_k^OO) + log weight
@@ -244,26 +295,7 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
                     v = scatter[k, i, j] / t
                     Sf[i, j] = v
                     Sf[j, i] = v
-            if eps > 0.0:
-                for i in range(D):
-                    for j in range(D):
-                        Lf[i, j] = Sf[i, j]
-                    Lf[i, i] -= eps
-                ok = _chol(Lf.copy(), Lf)
-                if not ok:
-                    lam, V = np.linalg.eigh(Sf)
-                    for i in range(D):
-                        if lam[i] < eps:
-                            lam[i] = eps
-                    for i in range(D):
-                        for j in range(D):
-                            s = 0.0
-                            for m in range(D):
-                                s += V[i, m] * lam[m] * V[j, m]
-                            Lf[i, j] = s
-                    for i in range(D):
-                        for j in range(D):
-                            Sf[i, j] = 0.5 * (Lf[i, j] + Lf[j, i])
+            _floor(Sf, Lf, eps)
             new[b, k] = Sf
         mx = -np.inf
         for m in range(M):
@@ -283,7 +315,7 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
     return new, new_log_phi, ll, 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def change_statistic(old_log_phi, new_log_phi, old_covs, new_covs):
     """:func:`tpdmp.mixture.change` of flattened arrays: (P,) log-phi and (C, D, D) covariances."""
     out = 0.0
@@ -304,3 +336,123 @@ def change_statistic(old_log_phi, new_log_phi, old_covs, new_covs):
         if v > out:
             out = v
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
+    """One EM iteration of :func:`tpdmp.gmm.fit_em` for a batch of full-covariance GMMs.
+
+    Parameters
+    ----------
+    X : (P, n, D); weights : (P, K); means : (P, K, D); covs : (P, K, D, D); eps : float
+
+    Returns
+    -------
+    new_weights (P, K), new_means (P, K, D), new_covs (P, K, D, D), ll (P,) the mean
+    log-likelihood *before* the update (as :func:`tpdmp.gmm.e_step`), status (0 ok, 1 a
+    covariance is not positive definite). A component with ``n_k < 1e-10 n`` keeps its mean and
+    covariance and its weight is floored at 1e-300 (as in ``fit_em``).
+    """
+    P, n, D = X.shape
+    K = weights.shape[1]
+    new_w = np.empty((P, K))
+    new_m = np.empty((P, K, D))
+    new_c = np.empty((P, K, D, D))
+    ll = np.zeros(P)
+    L = np.empty((K, D, D))
+    rdiag = np.empty((K, D))
+    c = np.empty(K)
+    lp = np.empty(K)
+    z = np.empty(D)
+    resp = np.empty((n, K))
+    nk = np.empty(K)
+    Sf = np.empty((D, D))
+    Lf = np.empty((D, D))
+    for p in range(P):
+        for k in range(K):
+            if not _chol(covs[p, k], L[k]):
+                return new_w, new_m, new_c, ll, 1
+            logdet = 0.0
+            for i in range(D):
+                logdet += 2.0 * math.log(L[k, i, i])
+                rdiag[k, i] = 1.0 / L[k, i, i]
+            w = weights[p, k]
+            c[k] = (math.log(w) if w > 0.0 else -np.inf) - 0.5 * (logdet + D * _LOG_2PI)
+        acc = 0.0
+        for i in range(n):
+            mx = -np.inf
+            for k in range(K):
+                q = 0.0
+                for a in range(D):
+                    s = X[p, i, a] - means[p, k, a]
+                    for j in range(a):
+                        s -= L[k, a, j] * z[j]
+                    s *= rdiag[k, a]
+                    z[a] = s
+                    q += s * s
+                v = c[k] - 0.5 * q
+                lp[k] = v
+                if v > mx:
+                    mx = v
+            se = 0.0
+            for k in range(K):
+                v = lp[k] - mx
+                r = math.exp(v) if v > _SKIP else 0.0  # < e^-80 of the largest: no effect
+                resp[i, k] = r
+                se += r
+            acc += math.log(se) + mx
+            inv = 1.0 / se
+            for k in range(K):
+                resp[i, k] *= inv
+        ll[p] = acc / n
+        tot = 0.0
+        for k in range(K):
+            s = 0.0
+            for i in range(n):
+                s += resp[i, k]
+            nk[k] = s
+            tot += s
+        any_dead = False
+        for k in range(K):
+            dead = nk[k] < 1e-10 * n
+            any_dead = any_dead or dead
+            new_w[p, k] = nk[k] / tot
+            if dead:
+                new_m[p, k] = means[p, k]
+                new_c[p, k] = covs[p, k]
+                continue
+            safe = nk[k] if nk[k] > 1e-300 else 1e-300
+            for a in range(D):
+                s = 0.0
+                for i in range(n):
+                    s += resp[i, k] * X[p, i, a]
+                new_m[p, k, a] = s / safe
+            for a in range(D):
+                for b in range(a + 1):
+                    Sf[a, b] = 0.0
+            for i in range(n):
+                r = resp[i, k]
+                if r == 0.0:
+                    continue
+                for a in range(D):
+                    z[a] = X[p, i, a] - new_m[p, k, a]
+                for a in range(D):
+                    ra = r * z[a]
+                    for b in range(a + 1):
+                        Sf[a, b] += ra * z[b]
+            for a in range(D):
+                for b in range(a + 1):
+                    v = Sf[a, b] / safe
+                    Sf[a, b] = v
+                    Sf[b, a] = v
+            _floor(Sf, Lf, eps)
+            new_c[p, k] = Sf
+        if any_dead:
+            s = 0.0
+            for k in range(K):
+                if new_w[p, k] < 1e-300:
+                    new_w[p, k] = 1e-300
+                s += new_w[p, k]
+            for k in range(K):
+                new_w[p, k] /= s
+    return new_w, new_m, new_c, ll, 0

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ._backend import compiled_kernels
 from ._numerics import logsumexp
 from .validation import FloatArray, as_finite_array, check_int, check_positive
 
@@ -317,6 +318,9 @@ def fit_em(
         w, m, c = init_kmeans(X, n_components, eps, random_state)
     else:
         raise ValueError(f"init must be 'time' or 'kmeans', got {init!r}")
+    kern = compiled_kernels()
+    if kern is not None:
+        return _fit_em_compiled(kern, X, w, m, c, eps, tol, min_iter, max_iter)
     trace: list[FloatArray] = []
     it = 0
     # Batch members stop independently: a converged member keeps its parameters while the others
@@ -342,6 +346,41 @@ def fit_em(
         m = np.where(active[..., None, None], m_new, m)
         c = np.where(active[..., None, None, None], c_new, c)
     return EMResult(w, m, c, trace, it)
+
+
+def _fit_em_compiled(
+    kern: Any, X: FloatArray, w: FloatArray, m: FloatArray, c: FloatArray, eps: float,
+    tol: float, min_iter: int, max_iter: int,
+) -> EMResult:
+    """The loop of :func:`fit_em` with the compiled iteration (same stopping rule)."""
+    lead = X.shape[:-2]
+    n, D = X.shape[-2:]
+    K = w.shape[-1]
+    Xf = np.ascontiguousarray(X.reshape(-1, n, D), dtype=np.float64)
+    P = Xf.shape[0]
+    wf = np.ascontiguousarray(w.reshape(P, K))
+    mf = np.ascontiguousarray(m.reshape(P, K, D))
+    cf = np.ascontiguousarray(c.reshape(P, K, D, D))
+    trace: list[FloatArray] = []
+    active = np.ones(P, dtype=bool)
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007
+        w_new, m_new, c_new, ll, status = kern.gmm_em_iteration(Xf, wf, mf, cf, float(eps))
+        if status:
+            raise ValueError("covariance is not positive definite; raise the eigenvalue floor eps")
+        trace.append(ll.reshape(lead))
+        if it > min_iter:
+            active = active & ~(ll - trace[-2].reshape(P) < tol)
+            if not np.any(active):
+                break
+        if np.all(active):
+            wf, mf, cf = w_new, m_new, c_new
+        else:
+            wf = np.where(active[:, None], w_new, wf)
+            mf = np.where(active[:, None, None], m_new, mf)
+            cf = np.where(active[:, None, None, None], c_new, cf)
+    return EMResult(wf.reshape(lead + (K,)), mf.reshape(lead + (K, D)),
+                    cf.reshape(lead + (K, D, D)), trace, it)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -38,10 +38,10 @@ constraints") is read as: phi has the constraints of pi (positive, summing to on
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
+from ._backend import compiled_kernels
 from ._numerics import logsumexp
 from .gmm import (
     LOG_2PI,
@@ -412,31 +412,6 @@ def change(old: Mixture, new: Mixture) -> float:
 
 _LOG_TINY = -700.0
 
-#: Which DAEM iteration :func:`fit_daem` runs: ``"auto"`` (the compiled one of
-#: :mod:`tpdmp._daem_numba` if numba is installed, else NumPy), ``"numpy"`` or ``"numba"``.
-#: Both compute the same iteration (equal to rounding, see ``tests/test_fastpaths.py``). EM on
-#: this model amplifies rounding differences over hundreds of iterations (docs/sensitivity.md
-#: §4), so a fit with one backend is reproducible bit for bit, but the two backends' fits may
-#: differ in single covariances, not in the reported trajectory errors (README, Speed).
-DAEM_BACKEND = "auto"
-
-
-def _compiled_iteration(backend: str) -> Any:
-    """The compiled iteration for ``backend``, or ``None`` for the NumPy kernel."""
-    if backend not in ("auto", "numpy", "numba"):
-        raise ValueError(f"DAEM backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
-    if backend == "numpy":
-        return None
-    try:
-        from . import _daem_numba
-    except ImportError:
-        if backend == "numba":
-            raise ImportError("the 'numba' DAEM backend needs numba: pip install 'tpdmp[fast]'") \
-                from None
-        return None
-    return _daem_numba
-
-
 class _DAEMKernel:
     """One DAEM iteration (:func:`e_step` + :func:`m_step`) with the constant parts precomputed.
 
@@ -451,7 +426,7 @@ class _DAEMKernel:
     def __init__(self, mix: Mixture, X: FloatArray, idg: IDGMM | None, idgmm_weight: float,
                  backend: str | None = None) -> None:
         B, M, K, D = mix.shape
-        self.compiled = _compiled_iteration(DAEM_BACKEND if backend is None else backend)
+        self.compiled = compiled_kernels(backend)
         self.shape = (B, M, K, D)
         self.N = X.shape[1]
         self.log_pi = mix.log_pi.reshape(B, M * K)
