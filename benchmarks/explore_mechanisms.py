@@ -7,7 +7,9 @@ library option, because none made the method robust. Usage::
 
 Variants: ``fixed-phi`` (phi kept at 1/M), ``observed-q`` (complete-data responsibilities from the
 (s, T) marginal only), ``task-only-idgmm`` (IDGMM over the task dims only, no s), and
-``decompose`` (own-T error of all components vs. the demo's own components only).
+``decompose`` (own-T error of all components vs. the demo's own components only), and ``gating``
+(the task-dim covariances shrunk by a factor g after fitting, keeping every component's conditional
+``p(s, F | T)``: sharper weighting of the demos in T, over K x W x projection).
 """
 
 from __future__ import annotations
@@ -25,7 +27,14 @@ import tpdmp.mixture as mx  # noqa: E402
 import tpdmp.model as tm  # noqa: E402
 from tpdmp import TPDMP, dmp  # noqa: E402
 from tpdmp._numerics import logsumexp  # noqa: E402
-from tpdmp.gmm import cholesky, condition, conditional_terms, gmr, log_gaussian  # noqa: E402
+from tpdmp.gmm import (  # noqa: E402
+    chol_solve,
+    cholesky,
+    condition,
+    conditional_terms,
+    gmr,
+    log_gaussian,
+)
 
 FAMILIES = ("bump", "shape", "warp", "shift")
 CONFIGS = (dict(), dict(projection=True), dict(k=300.0), dict(n_input_components=30))
@@ -69,6 +78,9 @@ def run_variant(name: str) -> None:
     elif name == "decompose":
         decompose()
         return
+    elif name == "gating":
+        gating()
+        return
     else:
         raise SystemExit(f"unknown variant {name}")
     try:
@@ -110,12 +122,71 @@ def decompose(configs=(dict(), dict(projection=True))) -> None:
                       flush=True)
 
 
+def sharpen(mix: mx.Mixture, g: float) -> mx.Mixture:
+    """Scale every component's task covariance by ``g``, keeping ``p(rest | T)`` and its slopes.
+
+    ``Sigma^TT -> g Sigma^TT``, ``Sigma^{RT} -> g Sigma^{RT}``,
+    ``Sigma^RR -> C + g B Sigma^TT B^T`` (``B`` the regression on T, ``C`` the Schur complement).
+    """
+    t = mix.task_idx
+    D = mix.shape[3]
+    r = np.array([i for i in range(D) if i not in set(t.tolist())])
+    S = mix.covariances
+    Stt, Srt = S[..., t[:, None], t], S[..., r[:, None], t]
+    Bm = np.swapaxes(chol_solve(cholesky(Stt), np.swapaxes(Srt, -1, -2)), -1, -2)
+    C = S[..., r[:, None], r] - Bm @ np.swapaxes(Srt, -1, -2)
+    new = S.copy()
+    new[..., t[:, None], t] = g * Stt
+    new[..., r[:, None], t] = g * Srt
+    new[..., t[:, None], r] = g * np.swapaxes(Srt, -1, -2)
+    new[..., r[:, None], r] = C + g * Bm @ np.swapaxes(Srt, -1, -2)
+    return mx.Mixture(mix.log_phi, mix.log_pi, mix.means, new, mix.task_idx)
+
+
+def own_path(m: TPDMP, demos) -> tuple[float, float]:
+    """Worst own-T peak error and worst own-T path deviation over the demos (mm)."""
+    peak, path = [], []
+    for o, T in enumerate(T_DEMO):
+        x = m.generate([T])[1]
+        peak.append(abs(x[:, 1].max() - T) * 1e3)
+        path.append(np.abs(x - demos[o]).max() * 1e3)
+    return max(peak), max(path)
+
+
+def gating(Ks=(6, 10, 15), Ws=(15, 30), gs=(1.0, 0.5, 0.25, 0.1)) -> None:
+    """Can sharper demo weighting in T reproduce each demo at its own T (the 2 mm target)?"""
+    print("\n### gating: task covariances x g after fitting "
+          "(interp / extrap / own-T peak / own-T path, mm)\n")
+    print("| K | W | projection | g | " + " | ".join(FAMILIES) + " |\n|---|---|---|---|"
+          + "---|" * len(FAMILIES))
+    for K in Ks:
+        for W in Ws:
+            for proj in (False, True):
+                fits = {}
+                for fam in FAMILIES:
+                    d = family_demos(fam)
+                    fits[fam] = (d, TPDMP(n_components=K, n_input_components=W,
+                                          projection=proj).fit(d, np.array(T_DEMO)[:, None]))
+                for g in gs if (K, W) == (Ks[0], Ws[0]) else (1.0, 0.25):
+                    cells = []
+                    for fam in FAMILIES:
+                        d, m = fits[fam]
+                        mix0 = m.mixture_
+                        m._set_mixture(sharpen(mix0, g))
+                        r = evaluate(m)
+                        peak, path = own_path(m, d)
+                        m._set_mixture(mix0)
+                        cells.append(f"{r['interp']:.1f} / {r['extrap']:.1f} / {peak:.1f} / "
+                                     f"{path:.1f}{'' if r['monotone'] else ' (NM)'}")
+                    print(f"| {K} | {W} | {proj} | {g} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", action="append",
-                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose")
+                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose, gating")
     a = ap.parse_args()
-    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm"]:
+    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm", "gating"]:
         run_variant(v)
 
 
