@@ -47,6 +47,20 @@ def _chol(A, L):
 
 
 @njit(cache=True, error_model="numpy")
+def _sq_whitened(L, rdiag, d, z):
+    """``|z|^2`` with ``z = L^-1 d`` by forward substitution (``rdiag = 1 / diag(L)``); z (D,) out."""
+    q = 0.0
+    for i in range(d.shape[0]):
+        s = d[i]
+        for j in range(i):
+            s -= L[i, j] * z[j]
+        s *= rdiag[i]
+        z[i] = s
+        q += s * s
+    return q
+
+
+@njit(cache=True, error_model="numpy")
 def _floor(S, work, eps):
     """Eigenvalue floor of the symmetric S (D, D) in place (as :func:`tpdmp.gmm.eigen_floor`).
 
@@ -153,15 +167,7 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
                         mx = v
             else:
                 for k in range(MK):
-                    q = 0.0
-                    for i in range(D):
-                        s = diff[b, n, k, i]
-                        for j in range(i):
-                            s -= L[k, i, j] * z[j]
-                        s *= rdiag[k, i]
-                        z[i] = s
-                        q += s * s
-                    v = c[k] - 0.5 * q
+                    v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], diff[b, n, k], z)
                     ell[k] = v
                     if v > mx:
                         mx = v
@@ -365,6 +371,7 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     lp = np.empty(K)
     z = np.empty(D)
     resp = np.empty((n, K))
+    dv = np.empty(D)
     nk = np.empty(K)
     Sf = np.empty((D, D))
     Lf = np.empty((D, D))
@@ -382,15 +389,9 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
         for i in range(n):
             mx = -np.inf
             for k in range(K):
-                q = 0.0
                 for a in range(D):
-                    s = X[p, i, a] - means[p, k, a]
-                    for j in range(a):
-                        s -= L[k, a, j] * z[j]
-                    s *= rdiag[k, a]
-                    z[a] = s
-                    q += s * s
-                v = c[k] - 0.5 * q
+                    dv[a] = X[p, i, a] - means[p, k, a]
+                v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], dv, z)
                 lp[k] = v
                 if v > mx:
                     mx = v
