@@ -122,6 +122,18 @@ def test_quadratic_step_gmr_two_task_dims():
     assert rel_err(model._forcing_quadratic(s.tolist(), T.tolist()), ref[..., 0].T) < RTOL
 
 
+def test_vectorized_goal_gmr_equals_the_conditional_gmm(model):
+    """E[g | T] for many rows at once == the goal mean of the conditional GMM, row by row."""
+    if not model.learns_goal_:
+        pytest.skip("goals not learned")
+    T = np.array([[0.02], [0.0903], [0.13], [0.1598], [0.3], [1e3]])
+    got = model._predict_goal(T)
+    for i, Ti in enumerate(T):
+        cw, cmu, _ = model._conditional(Ti)
+        ref = np.einsum("bk,bk->b", cw, cmu[..., 1])  # g is right after s
+        assert rel_err(got[i], ref) < RTOL
+
+
 @pytest.mark.parametrize("gating", [False, True])
 def test_step_kernel_equals_dmp_step(gating):
     rng = np.random.default_rng(1)

@@ -343,6 +343,9 @@ class TPDMP(BaseTaskDMP):
         self._direct_x_ref_list = x_ref.tolist()
         self._quad_floor = np.full(MK, _LOG_TINY)  # an array operand: faster than a scalar
         self._quad_split = B * MK
+        # goal GMR g | T (Sect. 6.2.2): s and F marginalized
+        self._goal_terms = (conditional_terms(w, mu, S, self._t_idx, self._g_idx)
+                            if self.learns_goal_ else None)
         # conditional GMM p(s, [g], F | T) (Sect. 4.3): the parts that do not depend on T
         cond = conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx])
         self._cond = cond
@@ -504,11 +507,13 @@ class TPDMP(BaseTaskDMP):
         return mean[..., 0].T, cov[..., 0, 0].T
 
     def _predict_goal(self, T: FloatArray) -> FloatArray:
-        out = np.empty((T.shape[0], self.n_dofs_))
-        for i, Ti in enumerate(T):
-            cw, cmu, _ = self._conditional(Ti)
-            out[i] = np.einsum("bk,bk->b", cw, cmu[..., 1])  # g is right after s
-        return out
+        """``E[g | T]`` per DOF for every row of T (n, D_T): GMR over the task marginal."""
+        terms = self._goal_terms
+        if terms is None:  # callers check learns_goal_ first
+            raise ValueError("goals were not learned as task variables")
+        x = np.broadcast_to(T, (self.n_dofs_,) + T.shape)
+        mean, _ = gmr(terms, x, return_cov=False)  # (B, n, 1)
+        return mean[..., 0].T
 
     def predict_goal(self, task_params: Any) -> FloatArray:
         """Goal ``E[g | T]`` of each DOF when goals were learned as task variables (Sect. 6.2.2).

@@ -7,9 +7,9 @@ equally spaced kernels placed along the task space"), as specified in algorithm.
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .. import dmp
+from .._numerics import logsumexp
 from ..validation import FloatArray, check_int
 from ._twostep import TwoStepDMP
 

@@ -11,9 +11,9 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .. import dmp, gmm
+from .._numerics import logsumexp
 from ..validation import (
     FloatArray,
     as_finite_array,
