@@ -214,6 +214,23 @@ def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend)
         assert floored > 0  # the floor's eigendecomposition branch was exercised
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_daem_kernel_rejects_a_non_positive_definite_covariance(backend):
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=1).fit(
+        list(X), list(OBSTACLE_T))
+    data = mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, None)
+    mix = model.mixture_
+    bad = mix.covariances.copy()
+    bad[0, 1, 2] = -np.eye(bad.shape[-1])
+    mix = mx.Mixture(mix.log_phi, mix.log_pi, mix.means, bad, mix.task_idx)
+    kernel = mx._DAEMKernel(mix, data, model.idgmm_, 1.0, backend=backend)
+    with pytest.raises(ValueError, match="not positive definite"):
+        kernel.iterate(mix, 0.5, 1e-6)
+
+
 def test_backend_selection():
     from tpdmp import _backend
 
