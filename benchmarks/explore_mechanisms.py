@@ -9,7 +9,8 @@ Variants: ``fixed-phi`` (phi kept at 1/M), ``observed-q`` (complete-data respons
 (s, T) marginal only), ``task-only-idgmm`` (IDGMM over the task dims only, no s), and
 ``decompose`` (own-T error of all components vs. the demo's own components only), and ``gating``
 (the task-dim covariances shrunk by a factor g after fitting, keeping every component's conditional
-``p(s, F | T)``: sharper weighting of the demos in T, over K x W x projection).
+``p(s, F | T)``: sharper weighting of the demos in T, over K x W x projection), and ``floor``
+(each demo reproduced by its own per-demo GMM alone, the model the mixture starts from).
 """
 
 from __future__ import annotations
@@ -80,6 +81,9 @@ def run_variant(name: str) -> None:
         return
     elif name == "gating":
         gating()
+        return
+    elif name == "floor":
+        own_floor()
         return
     else:
         raise SystemExit(f"unknown variant {name}")
@@ -181,12 +185,36 @@ def gating(Ks=(6, 10, 15), Ws=(15, 30), gs=(1.0, 0.5, 0.25, 0.1)) -> None:
                     print(f"| {K} | {W} | {proj} | {g} | " + " | ".join(cells) + " |", flush=True)
 
 
+def own_floor(Ks=(6, 8, 10)) -> None:
+    """Own-T error of the per-demo GMMs alone (GMR of demo o's (s, F) GMM, rolled out)."""
+    print("\n### floor: each demo by its own per-demo GMM alone "
+          "(own-T peak T1 / T2, own-T path T1 / T2, mm)\n")
+    print("| K | " + " | ".join(FAMILIES) + " |\n|---|" + "---|" * len(FAMILIES))
+    for K in Ks:
+        cells = []
+        for fam in FAMILIES:
+            d = family_demos(fam)
+            m = TPDMP(n_components=K, iters_per_beta=1).fit(d, np.array(T_DEMO)[:, None])
+            w, mu, S = m.demo_gmms_  # (B, M, K, ...)
+            peak, path = [], []
+            for o, T in enumerate(T_DEMO):
+                t = conditional_terms(w[:, o], mu[:, o], S[:, o], [0], [1])
+                s = np.broadcast_to(m.s_[None, :, None], (m.n_dofs_, m.n_steps_, 1))
+                F = gmr(t, s, False)[0][..., 0].T
+                x, _ = dmp.rollout(F[:-1], F[1:], m.starts_[o], m.goals_[o], m.duration_,
+                                   m.times_[1], m.k, m.d_, m.alpha_s)
+                peak.append(abs(x[:, 1].max() - T) * 1e3)
+                path.append(np.abs(x - d[o]).max() * 1e3)
+            cells.append(f"{peak[0]:.1f} / {peak[1]:.1f}, {path[0]:.1f} / {path[1]:.1f}")
+        print(f"| {K} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", action="append",
-                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose, gating")
+                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose, gating, floor")
     a = ap.parse_args()
-    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm", "gating"]:
+    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm", "gating", "floor"]:
         run_variant(v)
 
 

@@ -53,7 +53,8 @@ def test_height_keeps_rising_with_T_over_the_whole_grid(fitted):
     reason="measured: with the defaults (K=6, W=15, alpha_s=3, k=100) the peak misses the demo at "
     "its own T by 13 mm (bump) and 15 mm (shape); no setting of the paper's procedure in the sweep "
     "reaches 2 mm, nor does sharper weighting in T (docs/sensitivity.md §3, §3b: other-demo "
-    "components keep 18-33% of the weight at T_o; the own components alone are blurred in s)",
+    "components keep 18-33% of the weight at T_o; the own components alone are blurred in s); "
+    "with K=6 even the shape demo's own per-demo GMM alone misses its peak by 2.8 mm",
 )
 def test_each_demo_reproduced_at_its_own_T(fitted):
     _, demos, models, _ = fitted
