@@ -65,6 +65,29 @@ def test_each_demo_reproduced_at_its_own_T(fitted):
         assert np.abs(x - demo).max() < 5e-3  # the whole path, not only its peak
 
 
+def _own_gmm_peak_error(demos, K, o):
+    """Peak error of demo o reproduced by its own per-demo (s, F) GMM alone (the mixture's start)."""
+    from tpdmp import dmp
+    from tpdmp.gmm import conditional_terms, gmr
+
+    m = TPDMP(n_components=K, iters_per_beta=1).fit(demos, T_DEMO)
+    w, mu, S = m.demo_gmms_
+    t = conditional_terms(w[:, o], mu[:, o], S[:, o], [0], [1])
+    F = gmr(t, np.broadcast_to(m.s_[None, :, None], (m.n_dofs_, m.n_steps_, 1)), False)[0][..., 0].T
+    x, _ = dmp.rollout(F[:-1], F[1:], m.starts_[o], m.goals_[o], m.duration_, m.times_[1], m.k,
+                       m.d_, m.alpha_s)
+    return abs(x[:, 1].max() - T_DEMO[o, 0])
+
+
+def test_why_2mm_at_own_T_is_out_of_reach_with_K6():
+    """The reason for the xfail above: with the paper's K = 6 the shape demo at T = 0.1598 is
+    missed by more than 2 mm by its *own* GMM alone, which is the best the mixture can give back
+    at that T; more components per demo remove this floor (docs/sensitivity.md §3b)."""
+    demos = obstacle("shape")
+    assert _own_gmm_peak_error(demos, 6, 1) > 2e-3
+    assert _own_gmm_peak_error(demos, 10, 1) < 1e-3
+
+
 def test_reproduction_errors_report_the_own_T_deviation(fitted):
     _, demos, models, _ = fitted
     m = models["full"]
