@@ -12,6 +12,8 @@ import importlib.util
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from conftest import OBSTACLE_T, obstacle_demos
 from tpdmp import TPDMP, dmp
@@ -92,6 +94,18 @@ def test_quadratic_step_gmr_equals_generic(model, T):
     got = model._forcing_quadratic(s.tolist(), Tm.tolist())
     assert rel_err(got, ref[..., 0].T) < RTOL
     assert rel_err(model._step_forcing(float(s[0]), float(s[1]), Tm[0]), ref[:, :2, 0].T) < RTOL
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(s=st.floats(-0.5, 1.5), T=st.floats(-1.0, 1.0), ds=st.floats(0.0, 0.05))
+def test_quadratic_step_gmr_equals_generic_anywhere(model, s, T, ds):
+    """Property: for any phase pair and task value (also outside the data) the step GMR equals
+    the generic one (the constant-shift path or its exact-shift fallback)."""
+    x = np.array([[s, T], [s - ds, T]])
+    ref, _ = gmr(model._direct, np.broadcast_to(x, (model.n_dofs_, 2, 2)), return_cov=False)
+    got = model._step_forcing(s, s - ds, np.array([T]))
+    assert np.all(np.isfinite(got))
+    assert rel_err(got, ref[..., 0].T) < RTOL
 
 
 def test_quadratic_step_gmr_far_query_takes_the_exact_shift(model, monkeypatch):
