@@ -136,10 +136,11 @@ def test_quadratic_step_gmr_two_task_dims():
     assert rel_err(model._forcing_quadratic(s.tolist(), T.tolist()), ref[..., 0].T) < RTOL
 
 
-def test_vectorized_goal_gmr_equals_the_conditional_gmm(model):
+def test_vectorized_goal_gmr_equals_the_conditional_gmm():
     """E[g | T] for many rows at once == the goal mean of the conditional GMM, row by row."""
-    if not model.learns_goal_:
-        pytest.skip("goals not learned")
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    model = TPDMP(n_components=5, n_input_components=6, iters_per_beta=3).fit(
+        list(X), list(OBSTACLE_T), goal_as_task_param=True)
     T = np.array([[0.02], [0.0903], [0.13], [0.1598], [0.3], [1e3]])
     got = model._predict_goal(T)
     for i, Ti in enumerate(T):
