@@ -47,6 +47,19 @@ def _chol(A, L):
 
 
 @njit(cache=True, error_model="numpy")
+def _factor(S, L, rdiag):
+    """Cholesky factor of S into L, ``1 / diag(L)`` into rdiag; returns ``log det S`` (NaN if S
+    is not positive definite)."""
+    if not _chol(S, L):
+        return np.nan
+    logdet = 0.0
+    for i in range(S.shape[0]):
+        logdet += 2.0 * math.log(L[i, i])
+        rdiag[i] = 1.0 / L[i, i]
+    return logdet
+
+
+@njit(cache=True, error_model="numpy")
 def _sq_whitened(L, rdiag, d, z):
     """``|z|^2`` with ``z = L^-1 d`` by forward substitution (``rdiag = 1 / diag(L)``); z (D,) out."""
     q = 0.0
@@ -142,16 +155,11 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
         scatter[:] = 0.0
         total[:] = 0.0
         for k in range(MK):
-            if not _chol(covs[b, k], L[k]):
+            logdet = _factor(covs[b, k], L[k], rdiag[k])
+            if math.isnan(logdet):
                 return new, new_log_phi, ll, 1
-            logdet = 0.0
-            for i in range(D):
-                logdet += 2.0 * math.log(L[k, i, i])
             lw[k] = log_phi[b, k // K] + log_pi[b, k]
             c[k] = lw[k] - 0.5 * (logdet + D * _LOG_2PI)
-        for k in range(MK):
-            for i in range(D):
-                rdiag[k, i] = 1.0 / L[k, i, i]
         # E-step and scatter, complete data
         acc_ll = 0.0
         for n in range(N):
@@ -377,12 +385,9 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     Lf = np.empty((D, D))
     for p in range(P):
         for k in range(K):
-            if not _chol(covs[p, k], L[k]):
+            logdet = _factor(covs[p, k], L[k], rdiag[k])
+            if math.isnan(logdet):
                 return new_w, new_m, new_c, ll, 1
-            logdet = 0.0
-            for i in range(D):
-                logdet += 2.0 * math.log(L[k, i, i])
-                rdiag[k, i] = 1.0 / L[k, i, i]
             w = weights[p, k]
             c[k] = (math.log(w) if w > 0.0 else -np.inf) - 0.5 * (logdet + D * _LOG_2PI)
         acc = 0.0
