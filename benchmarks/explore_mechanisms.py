@@ -1,7 +1,7 @@
 """Exploratory variants of GMR1S used to find out *why* it is fragile (docs/sensitivity.md §3).
 
-Each variant changes one mechanism of the fitted model by wrapping a library function; none is a
-library option, because none made the method robust. Usage::
+Each variant changes one mechanism of the fitted model by wrapping a library function; none but
+``gating`` became a library option, because none made the method robust. Usage::
 
     python benchmarks/explore_mechanisms.py [--variant NAME ...]
 
@@ -9,7 +9,8 @@ Variants: ``fixed-phi`` (phi kept at 1/M), ``observed-q`` (complete-data respons
 (s, T) marginal only), ``task-only-idgmm`` (IDGMM over the task dims only, no s), and
 ``decompose`` (own-T error of all components vs. the demo's own components only), and ``gating``
 (the task-dim covariances shrunk by a factor g after fitting, keeping every component's conditional
-``p(s, F | T)``: sharper weighting of the demos in T, over K x W x projection), and ``floor``
+``p(s, F | T)``: sharper weighting of the demos in T, over K x W x projection; since adopted as the
+option ``TPDMP(task_gating=g)``), and ``floor``
 (each demo reproduced by its own per-demo GMM alone, the model the mixture starts from).
 """
 
@@ -29,7 +30,6 @@ import tpdmp.model as tm  # noqa: E402
 from tpdmp import TPDMP, dmp  # noqa: E402
 from tpdmp._numerics import logsumexp  # noqa: E402
 from tpdmp.gmm import (  # noqa: E402
-    chol_solve,
     cholesky,
     condition,
     conditional_terms,
@@ -85,6 +85,9 @@ def run_variant(name: str) -> None:
     elif name == "floor":
         own_floor()
         return
+    elif name == "gating-neighbourhood":
+        gating_neighbourhood()
+        return
     else:
         raise SystemExit(f"unknown variant {name}")
     try:
@@ -126,25 +129,7 @@ def decompose(configs=(dict(), dict(projection=True))) -> None:
                       flush=True)
 
 
-def sharpen(mix: mx.Mixture, g: float) -> mx.Mixture:
-    """Scale every component's task covariance by ``g``, keeping ``p(rest | T)`` and its slopes.
-
-    ``Sigma^TT -> g Sigma^TT``, ``Sigma^{RT} -> g Sigma^{RT}``,
-    ``Sigma^RR -> C + g B Sigma^TT B^T`` (``B`` the regression on T, ``C`` the Schur complement).
-    """
-    t = mix.task_idx
-    D = mix.shape[3]
-    r = np.array([i for i in range(D) if i not in set(t.tolist())])
-    S = mix.covariances
-    Stt, Srt = S[..., t[:, None], t], S[..., r[:, None], t]
-    Bm = np.swapaxes(chol_solve(cholesky(Stt), np.swapaxes(Srt, -1, -2)), -1, -2)
-    C = S[..., r[:, None], r] - Bm @ np.swapaxes(Srt, -1, -2)
-    new = S.copy()
-    new[..., t[:, None], t] = g * Stt
-    new[..., r[:, None], t] = g * Srt
-    new[..., t[:, None], r] = g * np.swapaxes(Srt, -1, -2)
-    new[..., r[:, None], r] = C + g * Bm @ np.swapaxes(Srt, -1, -2)
-    return mx.Mixture(mix.log_phi, mix.log_pi, mix.means, new, mix.task_idx)
+sharpen = mx.sharpen_task  # the library option TPDMP(task_gating=g), applied to a fitted model
 
 
 def own_path(m: TPDMP, demos) -> tuple[float, float]:
@@ -185,6 +170,33 @@ def gating(Ks=(6, 10, 15), Ws=(15, 30), gs=(1.0, 0.5, 0.25, 0.1)) -> None:
                     print(f"| {K} | {W} | {proj} | {g} | " + " | ".join(cells) + " |", flush=True)
 
 
+def gating_neighbourhood(ks=(80.0, 100.0, 125.0), alphas=(2.7, 3.0, 3.3),
+                         gs=(0.2, 0.25, 0.3)) -> None:
+    """``TPDMP(projection=True, task_gating=g)`` around its suggested point (k, alpha_s, g)."""
+    print("\n### gating-neighbourhood: projection + task_gating "
+          "(interp / extrap / own-T peak / own-T path, mm)\n")
+    print("| k | alpha_s | g | " + " | ".join(FAMILIES) + " |\n|---|---|---|"
+          + "---|" * len(FAMILIES))
+    data = {fam: family_demos(fam) for fam in FAMILIES}
+    for k in ks:
+        for a in alphas:
+            fits = {fam: TPDMP(projection=True, k=k, alpha_s=a).fit(data[fam],
+                                                                   np.array(T_DEMO)[:, None])
+                    for fam in FAMILIES}
+            for g in gs:
+                cells = []
+                for fam in FAMILIES:
+                    m = fits[fam]
+                    mix0 = m.mixture_
+                    m._set_mixture(sharpen(mix0, g))  # == fitting with task_gating=g
+                    r = evaluate(m)
+                    peak, path = own_path(m, data[fam])
+                    m._set_mixture(mix0)
+                    cells.append(f"{r['interp']:.1f} / {r['extrap']:.1f} / {peak:.1f} / "
+                                 f"{path:.1f}{'' if r['monotone'] else ' (NM)'}")
+                print(f"| {k} | {a} | {g} | " + " | ".join(cells) + " |", flush=True)
+
+
 def own_floor(Ks=(6, 8, 10)) -> None:
     """Own-T error of the per-demo GMMs alone (GMR of demo o's (s, F) GMM, rolled out)."""
     print("\n### floor: each demo by its own per-demo GMM alone "
@@ -212,9 +224,11 @@ def own_floor(Ks=(6, 8, 10)) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", action="append",
-                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose, gating, floor")
+                    default=None, help="fixed-phi, observed-q, task-only-idgmm, decompose, gating, "
+                    "gating-neighbourhood, floor")
     a = ap.parse_args()
-    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm", "gating", "floor"]:
+    for v in a.variant or ["decompose", "fixed-phi", "observed-q", "task-only-idgmm", "gating",
+                             "gating-neighbourhood", "floor"]:
         run_variant(v)
 
 

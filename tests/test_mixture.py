@@ -243,3 +243,36 @@ def test_projection_restores_per_demo_conditionals(setup):
         S[..., t[:, None], t], S[..., t[:, None], r])
     np.testing.assert_allclose(cond, mix.covariances[..., r[:, None], r], rtol=1e-8, atol=1e-14)
     np.testing.assert_array_equal(S[..., t[:, None], t], fitted.covariances[..., t[:, None], t])
+
+
+@pytest.mark.parametrize("g", [1.0, 0.5, 0.1])
+def test_task_sharpening_keeps_every_conditional_and_scales_the_task_covariance(setup, g):
+    """sharpen_task: Sigma^TT -> g Sigma^TT with p(s, F | T) (slopes and Schur complement) kept;
+    checked against the generic conditioning at several T, also far outside the demos."""
+    from tpdmp.gmm import condition
+
+    mix, X, idg = setup["mix"], setup["X"], setup["idg"]
+    fitted, _ = mx.fit_daem(mix, X, idg, np.linspace(0.1, 1, 10), EPS, iters_per_beta=5)
+    sharp = mx.sharpen_task(fitted, g)
+    t = np.array([1])
+    np.testing.assert_allclose(sharp.covariances[..., t[:, None], t],
+                               g * fitted.covariances[..., t[:, None], t], rtol=1e-15)
+    assert np.all(np.linalg.eigvalsh(sharp.covariances) > 0)
+    w0, mu0, S0 = fitted.flat()
+    w1, mu1, S1 = sharp.flat()
+    B = w0.shape[0]
+    for Tq in (0.0903, 0.12, 0.1598, 0.3):
+        Tb = np.full((B, 1), Tq)
+        cw0, cm0, cS0 = condition(w0, mu0, S0, [1], Tb)
+        cw1, cm1, cS1 = condition(w1, mu1, S1, [1], Tb)
+        np.testing.assert_allclose(cm1, cm0, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(cS1, cS0, rtol=1e-8, atol=1e-14)
+        if g == 1.0:
+            np.testing.assert_array_equal(cw1, cw0)
+    # sharper weighting: at a demo's own T its own components gain weight
+    K = mix.shape[2]
+    for o, To in enumerate(setup["T"][:, 0] if setup["T"].ndim == 2 else setup["T"]):
+        Tb = np.full((B, 1), To)
+        own0 = condition(w0, mu0, S0, [1], Tb)[0].reshape(B, -1, K)[:, o].sum(-1)
+        own1 = condition(w1, mu1, S1, [1], Tb)[0].reshape(B, -1, K)[:, o].sum(-1)
+        assert np.all(own1 >= own0 - 1e-12) if g < 1 else np.allclose(own1, own0)

@@ -88,6 +88,23 @@ def test_why_2mm_at_own_T_is_out_of_reach_with_K6():
     assert _own_gmm_peak_error(demos, 10, 1) < 1e-3
 
 
+def test_task_gating_option_reproduces_each_bump_demo_at_its_own_T():
+    """The documented trade-off (docs/sensitivity.md §3b): with the projection and sharper
+    weighting in T (not in the paper) each bump demo is met within 2 mm at its own height, the
+    heights still rise over the whole grid and extrapolation still beats both ablations."""
+    demos = obstacle("bump")
+    m = TPDMP(projection=True, task_gating=0.25).fit(demos, T_DEMO)
+    for T in T_DEMO[:, 0]:
+        assert abs(m.generate([T])[1][:, 1].max() - T) < 2e-3
+    h = np.array([m.generate([T])[1][:, 1].max() for T in GRID])
+    assert np.all(np.diff(h) > 0)
+    ext = np.abs(GRID[20:] - h[20:]).mean()
+    for ablation in (TPDMP(betas=[1.0]), TPDMP(incomplete_data=False)):
+        a = ablation.fit(demos, T_DEMO)
+        ha = np.array([a.generate([T])[1][:, 1].max() for T in GRID[20:]])
+        assert ext < np.abs(GRID[20:] - ha).mean()
+
+
 def test_reproduction_errors_report_the_own_T_deviation(fitted):
     _, demos, models, _ = fitted
     m = models["full"]
@@ -359,6 +376,9 @@ def test_bad_input_raises_named_value_errors(model):
         TPDMP(n_components=0).fit(demos, T_DEMO)
     with pytest.raises(ValueError, match="betas"):
         TPDMP(betas=[0.0, 1.0]).fit(demos, T_DEMO)
+    for g in (0.0, 1.5, np.nan):
+        with pytest.raises(ValueError, match="task_gating"):
+            TPDMP(task_gating=g).fit(demos, T_DEMO)
     with pytest.raises(ValueError, match="not fitted"):
         TPDMP().generate([0.1])
     # nothing was lost: the fitted model still works

@@ -616,14 +616,8 @@ def fit_daem(
     return mix, trace
 
 
-def project_to_demos(mix: Mixture, initial: Mixture) -> Mixture:
-    """Optional post-DAEM projection (algorithm.md §11, change 2; *not in the paper*).
-
-    Keeps ``Sigma^TT`` and the regression ``B = Sigma^{RT} (Sigma^TT)^-1`` of every component and
-    resets the conditional covariance of the other dims ``R`` to the per-demo one:
-    ``Sigma^RR = Sigma0^RR + B Sigma^TT B^T``. Each demo's components conditioned on its own task
-    parameters then equal its per-demo GMM exactly.
-    """
+def _task_blocks(mix: Mixture) -> tuple[np.ndarray, np.ndarray, FloatArray, FloatArray, FloatArray]:
+    """Task dims t, other dims r, ``Sigma^TT``, ``Sigma^{RT}`` and ``B = Sigma^{RT} (Sigma^TT)^-1``."""
     t = mix.task_idx
     D = mix.shape[3]
     r = np.array([i for i in range(D) if i not in set(t.tolist())])
@@ -632,6 +626,55 @@ def project_to_demos(mix: Mixture, initial: Mixture) -> Mixture:
     S_rt = S[..., r[:, None], t]
     L = cholesky(S_tt, "task covariance block")
     Bm = np.swapaxes(chol_solve(L, np.swapaxes(S_rt, -1, -2)), -1, -2)
-    new = S.copy()
+    return t, r, S_tt, S_rt, Bm
+
+
+def project_to_demos(mix: Mixture, initial: Mixture) -> Mixture:
+    """Optional post-DAEM projection (algorithm.md §11, change 2; *not in the paper*).
+
+    Keeps ``Sigma^TT`` and the regression ``B = Sigma^{RT} (Sigma^TT)^-1`` of every component and
+    resets the conditional covariance of the other dims ``R`` to the per-demo one:
+    ``Sigma^RR = Sigma0^RR + B Sigma^TT B^T``. Each demo's components conditioned on its own task
+    parameters then equal its per-demo GMM exactly.
+    """
+    t, r, S_tt, S_rt, Bm = _task_blocks(mix)
+    new = mix.covariances.copy()
     new[..., r[:, None], r] = initial.covariances[..., r[:, None], r] + Bm @ np.swapaxes(S_rt, -1, -2)
+    return Mixture(mix.log_phi, mix.log_pi, mix.means, new, mix.task_idx)
+
+
+def sharpen_task(mix: Mixture, g: float) -> Mixture:
+    """Optional post-DAEM sharpening of the weighting in T (*not in the paper*; docs/sensitivity.md
+    §3b).
+
+    Scales every component's task covariance by ``g`` while keeping its conditional
+    ``p(rest | T)`` (regression ``B = Sigma^{RT} (Sigma^TT)^-1`` and Schur complement ``C``)::
+
+        Sigma^TT -> g Sigma^TT,  Sigma^{RT} -> g Sigma^{RT},  Sigma^RR -> C + g B Sigma^TT B^T
+
+    In GMR only the weights change: a component's task likelihood ``N(T; mu^T, Sigma^TT)`` becomes
+    ``N(T; mu^T, g Sigma^TT)``, so for ``g < 1`` a demo's components dominate near its own task
+    parameters (the other demo's share at T_o falls from ~25 % to ~1 % at g = 0.25 on the obstacle
+    demos).
+
+    Parameters
+    ----------
+    mix : Mixture
+    g : float
+        Scale in (0, 1]; 1 returns ``mix`` unchanged.
+
+    Returns
+    -------
+    Mixture
+    """
+    if g == 1.0:
+        return mix
+    t, r, S_tt, S_rt, Bm = _task_blocks(mix)
+    S = mix.covariances
+    BSB = Bm @ np.swapaxes(S_rt, -1, -2)  # B Sigma^TT B^T
+    new = S.copy()
+    new[..., t[:, None], t] = g * S_tt
+    new[..., r[:, None], t] = g * S_rt
+    new[..., t[:, None], r] = g * np.swapaxes(S_rt, -1, -2)
+    new[..., r[:, None], r] = S[..., r[:, None], r] - (1.0 - g) * BSB
     return Mixture(mix.log_phi, mix.log_pi, mix.means, new, mix.task_idx)

@@ -40,6 +40,7 @@ from .mixture import (
     complete_data,
     fit_daem,
     project_to_demos,
+    sharpen_task,
 )
 from .validation import (
     FloatArray,
@@ -68,6 +69,7 @@ PAPER_PROCEDURE: dict[str, Any] = {
     "iters_per_beta": None,
     "init": "time",
     "projection": False,
+    "task_gating": 1.0,
     "alpha_s": dmp.ALPHA_S_DEFAULT,
     "k": dmp.K_DEFAULT,
     "tol": 1e-4,
@@ -118,6 +120,13 @@ class TPDMP(BaseTaskDMP):
         After DAEM, reset each component's ``(s, F) | T`` covariance to the per-demo one while
         keeping its task slope (algorithm.md §11 change 2, not in the paper). Each demo is then
         reproduced at its own task parameters by its own GMM's components.
+    task_gating : float
+        After DAEM (and the projection), scale every component's task covariance by this factor
+        while keeping its conditional ``p(s, [g], F | T)`` (:func:`tpdmp.mixture.sharpen_task`;
+        *not in the paper*, default 1 = off). With ``projection=True`` and 0.25 each obstacle
+        demo is reproduced at its own height within 2 mm (bump 0.4, shape 1.7 mm), at the cost
+        of about twice the interpolation error and, on one validation family, heights that no
+        longer rise monotonically (docs/sensitivity.md §3b).
     goal_in_idgmm : bool
         With goals as task variables: treat the goal as an observed IDGMM dim (variant B of
         algorithm.md §4.5) instead of a missing one (variant A, the literal reading).
@@ -158,6 +167,7 @@ class TPDMP(BaseTaskDMP):
         iters_per_beta: int | None = None,
         init: str = "time",
         projection: bool = False,
+        task_gating: float = 1.0,
         goal_in_idgmm: bool = False,
         gmm_tol: float = 1e-6,
         gmm_max_iter: int = 500,
@@ -181,6 +191,7 @@ class TPDMP(BaseTaskDMP):
         self.iters_per_beta = iters_per_beta
         self.init = init
         self.projection = projection
+        self.task_gating = task_gating
         self.goal_in_idgmm = goal_in_idgmm
         self.gmm_tol = gmm_tol
         self.gmm_max_iter = gmm_max_iter
@@ -207,6 +218,9 @@ class TPDMP(BaseTaskDMP):
         check_int(self.max_iter, "max_iter")
         if self.iters_per_beta is not None:
             check_int(self.iters_per_beta, "iters_per_beta")
+        g = check_positive(self.task_gating, "task_gating")
+        if g > 1.0:
+            raise ValueError(f"task_gating must be in (0, 1], got {self.task_gating!r}")
         if self.init not in ("time", "kmeans"):
             raise ValueError(f"init must be 'time' or 'kmeans', got {self.init!r}")
         if K > self.n_steps_:
@@ -272,6 +286,7 @@ class TPDMP(BaseTaskDMP):
                               self.iters_per_beta, float(self.idgmm_weight))
         if self.projection:
             mix = project_to_demos(mix, init)
+        mix = sharpen_task(mix, float(self.task_gating))
         self.initial_mixture_: Mixture = init
         self.idgmm_: IDGMM | None = idg
         self.trace_: DAEMTrace = trace
