@@ -246,6 +246,19 @@ def test_daem_kernel_rejects_a_non_positive_definite_covariance(backend):
         kernel.iterate(mix, 0.5, 1e-6)
 
 
+def test_backend_environment_variable_is_validated():
+    import subprocess
+    import sys
+
+    code = "import tpdmp; print(tpdmp.get_backend())"
+    env = {**__import__("os").environ, "TPDMP_BACKEND": "numpy"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "numpy"
+    env["TPDMP_BACKEND"] = "fortran"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode != 0 and "TPDMP_BACKEND" in out.stderr
+
+
 def test_backend_selection():
     from tpdmp import _backend
 

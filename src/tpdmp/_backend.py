@@ -4,7 +4,8 @@ The GMM EM of :func:`tpdmp.gmm.fit_em` and the DAEM iteration of :func:`tpdmp.mi
 have two implementations that compute the same thing (equal to rounding; tested): NumPy
 (always available) and compiled loops in :mod:`tpdmp._daem_numba` (needs numba, the ``fast``
 extra), several times faster on the small arrays of this model. ``"auto"`` (default) uses the
-compiled one when numba is installed.
+compiled one when numba is installed. The environment variable ``TPDMP_BACKEND`` sets the
+initial choice (e.g. ``TPDMP_BACKEND=numpy`` to run everything on the fallback).
 
 EM on the mixture amplifies rounding differences over hundreds of iterations
 (docs/sensitivity.md), so each backend is reproducible bit for bit, but the two may give
@@ -13,10 +14,14 @@ slightly different fitted covariances; the README reports the obstacle errors of
 
 from __future__ import annotations
 
+import os
 from types import ModuleType
 
 _BACKENDS = ("auto", "numpy", "numba")
-_backend = "auto"
+#: initial backend: the environment variable ``TPDMP_BACKEND`` if set, else ``"auto"``
+_backend = os.environ.get("TPDMP_BACKEND", "auto").strip().lower() or "auto"
+if _backend not in _BACKENDS:
+    raise ValueError(f"TPDMP_BACKEND must be one of {_BACKENDS}, got {_backend!r}")
 
 
 def set_backend(name: str) -> None:
