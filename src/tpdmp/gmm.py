@@ -319,68 +319,63 @@ def fit_em(
     else:
         raise ValueError(f"init must be 'time' or 'kmeans', got {init!r}")
     kern = compiled_kernels()
-    if kern is not None:
-        return _fit_em_compiled(kern, X, w, m, c, eps, tol, min_iter, max_iter)
     trace: list[FloatArray] = []
     it = 0
     # Batch members stop independently: a converged member keeps its parameters while the others
     # iterate, so a batched fit equals fitting every member on its own.
     active = np.ones(X.shape[:-2], dtype=bool)
     for it in range(1, max_iter + 1):  # noqa: B007
-        log_resp, ll = e_step(X, w, m, c)
+        if kern is None:
+            w_new, m_new, c_new, ll = _em_iteration(X, w, m, c, eps)
+        else:
+            w_new, m_new, c_new, ll = _em_iteration_compiled(kern, X, w, m, c, eps)
         trace.append(ll)
         if it > min_iter:
             active = active & ~(ll - trace[-2] < tol)
             if not np.any(active):
                 break
-        resp = np.exp(log_resp)
-        nk = resp.sum(axis=-2)
-        w_new, m_new, c_new = _moments(X, resp, eps)
-        dead = nk < 1e-10 * X.shape[-2]  # keep a component that lost all its data
-        if np.any(dead):
-            m_new = np.where(dead[..., None], m, m_new)
-            c_new = np.where(dead[..., None, None], c, c_new)
-            w_new = np.maximum(w_new, 1e-300)
-            w_new /= w_new.sum(axis=-1, keepdims=True)
-        w = np.where(active[..., None], w_new, w)
-        m = np.where(active[..., None, None], m_new, m)
-        c = np.where(active[..., None, None, None], c_new, c)
+        if np.all(active):
+            w, m, c = w_new, m_new, c_new
+        else:
+            w = np.where(active[..., None], w_new, w)
+            m = np.where(active[..., None, None], m_new, m)
+            c = np.where(active[..., None, None, None], c_new, c)
     return EMResult(w, m, c, trace, it)
 
 
-def _fit_em_compiled(
-    kern: Any, X: FloatArray, w: FloatArray, m: FloatArray, c: FloatArray, eps: float,
-    tol: float, min_iter: int, max_iter: int,
-) -> EMResult:
-    """The loop of :func:`fit_em` with the compiled iteration (same stopping rule)."""
+def _em_iteration(
+    X: FloatArray, w: FloatArray, m: FloatArray, c: FloatArray, eps: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """One EM iteration: the updated (weights, means, covariances) and the mean log-likelihood
+    *before* the update. A component with ``n_k < 1e-10 n`` keeps its mean and covariance."""
+    log_resp, ll = e_step(X, w, m, c)
+    resp = np.exp(log_resp)
+    nk = resp.sum(axis=-2)
+    w_new, m_new, c_new = _moments(X, resp, eps)
+    dead = nk < 1e-10 * X.shape[-2]  # keep a component that lost all its data
+    if np.any(dead):
+        m_new = np.where(dead[..., None], m, m_new)
+        c_new = np.where(dead[..., None, None], c, c_new)
+        w_new = np.maximum(w_new, 1e-300)
+        w_new /= w_new.sum(axis=-1, keepdims=True)
+    return w_new, m_new, c_new, ll
+
+
+def _em_iteration_compiled(
+    kern: Any, X: FloatArray, w: FloatArray, m: FloatArray, c: FloatArray, eps: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_em_iteration` by the compiled kernel (batch dims flattened for the call)."""
     lead = X.shape[:-2]
     n, D = X.shape[-2:]
     K = w.shape[-1]
-    Xf = np.ascontiguousarray(X.reshape(-1, n, D), dtype=np.float64)
-    P = Xf.shape[0]
-    wf = np.ascontiguousarray(w.reshape(P, K))
-    mf = np.ascontiguousarray(m.reshape(P, K, D))
-    cf = np.ascontiguousarray(c.reshape(P, K, D, D))
-    trace: list[FloatArray] = []
-    active = np.ones(P, dtype=bool)
-    it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007
-        w_new, m_new, c_new, ll, status = kern.gmm_em_iteration(Xf, wf, mf, cf, float(eps))
-        if status:
-            raise ValueError("covariance is not positive definite; raise the eigenvalue floor eps")
-        trace.append(ll.reshape(lead))
-        if it > min_iter:
-            active = active & ~(ll - trace[-2].reshape(P) < tol)
-            if not np.any(active):
-                break
-        if np.all(active):
-            wf, mf, cf = w_new, m_new, c_new
-        else:
-            wf = np.where(active[:, None], w_new, wf)
-            mf = np.where(active[:, None, None], m_new, mf)
-            cf = np.where(active[:, None, None, None], c_new, cf)
-    return EMResult(wf.reshape(lead + (K,)), mf.reshape(lead + (K, D)),
-                    cf.reshape(lead + (K, D, D)), trace, it)
+    w_new, m_new, c_new, ll, status = kern.gmm_em_iteration(
+        np.ascontiguousarray(X.reshape(-1, n, D), dtype=np.float64),
+        np.ascontiguousarray(w.reshape(-1, K)), np.ascontiguousarray(m.reshape(-1, K, D)),
+        np.ascontiguousarray(c.reshape(-1, K, D, D)), float(eps))
+    if status:
+        raise ValueError("covariance is not positive definite; raise the eigenvalue floor eps")
+    return (w_new.reshape(lead + (K,)), m_new.reshape(lead + (K, D)),
+            c_new.reshape(lead + (K, D, D)), ll.reshape(lead))
 
 
 # ----------------------------------------------------------------------------------------------
