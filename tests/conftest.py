@@ -10,8 +10,13 @@ The peak height is exactly ``T`` (at ``u = 0.5``) and the motion starts and ends
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# MuJoCo picks its GL backend when first imported: offscreen EGL (no display needed)
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 #: demonstrated heights of the paper's obstacle experiment
 OBSTACLE_T = (0.0903, 0.1598)

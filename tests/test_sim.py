@@ -1,0 +1,150 @@
+"""Simulated iiwa (tpdmp.sim): kinematics, IK, servo execution, contacts, rendering."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pybullet_data")
+
+from tpdmp.sim import (  # noqa: E402
+    RenderingUnavailable,
+    UnreachablePoseError,
+    build_scene,
+    execute,
+    ik_path,
+    planar_rotations,
+    render,
+    solve_ik,
+    write_png,
+)
+
+TOOL = ('<body name="stick" pos="0 0 0.045"><geom type="cylinder" size="0.015 0.1" pos="0 0 0.1" '
+        'mass="0.3"/><site name="tip" pos="0 0 0.2"/></body>')
+BOX = ('<body name="box" pos="0.5 0.5 0.2"><freejoint/>'
+       '<geom type="box" size="0.02 0.02 0.02" mass="0.05"/></body>')
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(tool_xml=TOOL, world_xml=BOX)
+
+
+def test_forward_kinematics_regression(scene):
+    # published iiwa 14 kinematics: link 7's origin for this posture (base at the origin)
+    q = [0.3, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]
+    d = scene.new_data(q)
+    np.testing.assert_allclose(d.xpos[scene.body_id("lbr_iiwa_link_7")], [0.6176, 0.1911, 0.6122],
+                               atol=1e-4)
+    pos, rot = scene.site_pose(q, "flange")
+    np.testing.assert_allclose(pos, d.xpos[scene.body_id("lbr_iiwa_link_7")] + 0.045 * rot[:, 2],
+                               atol=1e-12)
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
+
+
+def test_ik_reaches_reachable_poses_within_1mm(scene):
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q_true = scene.home + rng.uniform(-0.6, 0.6, 7)
+        pos, rot = scene.site_pose(q_true, "tip")
+        q, ep, er = solve_ik(scene, "tip", pos, rot)
+        pos2, rot2 = scene.site_pose(q, "tip")          # independent check of the returned q
+        assert np.linalg.norm(pos2 - pos) < 1e-3 and ep < 1e-3
+        assert np.arccos(np.clip((np.trace(rot2.T @ rot) - 1) / 2, -1, 1)) < 1e-2
+        assert np.all(q >= scene.q_lower) and np.all(q <= scene.q_upper)
+
+
+def test_ik_refuses_unreachable_pose(scene):
+    with pytest.raises(UnreachablePoseError) as err:
+        solve_ik(scene, "tip", [0.0, -1.6, 0.3])        # 1.6 m away; the arm reaches ~1.2 m
+    assert err.value.pos_error > 0.3
+    with pytest.raises(ValueError, match="unknown site"):
+        solve_ik(scene, "nosuchsite", [0.0, 0.5, 0.3])
+
+
+def test_ik_path_reports_residuals_and_strict_refusal(scene):
+    n = 60
+    u = np.linspace(0, 1, n)
+    P = np.stack([0.15 - 0.3 * u, -0.55 + 0.05 * np.sin(np.pi * u), np.full(n, 0.05)], axis=1)
+    R = planar_rotations(-np.pi / 2 + 0.3 * np.sin(np.pi * u))
+    q0, _, _ = solve_ik(scene, "tip", P[0], R[0], q0=[-1.5, 0.8, 0, -1.2, 0, 1.1, 0])
+    path = ik_path(scene, "tip", P, R, q0=q0)
+    assert path.q.shape == (n, 7) and path.max_pos_error < 1e-3 and path.max_rot_error < 1e-2
+    for i in (0, n // 2, n - 1):
+        np.testing.assert_allclose(scene.site_pose(path.q[i], "tip")[0], P[i], atol=1e-3)
+    assert path.min_limit_margin > 0
+    far = P.copy()
+    far[40:] += [0.0, -1.5, 0.0]
+    with pytest.raises(UnreachablePoseError) as err:
+        ik_path(scene, "tip", far, R, q0=q0)
+    assert err.value.index == 40
+    loose = ik_path(scene, "tip", far, R, q0=q0, strict=False)
+    assert loose.pos_error[39] < 1e-3 and loose.pos_error[45] > 0.3
+
+
+@pytest.fixture(scope="module")
+def executions(scene):
+    t = np.linspace(0, 1.5, 151)
+    s = 0.5 - 0.5 * np.cos(np.pi * t / 1.5)
+    q_traj = scene.home + np.outer(s, [0.8, -0.3, 0.4, 0.5, -0.6, 0.4, 1.0])
+    return q_traj, execute(scene, q_traj, 0.01, bodies=["box"], sites=["tip"], settle=0.3), \
+        execute(scene, q_traj, 0.01, feedforward=False, settle=0.3)
+
+
+def test_servo_tracks_with_feedforward_and_respects_torque_limits(scene, executions):
+    q_traj, ex, pd = executions
+    assert ex.t[0] == 0 and ex.q.shape == ex.q_des.shape == (len(ex.t), 7)
+    np.testing.assert_allclose(ex.q_des[0], q_traj[0])
+    np.testing.assert_allclose(ex.q_des[-1], q_traj[-1])
+    assert ex.max_tracking_error < 2e-3                  # within 2 mrad at every record step
+    assert pd.max_tracking_error > 3 * ex.max_tracking_error   # the feed-forward matters
+    assert np.all(np.abs(ex.tau) <= scene.force_limit + 1e-9)
+    # the recorded tip follows the forward kinematics of the measured joints
+    np.testing.assert_allclose(ex.site_pos["tip"][-1], scene.site_pose(ex.q[-1], "tip")[0],
+                               atol=1e-9)
+
+
+def test_execution_records_contacts_and_object_poses(executions):
+    _, ex, _ = executions
+    z = ex.body_pos["box"][:, 2]
+    assert z[0] == pytest.approx(0.2) and z[-1] == pytest.approx(0.02, abs=2e-3)   # fell, rests
+    first, last = ex.contacts[("box", "world")]
+    # free fall from 0.18 m above contact: t = sqrt(2 h / g) = 0.19 s
+    assert first == pytest.approx(np.sqrt(2 * 0.18 / 9.81), abs=0.02) and last == pytest.approx(ex.t[-1])
+    assert ex.in_contact("world", "box") and not ex.in_contact("stick", "box")
+
+
+def test_free_body_placement(scene):
+    q = np.repeat(scene.home[None], 5, axis=0)
+    ex = execute(scene, q, 0.01, bodies=["box"], free_bodies={"box": [0.3, 0.6, 0.02]}, settle=0.1)
+    np.testing.assert_allclose(ex.body_pos["box"][0], [0.3, 0.6, 0.02], atol=1e-12)
+    with pytest.raises(ValueError, match="no free joint"):
+        execute(scene, q, 0.01, free_bodies={"stick": [0, 0, 0]})
+
+
+def test_build_scene_rejects_bad_input():
+    with pytest.raises(ValueError, match="tool_xml"):
+        build_scene(tool_xml="<body><geom ")
+    with pytest.raises(ValueError, match="kp"):
+        build_scene(kp=[1.0, 2.0])
+    with pytest.raises(ValueError, match="MuJoCo rejected"):
+        build_scene(world_xml='<geom type="nosuchtype"/>')
+
+
+def test_render_png(scene, tmp_path):
+    try:
+        img = render(scene, width=160, height=120)
+    except RenderingUnavailable as exc:
+        pytest.skip(str(exc))
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8 and img.std() > 5
+    path = tmp_path / "frame.png"
+    write_png(img, path)
+    raw = path.read_bytes()
+    assert raw[:8] == b"\x89PNG\r\n\x1a\n"
+    # decode our own IDAT (filter 0 rows) and compare with the image
+    idat = raw[raw.index(b"IDAT") + 4: raw.index(b"IEND") - 8]
+    rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(120, 1 + 160 * 3)
+    np.testing.assert_array_equal(rows[:, 1:].reshape(120, 160, 3), img)
