@@ -250,11 +250,11 @@ def build_scene(
     root = ET.fromstring(robot_xml)
     root.set("model", "iiwa_scene")
     _configure(root, dt, arm, gains["force_limit"], floor)
-    flange = root.find(f".//body[@name='{FLANGE_BODY}']")
+    flange = _find(root, f".//body[@name='{FLANGE_BODY}']")
     ET.SubElement(flange, "site", name="flange", pos=f"0 0 {FLANGE_OFFSET}", size="0.005",
                   rgba="1 0 0 0.5", group="4")
     _append_children(flange, tool_xml, "tool_xml")
-    _append_children(root.find("worldbody"), world_xml, "world_xml")
+    _append_children(_find(root, "worldbody"), world_xml, "world_xml")
     _merge_sections(root, extra_xml)
     _add_servos(root, gains["kp"], gains["kv"], gains["force_limit"])
     xml = ET.tostring(root, encoding="unicode")
@@ -298,18 +298,26 @@ def _configure(root: ET.Element, dt: float, armature: float, limits: FloatArray,
     option = ET.Element("option", timestep=f"{dt:.9g}", integrator="implicitfast", cone="elliptic")
     root.insert(1, option)
     for j, lim in zip(JOINTS, limits, strict=True):
-        joint = root.find(f".//joint[@name='{j}']")
+        joint = _find(root, f".//joint[@name='{j}']")
         joint.set("armature", f"{armature:.9g}")
         joint.set("actuatorfrcrange", f"{-lim:.9g} {lim:.9g}")
     ET.SubElement(ET.SubElement(root, "contact"), "exclude", body1=LINKS[0], body2=LINKS[1])
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="1280", offheight="960")
-    world = root.find("worldbody")
+    world = _find(root, "worldbody")
     world.insert(0, ET.Element("light", name="sun", pos="0.5 -1 2.5", dir="-0.2 0.4 -1",
                                directional="true", diffuse="0.8 0.8 0.8"))
     if floor:
         world.insert(1, ET.Element("geom", name="floor", type="plane", size="3 3 0.05",
                                    rgba="0.85 0.85 0.8 1", friction="0.5 0.005 0.0001"))
+
+
+def _find(root: ET.Element, path: str) -> ET.Element:
+    """The element at ``path`` (it exists in every iiwa MJCF)."""
+    found = root.find(path)
+    if found is None:  # pragma: no cover - the converted URDF always has it
+        raise ValueError(f"the iiwa MJCF has no {path!r}")
+    return found
 
 
 def _parse_fragment(xml: str, name: str) -> ET.Element:

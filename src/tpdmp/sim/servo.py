@@ -81,7 +81,7 @@ class Execution:
         return tuple(sorted((body1, body2))) in self.contacts
 
 
-def joint_reference(q_traj: Any, dt_traj: float, dt: float) -> tuple[FloatArray, ...]:
+def joint_reference(q_traj: Any, dt_traj: float, dt: float) -> tuple[Any, ...]:
     """Interpolate a joint trajectory to the physics rate (clamped cubic spline).
 
     Parameters
