@@ -1,17 +1,26 @@
-r"""Figures of the obstacle experiment (Pervez & Lee 2018, Figs. 6-9) and an error-vs-T plot.
+r"""Figures for any task (any number of DOFs and task dimensions) and the obstacle experiment.
 
 matplotlib is an optional dependency (``pip install tpdmp[plot]``) and is imported only inside
 these functions; nothing else in tpdmp imports it. Every function builds a
 :class:`matplotlib.figure.Figure` directly (no ``pyplot`` state, no GUI backend) and returns it;
-:func:`save_obstacle_figures` writes PNG files.
+save it with ``fig.savefig(path)``.
 
-* :func:`plot_demonstrations`: the demonstrations (Fig. 6a).
+Any task:
+
+* :func:`plot_demonstrations`: demonstrations, one time plot per DOF and the path of 2-3 DOFs.
+* :func:`plot_reproductions`: each demo and the model's reproduction at its own task parameters.
+* :func:`plot_generated`: motions for a list of task values, optionally with uncertainty bands
+  from the GMR covariance (:mod:`tpdmp.uncertainty`; not in the paper).
+* :func:`plot_regression_surfaces`: ``F(s, T_d)`` of one DOF per method over one task dimension
+  (the others held fixed); :func:`plot_task_surface`: ``F`` over two task dimensions.
 * :func:`plot_mixture`: per-demo GMMs and the transformed (post-DAEM) GMMs of one DOF as 2-sigma
-  ellipses over ``(s, F)`` and ``(T, F)`` (Figs. 6b, 6c).
-* :func:`plot_regression_surfaces`: ``F(s, T)`` of one DOF per method (Figs. 6d, 7).
-* :func:`plot_trajectories`: trajectories over the evaluation grid coloured by ``T`` (Figs. 6e, 8).
-* :func:`plot_varying`: trajectories with the height changed during execution (Fig. 9).
-* :func:`plot_errors`: ``|T - max y|`` against ``T`` for every method (ours, not in the paper).
+  ellipses over ``(s, F)`` and ``(T, F)`` (paper Figs. 6b, 6c).
+
+Obstacle experiment (paper Sect. 6.1, Figs. 6-9; :func:`save_obstacle_figures` writes them all):
+:func:`plot_trajectories` (Figs. 6e, 8), :func:`plot_varying` (Fig. 9) and :func:`plot_errors`
+(signed height error against ``T``, ours).
+
+Experiment-specific figures of other experiments are appended at the end of this module.
 """
 
 from __future__ import annotations
@@ -20,9 +29,11 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+
+from .validation import as_finite_array, check_int, check_positive, check_vector
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -80,56 +91,409 @@ def _colorbar(
 
 
 # ------------------------------------------------------------------------------------------------
+# General plots: any number of DOFs and task dimensions
+# ------------------------------------------------------------------------------------------------
+#: at most this many DOFs get a path panel automatically (2-D for 2 DOFs, 3-D for 3)
+MAX_PATH_DOFS = 3
+
+
+def _as_demo_list(demos: Any, name: str = "demos") -> list[np.ndarray]:
+    """Validate trajectories: a sequence of (n_steps_o, n_dofs) arrays (1-D = one DOF)."""
+    if isinstance(demos, np.ndarray) and demos.ndim == 3:
+        demos = list(demos)
+    if not isinstance(demos, (list, tuple)) or len(demos) == 0:
+        raise ValueError(f"{name} must be a non-empty list of arrays of shape (n_steps, n_dofs)")
+    out = []
+    for i, d in enumerate(demos):
+        a = as_finite_array(d, f"{name}[{i}]", ndim=(1, 2))
+        out.append(a[:, None] if a.ndim == 1 else a)
+    if len({a.shape[1] for a in out}) != 1:
+        raise ValueError(f"{name} must all have the same number of DOFs")
+    if out[0].shape[1] < 1:
+        raise ValueError(f"{name} must have at least one DOF")
+    return out
+
+
+def _as_task_rows(task_params: Any, n: int, name: str = "task_params") -> np.ndarray:
+    """Task parameters as (n, n_task_dims); a 1-D array of length n is one task dimension."""
+    arr = as_finite_array(task_params, name, ndim=(0, 1, 2))
+    if arr.ndim < 2:
+        arr = arr.reshape(n, -1) if arr.size == n else arr.reshape(1, -1)
+    if arr.shape[0] != n:
+        raise ValueError(f"{name} must have one row per trajectory ({n}), got shape {arr.shape}")
+    return arr
+
+
+def _query_rows(task_values: Any, n_task_dims: int, name: str = "task_values") -> np.ndarray:
+    """Query task values as (n_values, n_task_dims); 1-D is a list of values for one task dim
+    and one task vector otherwise."""
+    arr = as_finite_array(task_values, name, ndim=(0, 1, 2))
+    if arr.ndim < 2:
+        arr = arr.reshape(-1, 1) if n_task_dims == 1 else arr.reshape(1, -1)
+    if arr.shape[1] != n_task_dims or arr.shape[0] == 0:
+        raise ValueError(f"{name} must have shape (n_values, {n_task_dims}), got {arr.shape}")
+    return arr
+
+
+def _task_label(T: np.ndarray) -> str:
+    return "T = " + (f"{T[0]:.4g}" if T.size == 1 else "(" + ", ".join(f"{v:.3g}" for v in T) + ")")
+
+
+def _dof_names(names: Sequence[str] | None, n_dofs: int) -> list[str]:
+    if names is None:
+        return [f"DOF {b}" for b in range(n_dofs)]
+    names = [str(n) for n in names]
+    if len(names) != n_dofs:
+        raise ValueError(f"dof_names must have {n_dofs} entries, got {len(names)}")
+    return names
+
+
+def _path_dofs(path: Any, n_dofs: int) -> tuple[int, ...]:
+    """DOF indices of the path panel: ``'auto'`` (2-3 DOFs), ``None``/``False`` or indices."""
+    if path is None or path is False:
+        return ()
+    if isinstance(path, str):
+        if path != "auto":
+            raise ValueError(f"path must be 'auto', None or 2-3 DOF indices, got {path!r}")
+        return tuple(range(n_dofs)) if 2 <= n_dofs <= MAX_PATH_DOFS else ()
+    idx = tuple(int(i) for i in path)
+    if len(idx) not in (2, 3) or any(not 0 <= i < n_dofs for i in idx) or len(set(idx)) != len(idx):
+        raise ValueError(f"path must name 2 or 3 distinct DOFs in [0, {n_dofs}), got {path!r}")
+    return idx
+
+
+class _Series(NamedTuple):
+    """One trajectory to draw: times (n,), positions (n, B), style, optional sd (n, B)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    color: Any
+    label: str | None
+    ls: str = "-"
+    lw: float = 1.5
+    sd: np.ndarray | None = None
+
+
+def _trajectory_figure(
+    series: Sequence[_Series], dof_names: Sequence[str] | None, path: Any, title: str,
+    n_std: float = 2.0, time_panels: bool = True,
+) -> tuple[Figure, list[Any]]:
+    """Per-DOF time plots (one panel per DOF) and the path of 2-3 DOFs, for any DOF count."""
+    n_dofs = series[0].x.shape[1]
+    names = _dof_names(dof_names, n_dofs)
+    pdofs = _path_dofs(path, n_dofs)
+    n_time = n_dofs if time_panels else 0
+    n_panels = n_time + (1 if pdofs else 0)
+    if n_panels == 0:
+        raise ValueError("nothing to draw: time_panels=False needs a path of 2-3 DOFs")
+    fig, axes = _figure(n_panels, ncols=min(4, n_panels), panel=(4.2, 3.2))
+    for b in range(n_time):
+        ax = axes[b]
+        for sr in series:
+            ax.plot(sr.t, sr.x[:, b], color=sr.color, ls=sr.ls, lw=sr.lw, label=sr.label)
+            if sr.sd is not None:
+                ax.fill_between(sr.t, sr.x[:, b] - n_std * sr.sd[:, b],
+                                sr.x[:, b] + n_std * sr.sd[:, b], color=sr.color, alpha=0.2,
+                                lw=0)
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel(names[b])
+        ax.grid(alpha=0.3)
+    if pdofs:
+        axes[-1] = _path_panel(fig, axes[-1], series, pdofs, names, n_std)
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _path_panel(fig: Figure, ax: Any, series: Sequence[_Series], pdofs: tuple[int, ...],
+                names: Sequence[str], n_std: float) -> Any:
+    if len(pdofs) == 3:  # replace the 2-D axes by a 3-D one in the same grid cell
+        spec = ax.get_subplotspec()
+        ax.remove()
+        ax = fig.add_subplot(spec, projection="3d")
+    for sr in series:
+        ax.plot(*(sr.x[:, i] for i in pdofs), color=sr.color, ls=sr.ls, lw=sr.lw)
+        if sr.sd is not None and len(pdofs) == 2:
+            for j in np.linspace(0, sr.t.size - 1, 12).astype(int)[1:]:
+                _ellipse(ax, sr.x[j, list(pdofs)], np.diag(sr.sd[j, list(pdofs)] ** 2),
+                         sr.color, n_std, alpha=0.12)
+    ax.set_xlabel(names[pdofs[0]])
+    ax.set_ylabel(names[pdofs[1]])
+    if len(pdofs) == 3:
+        ax.set_zlabel(names[pdofs[2]])
+    else:
+        ax.grid(alpha=0.3)
+    ax.set_title("path", fontsize=10)
+    return ax
+
+
+def _task_colors(task_rows: np.ndarray) -> tuple[list[Any], Any]:
+    """One colour per row: by value for one task dim (returns the norm), else categorical."""
+    _mpl()
+    import matplotlib
+
+    n = task_rows.shape[0]
+    if task_rows.shape[1] == 1 and n > 1 and np.ptp(task_rows) > 0:
+        norm = _task_norm(task_rows[:, 0])
+        cmap = matplotlib.colormaps[TASK_CMAP]
+        return [cmap(norm(v)) for v in task_rows[:, 0]], norm
+    if n <= len(DEMO_COLORS):
+        return [DEMO_COLORS[i] for i in range(n)], None
+    cmap = matplotlib.colormaps[TASK_CMAP]
+    return [cmap(i / max(n - 1, 1)) for i in range(n)], None
+
+
+def _finish_legend(fig: Figure, axes: Sequence[Any], norm: Any, n_lines: int) -> None:
+    if norm is not None:
+        _colorbar(fig, norm, axes, "task parameter T")
+    elif n_lines <= 12:
+        axes[0].legend(fontsize=7, loc="best")
+
+
 def plot_demonstrations(
-    demos: Sequence[Any], task_values: Any, title: str | None = None
+    demos: Any, task_params: Any, times: Any = None, dof_names: Sequence[str] | None = None,
+    path: Any = "auto", title: str | None = None,
 ) -> Figure:
-    """The demonstrations in the plane (paper Fig. 6a).
+    """Demonstrations of any task: one time plot per DOF and the path of 2-3 DOFs.
 
     Parameters
     ----------
-    demos : sequence of array_like, each shape (n_steps, 2)
-        Positions ``(x, y)``.
-    task_values : array_like, shape (n_demos,)
-        Height of each demonstration (used in the legend).
+    demos : sequence of array_like, each shape (n_steps_o, n_dofs)
+        Any number of DOFs; lengths may differ.
+    task_params : array_like, shape (n_demos, n_task_dims) or (n_demos,)
+        Task parameters of each demonstration (colour by value for one task dimension, legend
+        otherwise).
+    times : sequence of array_like, each shape (n_steps_o,), optional
+        Time stamps; default each demo spans one second.
+    dof_names : sequence of str, optional
+        Axis labels, one per DOF.
+    path : 'auto', None or sequence of 2-3 int
+        DOFs of the path panel; ``'auto'`` draws one for 2 or 3 DOFs (3-D for 3).
     title : str, optional
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    Ts = np.atleast_1d(np.asarray(task_values, dtype=float))
-    if len(demos) != Ts.size:
-        raise ValueError(f"task_values must have one value per demo ({len(demos)}), got {Ts.size}")
-    fig, (ax,) = _figure(1, panel=(6.0, 3.6))
-    for o, (X, T) in enumerate(zip(demos, Ts, strict=True)):
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or X.shape[1] != 2:
-            raise ValueError(f"demos[{o}] must have shape (n_steps, 2), got {X.shape}")
-        c = DEMO_COLORS[o % len(DEMO_COLORS)]
-        ax.plot(X[:, 0], X[:, 1], color=c, lw=2, label=f"demo {o + 1}: T = {T:.4f} m")
-        ax.axhline(T, color=c, ls=":", lw=1)
-    ax.plot(*np.asarray(demos[0])[0], "ko", ms=5, label="start")
-    ax.plot(*np.asarray(demos[0])[-1], "ks", ms=5, label="goal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(title or "Demonstrations (Fig. 6a); dotted: task parameter T = max height")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(alpha=0.3)
+    X = _as_demo_list(demos)
+    T = _as_task_rows(task_params, len(X))
+    if times is None:
+        ts = [np.linspace(0.0, 1.0, x.shape[0]) for x in X]
+    else:
+        ts = _as_demo_list(times, "times")
+        if len(ts) != len(X) or any(t.shape[0] != x.shape[0] for t, x in zip(ts, X, strict=True)):
+            raise ValueError("times must have one array per demo, as long as the demo")
+        ts = [t[:, 0] for t in ts]
+    colors, norm = _task_colors(T)
+    series = [_Series(t, x, c, f"demo {o + 1}: {_task_label(T[o])}", lw=2.0)
+              for o, (t, x, c) in enumerate(zip(ts, X, colors, strict=True))]
+    fig, axes = _trajectory_figure(series, dof_names, path,
+                                   title or f"{len(X)} demonstrations, {X[0].shape[1]} DOFs")
+    _finish_legend(fig, axes, norm, len(series))
     return fig
 
 
-def _ellipse(ax: Any, mean: Any, cov: Any, color: str, n_std: float = 2.0, **kw: Any) -> None:
+def _fitted(model: Any) -> None:
+    for attr in ("positions_", "times_", "task_params_", "starts_", "goals_"):
+        if not hasattr(model, attr):
+            raise ValueError(f"model must be a fitted tpdmp estimator (missing {attr!r})")
+
+
+def plot_reproductions(
+    model: Any, dof_names: Sequence[str] | None = None, path: Any = "auto",
+    title: str | None = None,
+) -> Figure:
+    """Each demonstration (dashed) and the model's reproduction at its task parameters (solid).
+
+    The reproduction of demo ``o`` is ``generate(task_params_[o], start=starts_[o],
+    goal=goals_[o])`` (the learned goal for models that learn goals), the same rollout as
+    :meth:`tpdmp.BaseTaskDMP.reproduction_errors`, whose per-demo maximum is in the legend.
+
+    Parameters
+    ----------
+    model : fitted estimator
+        Any tpdmp estimator (TPDMP, the baselines).
+    dof_names : sequence of str, optional
+    path : 'auto', None or sequence of 2-3 int
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _fitted(model)
+    T = model.task_params_
+    colors, norm = _task_colors(T)
+    series = []
+    for o in range(model.n_demos_):
+        goal = None if getattr(model, "learns_goal_", False) else model.goals_[o]
+        t, x = model.generate(T[o], start=model.starts_[o], goal=goal)
+        err = float(np.max(np.abs(x - model.positions_[o])))
+        series.append(_Series(model.times_, model.positions_[o], colors[o], None, "--", 1.2))
+        series.append(_Series(t, x, colors[o], f"{_task_label(T[o])}: max error {err:.3g}"))
+    fig, axes = _trajectory_figure(
+        series, dof_names, path, title or f"{type(model).__name__}: reproductions (solid) of the "
+        "demonstrations (dashed)")
+    _finish_legend(fig, axes, norm, len(series))
+    return fig
+
+
+def plot_generated(
+    model: Any, task_values: Any, start: Any = None, goal: Any = None, duration: Any = None,
+    uncertainty: str | None = None, n_std: float = 2.0, show_demos: bool = True,
+    dof_names: Sequence[str] | None = None, path: Any = "auto", title: str | None = None,
+) -> Figure:
+    """Motions generated for a list of task values, optionally with uncertainty bands.
+
+    Parameters
+    ----------
+    model : fitted estimator
+    task_values : array_like, shape (n_values, n_task_dims) or (n_values,) for one task dim
+        One motion per row.
+    start, goal, duration : optional
+        As in :meth:`tpdmp.BaseTaskDMP.generate`.
+    uncertainty : {None, 'independent', 'full'}
+        Draw ``mean +- n_std sd`` bands from the GMR forcing variance propagated through the DMP
+        (:func:`tpdmp.uncertainty.trajectory_uncertainty`; models with a forcing variance only).
+        On the 2-D path they are ellipses at 11 instants.
+    n_std : float
+        Band half-width in standard deviations.
+    show_demos : bool
+        Also draw the demonstrations (black, dashed).
+    dof_names : sequence of str, optional
+    path : 'auto', None or sequence of 2-3 int
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _fitted(model)
+    T = _query_rows(task_values, model.n_task_dims_)
+    check_positive(n_std, "n_std")
+    colors, norm = _task_colors(T)
+    series = []
+    if show_demos:
+        series += [_Series(model.times_, x, "k", "demos" if o == 0 else None, "--", 1.0)
+                   for o, x in enumerate(model.positions_)]
+    for i, Ti in enumerate(T):
+        sd = None
+        if uncertainty is None:
+            t, x = model.generate(Ti, start=start, goal=goal, duration=duration)
+        else:
+            from .uncertainty import trajectory_uncertainty
+
+            t, x, sd = trajectory_uncertainty(model, Ti, start, goal, duration,
+                                              correlation=uncertainty)
+        series.append(_Series(t, x, colors[i], _task_label(Ti), sd=sd))
+    band = "" if uncertainty is None else f"; bands: +-{n_std:g} sd ({uncertainty} steps)"
+    fig, axes = _trajectory_figure(
+        series, dof_names, path, n_std=n_std,
+        title=title or f"{type(model).__name__}: {T.shape[0]} generated motions{band}")
+    _finish_legend(fig, axes, norm, len(series))
+    return fig
+
+
+def plot_task_surface(
+    model: Any, dof: int = 0, phases: Sequence[float] = (0.9, 0.6, 0.3), task_dims: Sequence[int] = (0, 1),
+    task_fixed: Any = None, n_grid: int = 40, extent: float = 1.5, title: str | None = None,
+) -> Figure:
+    """Regression surface ``F(T_a, T_b)`` of one DOF over two task dimensions, at fixed phases.
+
+    For 2-D task parameters (e.g. a planar target) this shows how the forcing term generalizes
+    over the task plane; the demonstrated task values are marked, the dashed box is their
+    bounding box (inside: interpolation, outside: extrapolation).
+
+    Parameters
+    ----------
+    model : fitted DMP-based estimator with ``predict_forcing`` and at least 2 task dims
+    dof : int
+    phases : sequence of float
+        Phase values ``s`` in (0, 1], one panel each.
+    task_dims : pair of int
+        The two task dimensions on the axes.
+    task_fixed : array_like, shape (n_task_dims,), optional
+        Values of the other task dimensions; default the mean demonstrated ones.
+    n_grid : int
+        Grid points per axis.
+    extent : float
+        The grid spans ``extent`` times the demonstrated range of each axis (centred).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _fitted(model)
+    if not hasattr(model, "predict_forcing"):
+        raise ValueError(f"{type(model).__name__} has no forcing term (predict_forcing)")
+    D_T = model.n_task_dims_
+    a, b = (int(i) for i in task_dims)
+    if D_T < 2 or a == b or not (0 <= a < D_T and 0 <= b < D_T):
+        raise ValueError(f"task_dims must be two distinct dims in [0, {D_T}), got {task_dims!r}")
+    if not 0 <= dof < model.n_dofs_:
+        raise ValueError(f"dof must be in [0, {model.n_dofs_}), got {dof}")
+    ph = as_finite_array(phases, "phases", ndim=1)
+    if ph.size == 0 or np.any(ph <= 0) or np.any(ph > 1):
+        raise ValueError("phases must be values in (0, 1]")
+    n = check_int(n_grid, "n_grid", minimum=2)
+    check_positive(extent, "extent")
+    Td = model.task_params_
+    base = Td.mean(axis=0) if task_fixed is None else check_vector(task_fixed, D_T, "task_fixed")
+    axes_vals = []
+    for i in (a, b):
+        lo, hi = Td[:, i].min(), Td[:, i].max()
+        c, half = 0.5 * (lo + hi), 0.5 * extent * (hi - lo)
+        axes_vals.append(np.linspace(c - half, c + half, n))
+    A, Bm = np.meshgrid(*axes_vals)
+    Q = np.broadcast_to(base, (A.size, D_T)).copy()
+    Q[:, a], Q[:, b] = A.ravel(), Bm.ravel()
+    Z = np.empty((ph.size,) + A.shape)
+    with np.errstate(divide="ignore"):
+        for p, s in enumerate(ph):
+            Z[p] = np.asarray(model.predict_forcing(np.full(A.size, s), Q))[:, dof].reshape(A.shape)
+    _mpl()
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Rectangle
+
+    fig, axes = _figure(ph.size, ncols=3, panel=(4.2, 3.6))
+    norm = Normalize(float(Z.min()), float(Z.max()))
+    for ax, s, z in zip(axes, ph, Z, strict=True):
+        mesh = ax.pcolormesh(A, Bm, z, norm=norm, cmap="coolwarm", shading="auto")
+        ax.contour(A, Bm, z, levels=10, colors="k", linewidths=0.5, alpha=0.6)
+        ax.plot(Td[:, a], Td[:, b], "k^", ms=6, label="demonstrations")
+        lo, hi = Td[:, [a, b]].min(axis=0), Td[:, [a, b]].max(axis=0)
+        ax.add_patch(Rectangle(tuple(lo), *(hi - lo), fill=False, ls="--", lw=1))
+        ax.set_xlabel(f"task parameter T{a}")
+        ax.set_ylabel(f"task parameter T{b}")
+        ax.set_title(f"phase s = {s:.2f}", fontsize=10)
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.colorbar(mesh, ax=axes, label=f"forcing term F (DOF {dof})", shrink=0.9)
+    fig.suptitle(title or f"{type(model).__name__}: F over the task plane, DOF {dof}; dashed: "
+                 "demonstrated range (outside: extrapolation)")
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------
+# Mixture, regression surfaces and the obstacle experiment
+# ------------------------------------------------------------------------------------------------
+#: share of a 2-D Gaussian's mass inside its n-sigma ellipse: 1 - exp(-n^2 / 2)
+def _ellipse_mass(n_std: float) -> float:
+    return 1.0 - math.exp(-0.5 * n_std * n_std)
+
+
+def _ellipse(ax: Any, mean: Any, cov: Any, color: Any, n_std: float = 2.0,
+             alpha: float = 0.25, zorder: float = 1.0) -> None:
+    """An ``n_std``-sigma ellipse of a 2-D Gaussian: a light fill and an outline."""
     from matplotlib.patches import Ellipse
 
     vals, vecs = np.linalg.eigh(np.asarray(cov, dtype=float))
     vals = np.clip(vals, 0.0, None)
     angle = float(np.degrees(np.arctan2(vecs[1, -1], vecs[0, -1])))
     w, h = 2 * n_std * np.sqrt(vals[-1]), 2 * n_std * np.sqrt(vals[0])
-    ax.add_patch(Ellipse(tuple(mean), w, h, angle=angle, facecolor=color, edgecolor=color,
-                         alpha=0.25, lw=1.2, **kw))
+    ax.add_patch(Ellipse(tuple(mean), w, h, angle=angle, facecolor=color, edgecolor="none",
+                         alpha=alpha, zorder=zorder))
     ax.add_patch(Ellipse(tuple(mean), w, h, angle=angle, facecolor="none", edgecolor=color,
-                         lw=1.2))
+                         lw=0.9, alpha=0.7, zorder=zorder))
 
 
 def plot_mixture(
@@ -140,6 +504,9 @@ def plot_mixture(
     Three panels: the initial per-demo GMMs over ``(s, F)`` with the forcing targets; the
     transformed components over ``(s, F)``; the transformed components over ``(T, F)`` (the
     initial ones there are needles of variance ``eps`` at ``T_o``, drawn as vertical marks).
+    Each component is drawn as its ``n_std``-sigma ellipse (the marginal over the two plotted
+    dims; at 2 sigma it holds 86 % of the component's mass), lightly filled and under the
+    ``F_tar`` curves, which are drawn on top in a darker line.
 
     Parameters
     ----------
@@ -169,36 +536,44 @@ def plot_mixture(
     n_task = model.task_params_.shape[1]
     if not 0 <= task_dim < n_task:
         raise ValueError(f"task_dim must be in [0, {n_task}), got {task_dim}")
+    check_positive(n_std, "n_std")
+    _mpl()
+    from matplotlib.patches import Patch
+
     fi, ti = D - 1, 1 + task_dim
     s, F, Tp = model.s_, model.forcing_targets_[:, :, dof], model.task_params_[:, task_dim]
     fig, axes = _figure(3, ncols=3, panel=(5.0, 4.4))
     panels = ((init, 0, "initial per-demo GMMs over (s, F) (Fig. 6b)"),
               (mix, 0, "transformed GMMs over (s, F) (Fig. 6c)"),
               (mix, ti, "transformed GMMs over (T, F)"))
+    ell = f"{n_std:g}-sigma ellipse of a component ({100 * _ellipse_mass(n_std):.0f} % of its mass)"
     for ax, (mx, xi, name) in zip(axes, panels, strict=True):
         idx = np.array([xi, fi])
         for o in range(M):
             c = DEMO_COLORS[o % len(DEMO_COLORS)]
             label = f"demo {o + 1} (T = {Tp[o]:.4f})"
-            if xi == 0:
-                ax.plot(s, F[o], color=c, lw=1, alpha=0.8, label=f"F_tar, {label}")
-            else:
-                ax.plot(np.full_like(F[o], Tp[o]), F[o], "|", color=c, ms=4, alpha=0.4,
-                        label=f"F_tar at T_o, {label}")
             for m in range(K):
                 _ellipse(ax, mx.means[dof, o, m, idx],
-                         mx.covariances[dof, o, m][np.ix_(idx, idx)], c, n_std)
+                         mx.covariances[dof, o, m][np.ix_(idx, idx)], c, n_std, alpha=0.08)
+            if xi == 0:
+                ax.plot(s, F[o], color="k", lw=2.6, alpha=0.8, zorder=3)
+                ax.plot(s, F[o], color=c, lw=1.4, zorder=4, label=f"F_tar, {label}")
+            else:
+                ax.plot(np.full_like(F[o], Tp[o]), F[o], "|", color=c, ms=5, zorder=4,
+                        label=f"F_tar at T_o, {label}")
         ax.autoscale_view()
-        ax.set_xlabel("phase s" if xi == 0 else f"task parameter T{'' if n_task == 1 else task_dim}"
-                      " (m)")
+        ax.set_xlabel("phase s" if xi == 0 else f"task parameter T{'' if n_task == 1 else task_dim}")
         ax.set_ylabel(f"forcing term F (DOF {dof})")
         ax.set_title(name, fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        handles, _ = ax.get_legend_handles_labels()
+        handles.append(Patch(facecolor="0.8", edgecolor="0.3", label=ell))
+        ax.legend(handles=handles, fontsize=7, loc="best")
     if xi_range := np.ptp(Tp):
         lo, hi = float(Tp.min()), float(Tp.max())
         axes[2].set_xlim(lo - 1.5 * xi_range, hi + 1.5 * xi_range)
-    fig.suptitle(title or f"Mixture of GMMs, DOF {dof} ({n_std:g}-sigma ellipses)")
+    fig.suptitle(title or f"Mixture of GMMs, DOF {dof}: {n_std:g}-sigma ellipses of the "
+                 "components over the forcing targets F_tar")
     return fig
 
 
@@ -207,29 +582,74 @@ def _s_grid(model: Any, n: int) -> np.ndarray:
     return np.linspace(s_min, 1.0, n)
 
 
+def dmp_constants(model: Any) -> str:
+    """The DMP constants of an estimator as a short label (``'no DMP'`` for e.g. TP-GMM).
+
+    Parameters
+    ----------
+    model : estimator
+
+    Returns
+    -------
+    str
+        E.g. ``'alpha_s = 3, k = 100, d = 20'``.
+    """
+    if not hasattr(model, "k") or not hasattr(model, "alpha_s"):
+        return "no DMP"
+    d = model.d_ if hasattr(model, "d_") else model.d
+    return f"alpha_s = {float(model.alpha_s):.4g}, k = {float(model.k):.4g}, d = {float(d):.4g}"
+
+
+def _constants_note(fig: Figure, models: Mapping[str, Any]) -> None:
+    """A footnote grouping the methods by their DMP constants (they differ between methods)."""
+    groups: dict[str, list[str]] = {}
+    for name, m in models.items():
+        groups.setdefault(dmp_constants(m), []).append(name)
+    text = "DMP constants: " + "; ".join(f"{', '.join(v)}: {k}" for k, v in groups.items())
+    fig.text(0.01, 0.0, text, fontsize=7, ha="left", va="bottom", wrap=True)
+    engine: Any = fig.get_layout_engine()
+    if engine is not None:
+        engine.set(rect=(0, 0.03, 1, 0.97))
+
+
+def _extend(Z: np.ndarray, lo: float, hi: float) -> str:
+    """Colour-bar ``extend`` for values clipped below ``lo`` / above ``hi``."""
+    below, above = bool(np.nanmin(Z) < lo), bool(np.nanmax(Z) > hi)
+    return {(True, True): "both", (True, False): "min", (False, True): "max"}.get(
+        (below, above), "neither")
+
+
 def plot_regression_surfaces(
     models: Mapping[str, Any], grid: Any, dof: int = 1, task_values: Any = None,
-    n_interp: int | None = None, n_s: int = 120, title: str | None = None,
+    n_interp: int | None = None, n_s: int = 120, task_dim: int = 0, task_fixed: Any = None,
+    title: str | None = None,
 ) -> Figure:
     r"""Learned regression surfaces ``F(s, T)`` of one DOF per method (paper Figs. 6d, 7).
 
-    One panel per DMP-based method (models without ``predict_forcing``, e.g. TP-GMM, are
-    skipped), ``s`` over ``[s_min, 1]`` on the horizontal axis and ``T`` over the evaluation grid
-    on the vertical axis; a shared colour scale and a colour bar. Dashed lines mark the demonstrated
-    heights, the dotted line the end of the interpolation range.
+    One panel per DOF-forcing method (models without ``predict_forcing``, e.g. TP-GMM, are
+    skipped), ``s`` over ``[s_min, 1]`` on the horizontal axis and task dimension ``task_dim``
+    over the grid (padded by 4 % so that lines at its ends stay visible) on the vertical one; the
+    other task dimensions are held at ``task_fixed``. A shared colour scale clipped to the 1-99th
+    percentiles, with extend arrows where values are clipped. Dashed lines mark the
+    demonstrated values, the dotted line the end of the interpolation range. Each title names the
+    method's DMP constants (they differ between methods).
 
     Parameters
     ----------
     models : mapping of str -> fitted estimator
     grid : array_like, shape (n_T,)
-        Task parameter values.
+        Values of task dimension ``task_dim``.
     dof : int
     task_values : array_like, shape (n_demos,), optional
-        Demonstrated heights to mark.
+        Demonstrated values of that dimension to mark.
     n_interp : int, optional
-        Number of interpolation values in ``grid`` (marks the boundary).
+        Number of interpolation values at the start of ``grid`` (marks the boundary).
     n_s : int
         Phase samples.
+    task_dim : int
+        The task dimension on the vertical axis.
+    task_fixed : array_like, shape (n_task_dims,), optional
+        Values of the other task dimensions; default the mean demonstrated ones of each model.
     title : str, optional
 
     Returns
@@ -239,39 +659,56 @@ def plot_regression_surfaces(
     _mpl()
     from matplotlib.colors import Normalize
 
-    Tg = np.asarray(grid, dtype=float).ravel()
+    Tg = as_finite_array(grid, "grid", ndim=1)
     if Tg.size < 2:
         raise ValueError("grid must have at least two task values")
     names = [n for n, m in models.items() if hasattr(m, "predict_forcing")]
     if not names:
         raise ValueError("models must contain at least one model with predict_forcing")
+    pad = 0.04 * float(np.ptp(Tg))
+    Te = np.linspace(Tg.min() - pad, Tg.max() + pad, max(Tg.size, 60))
     surfaces = {}
     for name in names:
         m = models[name]
+        D_T = m.n_task_dims_
+        if not 0 <= task_dim < D_T:
+            raise ValueError(f"task_dim must be in [0, {D_T}) for {name!r}, got {task_dim}")
+        if not 0 <= dof < m.n_dofs_:
+            raise ValueError(f"dof must be in [0, {m.n_dofs_}), got {dof}")
+        base = (m.task_params_.mean(axis=0) if task_fixed is None
+                else check_vector(task_fixed, D_T, "task_fixed"))
         s = _s_grid(m, n_s)
-        Z = np.empty((Tg.size, s.size))
+        Z = np.empty((Te.size, s.size))
+        Q = np.broadcast_to(base, (s.size, D_T)).copy()
         with np.errstate(divide="ignore"):  # log of zero component weights is harmless (-inf)
-            for i, T in enumerate(Tg):
-                Z[i] = np.asarray(m.predict_forcing(s, [T]))[:, dof]
+            for i, T in enumerate(Te):
+                Q[:, task_dim] = T
+                Z[i] = np.asarray(m.predict_forcing(s, Q[0]))[:, dof]
         surfaces[name] = (s, Z)
     allz = np.concatenate([z.ravel() for _, z in surfaces.values()])
-    lo, hi = np.nanpercentile(allz, [1, 99])
-    norm = Normalize(vmin=float(lo), vmax=float(hi))
+    lo, hi = (float(v) for v in np.nanpercentile(allz, [1, 99]))
+    norm = Normalize(vmin=lo, vmax=hi)
     fig, axes = _figure(len(names), ncols=3, panel=(4.4, 3.4))
+    b = None
+    if n_interp is not None and 0 < n_interp < Tg.size:
+        b = 0.5 * (Tg[n_interp - 1] + Tg[n_interp])
     for ax, name in zip(axes, names, strict=True):
         s, Z = surfaces[name]
-        mesh = ax.pcolormesh(s, Tg, Z, norm=norm, cmap="coolwarm", shading="auto")
-        ax.contour(s, Tg, Z, levels=12, colors="k", linewidths=0.5, alpha=0.6)
+        mesh = ax.pcolormesh(s, Te, Z, norm=norm, cmap="coolwarm", shading="auto")
+        ax.contour(s, Te, Z, levels=12, colors="k", linewidths=0.5, alpha=0.6)
         if task_values is not None:
-            for T in np.atleast_1d(task_values):
-                ax.axhline(float(T), color="k", ls="--", lw=1)
-        if n_interp is not None and 0 < n_interp < Tg.size:
-            ax.axhline(0.5 * (Tg[n_interp - 1] + Tg[n_interp]), color="k", ls=":", lw=1.2)
+            for T in np.atleast_1d(np.asarray(task_values, dtype=float)):
+                ax.axhline(float(T), color="k", ls="--", lw=1.2)
+        if b is not None:
+            ax.axhline(b, color="k", ls=":", lw=1.4)
+            ax.text(1.0, b, "interp. | extrap. ", fontsize=6, ha="right", va="bottom",
+                    transform=ax.get_yaxis_transform())
         ax.set_xlabel("phase s")
-        ax.set_ylabel("task parameter T (m)")
-        ax.set_title(name, fontsize=10)
-    fig.colorbar(mesh, ax=axes, label=f"forcing term F (DOF {dof})", shrink=0.9)
-    note = "; dotted: interpolation | extrapolation" if n_interp is not None else ""
+        ax.set_ylabel(f"task parameter T{task_dim if models[name].n_task_dims_ > 1 else ''}")
+        ax.set_title(f"{name}\n{dmp_constants(models[name])}", fontsize=9)
+    fig.colorbar(mesh, ax=axes, label=f"forcing term F (DOF {dof})", shrink=0.9,
+                 extend=_extend(allz, lo, hi))
+    note = "; dotted: interpolation | extrapolation" if b is not None else ""
     fig.suptitle(title or f"Regression surfaces F(s, T), DOF {dof} (Figs. 6d, 7); dashed: "
                  f"demonstrated T{note}")
     return fig
@@ -287,10 +724,49 @@ def _method_names(result: ObstacleResult, methods: Sequence[str] | None) -> list
     return names
 
 
+def _interp_boundary(result: ObstacleResult) -> float:
+    return 0.5 * float(result.grid[result.n_interp - 1] + result.grid[result.n_interp])
+
+
+def plot_obstacle_demos(result: ObstacleResult, title: str | None = None) -> Figure:
+    """The obstacle demonstrations in the plane (paper Fig. 6a), titled with their family.
+
+    Dotted lines: each demonstration's task parameter ``T`` (its peak height).
+
+    Parameters
+    ----------
+    result : ObstacleResult
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    Ts = np.asarray(result.task_values, dtype=float).ravel()
+    fig, (ax,) = _figure(1, panel=(6.0, 3.6))
+    for o, (X, T) in enumerate(zip(result.demos, Ts, strict=True)):
+        c = DEMO_COLORS[o % len(DEMO_COLORS)]
+        ax.plot(X[:, 0], X[:, 1], color=c, lw=2, label=f"demo {o + 1}: T = {T:.4f} m")
+        ax.axhline(T, color=c, ls=":", lw=1)
+    ax.plot(*result.demos[0][0], "ko", ms=5, label="start")
+    ax.plot(*result.demos[0][-1], "ks", ms=5, label="goal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"'{result.family}' demonstrations (Fig. 6a); dotted: task parameter "
+                 "T = max height")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    return fig
+
+
 def plot_trajectories(
     result: ObstacleResult, methods: Sequence[str] | None = None, title: str | None = None,
 ) -> Figure:
     """Generated trajectories over the evaluation grid, coloured by ``T`` (paper Figs. 6e, 8).
+
+    The colour bar marks the interpolation | extrapolation boundary; a footnote gives each
+    method's DMP constants.
 
     Parameters
     ----------
@@ -326,7 +802,10 @@ def plot_trajectories(
         ax.set_ylabel("y (m)")
         ax.set_ylim(min(-0.02, ax.get_ylim()[0]), 1.1 * ymax)
         ax.grid(alpha=0.3)
-    _colorbar(fig, norm, axes, "desired height T (m)")
+    cb = _colorbar(fig, norm, axes, "desired height T (m); line: interp. | extrap.")
+    cb.ax.axhline(_interp_boundary(result), color="w", lw=2)
+    cb.ax.axhline(_interp_boundary(result), color="k", lw=1, ls=":")
+    _constants_note(fig, {n: result.models[n] for n in names if n in result.models})
     fig.suptitle(title or f"Reproductions for {result.grid.size} heights ({result.family} demos, "
                  "dashed; Figs. 6e, 8)")
     return fig
@@ -377,18 +856,25 @@ def plot_varying(
         ax.set_ylabel("y (m)")
         ax.grid(alpha=0.3)
     _colorbar(fig, norm, axes, "desired height after the switch, 1.5 T_init (m)")
+    _constants_note(fig, {n: result.models[n] for n in names if n in result.models})
     fig.suptitle(title or f"Height x1.5 at sample {j} ({result.family} demos; Fig. 9); "
                  "o: switch, x: new target")
     return fig
 
 
+#: half-height (mm) of the zoomed rows of :func:`plot_errors`
+ERROR_ZOOM_MM = 15.0
+
+
 def plot_errors(result: ObstacleResult, methods: Sequence[str] | None = None,
                 title: str | None = None) -> Figure:
-    """Height error ``|T - max y|`` against ``T`` for every method (ours, not in the paper).
+    """Signed height error ``max y - T`` against ``T`` for every method (ours, not in the paper).
 
-    Left: the evaluation grid (Table 2), with the interpolation | extrapolation boundary and the
-    demonstrated heights; right (if available): the varying-height runs (Table 3) against the
-    final desired height. Logarithmic error axis in mm.
+    Left column: the evaluation grid (Table 2), with the interpolation | extrapolation boundary
+    and the demonstrated heights; right column (if available): the varying-height runs (Table 3)
+    against the final desired height. Linear error axes in mm (positive: too high), the top row
+    over the full range, the bottom row zoomed to +-15 mm, so that a sign change reads as a
+    crossing of zero and not as a deep win. A footnote gives each method's DMP constants.
 
     Parameters
     ----------
@@ -401,42 +887,53 @@ def plot_errors(result: ObstacleResult, methods: Sequence[str] | None = None,
     matplotlib.figure.Figure
     """
     names = _method_names(result, methods)
-    n_panels = 2 if result.varying is not None else 1
-    fig, axes = _figure(n_panels, ncols=2, panel=(6.2, 4.2))
+    n_cols = 2 if result.varying is not None else 1
+    fig, axes = _figure(2 * n_cols, ncols=n_cols, panel=(6.2, 3.2))
+    grid_axes, var_axes = axes[0::n_cols], axes[1::n_cols] if n_cols == 2 else []
     _mpl()
     import matplotlib
 
     colors = matplotlib.colormaps["tab10"]
     styles = ("-", "--", "-.", ":")
-    floor = 1e-3  # mm, so that exact zeros stay on the log axis
     for i, name in enumerate(names):
-        kw = {"color": colors(i % 10), "ls": styles[(i // 10) % 4], "lw": 1.5, "marker": ".",
-              "ms": 4, "label": name}
-        axes[0].plot(result.grid, np.maximum(1e3 * result.errors[name], floor), **kw)
-        if n_panels == 2 and result.varying is not None:
+        kw = {"color": colors(i % 10), "ls": styles[(i // 10) % 4], "lw": 1.4, "marker": ".",
+              "ms": 3, "label": name}
+        signed = 1e3 * (result.heights[name] - result.grid)
+        for ax in grid_axes:
+            ax.plot(result.grid, signed, **kw)
+        if result.varying is not None:
             v = result.varying
-            axes[1].plot(v.final, np.maximum(1e3 * v.errors[name], floor), **kw)
-    ax = axes[0]
-    b = 0.5 * (result.grid[result.n_interp - 1] + result.grid[result.n_interp])
-    ax.axvline(b, color="k", ls=":", lw=1.2)
-    for T in result.task_values:
-        ax.axvline(float(T), color="0.5", ls="--", lw=1)
-    ax.text(b, 1.02, " extrapolation", transform=ax.get_xaxis_transform(), fontsize=8,
-            ha="left")
-    ax.text(b, 1.02, "interpolation ", transform=ax.get_xaxis_transform(), fontsize=8,
-            ha="right")
-    ax.set_xlabel("desired height T (m)")
-    ax.set_ylabel("error |T - max y| (mm)")
-    ax.set_title(f"Evaluation grid ({result.family}); dashed: demos", fontsize=10, pad=14)
-    if n_panels == 2:
-        axes[1].set_xlabel("desired height after the switch, 1.5 T_init (m)")
-        axes[1].set_ylabel("error |1.5 T_init - max y| (mm)")
-        axes[1].set_title("Height changed during execution", fontsize=10, pad=14)
-    for a in axes:
-        a.set_yscale("log")
-        a.grid(alpha=0.3, which="both")
+            for ax in var_axes:
+                ax.plot(v.final, 1e3 * (v.heights[name] - v.final), **kw)
+    b = _interp_boundary(result)
+    for ax in grid_axes:
+        ax.axvline(b, color="k", ls=":", lw=1.2)
+        for T in np.atleast_1d(result.task_values):
+            ax.axvline(float(T), color="0.5", ls="--", lw=1)
+        ax.set_xlabel("desired height T (m)")
+        ax.set_ylabel("max y - T (mm)")
+    for ax in (grid_axes[0],):
+        ax.text(b, 1.02, " extrapolation", transform=ax.get_xaxis_transform(), fontsize=8,
+                ha="left")
+        ax.text(b, 1.02, "interpolation ", transform=ax.get_xaxis_transform(), fontsize=8,
+                ha="right")
+        ax.set_title(f"Evaluation grid ({result.family}); dashed: demos", fontsize=10, pad=14)
+    for ax in var_axes:
+        ax.set_xlabel("desired height after the switch, 1.5 T_init (m)")
+        ax.set_ylabel("max y - 1.5 T_init (mm)")
+    if var_axes:
+        var_axes[0].set_title("Height changed during execution", fontsize=10, pad=14)
+    for row, ax in enumerate(axes):
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.grid(alpha=0.3)
+        if row >= n_cols:
+            ax.set_ylim(-ERROR_ZOOM_MM, ERROR_ZOOM_MM)
+            ax.text(0.01, 0.97, f"zoom: +-{ERROR_ZOOM_MM:g} mm", transform=ax.transAxes,
+                    fontsize=7, va="top")
     axes[-1].legend(fontsize=7, loc="best")
-    fig.suptitle(title or f"Height errors per method ({result.family} demos)")
+    _constants_note(fig, {n: result.models[n] for n in names if n in result.models})
+    fig.suptitle(title or f"Signed height errors per method ({result.family} demos; positive: "
+                 "too high)")
     return fig
 
 
@@ -468,17 +965,21 @@ def save_obstacle_figures(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fam = result.family
-    figs: dict[str, Figure] = {"demos": plot_demonstrations(result.demos, result.task_values)}
+    figs: dict[str, Figure] = {"demos": plot_obstacle_demos(result)}
     for name in mixture_methods:
         model = result.models.get(name)
         if model is not None and hasattr(model, "mixture_"):
             figs["mixture_" + _slug(name)] = plot_mixture(
-                model, dof=1, title=f"{name}: mixture of GMMs for the y DOF ({fam} demos)")
+                model, dof=1, title=f"{name}: mixture of GMMs for the y DOF ({fam} demos; "
+                "2-sigma ellipses under the forcing targets F_tar)")
     dmp_models = {n: result.models[n] for n in result.methods
                   if n in result.models and hasattr(result.models[n], "predict_forcing")}
     if dmp_models:
-        figs["surfaces"] = plot_regression_surfaces(dmp_models, result.grid, dof=1,
-                                                    task_values=result.task_values)
+        figs["surfaces"] = plot_regression_surfaces(
+            dmp_models, result.grid, dof=1, task_values=result.task_values,
+            n_interp=result.n_interp,
+            title=f"Regression surfaces F(s, T) of the y DOF ({fam} demos; Figs. 6d, 7); dashed: "
+            "demonstrated T, dotted: interpolation | extrapolation")
     figs["trajectories"] = plot_trajectories(result)
     if result.varying is not None:
         figs["varying"] = plot_varying(result)
@@ -494,3 +995,8 @@ def save_obstacle_figures(
 def _slug(name: str) -> str:
     keep = "".join(c if c.isalnum() else "_" for c in name)
     return "_".join(filter(None, keep.split("_")))
+
+
+# ------------------------------------------------------------------------------------------------
+# Experiment-specific figures of other experiments (appended below)
+# ------------------------------------------------------------------------------------------------
