@@ -280,7 +280,7 @@ def test_figures_are_written_and_labelled(results, tmp_path):
     assert len(panels(fig)) == len(METHODS) - 1 and len(colorbars(fig)) == 1
     assert all(a.get_xlabel() == "phase s" for a in panels(fig))
     fig = plot.plot_mixture(res.models["GMR1S"])
-    K = res.models["GMR1S"].n_components
+    K = res.models["GMR1S"].n_components_
     assert all(len(a.patches) == 2 * 2 * K for a in fig.axes)  # filled + outline, 2 demos
     assert all(a.get_xlabel() and a.get_ylabel() for a in fig.axes)
     fig = plot.plot_errors(res)

@@ -16,11 +16,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import OBSTACLE_T, obstacle_demos
-from tpdmp import TPDMP, dmp
+from tpdmp import PAPER_MODEL, TPDMP, dmp
 from tpdmp.base import _fast_query_task, _step_kernel
 from tpdmp.gmm import condition, conditional_terms, gmr
 
 RTOL = 1e-10
+
+#: the paper's mixture alone in the data's units: the kernels below are its GMR, nothing added
+#: (the library default's additions are checked in test_model.py: step == generate, own demos)
+MIXTURE_ONLY = dict(PAPER_MODEL, n_components=5, n_input_components=6, iters_per_beta=3,
+                    reproduction_tol=1.0)
 
 
 def rel_err(a, b):
@@ -31,8 +36,7 @@ def rel_err(a, b):
 @pytest.fixture(scope="module", params=[False, True], ids=["plain", "goal"])
 def model(request):
     t, X = obstacle_demos("shape", OBSTACLE_T)
-    return TPDMP(n_components=5, n_input_components=6, iters_per_beta=3).fit(
-        list(X), list(OBSTACLE_T), goal_as_task_param=request.param)
+    return TPDMP(**MIXTURE_ONLY).fit(list(X), list(OBSTACLE_T), goal_as_task_param=request.param)
 
 
 def reference_fixed(model, s, T):
@@ -127,7 +131,7 @@ def test_quadratic_step_gmr_far_query_takes_the_exact_shift(model, monkeypatch):
 def test_quadratic_step_gmr_two_task_dims():
     t, X = obstacle_demos("shape", OBSTACLE_T)
     T2 = np.column_stack([OBSTACLE_T, [0.5, -0.2]])
-    model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=3).fit(list(X), T2)
+    model = TPDMP(**dict(MIXTURE_ONLY, n_components=4, n_input_components=5)).fit(list(X), T2)
     rng = np.random.default_rng(2)
     s = rng.uniform(0.0, 1.0, 5)
     T = rng.uniform(-0.3, 0.6, (5, 2))
@@ -139,8 +143,7 @@ def test_quadratic_step_gmr_two_task_dims():
 def test_vectorized_goal_gmr_equals_the_conditional_gmm():
     """E[g | T] for many rows at once == the goal mean of the conditional GMM, row by row."""
     t, X = obstacle_demos("shape", OBSTACLE_T)
-    model = TPDMP(n_components=5, n_input_components=6, iters_per_beta=3).fit(
-        list(X), list(OBSTACLE_T), goal_as_task_param=True)
+    model = TPDMP(**MIXTURE_ONLY).fit(list(X), list(OBSTACLE_T), goal_as_task_param=True)
     T = np.array([[0.02], [0.0903], [0.13], [0.1598], [0.3], [1e3]])
     got = model._predict_goal(T)
     for i, Ti in enumerate(T):

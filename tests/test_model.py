@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import tpdmp
-from tpdmp import TPDMP
+from tpdmp import PAPER_MODEL, TPDMP
 
 T_DEMO = np.array([[0.0903], [0.1598]])
 GRID = np.linspace(0.0903, 0.0903 + 2.5 * (0.1598 - 0.0903), 50)
@@ -29,18 +29,20 @@ def obstacle(family="bump", Ts=(0.0903, 0.1598), n=200):
 def fitted(request):
     fam = request.param
     demos = obstacle(fam)
-    models = {
-        "full": TPDMP().fit(demos, T_DEMO),
-        "no_daem": TPDMP(betas=[1.0]).fit(demos, T_DEMO),
-        "no_idgmm": TPDMP(incomplete_data=False).fit(demos, T_DEMO),
-    }
+    with pytest.warns(tpdmp.ReproductionWarning):  # the paper's model misses its own demos
+        models = {
+            "full": TPDMP(**PAPER_MODEL).fit(demos, T_DEMO),
+            "no_daem": TPDMP(**PAPER_MODEL, betas=[1.0]).fit(demos, T_DEMO),
+            "no_idgmm": TPDMP(**PAPER_MODEL, incomplete_data=False).fit(demos, T_DEMO),
+            "default": TPDMP().fit(demos, T_DEMO),
+        }
     heights = {
         name: np.array([m.generate([T])[1][:, 1].max() for T in GRID]) for name, m in models.items()
     }
     return fam, demos, models, heights
 
 
-# -- the paper's claims on its obstacle task, with the library defaults --------------------------
+# -- the paper's claims on its obstacle task, with the paper's model (PAPER_MODEL) ---------------
 
 
 def test_height_keeps_rising_with_T_over_the_whole_grid(fitted):
@@ -50,8 +52,8 @@ def test_height_keeps_rising_with_T_over_the_whole_grid(fitted):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured: with the defaults (K=6, W=15, alpha_s=3, k=100) the peak misses the demo at "
-    "its own T by 13 mm (bump) and 15 mm (shape); no setting of the paper's procedure in the sweep "
+    reason="measured: with the paper's model (K=6, W=15, alpha_s=3, k=100) the peak misses the demo "
+    "at its own T by 13 mm (bump) and 15 mm (shape); no setting of the paper's procedure in the sweep "
     "reaches 2 mm, nor does sharper weighting in T (docs/sensitivity.md §3, §3b: other-demo "
     "components keep 18-33% of the weight at T_o; the own components alone are blurred in s); "
     "with K=6 even the shape demo's own per-demo GMM alone misses its peak by 2.8 mm",
@@ -65,12 +67,24 @@ def test_each_demo_reproduced_at_its_own_T(fitted):
         assert np.abs(x - demo).max() < 5e-3  # the whole path, not only its peak
 
 
+def test_default_reproduces_each_demo_at_its_own_T(fitted):
+    """The library default (linear prior + demo correction, not in the paper) gives every demo
+    back at its own T: the path within 1 mm (0.5 % of the range would be 0.8 mm)."""
+    _, demos, models, _ = fitted
+    m = models["default"]
+    for demo, T in zip(demos, T_DEMO[:, 0], strict=True):
+        _, x = m.generate([T])
+        assert np.abs(x - demo).max() < 1e-3
+    np.testing.assert_array_less(m.reproduction_errors_, 1e-3)
+
+
 def _own_gmm_peak_error(demos, K, o):
     """Peak error of demo o reproduced by its own per-demo (s, F) GMM alone (the mixture's start)."""
     from tpdmp import dmp
     from tpdmp.gmm import conditional_terms, gmr
 
-    m = TPDMP(n_components=K, iters_per_beta=1).fit(demos, T_DEMO)
+    with pytest.warns(tpdmp.ReproductionWarning):
+        m = TPDMP(**dict(PAPER_MODEL, n_components=K), iters_per_beta=1).fit(demos, T_DEMO)
     w, mu, S = m.demo_gmms_
     t = conditional_terms(w[:, o], mu[:, o], S[:, o], [0], [1])
     F = gmr(t, np.broadcast_to(m.s_[None, :, None], (m.n_dofs_, m.n_steps_, 1)), False)[0][..., 0].T
@@ -93,14 +107,16 @@ def test_task_gating_option_reproduces_each_bump_demo_at_its_own_T():
     weighting in T (not in the paper) each bump demo is met within 2 mm at its own height, the
     heights still rise over the whole grid and extrapolation still beats both ablations."""
     demos = obstacle("bump")
-    m = TPDMP(projection=True, task_gating=0.25).fit(demos, T_DEMO)
+    m = TPDMP(**PAPER_MODEL, projection=True, task_gating=0.25).fit(demos, T_DEMO)
     for T in T_DEMO[:, 0]:
         assert abs(m.generate([T])[1][:, 1].max() - T) < 2e-3
     h = np.array([m.generate([T])[1][:, 1].max() for T in GRID])
     assert np.all(np.diff(h) > 0)
     ext = np.abs(GRID[20:] - h[20:]).mean()
-    for ablation in (TPDMP(betas=[1.0]), TPDMP(incomplete_data=False)):
-        a = ablation.fit(demos, T_DEMO)
+    for ablation in (TPDMP(**PAPER_MODEL, betas=[1.0]),
+                     TPDMP(**PAPER_MODEL, incomplete_data=False)):
+        with pytest.warns(tpdmp.ReproductionWarning):
+            a = ablation.fit(demos, T_DEMO)
         ha = np.array([a.generate([T])[1][:, 1].max() for T in GRID[20:]])
         assert ext < np.abs(GRID[20:] - ha).mean()
 
@@ -122,6 +138,8 @@ def test_full_method_extrapolates_better_than_both_ablations(fitted):
     ext = {k: np.abs(GRID[20:] - h[20:]).mean() for k, h in heights.items()}
     assert ext["full"] < ext["no_daem"]
     assert ext["full"] < ext["no_idgmm"]
+    # the library default extrapolates better still (measured 0.1 / 0.2 mm vs 3.9 / 1.5 mm)
+    assert ext["default"] < ext["full"]
 
 
 def test_without_incomplete_data_extrapolation_saturates(fitted):
@@ -270,8 +288,10 @@ def test_goal_learned_as_task_variable(variant_b):
 
 def test_goal_variant_b_extrapolates_further_than_a():
     demos = _goal_demos()
-    a = TPDMP(eps=1e-4).fit(demos, [[0.0], [1.0]], goal_as_task_param=True)
-    b = TPDMP(eps=1e-4, goal_in_idgmm=True).fit(demos, [[0.0], [1.0]], goal_as_task_param=True)
+    with pytest.warns(tpdmp.ReproductionWarning):
+        a = TPDMP(**PAPER_MODEL, eps=1e-4).fit(demos, [[0.0], [1.0]], goal_as_task_param=True)
+        b = TPDMP(**PAPER_MODEL, eps=1e-4, goal_in_idgmm=True).fit(demos, [[0.0], [1.0]],
+                                                                  goal_as_task_param=True)
     slope = {n: (m.predict_goal([2.0])[0] - m.predict_goal([1.0])[0]) for n, m in
              (("a", a), ("b", b))}
     assert slope["b"] > slope["a"] > 0
@@ -322,7 +342,7 @@ def test_load_rejects_corrupted_and_foreign_files(model, tmp_path):
     with pytest.raises(ValueError, match="version 999"):
         tpdmp.load(wrong)
     # a missing array
-    content["__meta__"] = np.array(json.dumps(dict(meta, version=1)))
+    content["__meta__"] = np.array(json.dumps(dict(meta, version=tpdmp.io.VERSION)))
     del content["mix.covariances"]
     missing = tmp_path / "missing_arr.npz"
     np.savez(missing, **content)

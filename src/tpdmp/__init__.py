@@ -7,12 +7,13 @@ per-demonstration GMMs over (s, T, F), fitted by deterministic-annealing EM with
 
 from . import dmp, gmm, mixture
 from ._backend import get_backend, set_backend
+from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP, DMPState
 from .io import load, save
-from .model import PAPER_PROCEDURE, TPDMP
+from .model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
 
 __all__ = [
-    "PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "DMPState", "dmp", "get_backend", "gmm", "load",
-    "mixture", "save", "set_backend",
+    "PAPER_MODEL", "PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "ConvergenceWarning", "DMPState",
+    "ReproductionWarning", "dmp", "get_backend", "gmm", "load", "mixture", "save", "set_backend",
 ]
 __version__ = "0.1.0"

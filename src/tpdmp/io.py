@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 FORMAT = "tpdmp-model"
-VERSION = 1
+VERSION = 2
 
 _ARRAYS = ("task_params_", "s_", "forcing_targets_", "positions_", "times_", "starts_", "goals_",
            "start_", "goal_")
@@ -57,6 +57,8 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
     if model.idgmm_ is not None:
         for f in fields(IDGMM):
             arrays["idgmm." + f.name] = np.asarray(getattr(model.idgmm_, f.name))
+    for name in model.FITTED_ARRAYS:
+        arrays["fit." + name] = np.asarray(getattr(model, name))
     meta = {
         "format": FORMAT,
         "version": VERSION,
@@ -124,6 +126,8 @@ def load_model(path: str | os.PathLike[str]) -> Any:
             raise ValueError("array shapes disagree with the metadata")
         if not all(np.all(np.isfinite(a)) for a in (mix.log_phi, mix.means, mix.covariances)):
             raise ValueError("non-finite parameters")
+        for name in model.FITTED_ARRAYS:
+            setattr(model, name, np.array(content["fit." + name]))
         model.initial_mixture_ = init
         model.idgmm_ = idg
         model.trace_ = DAEMTrace(betas=list(meta["trace"]["betas"]),

@@ -37,7 +37,9 @@ constraints") is read as: phi has the constraints of pi (positive, summing to on
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -564,6 +566,7 @@ def fit_daem(
     max_iter: int = 200,
     iters_per_beta: int | None = None,
     idgmm_weight: float = 1.0,
+    callback: Callable[[dict[str, Any]], None] | None = None,
 ) -> tuple[Mixture, DAEMTrace]:
     """Deterministic-annealing EM (Ueda & Nakano 1998; paper Sects. 3.1 and 4.2).
 
@@ -585,6 +588,9 @@ def fit_daem(
     tol, min_iter, max_iter, iters_per_beta :
         Per-temperature stopping rule.
     idgmm_weight : float
+    callback : callable, optional
+        Called after each temperature with ``{'stage': 'daem', 'beta', 'n_iter',
+        'log_likelihood', 'change'}`` (progress of long fits).
 
     Returns
     -------
@@ -613,6 +619,9 @@ def fit_daem(
         trace.betas.append(float(beta))
         trace.n_iter.append(n_it)
         trace.final_change.append(delta)
+        if callback is not None:
+            callback({"stage": "daem", "beta": float(beta), "n_iter": n_it,
+                      "log_likelihood": trace.log_likelihood[-1], "change": delta})
     return mix, trace
 
 

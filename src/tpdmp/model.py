@@ -16,12 +16,15 @@ Options that are *not in the paper* are off unless stated and documented on the 
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from . import dmp
+from . import _prior, dmp
 from ._numerics import logsumexp
+from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
     GMM,
@@ -52,19 +55,34 @@ from .validation import (
 
 PAPER_BETAS = tuple(np.round(np.linspace(0.1, 1.0, 10), 10).tolist())
 
-#: Library defaults of the DMP constants and the per-temperature tolerance. The paper states none
-#: of them; they were chosen by the sensitivity sweep of ``benchmarks/sensitivity.py`` on the
+#: DMP constants and per-temperature tolerance of the library defaults. The paper states none of
+#: them; they were chosen by the sensitivity sweep of ``benchmarks/sensitivity.py`` on the
 #: ``bump`` and ``shape`` obstacle families (docs/sensitivity.md), and judged on two others.
 ALPHA_S = 3.0
 K_SPRING = 100.0
 TOL = 1e-3
 
-#: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
-#: ``shared/design/algorithm.md`` (§1.3: alpha_s = ln 100, k = 156.25; §3.3: tol = 1e-4): K = 6,
-#: W = 15, EM to convergence at every temperature, time-segment initialization, no projection.
-PAPER_PROCEDURE: dict[str, Any] = {
+#: Candidate numbers of components per demonstration for ``n_components='auto'``.
+K_LADDER = (2, 3, 4, 6, 8, 12, 16, 24, 32, 48)
+
+#: Keyword arguments of :class:`TPDMP` for the paper's model (Sect. 3-4: the mixture of GMMs alone,
+#: fitted in the demonstrations' units with the absolute eigenvalue floor ``eps``) with the paper's
+#: K = 6, W = 15 for the obstacle task and the library's DMP constants. This was the library's
+#: default before the prior, the standardization and the demo correction were added.
+PAPER_MODEL: dict[str, Any] = {
     "n_components": 6,
     "n_input_components": 15,
+    "prior": "none",
+    "demo_correction": False,
+    "standardize": False,
+}
+
+#: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
+#: ``shared/design/algorithm.md`` (§1.3: alpha_s = ln 100, k = 156.25; §3.3: tol = 1e-4): the
+#: paper's model (:data:`PAPER_MODEL`), K = 6, W = 15, EM to convergence at every temperature,
+#: time-segment initialization, no projection.
+PAPER_PROCEDURE: dict[str, Any] = {
+    **PAPER_MODEL,
     "betas": PAPER_BETAS,
     "iters_per_beta": None,
     "init": "time",
@@ -79,26 +97,49 @@ PAPER_PROCEDURE: dict[str, Any] = {
 class TPDMP(BaseTaskDMP):
     r"""Task-parameterized DMP with a mixture of GMMs, DAEM and incomplete data (GMR1S).
 
-    The forcing term of each DOF is the GMR of a mixture of per-demonstration GMMs over
-    ``(s, T, F)`` (paper Sect. 3.1)::
+    The paper's model (Sect. 3.1): the forcing term of each DOF is the GMR of a mixture of
+    per-demonstration GMMs over ``(s, T, F)``::
 
         p(s, T, F) = sum_o phi_o sum_m pi_{o,m} N((s, T, F); mu_{o,m}, Sigma_{o,m})
         F(s, T)    = sum_{o,m} v_{o,m}(s, T) [mu^F + Sigma^{F,I} (Sigma^{I,I})^-1 ((s, T) - mu^I)]
 
     with ``mu, pi`` from the per-demo GMMs and ``phi, Sigma`` from deterministic-annealing EM over
     ``betas`` with the incomplete-data GMM (Sect. 4, Appendix; equations in :mod:`tpdmp.mixture`).
+    :data:`PAPER_MODEL` / :data:`PAPER_PROCEDURE` give exactly this model.
+
+    **Library defaults (not in the paper).** By default the mixture models only what a linear
+    function of the task parameters does not, and the demos are given back exactly
+    (:mod:`tpdmp._prior`)::
+
+        F(s, T) = P(s, T) + sigma_F GMR_r(s, z(T)) + sum_o w_o(T) C_o(s)
+
+    * ``standardize``: the mixture sees ``z = (T - mean) / std`` over the demos and the forcing
+      term divided by its spread ``sigma_F`` per DOF (goals likewise), so ``eps`` is relative and
+      the model does not depend on units;
+    * ``prior='linear'``: ``P(s, T) = a(s) + B(s) z(T)``, least squares over the demos at each
+      sample of the common phase grid (matched phase); the mixture ``GMR_r`` is fitted to the
+      residual ``F_o - P(., T_o)``. Goals learned as task variables get the same linear prior;
+    * ``demo_correction``: ``C_o = F_o - [P + sigma_F GMR_r](., T_o)`` on the sample grid, weighted
+      by a partition of unity exact at the demos (:func:`tpdmp._prior.partition_of_unity`: hat
+      functions clamped at the ends for one task dim, inverse squared distances otherwise), so
+      :meth:`reproduction_errors` is at the integration error;
+    * ``n_components='auto'``: the smallest ``K`` of :data:`K_LADDER` whose per-demo GMMs, rolled
+      out alone, reproduce every demo's residual within ``reproduction_tol`` of the DOF's range
+      (chosen ``K`` in ``n_components_``); ``n_input_components='auto'`` is
+      ``clip(ceil(2.5 K), 10, n_steps)`` (the paper's obstacle ratio 15 / 6).
 
     Parameters
     ----------
-    n_components : int
+    n_components : int or 'auto'
         ``K``, components per demonstration GMM (paper: 6 for the obstacle task).
-    n_input_components : int
+    n_input_components : int or 'auto'
         ``W``, components of the IDGMM over ``s`` (paper: 15 for the obstacle task).
     betas : sequence of float, optional
         DAEM temperatures; default the paper's ``0.1, 0.2, ..., 1.0``. ``[1.0]`` is the
         "no DAEM" ablation (Fig. 7a).
     eps : float
-        Eigenvalue floor after every M-step (paper: 1e-6; 1e-4 in the striking task).
+        Eigenvalue floor after every M-step (paper: 1e-6; 1e-4 in the striking task); in the
+        standardized coordinates when ``standardize`` (then relative to the data's spread).
     eps_task : float, optional
         Initial variance of the task dims in the embedded covariances (paper: equal to ``eps``,
         algorithm.md §8.33).
@@ -118,18 +159,26 @@ class TPDMP(BaseTaskDMP):
         (paper Sect. 6) or k-means (algorithm.md §11 change 3, not in the paper).
     projection : bool
         After DAEM, reset each component's ``(s, F) | T`` covariance to the per-demo one while
-        keeping its task slope (algorithm.md §11 change 2, not in the paper). Each demo is then
-        reproduced at its own task parameters by its own GMM's components.
+        keeping its task slope (algorithm.md §11 change 2, not in the paper).
     task_gating : float
         After DAEM (and the projection), scale every component's task covariance by this factor
         while keeping its conditional ``p(s, [g], F | T)`` (:func:`tpdmp.mixture.sharpen_task`;
-        *not in the paper*, default 1 = off). With ``projection=True`` and 0.25 each obstacle
-        demo is reproduced at its own height within 2 mm (bump 0.4, shape 1.7 mm), at the cost
-        of about twice the interpolation error and, on one validation family, heights that no
-        longer rise monotonically (docs/sensitivity.md §3b).
+        *not in the paper*, default 1 = off; docs/sensitivity.md §3b).
     goal_in_idgmm : bool
         With goals as task variables: treat the goal as an observed IDGMM dim (variant B of
         algorithm.md §4.5) instead of a missing one (variant A, the literal reading).
+    prior : {'linear', 'none'}
+        Linear-in-T prior at matched phase with the mixture on the residual (default, not in the
+        paper) or the mixture alone (the paper).
+    demo_correction : bool
+        Add each demo's remaining residual, weighted by a partition of unity in T that is exact
+        at the demos (default, not in the paper).
+    standardize : bool
+        Fit the mixture in standardized coordinates (default, not in the paper).
+    reproduction_tol : float
+        ``fit`` emits :class:`tpdmp.ReproductionWarning` when a demo is missed at its own task
+        parameters by more than this fraction of the DOF's range (default 0.5 %); also the
+        target of ``n_components='auto'``.
     gmm_tol, gmm_max_iter : float, int
         Stopping rule of the per-demo and IDGMM EM (mean log-likelihood gain).
     alpha_s, k, d : float
@@ -143,19 +192,27 @@ class TPDMP(BaseTaskDMP):
 
     Attributes
     ----------
+    n_components_, n_input_components_ : int
+        The ``K`` and ``W`` used (chosen from the data when ``'auto'``).
     mixture_ : Mixture
-        Fitted mixture, arrays with leading axis ``n_dofs``.
+        Fitted mixture (standardized coordinates when ``standardize``), leading axis ``n_dofs``.
     initial_mixture_ : Mixture
         The embedded per-demo GMMs before DAEM.
     idgmm_ : IDGMM or None
     trace_ : DAEMTrace
         Iterations per temperature and the log-likelihood trace.
+    reproduction_errors_ : ndarray, shape (n_demos, n_dofs)
+        :meth:`reproduction_errors` at the end of ``fit``.
     """
+
+    #: fitted arrays besides the mixture that prediction needs (saved by :mod:`tpdmp.io`)
+    FITTED_ARRAYS = ("task_center_", "task_scale_", "forcing_scale_", "goal_scale_",
+                     "forcing_table_", "goal_table_", "n_components_", "n_input_components_")
 
     def __init__(
         self,
-        n_components: int = 6,
-        n_input_components: int = 15,
+        n_components: int | str = "auto",
+        n_input_components: int | str = "auto",
         betas: Any = None,
         eps: float = 1e-6,
         eps_task: float | None = None,
@@ -169,6 +226,10 @@ class TPDMP(BaseTaskDMP):
         projection: bool = False,
         task_gating: float = 1.0,
         goal_in_idgmm: bool = False,
+        prior: str = "linear",
+        demo_correction: bool = True,
+        standardize: bool = True,
+        reproduction_tol: float = 0.005,
         gmm_tol: float = 1e-6,
         gmm_max_iter: int = 500,
         alpha_s: float = ALPHA_S,
@@ -193,6 +254,10 @@ class TPDMP(BaseTaskDMP):
         self.projection = projection
         self.task_gating = task_gating
         self.goal_in_idgmm = goal_in_idgmm
+        self.prior = prior
+        self.demo_correction = demo_correction
+        self.standardize = standardize
+        self.reproduction_tol = reproduction_tol
         self.gmm_tol = gmm_tol
         self.gmm_max_iter = gmm_max_iter
         self.random_state = random_state
@@ -207,13 +272,21 @@ class TPDMP(BaseTaskDMP):
         return b
 
     def _validate_params(self) -> None:
-        K = check_int(self.n_components, "n_components")
-        check_int(self.n_input_components, "n_input_components")
+        for name in ("n_components", "n_input_components"):
+            value = getattr(self, name)
+            if isinstance(value, str):
+                if value != "auto":
+                    raise ValueError(f"{name} must be a positive int or 'auto', got {value!r}")
+                continue
+            check_int(value, name)
+            if value > self.n_steps_:
+                raise ValueError(f"{name} ({value}) exceeds the samples per demo ({self.n_steps_})")
         check_positive(self.eps, "eps", strict=False)
         if self.eps_task is not None:
             check_positive(self.eps_task, "eps_task")
         check_positive(self.idgmm_weight, "idgmm_weight")
         check_positive(self.tol, "tol")
+        check_positive(self.reproduction_tol, "reproduction_tol")
         check_int(self.min_iter, "min_iter")
         check_int(self.max_iter, "max_iter")
         if self.iters_per_beta is not None:
@@ -223,13 +296,12 @@ class TPDMP(BaseTaskDMP):
             raise ValueError(f"task_gating must be in (0, 1], got {self.task_gating!r}")
         if self.init not in ("time", "kmeans"):
             raise ValueError(f"init must be 'time' or 'kmeans', got {self.init!r}")
-        if K > self.n_steps_:
-            raise ValueError(f"n_components ({K}) exceeds the samples per demo ({self.n_steps_})")
-        if self.n_input_components > self.n_steps_:
-            raise ValueError("n_input_components exceeds the samples per demo")
+        if self.prior not in ("linear", "none"):
+            raise ValueError(f"prior must be 'linear' or 'none', got {self.prior!r}")
 
     def fit(
         self, demos: Any, task_params: Any, times: Any = None, goal_as_task_param: bool = False,
+        callback: Callable[[dict[str, Any]], None] | None = None,
     ) -> TPDMP:
         """Learn the skill from demonstrations.
 
@@ -243,54 +315,164 @@ class TPDMP(BaseTaskDMP):
         goal_as_task_param : bool
             Learn each DOF's goal as an extra task variable and predict it from the task
             parameters (paper Sect. 6.2.2).
+        callback : callable, optional
+            Progress report, called with a dict after the component selection
+            (``{'stage': 'components', 'n_components', 'n_input_components'}``) and after each
+            DAEM temperature (``{'stage': 'daem', 'beta', 'n_iter', 'log_likelihood',
+            'change'}``).
 
         Returns
         -------
         self
+
+        Warns
+        -----
+        ReproductionWarning
+            A demo is missed at its own task parameters by more than ``reproduction_tol``.
+        ConvergenceWarning
+            EM at the last temperature (``beta = 1``) stopped at ``max_iter``.
         """
         self._preprocess(demos, task_params, times)
         self.goal_as_task_param_ = bool(goal_as_task_param)
         self._validate_params()
-        self._fit_forcing()
+        self._fit_forcing(callback)
+        self._check_reproduction()
         return self
 
-    def _fit_forcing(self) -> None:
+    def _fit_forcing(self, callback: Callable[[dict[str, Any]], None] | None = None) -> None:
         if not hasattr(self, "goal_as_task_param_"):
             self.goal_as_task_param_ = False
         self._validate_params()
         betas = self._betas()
-        K, W, eps = self.n_components, self.n_input_components, float(self.eps)
+        eps = float(self.eps)
         eps_task = float(self.eps if self.eps_task is None else self.eps_task)
         B, M, n = self.n_dofs_, self.n_demos_, self.n_steps_
-        s, F = self.s_, self.forcing_targets_
+        s, F, T = self.s_, self.forcing_targets_, self.task_params_
+        learn_goal = self.goal_as_task_param_
+        # standardized task parameters, linear prior at matched phase, scaled residual
+        self.task_center_, self.task_scale_ = (
+            _prior.standardizer(T) if self.standardize else (np.zeros(T.shape[1]),
+                                                             np.ones(T.shape[1])))
+        Z = (T - self.task_center_) / self.task_scale_
+        linear = self.prior == "linear"
+        coef = _prior.fit_linear(Z, F) if linear else np.zeros((1 + Z.shape[1], n, B))
+        R = F - np.einsum("mp,pnb->mnb", _prior.design(Z), coef)
+        self.forcing_scale_ = _spread(F.reshape(M * n, B)) if self.standardize else np.ones(B)
+        Rz = R / self.forcing_scale_
+        goals = None
+        gcoef = np.zeros((1 + Z.shape[1], B))
+        self.goal_scale_ = np.ones(B)
+        if learn_goal:
+            gcoef = _prior.fit_linear(Z, self.goals_) if linear else gcoef
+            if self.standardize:
+                self.goal_scale_ = _spread(self.goals_, fallback=self.forcing_scale_)
+            goals = (self.goals_ - _prior.design(Z) @ gcoef) / self.goal_scale_
         # 2. per-demo GMMs over (s, F), all demos and DOFs in one batched EM
-        Xsf = np.empty((B, M, n, 2))
-        Xsf[..., 0] = s
-        Xsf[..., 1] = np.moveaxis(F, 2, 0)
-        demo = fit_em(Xsf, K, eps, self.init, self.gmm_tol, max_iter=self.gmm_max_iter,
-                      random_state=self.random_state)
+        demo = self._per_demo_gmms(s, Rz, eps)
+        K = demo.means.shape[-2]
+        W = (min(n, max(10, int(np.ceil(2.5 * K)))) if self.n_input_components == "auto"
+             else int(self.n_input_components))
+        self.n_components_, self.n_input_components_ = np.array(K), np.array(W)
+        if callback is not None:
+            callback({"stage": "components", "n_components": K, "n_input_components": W})
         self.demo_gmms_ = (demo.weights, demo.means, demo.covariances)
-        goals = self.goals_ if self.goal_as_task_param_ else None
         # 3. mixture of GMMs and complete data
-        init = build_mixture(demo.weights, demo.means, demo.covariances, self.task_params_,
-                             goals, eps_task)
-        X = complete_data(s, self.task_params_, F, goals)
+        init = build_mixture(demo.weights, demo.means, demo.covariances, Z, goals, eps_task)
+        X = complete_data(s, Z, Rz, goals)
         # 4. IDGMM: one s-GMM shared by all DOFs
         idg = None
         if self.incomplete_data:
             sg = fit_em(s[:, None], W, eps, self.init, self.gmm_tol,
                         max_iter=self.gmm_max_iter, random_state=self.random_state)
             idg = build_idgmm(sg.weights, sg.means[:, 0], sg.covariances[:, 0, 0],
-                              self.task_params_, B, goals if self.goal_in_idgmm else None)
+                              Z, B, goals if self.goal_in_idgmm else None)
         mix, trace = fit_daem(init, X, idg, betas, eps, self.tol, self.min_iter, self.max_iter,
-                              self.iters_per_beta, float(self.idgmm_weight))
+                              self.iters_per_beta, float(self.idgmm_weight), callback)
         if self.projection:
             mix = project_to_demos(mix, init)
         mix = sharpen_task(mix, float(self.task_gating))
         self.initial_mixture_: Mixture = init
         self.idgmm_: IDGMM | None = idg
         self.trace_: DAEMTrace = trace
+        # the prior (and, below, the correction) in one table over the phase grid
+        self.forcing_table_ = np.concatenate([np.moveaxis(coef, 0, 1), np.zeros((n, M, B))], 1)
+        self.goal_table_ = np.concatenate([gcoef, np.zeros((M, B))], 0)
         self._set_mixture(mix)
+        if self.demo_correction:
+            self._fit_correction(Z)
+        if (self.iters_per_beta is None and trace.n_iter and trace.betas[-1] == 1.0
+                and trace.n_iter[-1] >= self.max_iter):
+            warnings.warn(
+                f"DAEM at beta = 1 stopped at max_iter = {self.max_iter} with change "
+                f"{trace.final_change[-1]:.3g} > tol = {self.tol:g}; the fit depends on where EM "
+                "was stopped (docs/sensitivity.md §3): raise max_iter or set iters_per_beta",
+                ConvergenceWarning, stacklevel=3)
+
+    def _per_demo_gmms(self, s: FloatArray, Rz: FloatArray, eps: float) -> Any:
+        """Per-demo GMMs over (s, residual); with ``'auto'`` the smallest K of the ladder whose
+        GMMs, rolled out alone, reproduce every demo's residual within ``reproduction_tol``."""
+        B, M, n = self.n_dofs_, self.n_demos_, self.n_steps_
+        Xsf = np.empty((B, M, n, 2))
+        Xsf[..., 0] = s
+        Xsf[..., 1] = np.moveaxis(Rz, 2, 0)
+        if self.n_components != "auto":
+            return fit_em(Xsf, int(self.n_components), eps, self.init, self.gmm_tol,
+                          max_iter=self.gmm_max_iter, random_state=self.random_state)
+        ladder = [K for K in K_LADDER if K <= n // 4] or [min(K_LADDER[0], n)]
+        limit = self.reproduction_tol * self._dof_ranges()
+        dt = float(self.times_[1] - self.times_[0])
+        fit = None
+        for K in ladder:
+            fit = fit_em(Xsf, K, eps, self.init, self.gmm_tol, max_iter=self.gmm_max_iter,
+                         random_state=self.random_state)
+            terms = conditional_terms(fit.weights, fit.means, fit.covariances, [0], [1])
+            Fg = gmr(terms, np.broadcast_to(s[:, None], (B, M, n, 1)), return_cov=False)[0]
+            dF = ((Fg[..., 0] - Xsf[..., 1]) * self.forcing_scale_[:, None, None])  # (B, M, n)
+            cols = dF.reshape(B * M, n).T
+            zero = np.zeros(B * M)
+            x, _ = dmp.rollout(cols[:-1], cols[1:], zero, zero, self.duration_, dt, self.k,
+                               self.d_, self.alpha_s, gating=self.gating)
+            err = np.abs(x).max(axis=0).reshape(B, M)
+            if np.all(err <= limit[:, None]):
+                break
+        assert fit is not None
+        return fit
+
+    def _fit_correction(self, Z: FloatArray) -> None:
+        """``C_o = F_o - [P + sigma_F GMR_r](s_t, T_o)`` (and the goal's) into the tables."""
+        M = self.n_demos_
+        D_T = self.n_task_dims_
+        s = self.s_
+        for o in range(M):
+            mean, _ = self._forcing_fixed(s, Z[o], return_cov=False)
+            coef = self.forcing_table_[:, : 1 + D_T]
+            own = (np.einsum("p,npb->nb", _prior.design(Z[o : o + 1])[0], coef)
+                   + mean * self.forcing_scale_)
+            self.forcing_table_[:, 1 + D_T + o] = self.forcing_targets_[o] - own
+        if self.learns_goal_:
+            g = self._goal_full(Z, np.zeros((M, M)))
+            self.goal_table_[1 + D_T :] = self.goals_ - g
+        self._step_cache = (None, None)
+
+    def _dof_ranges(self) -> FloatArray:
+        """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
+        X = self.positions_
+        r = X.max(axis=(0, 1)) - X.min(axis=(0, 1))
+        return np.where(r > 0, r, np.maximum(np.abs(X).max(axis=(0, 1)), 1.0) * 1e-12)
+
+    def _check_reproduction(self) -> None:
+        errs = self.reproduction_errors()
+        self.reproduction_errors_ = errs
+        rel = errs / self._dof_ranges()
+        o, b = np.unravel_index(int(np.argmax(rel)), rel.shape)
+        if rel[o, b] > self.reproduction_tol:
+            warnings.warn(
+                f"demo {o} is reproduced at its own task parameters with error {errs[o, b]:.3g} "
+                f"in DOF {b} ({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
+                f"{100 * self.reproduction_tol:g} %). Try demo_correction=True (the default), "
+                "prior='linear', more components (n_components='auto' or larger), or check the "
+                "demos and task parameters for inconsistencies", ReproductionWarning,
+                stacklevel=3)
 
     # ------------------------------------------------------------------------------------------
     def _set_mixture(self, mix: Mixture) -> None:
@@ -301,6 +483,8 @@ class TPDMP(BaseTaskDMP):
         """
         self.mixture_ = mix
         self.learns_goal_ = bool(getattr(self, "goal_as_task_param_", False))
+        self._demo_z = self._standardized(self.task_params_)
+        self._step_cache: tuple[bytes | None, FloatArray | None] = (None, None)
         B, M, K, D = mix.shape
         D_T = self.n_task_dims_
         self._f_idx = D - 1
@@ -392,11 +576,35 @@ class TPDMP(BaseTaskDMP):
         log_w, mu = self._conditional_log(T)
         return np.exp(log_w), mu, self._cond.cond_cov
 
-    def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
-        if T.shape[0] > 2 and np.all(T == T[:1]):
-            mean, _ = self._forcing_fixed(s, T[0], return_cov=False)
+    def _mixture_forcing(self, s: FloatArray, Z: FloatArray) -> FloatArray:
+        """GMR of the mixture at ``s`` (n,) and standardized task parameters ``Z`` (n, D_T)."""
+        if Z.shape[0] > 2 and np.all(Z == Z[:1]):
+            mean, _ = self._forcing_fixed(s, Z[0], return_cov=False)
             return mean
-        return self._forcing_direct(s, T)
+        return self._forcing_direct(s, Z)
+
+    def _standardized(self, T: FloatArray) -> FloatArray:
+        return (T - self.task_center_) / self.task_scale_
+
+    def _outer_coeffs(self, Z: FloatArray) -> FloatArray:
+        """Coefficients ``(1, z, w(z))`` (n, 1 + D_T + M) of the rows of the forcing/goal tables."""
+        w = (_prior.partition_of_unity(self._demo_z, Z) if self.demo_correction
+             else np.zeros((Z.shape[0], self.n_demos_)))
+        return np.hstack([_prior.design(Z), w])
+
+    def _outer_forcing(self, s: FloatArray, Z: FloatArray) -> FloatArray:
+        """Prior plus demo correction ``P(s, T) + sum_o w_o(T) C_o(s)``, shape (n, n_dofs)."""
+        i0, frac = _prior.phase_index(s, self.alpha_s, self.n_steps_)
+        tab = self.forcing_table_
+        if np.all(Z == Z[:1]):
+            c = self._outer_coeffs(Z[:1])[0]
+            return _prior.lerp_rows(np.einsum("p,npb->nb", c, tab), i0, frac)
+        c = self._outer_coeffs(Z)
+        return np.einsum("qp,qpb->qb", c, _prior.lerp_rows(tab, i0, frac))
+
+    def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
+        Z = self._standardized(T)
+        return self._mixture_forcing(s, Z) * self.forcing_scale_ + self._outer_forcing(s, Z)
 
     def _forcing_fixed(
         self, s: FloatArray, T: FloatArray, return_cov: bool
@@ -486,8 +694,16 @@ class TPDMP(BaseTaskDMP):
         return np.array([a / b for a, b in zip(num, den, strict=True)]).reshape(n, B)
 
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
-        Tl = T.tolist()
-        return self._forcing_quadratic((s0, s1), (Tl, Tl))
+        Z = ((T - self.task_center_) / self.task_scale_)
+        Zl = Z.tolist()
+        mix = self._forcing_quadratic((s0, s1), (Zl, Zl))
+        key = Z.tobytes()
+        cached_key, tab = self._step_cache
+        if cached_key != key:  # the tables contracted for this T: two row lookups per step
+            tab = np.einsum("p,npb->nb", self._outer_coeffs(Z[None])[0], self.forcing_table_)
+            self._step_cache = (key, tab)
+        i0, frac = _prior.phase_index(np.array([s0, s1]), self.alpha_s, self.n_steps_)
+        return mix * self.forcing_scale_ + _prior.lerp_rows(tab, i0, frac)
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
@@ -511,24 +727,40 @@ class TPDMP(BaseTaskDMP):
         T = self._task_matrix(task_params, sv.shape[0])
         if not return_cov:
             return self._predict_forcing(sv, T)
-        if np.all(T == T[:1]):
-            mean, var = self._forcing_fixed(sv, T[0], return_cov=True)
+        Z = self._standardized(T)
+        if np.all(Z == Z[:1]):
+            mean, var = self._forcing_fixed(sv, Z[0], return_cov=True)
             assert var is not None
-            return mean, var
-        x_in = np.broadcast_to(np.concatenate([sv[:, None], T], 1),
-                               (self.n_dofs_, sv.shape[0], 1 + self.n_task_dims_))
-        mean, cov = gmr(self._direct, x_in, True)
-        assert cov is not None
-        return mean[..., 0].T, cov[..., 0, 0].T
+        else:
+            x_in = np.broadcast_to(np.concatenate([sv[:, None], Z], 1),
+                                   (self.n_dofs_, sv.shape[0], 1 + self.n_task_dims_))
+            m3, cov = gmr(self._direct, x_in, True)
+            assert cov is not None
+            mean, var = m3[..., 0].T, cov[..., 0, 0].T
+        scale = self.forcing_scale_
+        return mean * scale + self._outer_forcing(sv, Z), var * scale**2
 
-    def _predict_goal(self, T: FloatArray) -> FloatArray:
-        """``E[g | T]`` per DOF for every row of T (n, D_T): GMR over the task marginal."""
+    def _goal_mixture(self, Z: FloatArray) -> FloatArray:
+        """Mixture part ``E[g | z]`` per DOF for every row of Z (n, D_T): GMR over the task
+        marginal (standardized units)."""
         terms = self._goal_terms
         if terms is None:  # callers check learns_goal_ first
             raise ValueError("goals were not learned as task variables")
-        x = np.broadcast_to(T, (self.n_dofs_,) + T.shape)
+        x = np.broadcast_to(Z, (self.n_dofs_,) + Z.shape)
         mean, _ = gmr(terms, x, return_cov=False)  # (B, n, 1)
         return mean[..., 0].T
+
+    def _goal_full(self, Z: FloatArray, w: FloatArray) -> FloatArray:
+        """Goal ``prior + sigma_g E[g | z] + w C_g`` for rows Z (n, D_T) and weights w (n, M)."""
+        D_T = self.n_task_dims_
+        tab = self.goal_table_
+        return (_prior.design(Z) @ tab[: 1 + D_T] + self._goal_mixture(Z) * self.goal_scale_
+                + w @ tab[1 + D_T :])
+
+    def _predict_goal(self, T: FloatArray) -> FloatArray:
+        """Predicted goal per DOF for every row of T (n, D_T) (Sect. 6.2.2, with the additions)."""
+        Z = self._standardized(T)
+        return self._goal_full(Z, self._outer_coeffs(Z)[:, 1 + Z.shape[1] :])
 
     def predict_goal(self, task_params: Any) -> FloatArray:
         """Goal ``E[g | T]`` of each DOF when goals were learned as task variables (Sect. 6.2.2).
@@ -556,14 +788,20 @@ class TPDMP(BaseTaskDMP):
 
         Returns
         -------
-        list of GMM, one per DOF, over (s, F) (goal marginalized).
+        list of GMM, one per DOF, over (s, F) (goal marginalized). With ``prior='linear'`` or
+        ``demo_correction`` this is the mixture part only (``F`` is then the residual
+        ``sigma_F GMR_r``, in the forcing term's units); the forcing term adds ``P`` and ``C``.
         """
         self._check_fitted()
         T = check_query_task(task_params, self.n_task_dims_)
-        cw, cmu, cS = self._conditional(T)
+        cw, cmu, cS = self._conditional(self._standardized(T))
         keep = np.array([0, cmu.shape[-1] - 1])
-        return [GMM(cw[b] / cw[b].sum(), cmu[b][:, keep], cS[b][:, keep[:, None], keep])
-                for b in range(self.n_dofs_)]
+        out = []
+        for b in range(self.n_dofs_):
+            unit = np.array([1.0, self.forcing_scale_[b]])
+            out.append(GMM(cw[b] / cw[b].sum(), cmu[b][:, keep] * unit,
+                           cS[b][:, keep[:, None], keep] * np.outer(unit, unit)))
+        return out
 
     def save(self, path: Any) -> None:
         """Save to a versioned, pickle-free ``.npz`` file (see :func:`tpdmp.load`)."""
@@ -587,6 +825,14 @@ _LOG_TINY = -700.0
 #: Below this weight sum (shift ``c_max``) :meth:`TPDMP._forcing_quadratic` recomputes a query
 #: with the exact per-query shift.
 _QUAD_MIN_SUM = float(np.exp(-650.0))
+
+
+def _spread(values: FloatArray, fallback: FloatArray | None = None) -> FloatArray:
+    """Standard deviation of each column of ``values`` (n, d); where it is 0, ``fallback``
+    (or 1)."""
+    sd = values.std(axis=0)
+    alt = np.ones(values.shape[1]) if fallback is None else fallback
+    return np.where(sd > 1e-12 * np.maximum(np.abs(values).max(axis=0), 1e-300), sd, alt)
 
 
 def _logdet(L: FloatArray) -> FloatArray:

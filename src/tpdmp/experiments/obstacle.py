@@ -219,7 +219,8 @@ def default_methods() -> dict[str, Factory]:
     * ``"GMR1S"``: :class:`tpdmp.TPDMP` with the library defaults.
     * ``"GMR1S (paper procedure)"``: ``TPDMP(**PAPER_PROCEDURE)`` (K = 6, W = 15, EM to
       convergence per temperature, time-segment initialisation).
-    * ``"GMR1S no DAEM"`` (``betas=[1.0]``) and ``"GMR1S no incomplete data"`` ablations.
+    * ``"GMR1S no DAEM"`` (``betas=[1.0]``) and ``"GMR1S no incomplete data"`` ablations of the
+      paper's model (:data:`tpdmp.PAPER_MODEL`, the library's DMP constants).
     * ``"LWR2S"`` (5 task kernels, 10 basis functions), ``"GPR1S"``, ``"GPR2S"`` (10 basis
       functions), ``"TP-GMM"`` (3 obstacle frames, 4 components): the paper's baselines.
     * ``"Linear2S (not in paper)"``: ``theta`` affine in ``T`` (10 basis functions).
@@ -232,13 +233,13 @@ def default_methods() -> dict[str, Factory]:
     dict of str -> callable
     """
     from ..baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S, obstacle_frames
-    from ..model import PAPER_PROCEDURE, TPDMP
+    from ..model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
 
     return {
         "GMR1S": TPDMP,
         "GMR1S (paper procedure)": partial(TPDMP, **PAPER_PROCEDURE),
-        "GMR1S no DAEM": partial(TPDMP, betas=[1.0]),
-        "GMR1S no incomplete data": partial(TPDMP, incomplete_data=False),
+        "GMR1S no DAEM": partial(TPDMP, **PAPER_MODEL, betas=[1.0]),
+        "GMR1S no incomplete data": partial(TPDMP, **PAPER_MODEL, incomplete_data=False),
         "LWR2S": partial(LWR2S, n_basis=10, n_task_kernels=5),
         "GPR1S": GPR1S,
         "GPR2S": partial(GPR2S, n_basis=10),

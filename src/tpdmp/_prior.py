@@ -1,0 +1,138 @@
+r"""Pure functions behind the library's additions to GMR1S (*not in the paper*).
+
+The default :class:`tpdmp.TPDMP` writes its forcing term as three parts (each documented on the
+class)::
+
+    F(s, T) = P(s, T) + sigma_F GMR_r(s, z(T)) + sum_o w_o(T) C_o(s)
+
+* ``z(T) = (T - c_T) / sigma_T``: task parameters standardized by the demos' mean and spread;
+* ``P(s, T) = a(s) + B(s) z(T)``: a prior linear in the task parameters, least squares over the
+  demos *at matched phase* (each sample ``s_t`` of the common grid separately);
+* ``GMR_r``: the paper's mixture of GMMs, fitted to the standardized residual
+  ``(F_o - P(., T_o)) / sigma_F``;
+* ``C_o(s) = F_o(s) - [P + sigma_F GMR_r](s, T_o)``: what the first two parts miss at demo ``o``,
+  weighted by a partition of unity ``w_o(T)`` with ``w_o(T_p) = delta_op`` so every demo is
+  reproduced at its own task parameters.
+
+Functions of the phase are stored on the common sample grid ``s_t = exp(-alpha_s t / tau)``,
+``t = j tau / (n - 1)``, which is uniform in ``j = -(n - 1) ln(s) / alpha_s``; values between
+samples are linear in ``j`` (:func:`phase_index`, :func:`lerp_rows`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .validation import FloatArray
+
+
+def standardizer(values: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Centre and scale of each column: mean and standard deviation (1 where it is 0).
+
+    Parameters
+    ----------
+    values : ndarray, shape (n, d)
+
+    Returns
+    -------
+    center, scale : ndarray, shape (d,)
+    """
+    center = values.mean(axis=0)
+    scale = values.std(axis=0)
+    floor = 1e-12 * np.maximum(np.abs(center), np.finfo(float).tiny)
+    return center, np.where(scale > floor, scale, 1.0)
+
+
+def fit_linear(Z: FloatArray, Y: FloatArray) -> FloatArray:
+    """Least-squares coefficients of ``Y ~ [1, Z]`` (minimum norm if under-determined).
+
+    Parameters
+    ----------
+    Z : ndarray, shape (M, D_T)
+        Standardized task parameters of the demos.
+    Y : ndarray, shape (M, ...)
+        Values per demo (e.g. forcing targets on the sample grid).
+
+    Returns
+    -------
+    coef : ndarray, shape (1 + D_T, ...)
+        Intercept, then one slope per task dim.
+    """
+    X = np.hstack([np.ones((Z.shape[0], 1)), Z])
+    flat = Y.reshape(Y.shape[0], -1)
+    coef = np.linalg.lstsq(X, flat, rcond=None)[0]
+    return coef.reshape((X.shape[1],) + Y.shape[1:])
+
+
+def design(Z: FloatArray) -> FloatArray:
+    """Rows ``[1, z]`` of the linear prior, shape (n, 1 + D_T), for ``Z`` of shape (n, D_T)."""
+    return np.hstack([np.ones((Z.shape[0], 1)), Z])
+
+
+def partition_of_unity(Z_demos: FloatArray, Z: FloatArray) -> FloatArray:
+    r"""Weights ``w_o(T)`` that sum to one, are ``>= 0`` and equal ``delta_op`` at demo ``p``.
+
+    * One task dim: linear interpolation between neighbouring demo values (hat functions),
+      clamped at the ends (outside the demonstrated range the nearest demo has weight 1).
+    * Several task dims: inverse squared distance (Shepard) weights, exact at the demos.
+
+    Demos with identical task parameters share their weight equally.
+
+    Parameters
+    ----------
+    Z_demos : ndarray, shape (M, D_T)
+        Standardized task parameters of the demos.
+    Z : ndarray, shape (n, D_T)
+        Standardized query task parameters.
+
+    Returns
+    -------
+    w : ndarray, shape (n, M)
+    """
+    M, D_T = Z_demos.shape
+    uniq, group, count = np.unique(Z_demos, axis=0, return_inverse=True, return_counts=True)
+    group = np.asarray(group).reshape(-1)
+    U = uniq.shape[0]
+    if U == 1:
+        wu = np.ones((Z.shape[0], 1))
+    elif D_T == 1:
+        nodes = uniq[:, 0]
+        eye = np.eye(U)
+        wu = np.stack([np.interp(Z[:, 0], nodes, eye[i]) for i in range(U)], axis=1)
+    else:
+        d2 = np.sum((Z[:, None, :] - uniq[None, :, :]) ** 2, axis=-1)  # (n, U)
+        hit = d2 <= 1e-24
+        with np.errstate(divide="ignore"):
+            inv = np.where(hit.any(axis=1, keepdims=True), hit.astype(float), 1.0 / d2)
+        wu = inv / inv.sum(axis=1, keepdims=True)
+    return wu[:, group] / count[group]
+
+
+def phase_index(s: FloatArray, alpha_s: float, n_steps: int) -> tuple[np.ndarray, FloatArray]:
+    """Lower grid index and fraction of each phase value on the uniform-in-time sample grid.
+
+    Phases outside ``[s_{n-1}, 1]`` are clamped to the ends (the stored functions are held
+    constant before the start and after ``t = tau``).
+
+    Parameters
+    ----------
+    s : ndarray, shape (q,)
+    alpha_s : float
+    n_steps : int
+
+    Returns
+    -------
+    i0 : ndarray of int, shape (q,)
+    frac : ndarray, shape (q,)
+    """
+    with np.errstate(divide="ignore"):
+        j = -np.log(np.maximum(s, np.finfo(float).tiny)) * ((n_steps - 1) / alpha_s)
+    j = np.clip(j, 0.0, n_steps - 1.0)
+    i0 = np.minimum(j.astype(int), n_steps - 2)
+    return i0, j - i0
+
+
+def lerp_rows(table: FloatArray, i0: np.ndarray, frac: FloatArray) -> FloatArray:
+    """Rows of ``table`` (n_steps, ...) linearly interpolated at ``i0 + frac``."""
+    f = frac.reshape(frac.shape + (1,) * (table.ndim - 1))
+    return table[i0] * (1.0 - f) + table[i0 + 1] * f

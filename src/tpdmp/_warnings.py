@@ -1,0 +1,13 @@
+"""Warnings that tpdmp emits (exported as ``tpdmp.ReproductionWarning`` etc.)."""
+
+from __future__ import annotations
+
+
+class ReproductionWarning(UserWarning):
+    """A fitted model misses one of its own demonstrations at that demo's task parameters by
+    more than the model's ``reproduction_tol`` (a fraction of the DOF's range)."""
+
+
+class ConvergenceWarning(UserWarning):
+    """An iterative fit stopped at its iteration cap before its stopping rule was met, in a place
+    where that changes the result (like scikit-learn's ``ConvergenceWarning``)."""
