@@ -148,3 +148,71 @@ def test_render_png(scene, tmp_path):
     idat = raw[raw.index(b"IDAT") + 4: raw.index(b"IEND") - 8]
     rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(120, 1 + 160 * 3)
     np.testing.assert_array_equal(rows[:, 1:].reshape(120, 160, 3), img)
+
+
+# ------------------------------------------------------------------------------------------------
+# sweeping: demonstrations, grid, error, and the physics of every demo
+from tpdmp.datasets.sweeping import (  # noqa: E402
+    BOX_X,
+    BOX_Y,
+    COLLECTION,
+    START,
+    path_distance,
+    sweeping_demos,
+    sweeping_grid,
+)
+
+
+def test_sweeping_demos_match_the_paper_setup():
+    demos, task = sweeping_demos()
+    assert len(demos) == 4 and task.shape == (4, 2)
+    np.testing.assert_allclose(task.min(axis=0), [BOX_X[0], BOX_Y[0]])
+    np.testing.assert_allclose(task.max(axis=0), [BOX_X[1], BOX_Y[1]])
+    for d, T in zip(demos, task, strict=True):
+        assert d.shape == (501, 3)                              # 5 s at 10 ms
+        np.testing.assert_allclose(d[0], [*START, np.pi], atol=1e-9)
+        np.testing.assert_allclose(d[-1], [*COLLECTION, np.pi], atol=1e-9)
+        v = np.diff(d, axis=0) / 0.01
+        assert np.abs(v[0]).max() < 1e-3 and np.abs(v[-1]).max() < 1e-3   # rest at both ends
+        assert path_distance(d, T) < 1e-4                       # the teacher goes through the trash
+        assert np.abs(np.diff(d[:, 2])).max() < 0.05            # yaw continuous (no 2 pi wraps)
+
+
+def test_sweeping_grid_and_interpolation_split():
+    grid, interp = sweeping_grid()
+    assert grid.shape == (25, 2) and interp.sum() == 15
+    np.testing.assert_allclose(grid.min(axis=0), [-0.0358, -0.6045])
+    np.testing.assert_allclose(grid.max(axis=0), [0.0491, -0.3895])
+    # the outer rows (6.45 cm beyond the box in y) are the extrapolation points
+    np.testing.assert_array_equal(~interp, np.isin(grid[:, 1], [-0.6045, -0.3895]))
+
+
+def test_path_distance_point_to_segment():
+    path = np.array([[0.0, 0.0, 9.0], [1.0, 0.0, 9.0], [1.0, 1.0, 9.0]])
+    assert path_distance(path, [0.5, -0.3]) == pytest.approx(0.3)
+    assert path_distance(path, [1.4, 0.5]) == pytest.approx(0.4)
+    assert path_distance(path, [-3.0, 4.0]) == pytest.approx(5.0)   # beyond the first vertex
+
+
+@pytest.fixture(scope="module")
+def demo_sweeps():
+    from tpdmp.sim.sweeping import run_sweep
+
+    demos, task = sweeping_demos()
+    return [run_sweep(d, T) for d, T in zip(demos, task, strict=True)], run_sweep(demos[2], [0.0, -0.6045])
+
+
+def test_every_demo_sweeps_the_trash_into_the_dustpan(demo_sweeps):
+    from tpdmp.sim.sweeping import in_dustpan
+
+    outcomes, _ = demo_sweeps
+    for o in outcomes:
+        assert o.touched and o.success and in_dustpan(o.final_trash)
+        assert o.ik_pos_error < 1e-3 and o.limit_margin > 0.05 and o.tracking_error < 5e-3
+        assert o.distance < 0.04
+
+
+def test_a_sweep_that_misses_the_trash_fails(demo_sweeps):
+    _, miss = demo_sweeps          # the demo for y = -0.454 with the trash 15 cm further away
+    assert not miss.touched and not miss.success
+    np.testing.assert_allclose(miss.final_trash, [0.0, -0.6045], atol=1e-3)

@@ -2,4 +2,6 @@
 
 * :mod:`tpdmp.datasets.families`: synthetic validation families with ground truth, split into a
   tuning and a validation half.
+* :mod:`tpdmp.datasets.sweeping`: the sweeping demonstrations (trash position -> broom path and
+  yaw), the paper's 5 x 5 evaluation grid and its path-distance error (Sect. 6.2.1).
 """

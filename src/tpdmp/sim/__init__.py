@@ -21,6 +21,8 @@ The core of tpdmp never imports this package. API (shapes: time on the first axi
 * :mod:`tpdmp.sim.ik`: damped least squares on ``mj_jacSite``, joint limits, null-space posture,
   residuals and joint-limit margins reported (:class:`IKPath`).
 * :mod:`tpdmp.sim.render`: offscreen frames (``MUJOCO_GL=egl`` by default) and PNG files.
+* :mod:`tpdmp.sim.sweeping`: the sweeping scene (broom, trash puck, dustpan) and
+  ``run_sweep(path, trash)`` -> ``SweepOutcome`` (physical success, IK residual, limit margin).
 """
 
 from .ik import IKPath, UnreachablePoseError, ik_path, limit_margin, planar_rotations, solve_ik

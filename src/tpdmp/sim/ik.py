@@ -3,7 +3,7 @@ r"""Damped-least-squares inverse kinematics of a site on the iiwa (``mj_jacSite`
 One iteration, with the 6-D error ``e = [p* - p ; w omega]`` (``omega`` the rotation vector of
 ``R* R^T``) and the weighted site Jacobian ``J = [J_p ; w J_r]`` (6 x 7)::
 
-    dq = J^T (J J^T + lambda^2 I)^{-1} e  +  (I - J^+ J) k_null (q_posture - q)
+    dq = J^T A^{-1} e  +  (I - J^T A^{-1} J) k_null (q_posture - q),   A = J J^T + lambda^2 I
     q <- clip(q + dq, q_lower + margin, q_upper - margin)
 
 A joint that would cross its limit is held at it and the step is re-solved with the other joints.
@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..validation import FloatArray, as_finite_array, check_int, check_positive
 from ._mujoco import import_mujoco
@@ -101,7 +100,7 @@ class _Solver:
         if rot is None:
             return dp, float(np.linalg.norm(dp)), 0.0
         cur = d.site_xmat[self.site].reshape(3, 3)
-        omega = Rotation.from_matrix(rot @ cur.T).as_rotvec()
+        omega = cur @ _rotvec(cur.T @ rot)
         return np.concatenate([dp, self.rot_weight * omega]), float(np.linalg.norm(dp)), \
             float(np.linalg.norm(omega))
 
@@ -127,9 +126,10 @@ class _Solver:
 
     def _dls(self, J: FloatArray, e: FloatArray, to_posture: FloatArray) -> FloatArray:
         A = J @ J.T + self.damping**2 * np.eye(J.shape[0])
-        dq = J.T @ np.linalg.solve(A, e)
-        null = np.eye(J.shape[1]) - np.linalg.pinv(J) @ J
-        dq += null @ (self.null_gain * to_posture)
+        X = np.linalg.solve(A, np.column_stack([e, J]))
+        # (damped) null-space projector I - J^T (J J^T + lambda^2 I)^{-1} J
+        null = np.eye(J.shape[1]) - J.T @ X[:, 1:]
+        dq = J.T @ X[:, 0] + null @ (self.null_gain * to_posture)
         big = np.max(np.abs(dq))
         return dq * (self.max_step / big) if big > self.max_step else dq
 
@@ -144,6 +144,16 @@ class _Solver:
                 return q, ep, er
             q = self.step(q, e, posture)
         return best
+
+
+def _rotvec(R: FloatArray) -> FloatArray:
+    """Rotation vector (axis times angle) of a rotation matrix, shape (3,)."""
+    mujoco = import_mujoco()
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R).ravel())
+    vel = np.empty(3)
+    mujoco.mju_quat2Vel(vel, quat, 1.0)
+    return vel
 
 
 def _solver(scene: Scene, site: str, damping: float, rot_weight: float, null_gain: float,

@@ -60,7 +60,8 @@ def render(
         renderer = mujoco.Renderer(scene.model, height=h, width=w)
     except Exception as exc:  # noqa: BLE001 - any GL failure means: cannot render here
         raise RenderingUnavailable(
-            f"offscreen rendering unavailable (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {exc}"
+            f"offscreen rendering unavailable (MUJOCO_GL={os.environ.get('MUJOCO_GL')}; it must be "
+            f"set before mujoco is first imported, e.g. import tpdmp.sim first): {exc}"
         ) from None
     try:
         cam = mujoco.MjvCamera()
