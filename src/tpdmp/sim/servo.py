@@ -14,7 +14,7 @@ the requested bodies and sites over time.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -170,6 +170,7 @@ def execute(
     scene: Scene, q_traj: Any, dt_traj: float, *, bodies: Sequence[str] = (),
     sites: Sequence[str] = (), free_bodies: Mapping[str, Any] | None = None,
     settle: float = 0.5, record_every: int = 10, feedforward: bool = True,
+    monitor: Callable[[Any], bool] | None = None,
 ) -> Execution:
     """Run a joint trajectory on the servoed arm and record what happens.
 
@@ -193,6 +194,10 @@ def execute(
         Record every this many physics steps.
     feedforward : bool
         Add the inverse-dynamics torque (False: pure PD, for comparison).
+    monitor : callable, optional
+        ``monitor(data) -> bool`` called with the ``MjData`` after every physics step (e.g. to
+        watch contacts at the physics rate); the run stops early when it returns True (the
+        records then end at that step).
 
     Returns
     -------
@@ -223,6 +228,8 @@ def execute(
             rec.record(data, q[i])
         data.ctrl[scene.actuator_ids] = ctrl[i]
         mujoco.mj_step(m, data)
+        if monitor is not None and monitor(data):
+            break
     return rec.result(scene.force_limit)
 
 
@@ -260,5 +267,8 @@ class _Recorder:
         self.k += 1
 
     def result(self, force_limit: FloatArray) -> Execution:
-        return Execution(self.t, self.q, self.q_des, self.tau, self.bpos, self.bquat, self.spos,
-                         self.contacts, force_limit)
+        k = self.k  # fewer than preallocated if a monitor stopped the run
+        return Execution(self.t[:k], self.q[:k], self.q_des[:k], self.tau[:k],
+                         {b: v[:k] for b, v in self.bpos.items()},
+                         {b: v[:k] for b, v in self.bquat.items()},
+                         {s: v[:k] for s, v in self.spos.items()}, self.contacts, force_limit)
