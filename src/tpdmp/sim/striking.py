@@ -177,7 +177,8 @@ def contact_pose(scene: Scene, psi: float) -> tuple[FloatArray, FloatArray]:
     Returns
     -------
     q_c : ndarray, shape (7,)
-        Posture with the stick end at :func:`contact_point` (DLS IK from :data:`STRIKE_HOME`).
+        Posture with the stick end at :func:`contact_point` (DLS IK from :data:`STRIKE_HOME`
+        with the null-space posture, then refined to 1e-8 m without it).
     u : ndarray, shape (7,)
         ``J_p(q_c)^+ n``: joint velocity (rad/s per m/s) giving the stick end unit speed along n.
 
@@ -188,8 +189,11 @@ def contact_pose(scene: Scene, psi: float) -> tuple[FloatArray, FloatArray]:
     """
     mujoco = import_mujoco()
     psi = float(as_finite_array(psi, "psi", ndim=0))
-    q_c, _, _ = solve_ik(scene, "tip", contact_point(), tip_rotation(psi), pos_tol=1e-7,
-                         rot_tol=1e-6, max_iter=2000)
+    target = (contact_point(), tip_rotation(psi))
+    q_posture, _, _ = solve_ik(scene, "tip", *target, max_iter=2000)
+    # refined without the posture term (whose damped projector biases the pose by ~0.01 mm)
+    q_c, _, _ = solve_ik(scene, "tip", *target, q0=q_posture, null_gain=0.0, pos_tol=1e-8,
+                         rot_tol=1e-7, max_iter=100)
     d = scene.new_data(q_c)
     jp = np.zeros((3, scene.model.nv))
     mujoco.mj_jacSite(scene.model, d, jp, None, scene.site_id("tip"))
