@@ -1,0 +1,58 @@
+"""
+Quickstart
+==========
+
+Learn a skill from two demonstrations of reaching over an obstacle (paper Sect. 6.1), generate
+motions for new obstacle heights, inside and outside the demonstrated range, and look at the
+uncertainty that the GMR covariance gives.
+"""
+
+# %%
+# Two demonstrations whose task parameter is the peak height.
+import numpy as np
+
+from tpdmp import TPDMP, plot
+from tpdmp.experiments import obstacle_demos
+
+heights = np.array([[0.0903], [0.1598]])  # (n_demos, n_task_dims)
+demos = obstacle_demos("bump", heights.ravel())  # two (200, 2) arrays: x and y over 1 s
+fig = plot.plot_demonstrations(demos, heights, dof_names=["x (m)", "y (m)"])
+
+# %%
+# Fit GMR1S with the library defaults (K = 6 components per demo, W = 15 IDGMM components,
+# deterministic annealing over beta = 0.1 ... 1.0) and check how well it reproduces its own
+# demonstrations before trusting it elsewhere.
+model = TPDMP().fit(demos, heights)
+print("reproduction error per demo and DOF (m):\n", model.reproduction_errors())
+fig = plot.plot_reproductions(model, dof_names=["x (m)", "y (m)"])
+
+# %%
+# Generate for new heights: 0.12 is interpolation, 0.22 and 0.26 are extrapolation. The bands
+# are +-2 standard deviations of the position, from the GMR variance of the forcing term carried
+# exactly through the linear DMP rollout (``'independent'`` steps; ``'full'`` is the upper
+# bound, see the method page §9).
+new = [0.12, 0.22, 0.26]
+for T in new:
+    t, x = model.generate([T])
+    print(f"T = {T:.2f}: peak height {x[:, 1].max():.4f} m")
+fig = plot.plot_generated(model, new, uncertainty="independent", dof_names=["x (m)", "y (m)"])
+
+# %%
+# The learned regression surface of the height DOF, F(s, T): the dashed lines are the
+# demonstrations; above them the model extrapolates.
+fig = plot.plot_regression_surfaces({"GMR1S": model}, np.linspace(0.0903, 0.2641, 40), dof=1,
+                                    task_values=heights.ravel())
+
+# %%
+# Models are saved to a versioned, pickle-free ``.npz`` file.
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from tpdmp import load  # noqa: E402
+
+with tempfile.TemporaryDirectory() as tmp:
+    path = Path(tmp) / "obstacle.npz"
+    model.save(path)
+    same = load(path)
+    print("loaded model generates the same motion:",
+          np.allclose(same.generate([0.2])[1], model.generate([0.2])[1]))
