@@ -6,7 +6,7 @@ Canonical system (shared by all DOFs) and transformation system (one per DOF)::
     tau * dv/dt = k (g - x) - d v - k (g - x0) s + s k F(s)
     tau * dx/dt = v
 
-so ``v = tau * xdot``. The forcing target of a demonstration (paper Sect. 2.1, algorithm.md §1.2)::
+so ``v = tau * xdot``. The forcing target of a demonstration (paper Sect. 2.1, docs/method.rst §1.2)::
 
     F_tar(s_t) = (tau^2 xdd_t + d tau xd_t - k (g - x_t) + k (g - x0) s_t) / (k s_t)
 
@@ -16,7 +16,7 @@ hold; zero-order hold as an option): the system is linear in (x, v) and driven b
 ``z_{j+1} = E z_j + u_j`` with ``E = expm(A h)`` and input columns from one augmented matrix
 exponential (Van Loan). A rollout is then a 2nd-order IIR filter (``scipy.signal.lfilter``), stable at
 any ``dt``, needing no sub-steps and vectorized over DOFs. :func:`integrate_reference` is a plain
-semi-implicit Euler integrator kept for tests (algorithm.md §1.4).
+semi-implicit Euler integrator kept for tests (docs/method.rst §1.4).
 
 All functions are pure functions of arrays; time is the first axis of every trajectory.
 """
@@ -33,9 +33,9 @@ from scipy.signal import lfilter
 
 from .validation import FloatArray, as_finite_array, check_positive
 
-#: alpha_s = ln(100): s(tau) = 0.01 (algorithm.md §1.3).
+#: alpha_s = ln(100): s(tau) = 0.01 (docs/method.rst §1.3).
 ALPHA_S_DEFAULT = float(np.log(100.0))
-#: spring constant k (algorithm.md §1.3); the damping default is critical, d = 2 sqrt(k).
+#: spring constant k (docs/method.rst §1.3); the damping default is critical, d = 2 sqrt(k).
 K_DEFAULT = 156.25
 
 
@@ -118,7 +118,7 @@ def resample_demos(
 
 
 def derivatives(positions: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-    """First and second time derivatives by second-order finite differences (algorithm.md §1.2).
+    """First and second time derivatives by second-order finite differences (docs/method.rst §1.2).
 
     Parameters
     ----------
@@ -144,7 +144,7 @@ def forcing_targets(
     velocities: FloatArray | None = None,
     accelerations: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    r"""Forcing-term targets ``F_tar`` of demonstrations (paper Sect. 2.1, algorithm.md §1.2).
+    r"""Forcing-term targets ``F_tar`` of demonstrations (paper Sect. 2.1, docs/method.rst §1.2).
 
     ``F_tar = (tau^2 xdd + d tau xd) / (k s) - (g - x) / s + (g - x0)`` with ``g`` the last and
     ``x0`` the first sample. Derivatives are finite differences unless given.
@@ -440,7 +440,7 @@ def integrate_reference(
     alpha_s: float = ALPHA_S_DEFAULT,
     n_sub: int = 10,
 ) -> FloatArray:
-    """Plain semi-implicit Euler integration with sub-steps (algorithm.md §1.4), for tests.
+    """Plain semi-implicit Euler integration with sub-steps (docs/method.rst §1.4), for tests.
 
     Parameters
     ----------
@@ -480,13 +480,13 @@ def integrate_reference(
 
 
 # ----------------------------------------------------------------------------------------------
-# RBF forcing terms (used by the two-step baselines, algorithm.md §6.1)
+# RBF forcing terms (used by the two-step baselines, docs/method.rst §6.1)
 # ----------------------------------------------------------------------------------------------
 
 
 def rbf_centers_widths(n_basis: int, alpha_s: float = ALPHA_S_DEFAULT) -> tuple[FloatArray, FloatArray]:
     """Centres equally spaced in time, ``c_i = exp(-alpha_s (i-1)/(n_basis-1))``, and widths
-    ``h_i = 4 ln 2 / (c_i - c_{i+1})^2`` (neighbours cross at 0.5), algorithm.md §6.1.
+    ``h_i = 4 ln 2 / (c_i - c_{i+1})^2`` (neighbours cross at 0.5), docs/method.rst §6.1.
 
     Returns
     -------

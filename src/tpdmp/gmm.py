@@ -5,7 +5,7 @@ Paper Sect. 2.2 (GMM over (s, F) and GMR) and Sect. 6 (time-segment initializati
 * Densities use Cholesky factors and triangular solves; no covariance is ever inverted.
 * EM (full covariances) floors the eigenvalues of every covariance at ``eps`` after every M-step
   and after initialization (paper Sect. 2.2, ref. [5]): ``Sigma <- V diag(max(lambda, eps)) V^T``.
-* GMR (paper Sect. 2.2; the paper's ``mu_k^C`` is read ``mu_k^O``, algorithm.md §2.2)::
+* GMR (paper Sect. 2.2; the paper's ``mu_k^C`` is read ``mu_k^O``, docs/method.rst §2.2)::
 
       E[x_O | x_I] = sum_k h_k(x_I) [mu_k^O + Sigma_k^{OI} (Sigma_k^{II})^{-1} (x_I - mu_k^I)]
       log h_k = log pi_k + log N(x_I; mu_k^I, Sigma_k^{II}) - LSE_l(...)
@@ -222,7 +222,7 @@ def _kmeans_labels(x: FloatArray, K: int, rng: np.random.Generator, n_init: int)
 def init_kmeans(
     X: FloatArray, n_components: int, eps: float, random_state: int = 0, n_init: int = 5
 ) -> tuple[FloatArray, ...]:
-    """k-means initialization (algorithm.md §11, option): hard clusters -> moments.
+    """k-means initialization (docs/method.rst §11; not in the paper): hard clusters -> moments.
 
     Parameters and returns as :func:`init_time_segments`. Deterministic for a given seed.
     """
@@ -291,7 +291,7 @@ def fit_em(
     """EM for full-covariance GMMs, vectorized over leading batch dimensions (paper Sect. 2.2).
 
     Stops when every batch member's mean log-likelihood gain is below ``tol`` (after
-    ``min_iter`` and at most ``max_iter`` iterations, algorithm.md §2.1). A member that has
+    ``min_iter`` and at most ``max_iter`` iterations, docs/method.rst §2.1). A member that has
     converged is frozen while the others iterate, so a batched fit equals separate fits.
 
     Parameters
