@@ -2,7 +2,7 @@
 
 :func:`daem_iteration` performs exactly the computation of
 :meth:`tpdmp.mixture._DAEMKernel.iterate` (E-step of Sects. 3.1/4.2 in log space, M-step with the
-corrected A blocks of algorithm.md §4.4, eigenvalue floor, exact ``phi`` normalization) as
+corrected A blocks of docs/method.rst §4.4, eigenvalue floor, exact ``phi`` normalization) as
 loops over components and points, without NumPy's per-call overhead. It is imported only when
 numba is installed; :mod:`tpdmp.mixture` falls back to the NumPy kernel otherwise, and the
 tests compare the two to rounding.

@@ -1,6 +1,6 @@
 r"""Mixture of per-demonstration GMMs over (s, T, [g], F), fitted by DAEM with incomplete data.
 
-Paper Sects. 3.1, 4 and the Appendix; corrected equations in ``shared/design/algorithm.md`` §3-§5.
+Paper Sects. 3.1, 4 and the Appendix; corrected equations in the method page ``docs/method.rst`` §3-§5.
 One mixture per DOF; all DOFs are fitted in one batched EM (leading axis ``B = n_dofs``).
 
 Model (Sect. 3.1)::
@@ -22,7 +22,7 @@ DAEM E-step at temperature beta (Sect. 3.1, 4.2; log space)::
     l^c_{w,o,m} = log phi_o + log pi_{o,m} + log N(mu^obs_w; mu^O_{o,m}, Sigma^obs_w + Sigma^OO_{o,m})
     log d_{w,o,m} = beta l^c_{w,o,m} - LSE_{r,l}(beta l^c_{w,r,l}) + log(pi_w N)
 
-M-step (Sect. 4.2 and Appendix, *corrected* A blocks of algorithm.md §4.4 — the printed A21/A22
+M-step (Sect. 4.2 and Appendix, *corrected* A blocks of docs/method.rst §4.4 — the printed A21/A22
 are garbled: A21 uses the whole block A where the calligraphic A is meant, and A22 has a wrong
 transpose and a missing term)::
 
@@ -195,7 +195,7 @@ def build_idgmm(
         Task parameters; each dim gets the sample mean and the ``ddof=1`` variance.
     n_dofs : int
     goals : ndarray, shape (M, B), optional
-        Variant B of algorithm.md §4.5: the goal is an extra *observed* dim with its own stats.
+        Variant B of docs/method.rst §4.5: the goal is an extra *observed* dim with its own stats.
 
     Returns
     -------
@@ -311,7 +311,7 @@ def e_step(
 def incomplete_scatter(
     d: FloatArray, idg: IDGMM, means: FloatArray, covs: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Sum over w of the corrected A blocks (algorithm.md §4.4) and of ``d``.
+    """Sum over w of the corrected A blocks (docs/method.rst §4.4) and of ``d``.
 
     Parameters
     ----------
@@ -405,7 +405,7 @@ def m_step(
 
 
 def change(old: Mixture, new: Mixture) -> float:
-    """Stopping statistic of algorithm.md §3.3: max(|dphi|, max ||dSigma||_F / ||Sigma||_F)."""
+    """Stopping statistic of docs/method.rst §3.3: ``max(|dphi|, max ||dSigma||_F / ||Sigma||_F)``."""
     dphi = np.max(np.abs(np.exp(new.log_phi) - np.exp(old.log_phi)))
     num = np.linalg.norm(new.covariances - old.covariances, axis=(-2, -1))
     den = np.linalg.norm(old.covariances, axis=(-2, -1))
@@ -639,7 +639,7 @@ def _task_blocks(mix: Mixture) -> tuple[np.ndarray, np.ndarray, FloatArray, Floa
 
 
 def project_to_demos(mix: Mixture, initial: Mixture) -> Mixture:
-    """Optional post-DAEM projection (algorithm.md §11, change 2; *not in the paper*).
+    """Optional post-DAEM projection (docs/method.rst §11; *not in the paper*).
 
     Keeps ``Sigma^TT`` and the regression ``B = Sigma^{RT} (Sigma^TT)^-1`` of every component and
     resets the conditional covariance of the other dims ``R`` to the per-demo one:

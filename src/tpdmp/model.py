@@ -1,6 +1,6 @@
 r"""``TPDMP``: the paper's GMR1S estimator (Pervez & Lee 2018), a thin class over the pure functions.
 
-Pipeline (paper Sects. 2-4, algorithm.md §1-§5):
+Pipeline (paper Sects. 2-4, docs/method.rst §1-§5):
 
 1. DMP forcing targets ``F_tar(s)`` of every demo and DOF (Sect. 2.1, :mod:`tpdmp.dmp`).
 2. Per-demo GMMs over ``(s, F)`` with time-segment initialization and an eigenvalue floor
@@ -9,7 +9,7 @@ Pipeline (paper Sects. 2-4, algorithm.md §1-§5):
    over ``betas`` with the incomplete-data GMM (Sects. 3.1, 4; :mod:`tpdmp.mixture`).
 4. Reproduction by GMR ``F = E[F | s, T]`` (Sect. 3.1); for fixed task parameters through the
    precomputed conditional GMM ``p(s, F | T)`` (Sect. 4.3); goals (and other meta-parameters)
-   learned as task variables are predicted as ``E[g | T]`` (Sect. 6.2.2, algorithm.md §5.3).
+   learned as task variables are predicted as ``E[g | T]`` (Sect. 6.2.2, docs/method.rst §5.3).
 
 Options that are *not in the paper* are off unless stated and documented on the constructor.
 """
@@ -78,7 +78,7 @@ PAPER_MODEL: dict[str, Any] = {
 }
 
 #: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
-#: ``shared/design/algorithm.md`` (§1.3: alpha_s = ln 100, k = 156.25; §3.3: tol = 1e-4): the
+#: the method page ``docs/method.rst`` (§1.3: alpha_s = ln 100, k = 156.25; §3.3: tol = 1e-4): the
 #: paper's model (:data:`PAPER_MODEL`), K = 6, W = 15, EM to convergence at every temperature,
 #: time-segment initialization, no projection.
 PAPER_PROCEDURE: dict[str, Any] = {
@@ -142,31 +142,31 @@ class TPDMP(BaseTaskDMP):
         standardized coordinates when ``standardize`` (then relative to the data's spread).
     eps_task : float, optional
         Initial variance of the task dims in the embedded covariances (paper: equal to ``eps``,
-        algorithm.md §8.33).
+        docs/method.rst §8, the two roles of eps).
     incomplete_data : bool
         Use the IDGMM (Sect. 4). ``False`` is the "no incomplete data" ablation (Sect. 3.1).
     idgmm_weight : float
         The IDGMM stands for ``idgmm_weight * N`` virtual points (paper: 1).
     tol, min_iter, max_iter : float, int, int
         EM at each temperature stops when the change in ``phi`` and relative change in ``Sigma``
-        is below ``tol`` (algorithm.md §3.3; default 1e-3, the spec's 1e-4 is in
+        is below ``tol`` (docs/method.rst §3.3; default 1e-3; 1e-4 in
         :data:`PAPER_PROCEDURE`). At mid temperatures the cap ``max_iter`` is usually reached.
     iters_per_beta : int, optional
-        If given, run exactly this many EM iterations per temperature instead (algorithm.md
-        §11 change 1, not in the paper).
+        If given, run exactly this many EM iterations per temperature instead (docs/method.rst
+        §11, not in the paper).
     init : {'time', 'kmeans'}
         Initialization of the per-demo GMMs and the IDGMM's ``s``-GMM: equal time segments
-        (paper Sect. 6) or k-means (algorithm.md §11 change 3, not in the paper).
+        (paper Sect. 6) or k-means (docs/method.rst §11, not in the paper).
     projection : bool
         After DAEM, reset each component's ``(s, F) | T`` covariance to the per-demo one while
-        keeping its task slope (algorithm.md §11 change 2, not in the paper).
+        keeping its task slope (docs/method.rst §11, not in the paper).
     task_gating : float
         After DAEM (and the projection), scale every component's task covariance by this factor
         while keeping its conditional ``p(s, [g], F | T)`` (:func:`tpdmp.mixture.sharpen_task`;
         *not in the paper*, default 1 = off; docs/sensitivity.md §3b).
     goal_in_idgmm : bool
         With goals as task variables: treat the goal as an observed IDGMM dim (variant B of
-        algorithm.md §4.5) instead of a missing one (variant A, the literal reading).
+        docs/method.rst §4.5) instead of a missing one (variant A, the literal reading).
     prior : {'linear', 'none'}
         Linear-in-T prior at matched phase with the mixture on the residual (default, not in the
         paper) or the mixture alone (the paper).
@@ -184,7 +184,7 @@ class TPDMP(BaseTaskDMP):
     alpha_s, k, d : float
         DMP constants. The paper does not state them; the defaults ``alpha_s = 3`` and
         ``k = 100`` (``d = 2 sqrt(k)``) come from the sensitivity sweep (docs/sensitivity.md);
-        algorithm.md §1.3 suggests ``ln 100`` and ``156.25``.
+        docs/method.rst §1.3 suggests ``ln 100`` and ``156.25``.
     gating : bool
         Gradual activation ``(1 - s**10)`` of the forcing term (paper Sect. 6.2.2).
     random_state : int
@@ -491,7 +491,7 @@ class TPDMP(BaseTaskDMP):
         self._t_idx = list(range(1, 1 + D_T))
         self._g_idx = [1 + D_T] if self.learns_goal_ else []
         w, mu, S = mix.flat()
-        # direct GMR (s, T) -> F, goal marginalized (Sect. 3.1, algorithm.md §5.1)
+        # direct GMR (s, T) -> F, goal marginalized (Sect. 3.1, docs/method.rst §5.1)
         terms = conditional_terms(w, mu, S, [0] + self._t_idx, [self._f_idx])
         self._direct = terms
         # One matrix G maps the centered, augmented input (x - x_ref, 1) of a query to, for every
