@@ -1,4 +1,4 @@
-"""Baselines of Pervez & Lee (2018), Sect. 6 (algorithm.md §6), with the DMP estimators' API.
+"""Baselines of Pervez & Lee (2018), Sect. 6 (docs/method.rst §6), with the DMP estimators' API.
 
 * :class:`LWR2S`: two-step DMP, locally weighted (constant) regression ``T -> theta`` (§6.2).
 * :class:`GPR2S`: two-step DMP, Gaussian processes ``T -> theta`` (§6.3).

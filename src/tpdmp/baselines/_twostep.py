@@ -1,7 +1,7 @@
-r"""Common machinery of the two-step ("2S") DMP baselines (algorithm.md §6.1).
+r"""Common machinery of the two-step ("2S") DMP baselines (docs/method.rst §6.1).
 
 Step 1 fits, for every demonstration ``o`` and DOF ``j``, the weights ``omega_{o,j}`` of a
-normalized-RBF forcing term (paper Sect. 6.1; algorithm.md §1.1, §6.1)::
+normalized-RBF forcing term (paper Sect. 6.1; docs/method.rst §1.1, §6.1)::
 
     F_j(s) = Phi(s)^T omega_j,   Phi_i(s) = psi_i(s) / sum_l psi_l(s),
     psi_i(s) = exp(-h_i (s - c_i)^2)
@@ -17,7 +17,7 @@ step along with the DMP parameters").
 Step 2 learns a regressor ``T -> theta`` (subclasses: LWR, GP, linear). Reproduction runs the DMP
 of :class:`tpdmp.base.BaseTaskDMP` with ``F(s, T) = Phi(s)^T omega(T)`` and, with
 ``predict_goal``, the goal ``g(T)``. When ``T`` changes during execution, ``theta`` is
-recomputed immediately (algorithm.md §6.2, §7.2); the DMP state stays continuous.
+recomputed immediately (docs/method.rst §6.2, §7.2); the DMP state stays continuous.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def fit_demo_weights(
     s: FloatArray, forcing: FloatArray, centers: FloatArray, widths: FloatArray,
     method: str = "ls", ridge: float = 1e-8,
 ) -> FloatArray:
-    """Step 1: RBF weights of every demonstration and DOF (algorithm.md §6.1).
+    """Step 1: RBF weights of every demonstration and DOF (docs/method.rst §6.1).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 r"""GPR1S: one-step DMP whose forcing term is a GP over ``(s, T)`` (Stulp et al. 2013).
 
-Pervez & Lee (2018) Sect. 6 (the GPR1S baseline), specified in algorithm.md §6.4.
+Pervez & Lee (2018) Sect. 6 (the GPR1S baseline), specified in docs/method.rst §6.4.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def even_subsample(n: int, m: int) -> np.ndarray:
 
 
 class GPR1S(BaseTaskDMP):
-    r"""One-step DMP with a zero-mean GP forcing term ``F_j(s, T)`` per DOF (algorithm.md §6.4).
+    r"""One-step DMP with a zero-mean GP forcing term ``F_j(s, T)`` per DOF (docs/method.rst §6.4).
 
     Training data of DOF ``j``: all ``N = M n`` complete points ``x_i = (s_t, T_o)`` with targets
     ``F_tar,o,j(s_t)``. Kernel (isotropic over the *raw* concatenated input, one length scale
@@ -194,7 +194,7 @@ class GPR1S(BaseTaskDMP):
         """Generate a trajectory; see :meth:`tpdmp.base.BaseTaskDMP.generate`.
 
         With ``predict_goal`` and no given ``goal`` the goal GP is evaluated on every sample
-        interval at ``(s_j, T_j)`` (time-varying goal, algorithm.md §6.4).
+        interval at ``(s_j, T_j)`` (time-varying goal, docs/method.rst §6.4).
 
         Returns
         -------

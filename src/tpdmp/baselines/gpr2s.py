@@ -2,7 +2,7 @@ r"""GPR2S: two-step DMP with Gaussian-process regression ``T -> theta`` (Forte e
 
 Pervez & Lee (2018) Sect. 6.1 ("as in [27], GPR is used with the covariance function of the
 Matern form, with isotropic distance measure and hyperparameters optimization"), specified in
-algorithm.md §6.3. This module also holds the small GP kernels shared with :mod:`.gpr1s`:
+docs/method.rst §6.3. This module also holds the small GP kernels shared with :mod:`.gpr1s`:
 hyper-parameters come from scikit-learn's type-II maximum likelihood; prediction is our own
 ``k(x*, X) @ alpha`` with the fitted kernel (fast, and usable in the online ``step``).
 
@@ -103,7 +103,7 @@ def fit_gp_hyperparameters(
 
     Kernel ``ConstantKernel * Matern(nu, isotropic) + WhiteKernel``; for a 2-D ``Y`` the log
     marginal likelihoods of the outputs are summed, i.e. the hyper-parameters are shared across
-    the outputs (algorithm.md §6.3). Bounds: length scale as given; ``sigma_f^2`` within
+    the outputs (docs/method.rst §6.3). Bounds: length scale as given; ``sigma_f^2`` within
     ``[1e-5, 1e5]`` times the second moment of ``Y`` about the prior mean 0;
     ``sigma_n >= 1e-6 std(Y)`` (and ``sigma_n^2 <= 10`` times that second moment).
     L-BFGS-B from the initial point and ``n_restarts`` random restarts.
@@ -186,9 +186,9 @@ class GPPosterior:
 
 
 class GPR2S(TwoStepDMP):
-    r"""Two-step DMP: RBF weights per demo, then zero-mean GPs ``T -> theta`` (algorithm.md §6.3).
+    r"""Two-step DMP: RBF weights per demo, then zero-mean GPs ``T -> theta`` (docs/method.rst §6.3).
 
-    Step 1 (algorithm.md §6.1): per-demo weights ``theta_o``. Step 2: for each DOF ``j`` one GP
+    Step 1 (docs/method.rst §6.1): per-demo weights ``theta_o``. Step 2: for each DOF ``j`` one GP
     with the ``n_basis`` weights ``omega_j`` as outputs (and, with ``predict_goal``, one more GP
     for the goals), kernel::
 

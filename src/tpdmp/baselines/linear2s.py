@@ -2,7 +2,7 @@ r"""Linear2S: two-step DMP whose parameters are affine in the task parameters.
 
 **Beyond the paper.** This baseline is not in Pervez & Lee (2018); it is the simplest
 two-step model and a useful reference: with two demos and one task dimension it is the line
-through both demos, i.e. what local *linear* LWR would reduce to (algorithm.md §6.2).
+through both demos, i.e. what local *linear* LWR would reduce to (docs/method.rst §6.2).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from ._twostep import TwoStepDMP
 class Linear2S(TwoStepDMP):
     r"""Two-step DMP with ``theta(T) = b + B T`` fitted by least squares (beyond the paper).
 
-    Step 1 (algorithm.md §6.1): per-demo RBF weights (and goals) ``theta_o``. Step 2::
+    Step 1 (docs/method.rst §6.1): per-demo RBF weights (and goals) ``theta_o``. Step 2::
 
         [b, B] = argmin sum_o || theta_o - b - B T_o ||^2
 

@@ -1,7 +1,7 @@
 r"""LWR2S: two-step DMP with locally weighted (constant) regression over the task space.
 
 Ude et al. (2010), in the variant of Pervez & Lee (2018) Sect. 6.1 ("Gaussian kernel with 5
-equally spaced kernels placed along the task space"), as specified in algorithm.md §6.2.
+equally spaced kernels placed along the task space"), as specified in docs/method.rst §6.2.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from ._twostep import TwoStepDMP
 def task_kernel_grid(
     task_params: FloatArray, n_kernels: int
 ) -> tuple[FloatArray, FloatArray]:
-    """Kernel centres and widths on the task space (algorithm.md §6.2).
+    """Kernel centres and widths on the task space (docs/method.rst §6.2).
 
     ``n_kernels`` centres per task dimension, equally spaced on ``[min_o T^d_o, max_o T^d_o]``
     with spacing ``Delta_d`` and width ``h_d = 4 ln 2 / Delta_d^2`` (neighbours cross at 0.5);
@@ -61,8 +61,8 @@ def log_task_kernels(T: FloatArray, centers: FloatArray, widths: FloatArray) -> 
 class LWR2S(TwoStepDMP):
     r"""Two-step DMP: RBF weights per demo, then LWR with local constant models ``T -> theta``.
 
-    Step 1 (algorithm.md §6.1): per-demo weights ``theta_o`` (see
-    :class:`~tpdmp.baselines._twostep.TwoStepDMP`). Step 2 (algorithm.md §6.2), with Gaussian task
+    Step 1 (docs/method.rst §6.1): per-demo weights ``theta_o`` (see
+    :class:`~tpdmp.baselines._twostep.TwoStepDMP`). Step 2 (docs/method.rst §6.2), with Gaussian task
     kernels ``psi_e(T) = prod_d exp(-h_d (T^d - c_e^d)^2)`` on a grid of ``n_task_kernels``
     equally spaced centres per task dimension over the demonstrated range::
 
@@ -70,7 +70,7 @@ class LWR2S(TwoStepDMP):
         theta(T) = sum_e psi_e(T) beta_e / sum_e psi_e(T)
 
     Both normalizations are done in log space (log-sum-exp), so far kernels cannot underflow
-    to 0/0. Local *constant* models are our reading (algorithm.md §6.2): local linear models with
+    to 0/0. Local *constant* models are our reading (docs/method.rst §6.2): local linear models with
     two demos would make LWR a global line and contradict the paper's report that LWR2S
     extrapolations resemble the demonstrations. Consequently ``theta(T)`` saturates at the
     nearest edge kernel outside the demonstrated range.

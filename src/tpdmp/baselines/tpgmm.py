@@ -2,7 +2,7 @@ r"""TP-GMM: task-parameterized GMM with time-driven GMR (Calinon 2016; PbDlib). 
 
 Baseline of Pervez & Lee (2018) Sect. 6 ("three frames of reference ... one at the starting
 point, one above the starting point with height equal to the desired height and one at the
-ending point"; 4 components), specified in algorithm.md §6.5.
+ending point"; 4 components), specified in docs/method.rst §6.5.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ FramesFn = Callable[[FloatArray, FloatArray, FloatArray], tuple[Any, Any]]
 def obstacle_frames(
     task_params: FloatArray, start: FloatArray, goal: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """The three frames of the obstacle task (paper Sect. 6.1; algorithm.md §6.5 and §8.22).
+    """The three frames of the obstacle task (paper Sect. 6.1; docs/method.rst §6.5).
 
     Start ``(0, x0, y0)``, above the start at the desired height ``(0, x0, y0 + T)``, and end
     ``(0, xg, yg)``; all ``A_j = I``. The first entry of ``xi`` is time.
@@ -147,7 +147,7 @@ class TPGMMState(NamedTuple):
 
 
 class TPGMM:
-    r"""Task-parameterized GMM with time-driven GMR (algorithm.md §6.5; Calinon 2016).
+    r"""Task-parameterized GMM with time-driven GMR (docs/method.rst §6.5; Calinon 2016).
 
     Data ``xi_t = (t, x_t)`` of every demo are seen from ``P`` frames ``{A_j, b_j}`` given by
     ``frames(T_o, start_o, goal_o)``: ``X^(j)_t = A_j^{-1} (xi_t - b_j)``. EM fits one shared
