@@ -248,7 +248,7 @@ def build_cli() -> Any:
     def demos() -> None:
         pass
 
-    @demos.command("obstacle", help="Obstacle demos (algorithm.md §7.1) as an .npz file.")
+    @demos.command("obstacle", help="Obstacle demos (docs/method.rst §7.1) as an .npz file.")
     @click.argument("out", type=click.Path(dir_okay=False))
     @click.option("--family", type=click.Choice(list(FAMILIES)), default="bump",
                   show_default=True)

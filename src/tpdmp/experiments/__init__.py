@@ -2,7 +2,7 @@
 
 * :mod:`tpdmp.experiments.obstacle`: the simulated variable-height obstacle avoidance of Sect. 6.1
   (Table 2, Figs. 6-8) and the height changed during execution (Table 3, Fig. 9),
-  algorithm.md §7.1-§7.2.
+  docs/method.rst §7.1-§7.2.
 
 Nothing here prints or plots; figures live in :mod:`tpdmp.plot` and the command line in
 :mod:`tpdmp.cli`.

@@ -1,8 +1,8 @@
-r"""Simulated variable-height obstacle avoidance (Pervez & Lee 2018, Sect. 6.1; algorithm.md §7).
+r"""Simulated variable-height obstacle avoidance (Pervez & Lee 2018, Sect. 6.1; docs/method.rst §7).
 
 A planar point-to-point reach from ``(0, 0)`` to ``(0.5, 0)`` over an obstacle; the task parameter
 ``T`` is the desired maximum height of the trajectory. Two demonstrations (``T = 0.0903`` and
-``0.1598``, 200 samples, 1 s) are synthesised (algorithm.md §7.1, [ours])::
+``0.1598``, 200 samples, 1 s) are synthesised (docs/method.rst §7.1, our choice)::
 
     u = t / duration,   mj(u) = 10 u^3 - 15 u^4 + 6 u^5
     x = 0.5 mj(u)
@@ -43,7 +43,7 @@ from ..validation import FloatArray, as_finite_array, check_int, check_positive
 
 #: demonstrated heights of the paper's obstacle experiment (m)
 OBSTACLE_TASK_VALUES: tuple[float, float] = (0.0903, 0.1598)
-#: demo families: proportional bump (algorithm.md §7.1) and the non-proportional shape variant
+#: demo families: proportional bump (docs/method.rst §7.1) and the non-proportional shape variant
 FAMILIES: tuple[str, str] = ("bump", "shape")
 #: evaluation grid: number of heights, interpolation count, extent factor (paper Sect. 6.1)
 N_GRID, N_INTERP, GRID_FACTOR = 50, 20, 2.5
@@ -106,7 +106,7 @@ def obstacle_demos(
     family: str = "bump", task_values: Any = OBSTACLE_TASK_VALUES, n_steps: int = 200,
     duration: float = 1.0,
 ) -> list[FloatArray]:
-    r"""Synthetic obstacle-avoidance demonstrations (algorithm.md §7.1).
+    r"""Synthetic obstacle-avoidance demonstrations (docs/method.rst §7.1).
 
     ``x = 0.5 mj(u)`` and ``y = T sin(pi mj(u))^p`` with ``u = t / duration``; the continuous peak
     is exactly ``T`` at ``u = 1/2`` (a sample when ``n_steps`` is odd).
@@ -175,7 +175,7 @@ def varying_initial_heights(n: int = N_VARYING, last: float = VARYING_LAST) -> F
 
 
 def switch_index(n_steps: int) -> int:
-    """Sample index ``floor((n_steps - 1) / 3)`` at which the height changes (algorithm.md §7.2)."""
+    """Sample index ``floor((n_steps - 1) / 3)`` at which the height changes (docs/method.rst §7.2)."""
     return (check_int(n_steps, "n_steps", minimum=2) - 1) // 3
 
 
@@ -275,7 +275,7 @@ def _jsonable(value: Any) -> Any:
 
 @dataclass
 class VaryingResult:
-    """Height changed during execution (paper Sect. 6.1, Table 3, Fig. 9; algorithm.md §7.2).
+    """Height changed during execution (paper Sect. 6.1, Table 3, Fig. 9; docs/method.rst §7.2).
 
     Attributes
     ----------
