@@ -1,6 +1,6 @@
 """Sensitivity sweep of GMR1S (TPDMP) on obstacle demo families (issue: robust defaults).
 
-Families ``bump`` and ``shape`` (algorithm.md §7.1) are the *tuning* families; ``warp`` and
+Families ``bump`` and ``shape`` (docs/method.rst §7.1) are the *tuning* families; ``warp`` and
 ``shift`` (defined below, never used to choose defaults) are *validation* families. For every
 configuration it fits TPDMP on the two demos T = 0.0903, 0.1598 and reports, in mm,
 interpolation / extrapolation mean error |T - max y| over the paper's 50-value grid, the worst
@@ -37,9 +37,9 @@ def family_demos(family: str, task_values=T_DEMO, n: int = 200) -> list[np.ndarr
     out = []
     for T in task_values:
         x = 0.5 * mj
-        if family == "bump":  # algorithm.md §7.1: F_y linear in T
+        if family == "bump":  # docs/method.rst §7.1: F_y linear in T
             y = T * np.sin(np.pi * mj) ** 2
-        elif family == "shape":  # algorithm.md §7.1: exponent grows with T
+        elif family == "shape":  # docs/method.rst §7.1: exponent grows with T
             y = T * np.sin(np.pi * mj) ** (2 + 10 * (T - 0.0903))
         elif family == "warp":  # validation: skewed bump, peak at u = 4/7, x timing warped
             b = u**4 * (1 - u) ** 3

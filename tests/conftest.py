@@ -1,4 +1,4 @@
-"""Shared fixtures: the synthetic obstacle-avoidance demonstrations of algorithm.md §7.1.
+"""Shared fixtures: the synthetic obstacle-avoidance demonstrations of docs/method.rst §7.1.
 
 Duration 1 s, start (0, 0), goal (0.5, 0), ``u = t`` and ``mj(u) = 10u^3 - 15u^4 + 6u^5``::
 

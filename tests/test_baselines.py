@@ -1,4 +1,4 @@
-"""Behavioural tests of the baselines (algorithm.md §6) on the obstacle demos of §7.1."""
+"""Behavioural tests of the baselines (docs/method.rst §6) on the obstacle demos of §7.1."""
 
 from __future__ import annotations
 

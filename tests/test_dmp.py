@@ -1,7 +1,7 @@
 """Tests of tpdmp.dmp: forcing targets, exact rollout, reference integrators, RBFs, resampling.
 
 Oracles are independent of the code under test: ``scipy.integrate.solve_ivp`` on the continuous
-transformation system, closed-form limits of algorithm.md §1.2, analytic derivatives of the
+transformation system, closed-form limits of docs/method.rst §1.2, analytic derivatives of the
 obstacle demos (conftest), and exactness of linear interpolation / finite differences on
 polynomials.
 """
@@ -245,7 +245,7 @@ def test_temporal_scaling_half_speed(family):
 
 
 # ----------------------------------------------------------------------------------------------
-# Forcing targets (algorithm.md §1.2)
+# Forcing targets (docs/method.rst §1.2)
 # ----------------------------------------------------------------------------------------------
 
 

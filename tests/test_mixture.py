@@ -1,4 +1,4 @@
-"""Oracles of algorithm.md §10 for the mixture of GMMs, the IDGMM and the DAEM E/M steps."""
+"""Oracles of docs/method.rst §10 for the mixture of GMMs, the IDGMM and the DAEM E/M steps."""
 
 from __future__ import annotations
 
