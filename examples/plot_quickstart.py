@@ -27,15 +27,30 @@ print("reproduction error per demo and DOF (m):\n", model.reproduction_errors())
 fig = plot.plot_reproductions(model, dof_names=["x (m)", "y (m)"])
 
 # %%
-# Generate for new heights: 0.12 is interpolation, 0.22 and 0.26 are extrapolation. The bands
-# are +-2 standard deviations of the position, from the GMR variance of the forcing term carried
-# exactly through the linear DMP rollout (``'independent'`` steps; ``'full'`` is the upper
-# bound, see the method page §9).
+# Generate for new heights: 0.12 is interpolation, 0.22 and 0.26 are extrapolation.
 new = [0.12, 0.22, 0.26]
 for T in new:
     t, x = model.generate([T])
     print(f"T = {T:.2f}: peak height {x[:, 1].max():.4f} m")
-fig = plot.plot_generated(model, new, uncertainty="independent", dof_names=["x (m)", "y (m)"])
+fig = plot.plot_generated(model, new, dof_names=["x (m)", "y (m)"])
+
+# %%
+# Uncertainty (not in the paper): the GMR variance of the forcing term, carried exactly through
+# the linear DMP rollout (method page §9). With the library's default model it is only the
+# variance of the mixture on the residual of a linear prior (method page §11.1): tiny, and the
+# same at every height. The paper's model (``PAPER_MODEL``) has the variance of the whole mixture;
+# ``'full'`` (the whole forcing curve off by the same number of standard deviations) is the upper
+# bound, ``'independent'`` steps the lower one.
+from tpdmp import PAPER_MODEL  # noqa: E402
+from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
+
+paper = TPDMP(**PAPER_MODEL).fit(demos, heights)
+for name, m in (("default", model), ("PAPER_MODEL", paper)):
+    for corr in ("independent", "full"):
+        _, _, sd = trajectory_uncertainty(m, [0.22], correlation=corr)
+        print(f"{name:11s} {corr:11s}: largest SD of y at T = 0.22: {sd[:, 1].max() * 1e3:.2f} mm")
+fig = plot.plot_generated(paper, new, uncertainty="full", dof_names=["x (m)", "y (m)"],
+                          title="PAPER_MODEL: +-2 SD bands, fully correlated forcing errors")
 
 # %%
 # The learned regression surface of the height DOF, F(s, T): the dashed lines are the

@@ -31,7 +31,11 @@ choice is needed (parameter ``correlation``):
     *upper* bound (Cauchy-Schwarz) of every correlation structure with these marginals.
 
 DOFs are independent (one mixture per DOF). Goal and start are held fixed (for models that learn
-the goal, at its GMR mean ``E[g | T]``); their uncertainty is not included.
+the goal, at its GMR mean ``E[g | T]``); their uncertainty is not included. The bands are only as
+good as the forcing variance: with the library's default :class:`tpdmp.TPDMP` it is the variance
+of the mixture on the residual of the linear prior (the prior and the demo correction carry none),
+so it is small and does not grow outside the demonstrated range; with ``tpdmp.PAPER_MODEL`` it is
+the variance of the paper's whole mixture.
 """
 
 from __future__ import annotations
