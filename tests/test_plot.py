@@ -91,6 +91,10 @@ def test_path_choice_and_names(models):
     assert panels(fig)[-1].get_xlabel() == "q0 (rad)" and panels(fig)[-1].get_zlabel() == "q4 (rad)"
     fig = plot.plot_demonstrations(list(m.positions_), m.task_params_, path=None)
     assert len(panels(fig)) == 7
+    fig = plot.plot_reproductions(m, path=(1, 2), time_panels=False)
+    assert len(panels(fig)) == 1 and panels(fig)[0].get_title() == "path"
+    with pytest.raises(ValueError, match="nothing to draw"):
+        plot.plot_generated(m, [0.2], path=None, time_panels=False)
     with pytest.raises(ValueError, match="path"):
         plot.plot_demonstrations(list(m.positions_), m.task_params_, path=(0, 9))
     with pytest.raises(ValueError, match="dof_names"):

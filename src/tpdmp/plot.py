@@ -251,7 +251,7 @@ def _finish_legend(fig: Figure, axes: Sequence[Any], norm: Any, n_lines: int) ->
 
 def plot_demonstrations(
     demos: Any, task_params: Any, times: Any = None, dof_names: Sequence[str] | None = None,
-    path: Any = "auto", title: str | None = None,
+    path: Any = "auto", time_panels: bool = True, title: str | None = None,
 ) -> Figure:
     """Demonstrations of any task: one time plot per DOF and the path of 2-3 DOFs.
 
@@ -268,6 +268,8 @@ def plot_demonstrations(
         Axis labels, one per DOF.
     path : 'auto', None or sequence of 2-3 int
         DOFs of the path panel; ``'auto'`` draws one for 2 or 3 DOFs (3-D for 3).
+    time_panels : bool
+        Draw one time plot per DOF (``False``: the path panel only).
     title : str, optional
 
     Returns
@@ -287,7 +289,8 @@ def plot_demonstrations(
     series = [_Series(t, x, c, f"demo {o + 1}: {_task_label(T[o])}", lw=2.0)
               for o, (t, x, c) in enumerate(zip(ts, X, colors, strict=True))]
     fig, axes = _trajectory_figure(series, dof_names, path,
-                                   title or f"{len(X)} demonstrations, {X[0].shape[1]} DOFs")
+                                   title or f"{len(X)} demonstrations, {X[0].shape[1]} DOFs",
+                                   time_panels=time_panels)
     _finish_legend(fig, axes, norm, len(series))
     return fig
 
@@ -300,7 +303,7 @@ def _fitted(model: Any) -> None:
 
 def plot_reproductions(
     model: Any, dof_names: Sequence[str] | None = None, path: Any = "auto",
-    title: str | None = None,
+    time_panels: bool = True, title: str | None = None,
 ) -> Figure:
     """Each demonstration (dashed) and the model's reproduction at its task parameters (solid).
 
@@ -314,6 +317,7 @@ def plot_reproductions(
         Any tpdmp estimator (TPDMP, the baselines).
     dof_names : sequence of str, optional
     path : 'auto', None or sequence of 2-3 int
+    time_panels : bool
     title : str, optional
 
     Returns
@@ -332,7 +336,7 @@ def plot_reproductions(
         series.append(_Series(t, x, colors[o], f"{_task_label(T[o])}: max error {err:.3g}"))
     fig, axes = _trajectory_figure(
         series, dof_names, path, title or f"{type(model).__name__}: reproductions (solid) of the "
-        "demonstrations (dashed)")
+        "demonstrations (dashed)", time_panels=time_panels)
     _finish_legend(fig, axes, norm, len(series))
     return fig
 
@@ -340,7 +344,8 @@ def plot_reproductions(
 def plot_generated(
     model: Any, task_values: Any, start: Any = None, goal: Any = None, duration: Any = None,
     uncertainty: str | None = None, n_std: float = 2.0, show_demos: bool = True,
-    dof_names: Sequence[str] | None = None, path: Any = "auto", title: str | None = None,
+    dof_names: Sequence[str] | None = None, path: Any = "auto", time_panels: bool = True,
+    title: str | None = None,
 ) -> Figure:
     """Motions generated for a list of task values, optionally with uncertainty bands.
 
@@ -361,6 +366,7 @@ def plot_generated(
         Also draw the demonstrations (black, dashed).
     dof_names : sequence of str, optional
     path : 'auto', None or sequence of 2-3 int
+    time_panels : bool
     title : str, optional
 
     Returns
@@ -387,7 +393,7 @@ def plot_generated(
         series.append(_Series(t, x, colors[i], _task_label(Ti), sd=sd))
     band = "" if uncertainty is None else f"; bands: +-{n_std:g} sd ({uncertainty} steps)"
     fig, axes = _trajectory_figure(
-        series, dof_names, path, n_std=n_std,
+        series, dof_names, path, n_std=n_std, time_panels=time_panels,
         title=title or f"{type(model).__name__}: {T.shape[0]} generated motions{band}")
     _finish_legend(fig, axes, norm, len(series))
     return fig
