@@ -320,7 +320,7 @@ def test_save_load_round_trip(model, tmp_path):
 def test_load_rejects_corrupted_and_foreign_files(model, tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a model")
-    with pytest.raises(ValueError, match="not a readable tpdmp model"):
+    with pytest.raises(tpdmp.ModelFileError, match="not a readable tpdmp model"):
         tpdmp.load(bad)
     with pytest.raises(ValueError, match="does not exist"):
         tpdmp.load(tmp_path / "missing.npz")

@@ -9,11 +9,13 @@ from . import dmp, gmm, mixture
 from ._backend import get_backend, set_backend
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP, DMPState
-from .io import load, save
+from .io import DemoFileError, ModelFileError, load, read_demos, save, write_demos
 from .model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
+from .validation import OutOfRangeError
 
 __all__ = [
     "PAPER_MODEL", "PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "ConvergenceWarning", "DMPState",
-    "ReproductionWarning", "dmp", "get_backend", "gmm", "load", "mixture", "save", "set_backend",
+    "DemoFileError", "ModelFileError", "OutOfRangeError", "ReproductionWarning", "dmp",
+    "get_backend", "gmm", "load", "mixture", "read_demos", "save", "set_backend", "write_demos",
 ]
 __version__ = "0.1.0"

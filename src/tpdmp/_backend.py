@@ -18,10 +18,16 @@ import os
 from types import ModuleType
 
 _BACKENDS = ("auto", "numpy", "numba")
-#: initial backend: the environment variable ``TPDMP_BACKEND`` if set, else ``"auto"``
+#: initial backend: the environment variable ``TPDMP_BACKEND`` if set, else ``"auto"``. An
+#: invalid value is reported when a fit needs the backend (not at import, so that e.g.
+#: ``tpdmp --help`` still works).
 _backend = os.environ.get("TPDMP_BACKEND", "auto").strip().lower() or "auto"
-if _backend not in _BACKENDS:
-    raise ValueError(f"TPDMP_BACKEND must be one of {_BACKENDS}, got {_backend!r}")
+
+
+def _check_name(name: str) -> None:
+    if name not in _BACKENDS:
+        source = "the environment variable TPDMP_BACKEND" if name == _backend else "backend"
+        raise ValueError(f"{source} must be one of {_BACKENDS}, got {name!r}")
 
 
 def set_backend(name: str) -> None:
@@ -41,15 +47,19 @@ def set_backend(name: str) -> None:
 
 
 def get_backend() -> str:
-    """The backend chosen with :func:`set_backend` (default ``'auto'``)."""
+    """The backend chosen with :func:`set_backend` (default ``'auto'``).
+
+    Raises ``ValueError`` if the environment variable ``TPDMP_BACKEND`` holds an invalid name
+    (and :func:`set_backend` was not called since).
+    """
+    _check_name(_backend)
     return _backend
 
 
 def compiled_kernels(name: str | None = None) -> ModuleType | None:
     """The compiled-kernel module for backend ``name`` (default the current one), or ``None``."""
     name = _backend if name is None else name
-    if name not in _BACKENDS:
-        raise ValueError(f"backend must be one of {_BACKENDS}, got {name!r}")
+    _check_name(name)
     if name == "numpy":
         return None
     try:

@@ -14,25 +14,73 @@ goal ``g(T)``); this base class does the rest the same way for all of them, so c
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
 from . import dmp
 from .validation import (
+    MAX_SAMPLES,
     FloatArray,
+    OutOfRangeError,
     as_finite_array,
     check_demos,
+    check_finite_result,
     check_int,
+    check_max_abs,
     check_positive,
     check_query_task,
     check_task_params,
+    check_task_range,
     check_vector,
+    task_bounds,
 )
 
 TaskInput = Any  # (n_task_dims,) | (n_steps, n_task_dims) | Callable[[float], array]
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def transactional(fit: _F) -> _F:
+    """Make a ``fit`` method all-or-nothing: if it raises, the estimator is exactly as before.
+
+    The instance's attributes are snapshotted (a shallow copy of ``__dict__``: fitting only
+    ever *assigns* attributes, it never edits fitted arrays in place) and restored on any
+    exception, so a failed re-fit leaves the previous model intact and a failed first fit
+    leaves the estimator unfitted. ``LinAlgError`` and ``FloatingPointError`` from the numerics
+    are re-raised as ``ValueError``. Fitting one object from two threads at once is not
+    supported (the second fit may see the first one's intermediate attributes).
+    """
+
+    @functools.wraps(fit)
+    def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
+        if getattr(self, "_in_fit", False):  # nested (a subclass fit calling super().fit)
+            return fit(self, *args, **kwargs)
+        snapshot = dict(self.__dict__)
+        self._in_fit = True
+        try:
+            out = fit(self, *args, **kwargs)
+            check = getattr(self, "_check_fit_result", None)
+            if check is not None:
+                check()
+        except (np.linalg.LinAlgError, FloatingPointError) as exc:
+            self.__dict__.clear()
+            self.__dict__.update(snapshot)
+            raise ValueError(
+                f"{type(self).__name__}.fit failed numerically ({exc}); the demonstrations or "
+                "hyper-parameters are degenerate (e.g. extreme values or too little variation)"
+            ) from None
+        except BaseException:
+            self.__dict__.clear()
+            self.__dict__.update(snapshot)
+            raise
+        del self._in_fit
+        return out
+
+    wrapper.__wrapped_transactional__ = True  # type: ignore[attr-defined]
+    return wrapper  # type: ignore[return-value]
 
 
 class DMPState(NamedTuple):
@@ -86,6 +134,13 @@ class BaseTaskDMP:
     #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
     learns_goal_: bool = False
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Every ``fit`` a subclass defines is made :func:`transactional` automatically."""
+        super().__init_subclass__(**kwargs)
+        fit = cls.__dict__.get("fit")
+        if fit is not None and not getattr(fit, "__wrapped_transactional__", False):
+            cls.fit = transactional(fit)  # type: ignore[method-assign]
+
     def __init__(
         self, alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
@@ -107,45 +162,84 @@ class BaseTaskDMP:
 
     def set_params(self, **params: Any) -> BaseTaskDMP:
         """Set constructor parameters; unknown names raise ``ValueError``."""
-        valid = self.get_params()
-        for key, value in params.items():
-            if key not in valid:
-                raise ValueError(f"unknown parameter {key!r} for {type(self).__name__}")
-            setattr(self, key, value)
-        return self
+        return set_params(self, params)
 
     @property
     def d_(self) -> float:
         return dmp.critical_damping(self.k) if self.d is None else float(self.d)
 
     # -- fitting ----------------------------------------------------------------------------------
-    def _preprocess(self, demos: Any, task_params: Any, times: Any) -> None:
+    def _check_dmp_constants(self) -> None:
         check_positive(self.alpha_s, "alpha_s")
         check_positive(self.k, "k")
         if self.d is not None:
             check_positive(self.d, "d")
+
+    def _preprocess(self, demos: Any, task_params: Any, times: Any, goals: Any = None) -> None:
+        self._check_dmp_constants()
         demo_list, time_list = check_demos(demos, times)
         T = check_task_params(task_params, len(demo_list))
+        G = None
+        if goals is not None:
+            G = as_finite_array(goals, "goals", ndim=(1, 2))
+            G = G[:, None] if G.ndim == 1 else G
+            if G.shape != (len(demo_list), demo_list[0].shape[1]):
+                raise ValueError(f"goals must have shape (n_demos, n_dofs) = "
+                                 f"{(len(demo_list), demo_list[0].shape[1])}, got {G.shape}")
+            check_max_abs(G, "goals")
         t, X, duration = dmp.resample_demos(demo_list, time_list)
+        self._set_training_data(X, T, duration, G)
+
+    def _set_training_data(
+        self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None = None,
+    ) -> None:
+        """Store the resampled demos (M, n, B) and everything derived from them (validated).
+
+        With ``goals`` (M, B) the forcing targets use them instead of the last samples:
+        ``F_tar`` depends on the goal as ``(g - x0) - (g - x) / s``, so a goal ``g'`` shifts it
+        by ``(g' - g) (1 - 1 / s)`` (paper Sect. 2.1).
+        """
+        n = X.shape[1]
+        t = np.linspace(0.0, 1.0, n) * duration  # the grid of dmp.resample_demos
         dt = float(t[1] - t[0])
         s, F = dmp.forcing_targets(X, dt, duration, self.alpha_s, self.k, self.d_)
+        last = X[:, -1, :]
+        G = last.copy() if goals is None else np.array(goals, dtype=float)
+        if goals is not None:
+            F = F + (G - last)[:, None, :] * (1.0 - 1.0 / s)[None, :, None]
+        check_finite_result(F, "the forcing targets of the demonstrations")
         self.n_demos_ = X.shape[0]
         self.n_dofs_ = X.shape[2]
         self.n_task_dims_ = T.shape[1]
-        self.n_steps_ = X.shape[1]
+        self.n_steps_ = n
         self.duration_ = duration
         self.times_ = t
         self.s_ = s
         self.positions_ = X
         self.forcing_targets_ = F
         self.task_params_ = T
+        self.task_bounds_ = task_bounds(T)
         self.starts_ = X[:, 0, :].copy()
-        self.goals_ = X[:, -1, :].copy()
+        self.goals_ = G
         self.start_ = self.starts_.mean(axis=0)
         self.goal_ = self.goals_.mean(axis=0)
 
-    def fit(self, demos: Any, task_params: Any, times: Any = None) -> BaseTaskDMP:
+    def _check_fit_result(self) -> None:
+        """After fitting: the forcing term at the demonstrations must be finite."""
+        M, n = self.n_demos_, self.n_steps_
+        F = self._predict_forcing(np.tile(self.s_, M), np.repeat(self.task_params_, n, axis=0))
+        try:
+            check_finite_result(F, "the fitted forcing term at the demonstrations")
+        except OutOfRangeError as exc:
+            raise ValueError(f"{type(self).__name__}.fit produced a model that is not finite "
+                             f"({exc}); check the hyper-parameters (e.g. eps)") from None
+
+    @transactional
+    def fit(self, demos: Any, task_params: Any, times: Any = None, goals: Any = None,
+            ) -> BaseTaskDMP:
         """Learn from demonstrations.
+
+        Transactional: if it raises, the estimator is exactly as before the call.
 
         Parameters
         ----------
@@ -155,12 +249,14 @@ class BaseTaskDMP:
             Task parameters of each demonstration.
         times : list of array_like, each shape (n_steps_o,), optional
             Time stamps; default: each demo spans one second.
+        goals : array_like, shape (n_demos, n_dofs), optional
+            Goal of each demonstration; default its last sample.
 
         Returns
         -------
         self
         """
-        self._preprocess(demos, task_params, times)
+        self._preprocess(demos, task_params, times, goals)
         self._fit_forcing()
         return self
 
@@ -170,6 +266,18 @@ class BaseTaskDMP:
     def _check_fitted(self) -> None:
         if not hasattr(self, "forcing_targets_"):
             raise ValueError(f"this {type(self).__name__} is not fitted; call fit() first")
+
+    def _check_task_range(self, T: FloatArray, name: str = "task_params") -> FloatArray:
+        """:func:`tpdmp.validation.check_task_range` against the fitted ``task_bounds_``."""
+        lo, hi = self.task_bounds_
+        return check_task_range(T, lo, hi, name)
+
+    def _phases(self, s: Any) -> FloatArray:
+        """Validate query phases: a non-empty finite vector, shape (n,)."""
+        sv = np.atleast_1d(as_finite_array(s, "s", ndim=(0, 1)))
+        if sv.size == 0:
+            raise ValueError("s must contain at least one phase value")
+        return sv
 
     # -- prediction -------------------------------------------------------------------------------
     def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:  # pragma: no cover
@@ -187,13 +295,13 @@ class BaseTaskDMP:
     def _task_matrix(self, task_params: Any, n: int, name: str = "task_params") -> FloatArray:
         arr = as_finite_array(task_params, name, ndim=(0, 1, 2))
         if arr.ndim < 2:
-            return np.broadcast_to(check_query_task(arr, self.n_task_dims_, name),
-                                   (n, self.n_task_dims_))
+            v = self._check_task_range(check_query_task(arr, self.n_task_dims_, name), name)
+            return np.broadcast_to(v, (n, self.n_task_dims_))
         if arr.shape != (n, self.n_task_dims_):
             raise ValueError(
                 f"{name} must have shape ({n}, {self.n_task_dims_}), got {arr.shape}"
             )
-        return arr
+        return self._check_task_range(arr, name)
 
     def predict_forcing(
         self, s: Any, task_params: Any, return_cov: bool = False
@@ -215,8 +323,9 @@ class BaseTaskDMP:
         self._check_fitted()
         if return_cov:
             raise ValueError(f"{type(self).__name__} does not provide a forcing-term variance")
-        sv = np.atleast_1d(as_finite_array(s, "s", ndim=(0, 1)))
-        return self._predict_forcing(sv, self._task_matrix(task_params, sv.shape[0]))
+        sv = self._phases(s)
+        F = self._predict_forcing(sv, self._task_matrix(task_params, sv.shape[0]))
+        return check_finite_result(F, "the predicted forcing term")
 
     # -- generation -------------------------------------------------------------------------------
     def _resolve(
@@ -233,18 +342,25 @@ class BaseTaskDMP:
             fn: Callable[[float], Any] = task_params
             vals = [check_query_task(fn(float(ti)), self.n_task_dims_, "task_params(t)")
                     for ti in t]
-            return np.array(vals)
+            return self._check_task_range(np.array(vals), "task_params(t)")
         return self._task_matrix(task_params, t.shape[0])
 
     @staticmethod
     def _time_grid(tau: float, n: int, t_end: Any = None) -> tuple[float, FloatArray]:
         """Sample spacing and times: ``n`` samples over ``tau``, continued up to ``t_end``."""
+        if n > MAX_SAMPLES:
+            raise ValueError(f"n_steps ({n}) exceeds the limit of {MAX_SAMPLES} samples")
         dt, t = dmp.check_times_grid(tau, n)
         if t_end is not None:
             t_stop = check_positive(t_end, "t_end")
             if t_stop < tau * (1 - 1e-12):
                 raise ValueError(f"t_end ({t_stop}) must be >= the duration ({tau})")
-            extra = int(np.ceil((t_stop - tau) / dt - 1e-9))
+            extra = math.ceil((t_stop - tau) / dt - 1e-9)
+            if n + extra > MAX_SAMPLES:
+                raise ValueError(
+                    f"t_end = {t_stop:g} gives {n + extra} samples at dt = {dt:g}, more than the "
+                    f"limit of {MAX_SAMPLES}; choose a smaller t_end or fewer n_steps"
+                )
             t = np.concatenate([t, tau + dt * np.arange(1, extra + 1)])
         return dt, t
 
@@ -302,8 +418,14 @@ class BaseTaskDMP:
             goal_arr = self._predict_goal(Ti[:1])[0] if fixed else self._predict_goal(Ti)
         else:
             goal_arr = self.goal_
-        x, xd = dmp.rollout(F0, F1, x0, goal_arr, tau, dt, self.k, self.d_, self.alpha_s,
-                            gating=self.gating)
+        check_finite_result(F0, "the forcing term for these task parameters")
+        check_finite_result(F1, "the forcing term for these task parameters")
+        check_finite_result(goal_arr, "the predicted goal for these task parameters")
+        with np.errstate(over="ignore", invalid="ignore"):  # reported just below instead
+            x, xd = dmp.rollout(F0, F1, x0, goal_arr, tau, dt, self.k, self.d_, self.alpha_s,
+                                gating=self.gating)
+        check_finite_result(x, "the generated trajectory")
+        check_finite_result(xd, "the generated velocities")
         return (t, x, xd) if return_velocities else (t, x)
 
     def reproduction_errors(self) -> FloatArray:
@@ -327,6 +449,12 @@ class BaseTaskDMP:
             out[o] = np.abs(x - self.positions_[o]).max(axis=0)
         return out
 
+    def save(self, path: Any) -> None:
+        """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`)."""
+        from .io import save_model
+
+        save_model(self, path)
+
     def initial_state(
         self, start: Any = None, goal: Any = None, duration: Any = None, n_steps: Any = None,
     ) -> DMPState:
@@ -346,8 +474,22 @@ class BaseTaskDMP:
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
         dt, _ = dmp.check_times_grid(tau, n)
         goal_arr = self.goal_ if g is None else g
-        return DMPState(0, 0.0, 1.0, x0.copy(), np.zeros_like(x0), x0, goal_arr, tau, dt,
-                        g is not None or not self.learns_goal_)
+        # copies: editing the state must never edit the model (its start_ / goal_)
+        return DMPState(0, 0.0, 1.0, x0.copy(), np.zeros_like(x0), x0.copy(), goal_arr.copy(),
+                        tau, dt, g is not None or not self.learns_goal_)
+
+    def _step_task(self, state: Any, task_params: Any) -> FloatArray:
+        """Checks of :meth:`step`: fitted, valid state, task parameters (n_task_dims,) in range."""
+        self._check_fitted()
+        check_state(state, self.n_dofs_)
+        T = _fast_query_task(task_params, self.n_task_dims_)
+        if T is None:  # anything but a finite float64 vector of the right shape: full validation
+            T = check_query_task(task_params, self.n_task_dims_)
+        lo, hi = self.task_bounds_
+        if not all(a <= v <= b for a, v, b in zip(lo.tolist(), T.tolist(), hi.tolist(),
+                                                   strict=True)):
+            self._check_task_range(T)
+        return T
 
     def step(self, state: DMPState, task_params: Any) -> DMPState:
         """Advance one control period with the current task parameters (pure function).
@@ -363,10 +505,14 @@ class BaseTaskDMP:
         -------
         DMPState
             The state one period later.
+
+        Raises
+        ------
+        ValueError
+            Unfitted model, invalid ``state`` or ``task_params``; :class:`OutOfRangeError`
+            if they are too extreme for finite numbers.
         """
-        T = _fast_query_task(task_params, self.n_task_dims_)
-        if T is None:  # anything but a finite float64 vector of the right shape: full validation
-            T = check_query_task(task_params, self.n_task_dims_)
+        T = self._step_task(state, task_params)
         disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
         s0 = state.s
         s1 = s0 * disc.decay
@@ -374,8 +520,46 @@ class BaseTaskDMP:
         goal = state.goal if state.fixed_goal else self._predict_goal(T[None])[0]
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,
                              self.gating)
+        if not all(map(math.isfinite, x.tolist() + xd.tolist())):
+            raise OutOfRangeError("step gave a non-finite state: the task parameters or the "
+                                  "state are too extreme for this model")
         return DMPState(state.index + 1, state.t + state.dt, s1, x, xd, state.start, goal,
                         state.duration, state.dt, state.fixed_goal)
+
+
+def set_params(estimator: Any, params: dict[str, Any]) -> Any:
+    """Set constructor parameters of ``estimator`` (unknown names raise ``ValueError``)."""
+    valid = estimator.get_params()
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise ValueError(f"unknown parameter {', '.join(map(repr, unknown))} for "
+                         f"{type(estimator).__name__}; valid: {sorted(valid)}")
+    for key, value in params.items():
+        setattr(estimator, key, value)
+    return estimator
+
+
+def check_state(state: Any, n_dofs: int) -> None:
+    """Validate an online state (cheap: this runs every control step).
+
+    ``dt`` and ``duration`` must be finite and > 0, ``s`` in ``[0, 1]``, and ``x``, ``xd``,
+    ``start``, ``goal`` vectors of length ``n_dofs`` (``dt = 0`` used to divide by zero,
+    ``dt < 0`` to run away).
+    """
+    try:
+        dt, tau = float(state.dt), float(state.duration)
+        s = float(getattr(state, "s", 1.0))  # TPGMMState has no phase
+        vecs = (state.x, state.xd, state.start, state.goal)
+    except (AttributeError, TypeError, ValueError):
+        raise ValueError(f"state must be a DMPState from initial_state() or step(), got "
+                         f"{type(state).__name__}") from None
+    if not (0.0 < dt < math.inf and 0.0 < tau < math.inf and 0.0 <= s <= 1.0):
+        raise ValueError(f"state has an invalid time base (dt = {dt!r}, duration = {tau!r}, "
+                         f"s = {s!r}): dt and duration must be > 0 and finite, s in [0, 1]")
+    for name, v in zip(("x", "xd", "start", "goal"), vecs, strict=True):
+        # finiteness is checked on the result (a NaN here gives a NaN there)
+        if type(v) is not np.ndarray or v.shape != (n_dofs,):
+            raise ValueError(f"state.{name} must be a float array of shape ({n_dofs},)")
 
 
 def _fast_query_task(task_params: Any, n_task_dims: int) -> FloatArray | None:

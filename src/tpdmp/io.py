@@ -1,26 +1,124 @@
-"""Saving and loading fitted models: a versioned, pickle-free ``.npz`` file.
+"""Files: fitted models (a versioned, pickle-free ``.npz``) and demonstrations (``.npz`` / ``.csv``).
 
-The file holds plain numeric arrays and one JSON string (``__meta__``) with the format name, the
-format version, the class, its hyper-parameters and the fitted scalars. Loading never unpickles
-(``allow_pickle=False``); a missing, truncated or foreign file raises ``ValueError``.
+Model files
+-----------
+An uncompressed-metadata, compressed-array ``.npz`` (a zip of ``.npy`` members) holding plain
+float64 arrays and one JSON string ``__meta__`` (format name, format version, estimator class,
+its hyper-parameters, the fitted sizes). Every estimator of tpdmp can be saved:
+
+* :class:`~tpdmp.TPDMP`: the resampled demonstrations, their task parameters and goals, and the
+  learned mixture (``mix.*``), the embedded per-demo GMMs (``init.*``) and the IDGMM
+  (``idgmm.*``);
+* the baselines (``Linear2S``, ``LWR2S``, ``GPR1S``, ``GPR2S``, ``TPGMM``): the resampled
+  demonstrations, task parameters, goals and hyper-parameters; :func:`load` refits them (their
+  fits are deterministic, so the loaded model predicts exactly what the saved one did).
+
+Safety: :func:`save` writes a temporary file in the target directory and renames it over the
+target (an interrupted save never leaves a half-written model). :func:`load` never unpickles;
+it reads only the members the metadata calls for, checks every member's declared size, shape
+and dtype against the metadata (and a budget) *before* decompressing it, recomputes everything
+derived from the demonstrations, validates every value the way ``fit`` would, and raises
+:class:`ModelFileError` (a ``ValueError``) for any problem.
+
+Demonstration files
+-------------------
+See :func:`read_demos` for the two layouts (NPZ and CSV).
 """
 
 from __future__ import annotations
 
+import contextlib
+import csv
+import io
 import json
+import math
 import os
+import tempfile
 import zipfile
+from collections.abc import Callable, Sequence
 from dataclasses import fields
-from typing import Any
+from typing import IO, Any, NamedTuple
 
 import numpy as np
 
-FORMAT = "tpdmp-model"
-VERSION = 2
+from .validation import FloatArray, check_demos, check_max_abs, check_task_params
 
-_ARRAYS = ("task_params_", "s_", "forcing_targets_", "positions_", "times_", "starts_", "goals_",
-           "start_", "goal_")
-_SCALARS = ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_", "duration_", "goal_as_task_param_")
+FORMAT = "tpdmp-model"
+#: format version written and read (version 1 held only the paper's TPDMP, before the prior)
+VERSION = 2
+_READABLE_VERSIONS = (2,)
+
+#: Largest total size of the arrays of one model / demo file that :func:`load` and
+#: :func:`read_demos` accept (declared sizes are checked before anything is decompressed).
+MAX_FILE_BYTES = 1 << 30
+#: Largest ``__meta__`` JSON string (characters).
+MAX_META_CHARS = 1 << 20
+_MAX_HEADER = 4096  # bytes of a .npy header we accept
+
+_ESTIMATORS = {
+    "TPDMP": ("tpdmp.model", "TPDMP"),
+    "Linear2S": ("tpdmp.baselines.linear2s", "Linear2S"),
+    "LWR2S": ("tpdmp.baselines.lwr2s", "LWR2S"),
+    "GPR1S": ("tpdmp.baselines.gpr1s", "GPR1S"),
+    "GPR2S": ("tpdmp.baselines.gpr2s", "GPR2S"),
+    "TPGMM": ("tpdmp.baselines.tpgmm", "TPGMM"),
+}
+_DATA = ("positions_", "task_params_", "goals_")
+_FITTED = ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_", "duration_")
+#: mixture fields that are index arrays (derived from the sizes, never read from the file)
+_INDEX_FIELDS = ("task_idx", "obs_idx")
+
+
+class ModelFileError(ValueError):
+    """A model file is missing, unreadable, foreign, of another version, corrupted or invalid."""
+
+
+class DemoFileError(ValueError):
+    """A demonstration file is missing, unreadable, or not in the documented layout."""
+
+
+def estimator_class(name: str) -> type:
+    """The estimator class saved under ``name`` (``'TPDMP'``, ``'Linear2S'``, ...)."""
+    import importlib
+
+    if name not in _ESTIMATORS:
+        raise ValueError(f"unknown estimator class {name!r}; known: {sorted(_ESTIMATORS)}")
+    module, attr = _ESTIMATORS[name]
+    cls: type = getattr(importlib.import_module(module), attr)
+    return cls
+
+
+# ------------------------------------------------------------------------------------------------
+# atomic writing
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> None:
+    """Write a file through ``write(fh)`` into a temporary file next to ``path``, then rename.
+
+    The target is replaced only after the data is complete and flushed to disk; on any error
+    the temporary file is removed and an existing ``path`` is left untouched.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Target file (exactly this name: no extension is appended).
+    write : callable
+        Receives the open binary file.
+    """
+    target = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(target))
+    mode = os.stat(target).st_mode & 0o777 if os.path.isfile(target) else 0o644
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(target) + ".",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _jsonable(value: Any) -> Any:
@@ -29,47 +127,361 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, (np.floating, np.integer, np.bool_)):
         return value.item()
     if isinstance(value, tuple):
-        return list(value)
+        return [_jsonable(v) for v in value]
     return value
 
 
+# ------------------------------------------------------------------------------------------------
+# saving
+def _params_for_file(model: Any) -> dict[str, Any]:
+    from .baselines.tpgmm import TPGMM, obstacle_frames
+
+    params = {k: _jsonable(v) for k, v in model.get_params().items()}
+    if isinstance(model, TPGMM):
+        if model.frames is not obstacle_frames:
+            raise ValueError("only a TPGMM with the default frames (obstacle_frames) can be "
+                             "saved; custom frame functions are code, not data")
+        params["frames"] = "obstacle"
+    for k, v in params.items():
+        try:
+            json.dumps(v, allow_nan=False)
+        except (TypeError, ValueError):
+            raise ValueError(f"hyper-parameter {k}={v!r} cannot be saved (not plain data)") from None
+    return params
+
+
 def save_model(model: Any, path: str | os.PathLike[str]) -> None:
-    """Write a fitted :class:`tpdmp.TPDMP` to ``path`` (``.npz``).
+    """Write a fitted estimator to ``path`` (``.npz``, exactly this name), atomically.
 
     Parameters
     ----------
-    model : TPDMP
-        A fitted model.
+    model : TPDMP, Linear2S, LWR2S, GPR1S, GPR2S or TPGMM
+        A fitted estimator.
     path : str or path-like
     """
-    from .mixture import IDGMM, Mixture
+    name = type(model).__name__
+    if name not in _ESTIMATORS or not isinstance(model, estimator_class(name)):
+        raise ValueError(f"save supports {sorted(_ESTIMATORS)}, got {name}")
+    model._check_fitted()
+    arrays: dict[str, np.ndarray] = {k: np.asarray(getattr(model, k), dtype=float) for k in _DATA}
+    fitted: dict[str, Any] = {k: _jsonable(getattr(model, k)) for k in _FITTED}
+    meta: dict[str, Any] = {"format": FORMAT, "version": VERSION, "class": name,
+                            "params": _params_for_file(model), "fitted": fitted}
+    if name == "TPDMP":
+        from .mixture import IDGMM, Mixture
+
+        fitted["goal_as_task_param_"] = bool(model.goal_as_task_param_)
+        for prefix, obj in (("mix.", model.mixture_), ("init.", model.initial_mixture_)):
+            for f in fields(Mixture):
+                if f.name not in _INDEX_FIELDS:
+                    arrays[prefix + f.name] = np.asarray(getattr(obj, f.name), dtype=float)
+        if model.idgmm_ is not None:
+            for f in fields(IDGMM):
+                if f.name not in _INDEX_FIELDS:
+                    arrays["idgmm." + f.name] = np.asarray(getattr(model.idgmm_, f.name),
+                                                           dtype=float)
+        for f_name in model.FITTED_ARRAYS:
+            arrays["fit." + f_name] = np.asarray(getattr(model, f_name))
+        meta["trace"] = {"betas": [float(b) for b in model.trace_.betas],
+                         "n_iter": [int(n) for n in model.trace_.n_iter]}
+    arrays["__meta__"] = np.array(json.dumps(meta, allow_nan=False))
+
+    def write(fh: IO[bytes]) -> None:
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+
+    atomic_write(path, write)
+
+
+# ------------------------------------------------------------------------------------------------
+# reading .npy members safely
+def _read_member(
+    zf: zipfile.ZipFile, name: str, shape: tuple[int, ...] | None, kinds: str, budget: int,
+) -> np.ndarray:
+    """Read member ``name`` (``.npy``) of ``zf`` after checking its declared size and header.
+
+    ``shape`` None accepts any shape within ``budget`` bytes; ``kinds`` are the accepted dtype
+    kinds (e.g. ``'f'``, ``'fiu'``, ``'U'``). Raises ``ValueError`` naming the member.
+    """
+    try:
+        info = zf.getinfo(name + ".npy")
+    except KeyError:
+        raise ValueError(f"member {name!r} is missing") from None
+    if info.file_size > budget + _MAX_HEADER:
+        raise ValueError(f"member {name!r} declares {info.file_size} bytes, more than the "
+                         f"budget of {budget}")
+    with zf.open(info) as fp:
+        version = np.lib.format.read_magic(fp)
+        if version == (1, 0):
+            dshape, fortran, dtype = np.lib.format.read_array_header_1_0(
+                fp, max_header_size=_MAX_HEADER)
+        elif version == (2, 0):
+            dshape, fortran, dtype = np.lib.format.read_array_header_2_0(
+                fp, max_header_size=_MAX_HEADER)
+        else:
+            raise ValueError(f"member {name!r} has an unsupported .npy version {version}")
+        if dtype.hasobject or dtype.kind not in kinds or dtype.fields is not None:
+            raise ValueError(
+                f"member {name!r} has dtype {dtype}: tpdmp reads only plain "
+                f"{'numeric' if 'U' not in kinds else 'text'} arrays and never unpickles "
+                "Python objects")
+        if shape is not None and tuple(dshape) != shape:
+            raise ValueError(f"member {name!r} has shape {tuple(dshape)}, expected {shape}")
+        count = math.prod(dshape)
+        nbytes = count * dtype.itemsize
+        if nbytes > budget:
+            raise ValueError(f"member {name!r} declares {nbytes} bytes of data, more than the "
+                             f"budget of {budget}")
+        data = fp.read(nbytes)
+        if len(data) != nbytes:
+            raise ValueError(f"member {name!r} is truncated")
+        if fp.read(1):  # also makes zipfile check the CRC
+            raise ValueError(f"member {name!r} has trailing data")
+    arr = np.frombuffer(data, dtype=dtype, count=count)
+    return arr.reshape(dshape, order="F" if fortran else "C").copy()
+
+
+def _read_zip(path: str | os.PathLike[str], what: str, error: type[ValueError],
+              reader: Callable[[zipfile.ZipFile], Any]) -> Any:
+    """Open ``path`` as a zip and run ``reader``; every failure becomes ``error``."""
+    p = os.fspath(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(6)
+            fh.seek(0)
+            if head.startswith(b"\x93NUMPY"):
+                raise error(f"a single .npy array, not a readable {what} (.npz)")
+            if not head.startswith(b"PK"):
+                raise error(f"not a readable {what} (not an .npz archive)")
+            with zipfile.ZipFile(fh) as zf:
+                return reader(zf)
+    except error as exc:
+        raise error(f"{p!r}: {exc}") from None
+    except FileNotFoundError:
+        raise error(f"{what} {p!r} does not exist") from None
+    except IsADirectoryError:
+        raise error(f"{p!r} is a directory, not a {what}") from None
+    except Exception as exc:  # noqa: BLE001 - every failure is reported as the named error
+        raise error(f"{p!r} is a corrupted or invalid {what} ({type(exc).__name__}: {exc})"
+                    ) from None
+
+
+# ------------------------------------------------------------------------------------------------
+# loading models
+def _meta(zf: zipfile.ZipFile) -> dict[str, Any]:
+    if "__meta__.npy" not in zf.namelist():
+        raise ModelFileError("not a tpdmp model file (no tpdmp metadata)")
+    raw = _read_member(zf, "__meta__", (), "U", 4 * MAX_META_CHARS)
+    text = str(raw[()])
+
+    def no_constants(token: str) -> None:
+        raise ValueError(f"metadata contains {token}")
+
+    meta = json.loads(text, parse_constant=no_constants)
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ModelFileError("not a tpdmp model file (no tpdmp metadata)")
+    version = meta.get("version")
+    if type(version) is not int or version not in _READABLE_VERSIONS:
+        raise ModelFileError(f"model file format version {version!r} is not supported (this "
+                             f"tpdmp reads versions {list(_READABLE_VERSIONS)})")
+    allowed = {"format", "version", "class", "params", "fitted", "trace"}
+    if not set(meta) <= allowed:
+        raise ValueError(f"unknown metadata keys {sorted(set(meta) - allowed)}")
+    if meta.get("class") not in _ESTIMATORS:
+        raise ValueError(f"unknown model class {meta.get('class')!r}")
+    return meta
+
+
+def _is_int(v: Any) -> bool:
+    return type(v) is int
+
+
+def _is_number(v: Any) -> bool:
+    return type(v) in (int, float) and math.isfinite(v)
+
+
+def _check_params(cls: type, params: Any) -> dict[str, Any]:
+    """Types of the saved hyper-parameters against the constructor defaults (values: by fit)."""
+    if not isinstance(params, dict):
+        raise ValueError("params must be a mapping")
+    defaults = cls().get_params()
+    if set(params) != set(defaults):
+        raise ValueError(f"the hyper-parameters {sorted(params)} are not {cls.__name__}'s "
+                         f"{sorted(defaults)} (saved by another tpdmp version?)")
+    out = dict(params)
+    for k, v in params.items():
+        d = defaults[k]
+        if isinstance(d, bool):
+            ok = isinstance(v, bool)
+        elif callable(d):  # TPGMM frames
+            ok = v == "obstacle"
+            out[k] = d
+        else:  # plain data; the values are checked by the estimator's own validation
+            ok = v is None or isinstance(v, str) or _is_number(v) or (
+                isinstance(v, list) and len(v) <= 10_000 and all(_is_number(x) for x in v))
+            ok = ok and (not isinstance(d, (int, float)) or not isinstance(v, bool))
+        if not ok:
+            raise ValueError(f"hyper-parameter {k}={v!r} has the wrong type")
+    return out
+
+
+def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
+    if not isinstance(fitted, dict):
+        raise ValueError("fitted must be a mapping")
+    known = set(_FITTED) | {"goal_as_task_param_"}
+    if not set(fitted) <= known or not set(_FITTED) <= set(fitted):
+        raise ValueError(f"fitted keys {sorted(fitted)} are not {sorted(known)}")
+    for k in ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_"):
+        if not _is_int(fitted[k]) or fitted[k] < 1:
+            raise ValueError(f"{k} must be a positive integer, got {fitted[k]!r}")
+    if fitted["n_demos_"] < 2 or fitted["n_steps_"] < 3:
+        raise ValueError("a model needs >= 2 demos of >= 3 samples")
+    if not _is_number(fitted["duration_"]) or fitted["duration_"] <= 0:
+        raise ValueError(f"duration_ must be > 0, got {fitted['duration_']!r}")
+    g = fitted.get("goal_as_task_param_", False)
+    if not isinstance(g, bool):
+        raise ValueError(f"goal_as_task_param_ must be a boolean, got {g!r}")
+    return fitted
+
+
+def _component_counts(zf: zipfile.ZipFile, fitted: dict[str, Any]) -> tuple[int, int]:
+    """``n_components_`` and ``n_input_components_`` of a TPDMP file (0-d integer members)."""
+    out = []
+    for name in ("n_components_", "n_input_components_"):
+        v = _read_member(zf, "fit." + name, (), "iu", 8)
+        k = int(v[()])
+        if not 1 <= k <= fitted["n_steps_"]:
+            raise ValueError(f"{name} = {k} is not in [1, n_steps_]")
+        out.append(k)
+    return out[0], out[1]
+
+
+def _tpdmp_shapes(fitted: dict[str, Any], params: dict[str, Any], K: int, W: int,
+                  ) -> dict[str, tuple[int, ...] | None]:
+    """Expected shapes of the TPDMP members from the sizes and hyper-parameters."""
     from .model import TPDMP
 
-    if not isinstance(model, TPDMP):
-        raise ValueError(f"save supports TPDMP models, got {type(model).__name__}")
-    model._check_fitted()
-    arrays: dict[str, np.ndarray] = {}
-    for name in _ARRAYS:
-        arrays[name] = np.asarray(getattr(model, name))
-    for prefix, obj in (("mix.", model.mixture_), ("init.", model.initial_mixture_)):
-        for f in fields(Mixture):
-            arrays[prefix + f.name] = np.asarray(getattr(obj, f.name))
-    if model.idgmm_ is not None:
-        for f in fields(IDGMM):
-            arrays["idgmm." + f.name] = np.asarray(getattr(model.idgmm_, f.name))
+    B, M, D_T = fitted["n_dofs_"], fitted["n_demos_"], fitted["n_task_dims_"]
+    n = fitted["n_steps_"]
+    goal = bool(fitted.get("goal_as_task_param_", False))
+    D = 2 + D_T + goal
+    known: dict[str, tuple[int, ...] | None] = {
+        "task_center_": (D_T,), "task_scale_": (D_T,), "forcing_scale_": (B,),
+        "goal_scale_": (B,), "forcing_table_": (n, 1 + D_T + M, B),
+        "goal_table_": (1 + D_T + M, B)}
+    shapes = {"fit." + k: v for k, v in known.items() if k in TPDMP.FITTED_ARRAYS}
+    for name in TPDMP.FITTED_ARRAYS:  # arrays this reader has no shape rule for: any shape
+        if name not in ("n_components_", "n_input_components_"):
+            shapes.setdefault("fit." + name, None)
+    for p in ("mix.", "init."):
+        shapes.update({p + "log_phi": (B, M), p + "log_pi": (B, M, K),
+                       p + "means": (B, M, K, D), p + "covariances": (B, M, K, D, D)})
+    if params["incomplete_data"]:
+        Do = 1 + D_T + (goal and bool(params["goal_in_idgmm"]))
+        shapes.update({"idgmm.log_pi": (W,), "idgmm.means": (B, W, Do),
+                       "idgmm.variances": (B, W, Do)})
+    return shapes
+
+
+def _check_log_weights(a: FloatArray, name: str) -> None:
+    if np.any(a > 1e-12):
+        raise ValueError(f"{name} are not log-probabilities")
+    total = np.log(np.sum(np.exp(a), axis=-1))
+    if np.any(np.abs(total) > 1e-6):
+        raise ValueError(f"{name} do not sum to one")
+
+
+def _check_covariances(S: FloatArray, name: str) -> None:
+    scale = np.max(np.abs(S), axis=(-2, -1), keepdims=True)
+    if np.any(np.abs(S - np.swapaxes(S, -1, -2)) > 1e-9 * scale):
+        raise ValueError(f"{name} are not symmetric")
+    np.linalg.cholesky(S)  # LinAlgError -> ModelFileError: not positive definite
+
+
+def _restore_tpdmp(model: Any, arrays: dict[str, FloatArray], meta: dict[str, Any],
+                   K: int, W: int) -> None:
+    from .mixture import IDGMM, DAEMTrace, Mixture
+
+    fitted = meta["fitted"]
+    model.goal_as_task_param_ = bool(fitted.get("goal_as_task_param_", False))
+    model._validate_params()
+    model._betas()
+    for name in ("task_scale_", "forcing_scale_", "goal_scale_"):
+        if "fit." + name in arrays and np.any(arrays["fit." + name] <= 0):
+            raise ValueError(f"fit.{name} must be > 0")
     for name in model.FITTED_ARRAYS:
-        arrays["fit." + name] = np.asarray(getattr(model, name))
-    meta = {
-        "format": FORMAT,
-        "version": VERSION,
-        "class": "TPDMP",
-        "params": {k: _jsonable(v) for k, v in model.get_params().items()},
-        "fitted": {k: _jsonable(getattr(model, k)) for k in _SCALARS},
-        "trace": {"betas": model.trace_.betas, "n_iter": model.trace_.n_iter},
-    }
-    arrays["__meta__"] = np.array(json.dumps(meta))
-    with open(path, "wb") as fh:
-        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+        if name not in ("n_components_", "n_input_components_"):
+            setattr(model, name, arrays["fit." + name])
+    model.n_components_, model.n_input_components_ = np.array(K), np.array(W)
+    D_T, goal = fitted["n_task_dims_"], model.goal_as_task_param_
+    mixes = []
+    for p in ("mix.", "init."):
+        for f in ("log_phi", "log_pi"):
+            _check_log_weights(arrays[p + f], p + f)
+        _check_covariances(arrays[p + "covariances"], p + "covariances")
+        mixes.append(Mixture(arrays[p + "log_phi"], arrays[p + "log_pi"], arrays[p + "means"],
+                             arrays[p + "covariances"], np.arange(1, 1 + D_T + goal)))
+    idg = None
+    if model.incomplete_data:
+        _check_log_weights(arrays["idgmm.log_pi"], "idgmm.log_pi")
+        if np.any(arrays["idgmm.variances"] <= 0):
+            raise ValueError("idgmm.variances must be > 0")
+        Do = arrays["idgmm.means"].shape[-1]
+        idg = IDGMM(arrays["idgmm.log_pi"], arrays["idgmm.means"], arrays["idgmm.variances"],
+                    np.arange(Do))
+    trace = meta.get("trace")
+    if not (isinstance(trace, dict) and set(trace) == {"betas", "n_iter"}
+            and isinstance(trace["betas"], list) and isinstance(trace["n_iter"], list)
+            and len(trace["betas"]) == len(trace["n_iter"]) <= 100_000
+            and all(_is_number(b) for b in trace["betas"])
+            and all(_is_int(n) and n >= 0 for n in trace["n_iter"])):
+        raise ValueError("trace must hold equal-length lists 'betas' and 'n_iter'")
+    model.initial_mixture_ = mixes[1]
+    model.idgmm_ = idg
+    model.trace_ = DAEMTrace(betas=list(trace["betas"]), n_iter=list(trace["n_iter"]))
+    model._set_mixture(mixes[0])
+    model.reproduction_errors_ = model.reproduction_errors()
+
+
+def _load(zf: zipfile.ZipFile) -> Any:
+    meta = _meta(zf)
+    cls = estimator_class(meta["class"])
+    params = _check_params(cls, meta.get("params"))
+    fitted = _check_fitted_sizes(meta.get("fitted"), meta["version"])
+    M, n, B, D_T = (fitted[k] for k in ("n_demos_", "n_steps_", "n_dofs_", "n_task_dims_"))
+    shapes: dict[str, tuple[int, ...]] = {"positions_": (M, n, B), "task_params_": (M, D_T),
+                                          "goals_": (M, B)}
+    K = W = 0
+    if meta["class"] == "TPDMP":
+        K, W = _component_counts(zf, fitted)
+        shapes.update(_tpdmp_shapes(fitted, params, K, W))
+    total = 8 * sum(math.prod(s) for s in shapes.values() if s is not None)
+    if total > MAX_FILE_BYTES:
+        raise ValueError(f"the metadata declares {total} bytes of arrays, more than the budget "
+                         f"of {MAX_FILE_BYTES}")
+    arrays = {}
+    for name, shape in shapes.items():
+        budget = MAX_FILE_BYTES - total if shape is None else 8 * math.prod(shape)
+        a = _read_member(zf, name, shape, "f", budget).astype(float)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"member {name!r} contains NaN or infinite values")
+        arrays[name] = a
+    model = cls(**params)
+    X = arrays["positions_"]
+    check_demos(list(X))
+    T = check_task_params(arrays["task_params_"], M, "task_params_")
+    G = check_max_abs(arrays["goals_"], "goals_")
+    duration = float(fitted["duration_"])
+    if meta["class"] == "TPGMM":
+        model._fit_resampled(X, T, duration, G)
+        return model
+    model._check_dmp_constants()
+    model._set_training_data(X, T, duration, G)
+    if meta["class"] == "TPDMP":
+        _restore_tpdmp(model, arrays, meta, K, W)
+    else:
+        model._fit_forcing()
+    model._check_fit_result()
+    return model
 
 
 def load_model(path: str | os.PathLike[str]) -> Any:
@@ -81,61 +493,15 @@ def load_model(path: str | os.PathLike[str]) -> Any:
 
     Returns
     -------
-    TPDMP
+    TPDMP, Linear2S, LWR2S, GPR1S, GPR2S or TPGMM
 
     Raises
     ------
-    ValueError
-        If the file is missing, not a tpdmp model, of another format version, or corrupted.
+    ModelFileError
+        (a ``ValueError``) if the file is missing, not a tpdmp model, of another format version,
+        corrupted, larger than the budget, or holds values ``fit`` would never produce.
     """
-    from .mixture import IDGMM, DAEMTrace, Mixture
-    from .model import TPDMP
-
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            content = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise ValueError(f"model file {os.fspath(path)!r} does not exist") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f"{os.fspath(path)!r} is not a readable tpdmp model file ({exc})") from None
-    try:
-        meta = json.loads(str(content.pop("__meta__")))
-    except (KeyError, json.JSONDecodeError):
-        raise ValueError(f"{os.fspath(path)!r} is not a tpdmp model file (no metadata)") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise ValueError(f"{os.fspath(path)!r} is not a tpdmp model file")
-    if meta.get("version") != VERSION:
-        raise ValueError(
-            f"model file format version {meta.get('version')!r} is not supported "
-            f"(this tpdmp reads version {VERSION})"
-        )
-    if meta.get("class") != "TPDMP":
-        raise ValueError(f"unknown model class {meta.get('class')!r}")
-    try:
-        model = TPDMP(**meta["params"])
-        for name in _ARRAYS:
-            setattr(model, name, np.asarray(content[name], dtype=float))
-        for name, value in meta["fitted"].items():
-            setattr(model, name, value)
-        mix = Mixture(*(content["mix." + f.name] for f in fields(Mixture)))
-        init = Mixture(*(content["init." + f.name] for f in fields(Mixture)))
-        idg = (IDGMM(*(content["idgmm." + f.name] for f in fields(IDGMM)))
-               if "idgmm.log_pi" in content else None)
-        B, M, K, D = mix.means.shape
-        if (B, M) != (model.n_dofs_, model.n_demos_) or mix.covariances.shape != (B, M, K, D, D):
-            raise ValueError("array shapes disagree with the metadata")
-        if not all(np.all(np.isfinite(a)) for a in (mix.log_phi, mix.means, mix.covariances)):
-            raise ValueError("non-finite parameters")
-        for name in model.FITTED_ARRAYS:
-            setattr(model, name, np.array(content["fit." + name]))
-        model.initial_mixture_ = init
-        model.idgmm_ = idg
-        model.trace_ = DAEMTrace(betas=list(meta["trace"]["betas"]),
-                                 n_iter=list(meta["trace"]["n_iter"]))
-        model._set_mixture(mix)
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise ValueError(f"{os.fspath(path)!r} is a corrupted tpdmp model file ({exc})") from None
-    return model
+    return _read_zip(path, "tpdmp model file", ModelFileError, _load)
 
 
 def save(model: Any, path: str | os.PathLike[str]) -> None:
@@ -146,3 +512,279 @@ def save(model: Any, path: str | os.PathLike[str]) -> None:
 def load(path: str | os.PathLike[str]) -> Any:
     """Load a model saved with :func:`save` or ``model.save`` (alias of :func:`load_model`)."""
     return load_model(path)
+
+
+# ------------------------------------------------------------------------------------------------
+# demonstration files
+class DemoSet(NamedTuple):
+    """Demonstrations as read by :func:`read_demos` (the arguments of ``fit``).
+
+    Attributes
+    ----------
+    demos : list of ndarray, each shape (n_steps_o, n_dofs)
+    task_params : ndarray, shape (n_demos, n_task_dims), or None
+    times : list of ndarray, each shape (n_steps_o,), or None
+        Time stamps (strictly increasing); None: each demo spans one second.
+    goals : ndarray, shape (n_demos, n_dofs), or None
+        None: the last sample of each demo is its goal.
+    dof_names : list of str
+        Column names of the DOFs (CSV) or ``x0, x1, ...``.
+    """
+
+    demos: list[FloatArray]
+    task_params: FloatArray | None
+    times: list[FloatArray] | None
+    goals: FloatArray | None
+    dof_names: list[str]
+
+
+def _validated(ds: DemoSet) -> DemoSet:
+    demos, times = check_demos(ds.demos, ds.times)
+    n_dofs = demos[0].shape[1]
+    tp = None if ds.task_params is None else check_task_params(ds.task_params, len(demos))
+    goals = None
+    if ds.goals is not None:
+        goals = np.asarray(ds.goals, dtype=float)
+        goals = goals[:, None] if goals.ndim == 1 else goals
+        if goals.shape != (len(demos), n_dofs) or not np.all(np.isfinite(goals)):
+            raise ValueError(f"goals must be finite, shape (n_demos, n_dofs) = "
+                             f"{(len(demos), n_dofs)}, got {goals.shape}")
+        check_max_abs(goals, "goals")
+    names = list(ds.dof_names) if ds.dof_names else [f"x{j}" for j in range(n_dofs)]
+    if len(names) != n_dofs:
+        raise ValueError(f"dof_names must have {n_dofs} entries, got {len(names)}")
+    return DemoSet(demos, tp, times, goals, names)
+
+
+_NPZ_KEYS = ("task_params", "goals", "dof_names")
+
+
+def _read_demo_npz(zf: zipfile.ZipFile) -> DemoSet:
+    names = [n[:-4] if n.endswith(".npy") else n for n in zf.namelist()]
+    budget = [MAX_FILE_BYTES]
+
+    def get(name: str, kinds: str = "fiub") -> np.ndarray:
+        a = _read_member(zf, name, None, kinds, budget[0])
+        budget[0] -= a.nbytes
+        return a
+
+    n_demos = sum(1 for k in names if k.startswith("demo_"))
+    expected = {f"demo_{i}" for i in range(n_demos)}
+    if {k for k in names if k.startswith("demo_")} != expected:
+        raise DemoFileError("demos must be stored as demo_0, demo_1, ... (consecutive)")
+    time_keys = {f"time_{i}" for i in range(n_demos)}
+    unknown = set(names) - expected - time_keys - set(_NPZ_KEYS) - {"demos"}
+    if unknown:
+        raise DemoFileError(f"unknown member(s) {sorted(unknown)}; the layout is demo_0, "
+                            "demo_1, ..., optional time_0, ..., task_params, goals, dof_names")
+    if "demos" in names:  # legacy layout: one (n_demos, n_steps, n_dofs) array
+        if n_demos:
+            raise DemoFileError("use either 'demos' or 'demo_0', 'demo_1', ..., not both")
+        arr = get("demos")
+        if arr.ndim != 3:
+            raise DemoFileError(f"'demos' must have shape (n_demos, n_steps, n_dofs), got "
+                                f"{arr.shape}")
+        demos = list(arr.astype(float))
+    else:
+        if not n_demos:
+            raise DemoFileError("no demonstrations (arrays demo_0, demo_1, ...)")
+        demos = [get(f"demo_{i}").astype(float) for i in range(n_demos)]
+    present = time_keys & set(names)
+    if present and present != {f"time_{i}" for i in range(len(demos))}:
+        raise DemoFileError("give time stamps for every demo (time_0, time_1, ...) or for none")
+    times = [get(f"time_{i}").astype(float) for i in range(len(demos))] if present else None
+    tp = get("task_params").astype(float) if "task_params" in names else None
+    goals = get("goals").astype(float) if "goals" in names else None
+    dof_names: list[str] = []
+    if "dof_names" in names:
+        dof_names = [str(v) for v in get("dof_names", "U").ravel()]
+    return DemoSet(demos, tp, times, goals, dof_names)
+
+
+def _cell(value: str, line: int, column: str) -> float:
+    try:
+        return float(value)
+    except ValueError:
+        raise DemoFileError(f"line {line}, column {column!r}: {value!r} is not a number") from None
+
+
+def _read_demo_csv(text: str, label: str) -> DemoSet:
+    rows = [(i, r) for i, r in enumerate(csv.reader(io.StringIO(text)), 1)
+            if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise DemoFileError(f"{label} is empty")
+    hline, header = rows[0]
+    header = [h.strip() for h in header]
+    if "demo" not in header:
+        raise DemoFileError(f"{label}: the header (line {hline}) needs a 'demo' column, got "
+                            f"{header}")
+    if len(set(header)) != len(header):
+        raise DemoFileError(f"{label}: duplicated column names in {header}")
+    i_demo = header.index("demo")
+    i_t = header.index("t") if "t" in header else None
+    task_cols = [j for j, h in enumerate(header) if h.startswith("task")]
+    goal_cols = [j for j, h in enumerate(header) if h.startswith("goal")]
+    dof_cols = [j for j, h in enumerate(header)
+                if j != i_demo and j != i_t and j not in task_cols and j not in goal_cols]
+    if not dof_cols:
+        raise DemoFileError(f"{label}: no position columns in {header}")
+    if goal_cols and len(goal_cols) != len(dof_cols):
+        raise DemoFileError(f"{label}: {len(goal_cols)} goal columns for {len(dof_cols)} DOFs")
+    groups: dict[str, list[tuple[int, list[str]]]] = {}
+    for line, r in rows[1:]:
+        if len(r) != len(header):
+            raise DemoFileError(f"{label}, line {line}: {len(r)} fields, the header has "
+                                f"{len(header)}")
+        groups.setdefault(r[i_demo].strip(), []).append((line, r))
+    demos, times, tps, goals = [], [], [], []
+    for key, grp in groups.items():
+        vals = np.array([[_cell(r[j], line, header[j]) for j in range(len(header)) if j != i_demo]
+                         for line, r in grp]).reshape(len(grp), len(header) - 1)
+        col = {j: c for c, j in enumerate(j for j in range(len(header)) if j != i_demo)}
+        demos.append(vals[:, [col[j] for j in dof_cols]])
+        if i_t is not None:
+            times.append(vals[:, col[i_t]])
+        for cols, out, what in ((task_cols, tps, "task"), (goal_cols, goals, "goal")):
+            if cols:
+                v = vals[:, [col[j] for j in cols]]
+                if np.any(v != v[:1]):
+                    raise DemoFileError(f"{label}: the {what} columns of demo {key!r} change "
+                                        f"within the demo (lines {grp[0][0]}-{grp[-1][0]})")
+                out.append(v[0])
+    try:
+        return DemoSet(demos, np.array(tps) if tps else None, times or None,
+                       np.array(goals) if goals else None, [header[j] for j in dof_cols])
+    except ValueError as exc:  # pragma: no cover - shapes are consistent by construction
+        raise DemoFileError(f"{label}: {exc}") from None
+
+
+def read_demos(path: str | os.PathLike[str]) -> DemoSet:
+    """Read demonstrations from an ``.npz`` or ``.csv`` file (detected from the content).
+
+    **NPZ layout** (``numpy.savez``; plain numeric arrays, never pickled objects):
+
+    * ``demo_0``, ``demo_1``, ... : positions, shape (n_steps_o, n_dofs); lengths may differ;
+    * ``time_0``, ``time_1``, ... (optional, all or none): time stamps, shape (n_steps_o,),
+      strictly increasing; without them each demo spans one second;
+    * ``task_params`` (optional here, required by ``fit``): shape (n_demos, n_task_dims) or
+      (n_demos,);
+    * ``goals`` (optional): shape (n_demos, n_dofs); default each demo's last sample;
+    * ``dof_names`` (optional): strings, shape (n_dofs,).
+
+    A single array ``demos`` of shape (n_demos, n_steps, n_dofs) is accepted instead of the
+    ``demo_*`` arrays. Unknown members are an error (they are usually typos).
+
+    **CSV layout**: one row per sample, comma-separated, a header line, ``#`` comment lines:
+
+    * ``demo``: which demonstration the row belongs to (any label; rows of one demo in time
+      order; demos ordered by first appearance);
+    * ``t`` (optional): time stamp;
+    * columns starting with ``task``: task parameters (constant within a demo);
+    * columns starting with ``goal`` (optional, one per DOF): the demo's goal (constant);
+    * every other column: one DOF of the position, in column order (the header gives the
+      DOF names).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    DemoSet
+        ``demos``, ``task_params``, ``times``, ``goals``, ``dof_names``.
+
+    Raises
+    ------
+    DemoFileError
+        (a ``ValueError``) naming the file and what is wrong.
+    """
+    p = os.fspath(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(4)
+    except FileNotFoundError:
+        raise DemoFileError(f"demo file {p!r} does not exist") from None
+    except OSError as exc:
+        raise DemoFileError(f"cannot read demo file {p!r}: {exc.strerror or exc}") from None
+    if head.startswith(b"PK"):
+        ds = _read_zip(p, "demo file", DemoFileError, _read_demo_npz)
+    else:
+        try:
+            with open(p, "rb") as fh:
+                raw = fh.read(MAX_FILE_BYTES + 1)
+            if len(raw) > MAX_FILE_BYTES:
+                raise DemoFileError(f"{p!r} is larger than {MAX_FILE_BYTES} bytes")
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            raise DemoFileError(f"{p!r} is neither an .npz archive nor a UTF-8 CSV file") from None
+        ds = _read_demo_csv(text, repr(p))
+    try:
+        return _validated(ds)
+    except DemoFileError:
+        raise
+    except ValueError as exc:
+        raise DemoFileError(f"{p!r}: {exc}") from None
+
+
+def write_demos(
+    path: str | os.PathLike[str], demos: Sequence[Any], task_params: Any = None,
+    times: Sequence[Any] | None = None, goals: Any = None,
+    dof_names: Sequence[str] | None = None, format: str | None = None,
+) -> None:
+    """Write demonstrations in the layout :func:`read_demos` reads (atomically).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Written exactly under this name.
+    demos : list of array_like, each shape (n_steps_o, n_dofs)
+    task_params : array_like, shape (n_demos, n_task_dims), optional
+    times : list of array_like, each shape (n_steps_o,), optional
+    goals : array_like, shape (n_demos, n_dofs), optional
+    dof_names : sequence of str, optional
+        Default ``x0, x1, ...``.
+    format : {'npz', 'csv'}, optional
+        Default from the extension of ``path`` (``.csv`` -> CSV, anything else NPZ).
+    """
+    ds = _validated(DemoSet(list(demos) if not isinstance(demos, list) else demos,
+                            None if task_params is None else np.asarray(task_params, float),
+                            None if times is None else list(times), goals,
+                            list(dof_names) if dof_names else []))
+    fmt = format or ("csv" if os.fspath(path).lower().endswith(".csv") else "npz")
+    if fmt not in ("npz", "csv"):
+        raise ValueError(f"format must be 'npz' or 'csv', got {format!r}")
+    reserved = [n for n in ds.dof_names if n in ("demo", "t") or n.startswith(("task", "goal"))]
+    if fmt == "csv" and reserved:
+        raise ValueError(f"dof_names {reserved} are reserved CSV column names")
+
+    def write_npz(fh: IO[bytes]) -> None:
+        arrays: dict[str, np.ndarray] = {f"demo_{i}": d for i, d in enumerate(ds.demos)}
+        if ds.times is not None:
+            arrays.update({f"time_{i}": t for i, t in enumerate(ds.times)})
+        if ds.task_params is not None:
+            arrays["task_params"] = ds.task_params
+        if ds.goals is not None:
+            arrays["goals"] = ds.goals
+        arrays["dof_names"] = np.array(ds.dof_names)
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+
+    def write_csv(fh: IO[bytes]) -> None:
+        D_T = 0 if ds.task_params is None else ds.task_params.shape[1]
+        header = ["demo"] + (["t"] if ds.times is not None else []) + ds.dof_names
+        header += [f"task{j}" for j in range(D_T)]
+        header += [f"goal{j}" for j in range(len(ds.dof_names))] if ds.goals is not None else []
+        out = io.StringIO()
+        w = csv.writer(out, lineterminator="\n")
+        w.writerow(header)
+        for o, d in enumerate(ds.demos):
+            for i, row in enumerate(d):
+                cells = [str(o)] + ([repr(float(ds.times[o][i]))] if ds.times is not None else [])
+                cells += [repr(float(v)) for v in row]
+                if ds.task_params is not None:
+                    cells += [repr(float(v)) for v in ds.task_params[o]]
+                if ds.goals is not None:
+                    cells += [repr(float(v)) for v in ds.goals[o]]
+                w.writerow(cells)
+        fh.write(out.getvalue().encode())
+
+    atomic_write(path, write_csv if fmt == "csv" else write_npz)

@@ -47,7 +47,7 @@ from .mixture import (
 )
 from .validation import (
     FloatArray,
-    as_finite_array,
+    check_finite_result,
     check_int,
     check_positive,
     check_query_task,
@@ -280,8 +280,14 @@ class TPDMP(BaseTaskDMP):
                 continue
             check_int(value, name)
             if value > self.n_steps_:
-                raise ValueError(f"{name} ({value}) exceeds the samples per demo ({self.n_steps_})")
-        check_positive(self.eps, "eps", strict=False)
+                raise ValueError(f"{name} ({value}) exceeds the samples per demo ({self.n_steps_}); "
+                                 f"give longer demonstrations or a smaller {name}")
+        if check_positive(self.eps, "eps", strict=False) >= 1.0:
+            raise ValueError(f"eps must be < 1 (a variance floor >= 1 on the phase s in (0, 1] "
+                             f"erases the time structure), got {self.eps!r}")
+        check_positive(self.gmm_tol, "gmm_tol", strict=False)
+        check_int(self.gmm_max_iter, "gmm_max_iter")
+        check_int(self.random_state, "random_state", minimum=0)
         if self.eps_task is not None:
             check_positive(self.eps_task, "eps_task")
         check_positive(self.idgmm_weight, "idgmm_weight")
@@ -301,9 +307,11 @@ class TPDMP(BaseTaskDMP):
 
     def fit(
         self, demos: Any, task_params: Any, times: Any = None, goal_as_task_param: bool = False,
-        callback: Callable[[dict[str, Any]], None] | None = None,
+        callback: Callable[[dict[str, Any]], None] | None = None, goals: Any = None,
     ) -> TPDMP:
         """Learn the skill from demonstrations.
+
+        Transactional: if it raises, the model is exactly as before the call.
 
         Parameters
         ----------
@@ -320,6 +328,8 @@ class TPDMP(BaseTaskDMP):
             (``{'stage': 'components', 'n_components', 'n_input_components'}``) and after each
             DAEM temperature (``{'stage': 'daem', 'beta', 'n_iter', 'log_likelihood',
             'change'}``).
+        goals : array_like, shape (n_demos, n_dofs), optional
+            Goal of each demonstration; default its last sample.
 
         Returns
         -------
@@ -332,7 +342,7 @@ class TPDMP(BaseTaskDMP):
         ConvergenceWarning
             EM at the last temperature (``beta = 1``) stopped at ``max_iter``.
         """
-        self._preprocess(demos, task_params, times)
+        self._preprocess(demos, task_params, times, goals)
         self.goal_as_task_param_ = bool(goal_as_task_param)
         self._validate_params()
         self._fit_forcing(callback)
@@ -723,10 +733,11 @@ class TPDMP(BaseTaskDMP):
         var : ndarray, shape (n, n_dofs), if ``return_cov``
         """
         self._check_fitted()
-        sv = np.atleast_1d(as_finite_array(s, "s", ndim=(0, 1)))
+        sv = self._phases(s)
         T = self._task_matrix(task_params, sv.shape[0])
+        what = "the predicted forcing term"
         if not return_cov:
-            return self._predict_forcing(sv, T)
+            return check_finite_result(self._predict_forcing(sv, T), what)
         Z = self._standardized(T)
         if np.all(Z == Z[:1]):
             mean, var = self._forcing_fixed(sv, Z[0], return_cov=True)
@@ -738,7 +749,8 @@ class TPDMP(BaseTaskDMP):
             assert cov is not None
             mean, var = m3[..., 0].T, cov[..., 0, 0].T
         scale = self.forcing_scale_
-        return mean * scale + self._outer_forcing(sv, Z), var * scale**2
+        return (check_finite_result(mean * scale + self._outer_forcing(sv, Z), what),
+                check_finite_result(var * scale**2, what))
 
     def _goal_mixture(self, Z: FloatArray) -> FloatArray:
         """Mixture part ``E[g | z]`` per DOF for every row of Z (n, D_T): GMR over the task
@@ -776,8 +788,8 @@ class TPDMP(BaseTaskDMP):
         self._check_fitted()
         if not self.learns_goal_:
             raise ValueError("goals were not learned: fit with goal_as_task_param=True")
-        T = check_query_task(task_params, self.n_task_dims_)
-        return self._predict_goal(T[None])[0]
+        T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
+        return check_finite_result(self._predict_goal(T[None])[0], "the predicted goal")
 
     def conditional_gmms(self, task_params: Any) -> list[GMM]:
         """The conditional GMM ``p(s, F | T)`` of each DOF for fixed task parameters (Sect. 4.3).
@@ -793,7 +805,7 @@ class TPDMP(BaseTaskDMP):
         ``sigma_F GMR_r``, in the forcing term's units); the forcing term adds ``P`` and ``C``.
         """
         self._check_fitted()
-        T = check_query_task(task_params, self.n_task_dims_)
+        T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
         cw, cmu, cS = self._conditional(self._standardized(T))
         keep = np.array([0, cmu.shape[-1] - 1])
         out = []

@@ -14,6 +14,85 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
+#: Largest magnitude accepted for demonstrated positions, time stamps, task parameters and goals.
+#: The covariances hold squares of these numbers and the convergence checks squares of those, so
+#: larger ones overflow float64 (a fit with task parameters near 1e200 used to fail inside the
+#: compiled kernel; near 1e90 the NumPy backend warned about overflows).
+MAX_ABS_VALUE = 1e50
+
+#: Queries of task parameters may lie at most this many demonstrated ranges (per task dim) from
+#: the centre of the demonstrations; farther out :class:`OutOfRangeError` is raised. All
+#: estimators give finite numbers well beyond this (measured); at ~1e19 the GMR overflows.
+MAX_EXTRAPOLATION = 1e9
+
+#: Most samples one ``generate`` call may produce (``t_end`` / ``n_steps``); a larger request is
+#: refused instead of running for minutes (``t_end=1e6`` used to hang).
+MAX_SAMPLES = 1_000_000
+
+
+class OutOfRangeError(ValueError):
+    """An input is outside the range where the model gives finite numbers.
+
+    Raised for task parameters more than :data:`MAX_EXTRAPOLATION` demonstrated ranges away
+    from the demonstrations, and whenever a prediction would otherwise contain NaN or infinity
+    (tpdmp never returns non-finite numbers silently).
+    """
+
+
+def check_finite_result(value: Any, what: str) -> Any:
+    """Return ``value`` (an ndarray) if it is finite, else raise :class:`OutOfRangeError`.
+
+    Parameters
+    ----------
+    value : ndarray
+        A computed result.
+    what : str
+        Description of the computation and its inputs, used in the message.
+    """
+    if not np.all(np.isfinite(value)):
+        raise OutOfRangeError(
+            f"{what} is not finite (NaN or infinity): the inputs are too extreme for this model"
+        )
+    return value
+
+
+def task_bounds(task_params: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Accepted query range of each task dim: :data:`MAX_EXTRAPOLATION` ranges around the demos.
+
+    Parameters
+    ----------
+    task_params : ndarray, shape (n_demos, n_task_dims)
+
+    Returns
+    -------
+    lo, hi : ndarray, shape (n_task_dims,)
+    """
+    lo, hi = task_params.min(axis=0), task_params.max(axis=0)
+    centre, span = 0.5 * (lo + hi), np.maximum(hi - lo, np.finfo(float).tiny)
+    return centre - MAX_EXTRAPOLATION * span, centre + MAX_EXTRAPOLATION * span
+
+
+def check_task_range(T: FloatArray, lo: FloatArray, hi: FloatArray, name: str) -> FloatArray:
+    """Raise :class:`OutOfRangeError` unless every row of ``T`` (n, D_T) lies in ``[lo, hi]``."""
+    if np.any(T < lo) or np.any(T > hi):
+        bad = T[np.any((T < lo) | (T > hi), axis=-1)][0] if T.ndim == 2 else T
+        raise OutOfRangeError(
+            f"{name} = {np.asarray(bad).tolist()} is more than {MAX_EXTRAPOLATION:g} "
+            f"demonstrated ranges away from the demonstrations (accepted: {lo.tolist()} .. "
+            f"{hi.tolist()}); no model extrapolates meaningfully that far"
+        )
+    return T
+
+
+def check_max_abs(arr: FloatArray, name: str) -> FloatArray:
+    """Raise ``ValueError`` if any entry of ``arr`` exceeds :data:`MAX_ABS_VALUE` in magnitude."""
+    if arr.size and float(np.max(np.abs(arr))) > MAX_ABS_VALUE:
+        raise ValueError(
+            f"{name} has values beyond {MAX_ABS_VALUE:g} in magnitude: rescale the data "
+            "(their squares would overflow)"
+        )
+    return arr
+
 
 def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = None) -> FloatArray:
     """Convert ``value`` to a float64 array and check it is finite (and has ``ndim`` dims).
@@ -58,6 +137,15 @@ def check_positive(value: Any, name: str, strict: bool = True) -> float:
     return v
 
 
+def check_sequence(value: Any, name: str) -> Sequence[Any]:
+    """Return ``value`` if it is a list, tuple or array with a first axis, else ``ValueError``."""
+    if isinstance(value, np.ndarray) and value.ndim >= 1:
+        return list(value)
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"{name} must be a list of arrays (one per demo), got {type(value).__name__}")
+    return value
+
+
 def check_int(value: Any, name: str, minimum: int = 1) -> int:
     """Return ``value`` as an int >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
@@ -87,6 +175,8 @@ def check_demos(
         demos = list(demos)
     if not isinstance(demos, (list, tuple)):
         raise ValueError("demos must be a list of arrays of shape (n_steps, n_dofs)")
+    if times is not None:
+        times = check_sequence(times, "times")
     if len(demos) < 2:
         raise ValueError(
             f"demos must contain at least 2 demonstrations to generalize, got {len(demos)}"
@@ -98,7 +188,9 @@ def check_demos(
             a = a[:, None]
         if a.shape[0] < 3:
             raise ValueError(f"demos[{i}] needs at least 3 samples, got {a.shape[0]}")
-        out.append(a)
+        if a.shape[1] < 1:
+            raise ValueError(f"demos[{i}] has no degrees of freedom (shape {a.shape})")
+        out.append(check_max_abs(a, f"demos[{i}]"))
     n_dofs = {a.shape[1] for a in out}
     if len(n_dofs) != 1:
         raise ValueError(f"demos must all have the same number of DOFs, got {sorted(n_dofs)}")
@@ -115,7 +207,7 @@ def check_demos(
             )
         if np.any(np.diff(ta) <= 0):
             raise ValueError(f"times[{i}] must be strictly increasing")
-        tout.append(ta)
+        tout.append(check_max_abs(ta, f"times[{i}]"))
     return out, tout
 
 
@@ -132,6 +224,7 @@ def check_task_params(task_params: Any, n_demos: int, name: str = "task_params")
         raise ValueError(f"{name} must have one row per demo ({n_demos}), got shape {arr.shape}")
     if arr.shape[1] < 1:
         raise ValueError(f"{name} must have at least one task dimension")
+    check_max_abs(arr, name)
     spread = np.ptp(arr, axis=0)
     scale = np.maximum(np.max(np.abs(arr), axis=0), 1.0)
     const = np.nonzero(spread <= 1e-12 * scale)[0]

@@ -12,7 +12,7 @@ from scipy.spatial.distance import cdist
 
 from .. import dmp
 from ..base import BaseTaskDMP, DMPState, TaskInput
-from ..validation import FloatArray, check_int, check_query_task
+from ..validation import FloatArray, check_finite_result, check_int
 from .gpr2s import (
     GPHyperparameters,
     GPPosterior,
@@ -174,10 +174,9 @@ class GPR1S(BaseTaskDMP):
         self._check_fitted()
         if not self.learns_goal_:
             raise ValueError("goal_at needs a model fitted with predict_goal=True")
-        sv = np.atleast_1d(np.asarray(s, dtype=float))
-        if sv.ndim != 1 or not np.all(np.isfinite(sv)):
-            raise ValueError("s must be a finite 1-D array")
-        return self._eval(self.goal_gps_, sv, self._task_matrix(task_params, sv.shape[0]))
+        sv = self._phases(s)
+        G = self._eval(self.goal_gps_, sv, self._task_matrix(task_params, sv.shape[0]))
+        return check_finite_result(G, "the predicted goal")
 
     def _predict_goal(self, T: FloatArray) -> FloatArray:
         if not self.learns_goal_:
@@ -213,8 +212,11 @@ class GPR1S(BaseTaskDMP):
         s = dmp.phase(t, tau, self.alpha_s)
         F01 = self._predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
         goals = self._eval(self.goal_gps_, s[:-1], Ti)
+        check_finite_result(F01, "the forcing term for these task parameters")
+        check_finite_result(goals, "the predicted goal for these task parameters")
         x, xd = dmp.rollout(F01[: n - 1], F01[n - 1 :], x0, goals, tau, dt, self.k, self.d_,
                             self.alpha_s, gating=self.gating)
+        check_finite_result(x, "the generated trajectory")
         return (t, x, xd) if return_velocities else (t, x)
 
     def step(self, state: DMPState, task_params: Any) -> DMPState:
@@ -222,13 +224,14 @@ class GPR1S(BaseTaskDMP):
 
         With a learned goal it is ``g(s_j, T)`` at the current phase.
         """
+        T = self._step_task(state, task_params)
         if state.fixed_goal:
             return super().step(state, task_params)
-        T = check_query_task(task_params, self.n_task_dims_)
         disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
         F = self._predict_forcing(np.array([state.s, state.s * disc.decay]), np.vstack([T, T]))
         goal = self._eval(self.goal_gps_, np.array([state.s]), T[None])[0]
         x, v, s = dmp.step(state.x, state.xd * state.duration, state.s, F[0], F[1],
                            state.start, goal, disc, self.k, self.gating)
+        check_finite_result(np.concatenate([x, v]), "the state after this step")
         return state._replace(index=state.index + 1, t=state.t + state.dt, s=s, x=x,
                               xd=v / state.duration, goal=goal)

@@ -14,15 +14,21 @@ import numpy as np
 
 from .. import dmp, gmm
 from .._numerics import logsumexp
+from ..base import check_state, set_params, transactional
 from ..validation import (
+    MAX_SAMPLES,
     FloatArray,
     as_finite_array,
     check_demos,
+    check_finite_result,
     check_int,
+    check_max_abs,
     check_positive,
     check_query_task,
     check_task_params,
+    check_task_range,
     check_vector,
+    task_bounds,
 )
 
 FramesFn = Callable[[FloatArray, FloatArray, FloatArray], tuple[Any, Any]]
@@ -209,6 +215,10 @@ class TPGMM:
         return {n: getattr(self, n) for n in
                 ("n_components", "frames", "eps", "tol", "min_iter", "max_iter")}
 
+    def set_params(self, **params: Any) -> TPGMM:
+        """Set constructor parameters; unknown names raise ``ValueError``."""
+        return set_params(self, params)  # type: ignore[no-any-return]
+
     # -- frames -----------------------------------------------------------------------------------
     def _frames(
         self, T: FloatArray, start: FloatArray, goal: FloatArray, D: int
@@ -231,8 +241,9 @@ class TPGMM:
         return A, b
 
     # -- fitting ----------------------------------------------------------------------------------
-    def fit(self, demos: Any, task_params: Any, times: Any = None) -> TPGMM:
-        """Learn from demonstrations.
+    @transactional
+    def fit(self, demos: Any, task_params: Any, times: Any = None, goals: Any = None) -> TPGMM:
+        """Learn from demonstrations (transactional: if it raises, nothing changes).
 
         Parameters
         ----------
@@ -241,11 +252,27 @@ class TPGMM:
         task_params : array_like, shape (n_demos, n_task_dims)
         times : list of array_like, each shape (n_steps_o,), optional
             Time stamps; default each demo spans one second.
+        goals : array_like, shape (n_demos, n_dofs), optional
+            Goal of each demonstration (placement of the goal frame); default its last sample.
 
         Returns
         -------
         self
         """
+        demo_list, time_list = check_demos(demos, times)
+        T = check_task_params(task_params, len(demo_list))
+        t, X, duration = dmp.resample_demos(demo_list, time_list)
+        G = None
+        if goals is not None:
+            G = check_max_abs(as_finite_array(goals, "goals", ndim=2), "goals")
+            if G.shape != (X.shape[0], X.shape[2]):
+                raise ValueError(f"goals must have shape {(X.shape[0], X.shape[2])}, got {G.shape}")
+        return self._fit_resampled(X, T, duration, G)
+
+    def _fit_resampled(
+        self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None,
+    ) -> TPGMM:
+        """Fit on demos resampled to ``linspace(0, duration, n)`` (validated), X (M, n, B)."""
         K = check_int(self.n_components, "n_components")
         eps = check_positive(self.eps, "eps")
         tol = check_positive(self.tol, "tol", strict=False)
@@ -253,9 +280,7 @@ class TPGMM:
         max_iter = check_int(self.max_iter, "max_iter", minimum=min_iter)
         if not callable(self.frames):
             raise ValueError(f"frames must be a callable, got {self.frames!r}")
-        demo_list, time_list = check_demos(demos, times)
-        T = check_task_params(task_params, len(demo_list))
-        t, X, duration = dmp.resample_demos(demo_list, time_list)
+        t = np.linspace(0.0, 1.0, X.shape[1]) * duration
         M, n, n_dofs = X.shape
         if K > n:
             raise ValueError(f"n_components ({K}) exceeds the samples per demo ({n})")
@@ -263,7 +288,9 @@ class TPGMM:
         self.n_demos_, self.n_steps_, self.n_dofs_ = M, n, n_dofs
         self.n_task_dims_ = T.shape[1]
         self.duration_, self.times_, self.positions_, self.task_params_ = duration, t, X, T
-        self.starts_, self.goals_ = X[:, 0].copy(), X[:, -1].copy()
+        self.starts_ = X[:, 0].copy()
+        self.goals_ = X[:, -1].copy() if goals is None else np.array(goals, dtype=float)
+        self.task_bounds_ = task_bounds(T)
         self.start_, self.goal_ = self.starts_.mean(axis=0), self.goals_.mean(axis=0)
         frames = [self._frames(T[o], self.starts_[o], self.goals_[o], D) for o in range(M)]
         P = frames[0][0].shape[0]
@@ -282,7 +309,15 @@ class TPGMM:
         self.log_likelihood_ = np.array(trace)
         self.n_iter_ = len(trace)
         self._cache: tuple[bytes, gmm.ConditionalTerms] | None = None
+        if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(S)) and np.all(np.isfinite(w))):
+            raise ValueError("TPGMM.fit produced non-finite parameters; check eps and the data")
         return self
+
+    def save(self, path: Any) -> None:
+        """Save to a versioned, pickle-free ``.npz`` file (default frames only; see tpdmp.load)."""
+        from ..io import save_model
+
+        save_model(self, path)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "weights_"):
@@ -304,7 +339,7 @@ class TPGMM:
             ``n_components`` Gaussians over ``D = 1 + n_dofs`` dims (time first).
         """
         self._check_fitted()
-        T = check_query_task(task_params, self.n_task_dims_)
+        T = self._in_range(check_query_task(task_params, self.n_task_dims_))
         x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
         g = self.goal_ if goal is None else check_vector(goal, self.n_dofs_, "goal")
         mu, S = self._product(T, x0, g)
@@ -343,20 +378,25 @@ class TPGMM:
         n = self.n_steps_ if n_steps is None else check_int(n_steps, "n_steps", minimum=2)
         return x0, g, tau, n
 
+    def _in_range(self, T: FloatArray, name: str = "task_params") -> FloatArray:
+        lo, hi = self.task_bounds_
+        return check_task_range(T, lo, hi, name)
+
     def _task_sequence(self, task_params: Any, t: FloatArray) -> FloatArray:
         if callable(task_params):
-            return np.array([check_query_task(task_params(float(ti)), self.n_task_dims_,
-                                              "task_params(t)") for ti in t])
+            return self._in_range(np.array([
+                check_query_task(task_params(float(ti)), self.n_task_dims_, "task_params(t)")
+                for ti in t]), "task_params(t)")
         arr = as_finite_array(task_params, "task_params", ndim=(0, 1, 2))
         if arr.ndim < 2:
-            v = check_query_task(arr, self.n_task_dims_)
+            v = self._in_range(check_query_task(arr, self.n_task_dims_))
             return np.broadcast_to(v, (t.shape[0], self.n_task_dims_))
         if arr.shape != (t.shape[0], self.n_task_dims_):
             raise ValueError(
                 f"task_params must have shape ({t.shape[0]}, {self.n_task_dims_}), "
                 f"got {arr.shape}"
             )
-        return arr
+        return self._in_range(arr)
 
     def generate(
         self, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
@@ -389,6 +429,8 @@ class TPGMM:
         """
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
+        if n > MAX_SAMPLES:
+            raise ValueError(f"n_steps ({n}) exceeds the limit of {MAX_SAMPLES} samples")
         dt, t = dmp.check_times_grid(tau, n)
         T = self._task_sequence(task_params, t)
         Tq = np.vstack([T[:1], T[:-1]])  # sample j uses the value of interval j - 1
@@ -399,6 +441,7 @@ class TPGMM:
         for u in range(uniq.shape[0]):
             sel = inv == u
             x[sel] = self._gmr(self._terms(uniq[u], x0, g), t_model[sel])
+        check_finite_result(x, "the generated trajectory")
         if not return_velocities:
             return t, x
         xd = np.vstack([np.zeros((1, self.n_dofs_)), np.diff(x, axis=0) / dt])
@@ -427,9 +470,11 @@ class TPGMM:
         dt, _ = dmp.check_times_grid(tau, n)
         x = x0.copy()
         if task_params is not None:
-            T = check_query_task(task_params, self.n_task_dims_)
-            x = self._gmr(self._terms(T, x0, g), np.zeros(1))[0]
-        return TPGMMState(0, 0.0, x, np.zeros(self.n_dofs_), x0, g, tau, dt)
+            T = self._in_range(check_query_task(task_params, self.n_task_dims_))
+            x = check_finite_result(self._gmr(self._terms(T, x0, g), np.zeros(1))[0],
+                                    "the initial GMR output")
+        # copies: editing the state must never edit the model (its start_ / goal_)
+        return TPGMMState(0, 0.0, x, np.zeros(self.n_dofs_), x0.copy(), g.copy(), tau, dt)
 
     def step(self, state: TPGMMState, task_params: Any) -> TPGMMState:
         """Advance one control period: ``x_{j+1} = E[x | t_{j+1}]`` for the current frames.
@@ -444,10 +489,12 @@ class TPGMM:
         TPGMMState
         """
         self._check_fitted()
-        T = check_query_task(task_params, self.n_task_dims_)
+        check_state(state, self.n_dofs_)
+        T = self._in_range(check_query_task(task_params, self.n_task_dims_))
         t1 = (state.index + 1) * state.dt
         x = self._gmr(self._terms(T, state.start, state.goal),
                       np.array([t1 * self.duration_ / state.duration]))[0]
+        check_finite_result(x, "the state after this step")
         return state._replace(index=state.index + 1, t=t1, x=x, xd=(x - state.x) / state.dt)
 
 
