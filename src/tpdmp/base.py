@@ -235,7 +235,7 @@ class BaseTaskDMP:
                              f"({exc}); check the hyper-parameters (e.g. eps)") from None
 
     @transactional
-    def fit(self, demos: Any, task_params: Any, times: Any = None, goals: Any = None,
+    def fit(self, demos: Any, task_params: Any, times: Any = None, *, goals: Any = None,
             ) -> BaseTaskDMP:
         """Learn from demonstrations.
 

@@ -77,14 +77,14 @@ class DemoFileError(ValueError):
     """A demonstration file is missing, unreadable, or not in the documented layout."""
 
 
-def estimator_class(name: str) -> type:
+def estimator_class(name: str) -> Any:
     """The estimator class saved under ``name`` (``'TPDMP'``, ``'Linear2S'``, ...)."""
     import importlib
 
     if name not in _ESTIMATORS:
         raise ValueError(f"unknown estimator class {name!r}; known: {sorted(_ESTIMATORS)}")
     module, attr = _ESTIMATORS[name]
-    cls: type = getattr(importlib.import_module(module), attr)
+    cls = getattr(importlib.import_module(module), attr)
     return cls
 
 
@@ -160,7 +160,7 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
     path : str or path-like
     """
     name = type(model).__name__
-    if name not in _ESTIMATORS or not isinstance(model, estimator_class(name)):
+    if name not in _ESTIMATORS or type(model) is not estimator_class(name):
         raise ValueError(f"save supports {sorted(_ESTIMATORS)}, got {name}")
     model._check_fitted()
     arrays: dict[str, np.ndarray] = {k: np.asarray(getattr(model, k), dtype=float) for k in _DATA}
@@ -364,11 +364,12 @@ def _tpdmp_shapes(fitted: dict[str, Any], params: dict[str, Any], K: int, W: int
     n = fitted["n_steps_"]
     goal = bool(fitted.get("goal_as_task_param_", False))
     D = 2 + D_T + goal
-    known: dict[str, tuple[int, ...] | None] = {
+    known: dict[str, tuple[int, ...]] = {
         "task_center_": (D_T,), "task_scale_": (D_T,), "forcing_scale_": (B,),
         "goal_scale_": (B,), "forcing_table_": (n, 1 + D_T + M, B),
         "goal_table_": (1 + D_T + M, B)}
-    shapes = {"fit." + k: v for k, v in known.items() if k in TPDMP.FITTED_ARRAYS}
+    shapes: dict[str, tuple[int, ...] | None] = {
+        "fit." + k: v for k, v in known.items() if k in TPDMP.FITTED_ARRAYS}
     for name in TPDMP.FITTED_ARRAYS:  # arrays this reader has no shape rule for: any shape
         if name not in ("n_components_", "n_input_components_"):
             shapes.setdefault("fit." + name, None)
@@ -448,8 +449,8 @@ def _load(zf: zipfile.ZipFile) -> Any:
     params = _check_params(cls, meta.get("params"))
     fitted = _check_fitted_sizes(meta.get("fitted"), meta["version"])
     M, n, B, D_T = (fitted[k] for k in ("n_demos_", "n_steps_", "n_dofs_", "n_task_dims_"))
-    shapes: dict[str, tuple[int, ...]] = {"positions_": (M, n, B), "task_params_": (M, D_T),
-                                          "goals_": (M, B)}
+    shapes: dict[str, tuple[int, ...] | None] = {
+        "positions_": (M, n, B), "task_params_": (M, D_T), "goals_": (M, B)}
     K = W = 0
     if meta["class"] == "TPDMP":
         K, W = _component_counts(zf, fitted)
@@ -636,7 +637,10 @@ def _read_demo_csv(text: str, label: str) -> DemoSet:
             raise DemoFileError(f"{label}, line {line}: {len(r)} fields, the header has "
                                 f"{len(header)}")
         groups.setdefault(r[i_demo].strip(), []).append((line, r))
-    demos, times, tps, goals = [], [], [], []
+    demos: list[FloatArray] = []
+    times: list[FloatArray] = []
+    tps: list[FloatArray] = []
+    goals: list[FloatArray] = []
     for key, grp in groups.items():
         vals = np.array([[_cell(r[j], line, header[j]) for j in range(len(header)) if j != i_demo]
                          for line, r in grp]).reshape(len(grp), len(header) - 1)

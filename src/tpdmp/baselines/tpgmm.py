@@ -217,7 +217,7 @@ class TPGMM:
 
     def set_params(self, **params: Any) -> TPGMM:
         """Set constructor parameters; unknown names raise ``ValueError``."""
-        return set_params(self, params)  # type: ignore[no-any-return]
+        return set_params(self, params)
 
     # -- frames -----------------------------------------------------------------------------------
     def _frames(
@@ -242,7 +242,8 @@ class TPGMM:
 
     # -- fitting ----------------------------------------------------------------------------------
     @transactional
-    def fit(self, demos: Any, task_params: Any, times: Any = None, goals: Any = None) -> TPGMM:
+    def fit(self, demos: Any, task_params: Any, times: Any = None, *, goals: Any = None,
+            ) -> TPGMM:
         """Learn from demonstrations (transactional: if it raises, nothing changes).
 
         Parameters
