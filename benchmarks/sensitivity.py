@@ -9,6 +9,7 @@ error on the grid, the worst own-T error, and whether the achieved height rises 
 Usage::
 
     python benchmarks/sensitivity.py [--quick] [--out benchmarks/results/sensitivity.json]
+                                     [--jobs N] [--backend loky|dask] [--scheduler ADDRESS]
 
 Writes JSON and prints a Markdown table (the one in docs/sensitivity.md).
 """
@@ -20,11 +21,11 @@ import itertools
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from tpdmp import TPDMP
+from tpdmp.experiments._runner import BACKENDS, Job, run_jobs
 
 T_DEMO = (0.0903, 0.1598)
 GRID = np.linspace(0.0903, 0.0903 + 2.5 * (0.1598 - 0.0903), 50)
@@ -139,6 +140,8 @@ def main() -> None:
     ap.add_argument("--alpha", default="3,4.60517,6")
     ap.add_argument("--W", default="15,30")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--backend", choices=BACKENDS, default="loky")
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (--backend dask)")
     ap.add_argument("--out", default="benchmarks/results/sensitivity.json")
     a = ap.parse_args()
     if a.spring_tradeoff:
@@ -151,9 +154,9 @@ def main() -> None:
     Ws = [int(v) for v in a.W.split(",")]
     if a.quick:
         ks, alphas, Ws = ks[1:3], alphas[1:2], Ws[:1]
-    jobs = list(itertools.product(fams, procs, ks, alphas, Ws))
-    with ProcessPoolExecutor(max_workers=a.jobs) as ex:
-        rows = list(ex.map(run_one, jobs))
+    configs = list(itertools.product(fams, procs, ks, alphas, Ws))
+    rows = run_jobs([Job(str(c), run_one, (c,)) for c in configs], n_jobs=a.jobs,
+                    backend=a.backend, scheduler=a.scheduler)
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
     with open(a.out, "w") as fh:
         json.dump(rows, fh, indent=1)

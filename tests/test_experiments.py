@@ -146,7 +146,7 @@ def test_every_method_is_evaluated(results, family):
         assert res.own_errors[m].shape == (2,)
         row = res.table[m]
         assert set(row) == {"interp_me", "interp_sd", "extrap_me", "extrap_sd", "own_me",
-                            "own_max"}
+                            "own_max", "endpoint_me", "endpoint_max", "endpoint_speed_max"}
         assert all(np.isfinite(v) and v >= 0 for v in row.values())
         assert (row["interp_me"], row["interp_sd"]) == pytest.approx(
             error_stats(res.errors[m][:20]))
@@ -225,13 +225,64 @@ def test_results_are_json_serialisable(results):
     assert np.array(full["trajectories"]["LWR2S"]).shape == (50, 200, 2)
 
 
-def test_parallel_equals_sequential_and_progress_is_reported():
+def _reference_demos(family):
+    """The obstacle demos written out here from the paper's formulas, independent of datasets/."""
+    u = np.linspace(0.0, 1.0, 200)
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    sn = np.clip(np.sin(np.pi * mj), 0.0, None)
+    return [np.stack([0.5 * mj, T * sn ** (2.0 if family == "bump" else 2 + 10 * (T - 0.0903))],
+                     axis=1) for T in (0.0903, 0.1598)]
+
+
+@pytest.mark.parametrize("name", ["GMR1S", "TP-GMM", "Linear2S (not in paper)"])
+@pytest.mark.parametrize("family", FAMILIES)
+def test_harness_numbers_equal_a_direct_reference_loop(results, family, name):
+    """Reference path: fit and evaluate in a plain loop (no harness, no jobs); same numbers.
+
+    (The refactoring onto the harness was also checked once against a frozen copy of the
+    pre-harness runner's output for all nine methods: identical to the last bit.)
+    """
+    model = default_methods()[name]()
+    model.fit(_reference_demos(family), np.array([[0.0903], [0.1598]]))
+    grid = np.linspace(0.0903, 0.0903 + 2.5 * (0.1598 - 0.0903), 50)
+    _, x, v = zip(*(model.generate([T], n_steps=200, return_velocities=True) for T in grid),
+                  strict=True)
+    x, v = np.array(x), np.array(v)
+    res = results[family]
+    np.testing.assert_allclose(res.errors[name], np.abs(grid - x[:, :, 1].max(axis=1)),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.endpoint_errors[name],
+                               np.hypot(x[:, -1, 0] - 0.5, x[:, -1, 1]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.endpoint_speeds[name], np.linalg.norm(v[:, -1], axis=1),
+                               rtol=0, atol=1e-12)
+    T0 = np.linspace(0.0903, 0.1577, 20)
+    seqs = [np.where(np.arange(200)[:, None] >= 66, 1.5 * T, T) for T in T0]
+    hv = np.array([model.generate(q, n_steps=200)[1][:, 1].max() for q in seqs])
+    np.testing.assert_allclose(res.varying.errors[name], np.abs(1.5 * T0 - hv), rtol=0,
+                               atol=1e-12)
+    row = res.table[name]
+    assert row["endpoint_me"] == pytest.approx(res.endpoint_errors[name].mean())
+    assert res.varying.table[name]["endpoint_me"] == pytest.approx(
+        res.varying.endpoint_errors[name].mean())
+
+
+def test_loky_and_dask_equal_sequential_and_progress_is_reported():
     calls = []
     seq = run_obstacle("shape", CHEAP, progress=lambda *a: calls.append(a))
     par = run_obstacle("shape", CHEAP, n_jobs=2)
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        dask = run_families(["shape"], CHEAP, backend="dask",
+                            scheduler=cluster.scheduler_address)["shape"]
     for m in CHEAP:
-        np.testing.assert_allclose(par.errors[m], seq.errors[m], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(par.varying.errors[m], seq.varying.errors[m], atol=1e-12)
+        for other in (par, dask):
+            np.testing.assert_allclose(other.errors[m], seq.errors[m], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(other.varying.errors[m], seq.varying.errors[m],
+                                       rtol=0, atol=1e-12)
+            np.testing.assert_allclose(other.endpoint_errors[m], seq.endpoint_errors[m],
+                                       rtol=0, atol=1e-12)
     assert [c[:2] for c in calls] == [(1, 3), (2, 3), (3, 3)]
     assert {c[2] for c in calls} == {f"shape: {m}" for m in CHEAP}
 
@@ -327,17 +378,21 @@ def test_cli_bench_obstacle_writes_json(results, tmp_path):
     assert "32.90" in r.output  # the paper's LWR2S Table 3 ME (mm) beside ours
     assert not (tmp_path / "figs").exists()  # --no-plots
     d = json.loads(out.read_text())
-    assert list(d["families"]) == ["bump"] and d["runtime_s"] > 0
-    fam = d["families"]["bump"]
-    assert fam["methods"] == list(CHEAP)
+    assert d["experiment"] == "obstacle" and d["groups"] == ["bump"]
+    assert d["methods"] == list(CHEAP) and d["meta"]["runtime_s"] > 0
     # deterministic: identical to the fixture's run of the same estimators
     for m in CHEAP:
-        for key, value in results["bump"].table[m].items():
-            assert fam["table"][m][key] == pytest.approx(value, abs=1e-12)
-        assert fam["varying"]["table"][m]["me"] == pytest.approx(
-            results["bump"].varying.table[m]["me"], abs=1e-12)
-    assert fam["ranking"][0][1] <= fam["ranking"][-1][1]
-    assert d["paper_table3"]["LWR2S"] == {"me": 0.0329, "sd": 0.0253}
+        for kind in ("interp", "extrap", "varying"):
+            errs = [c["metrics"]["error"] for c in d["cases"]
+                    if c["method"] == m and c["kind"] == kind]
+            ref = results["bump"].varying.errors[m] if kind == "varying" else \
+                results["bump"].errors[m][:20] if kind == "interp" else results["bump"].errors[m][20:]
+            np.testing.assert_allclose(errs, ref, rtol=0, atol=1e-12)
+    titles = [t["title"] for t in d["tables"]]
+    assert any(t.startswith("Table 2 (bump demos)") for t in titles)
+    assert d["details"]["paper_table3"]["LWR2S"] == {"me": 0.0329, "sd": 0.0253}
+    assert {r["method"]: r["in_paper"] for r in d["runs"]} == {
+        "LWR2S": True, "TP-GMM": True, "Linear2S (not in paper)": False}
 
 
 def test_cli_rejects_unknown_method():

@@ -2,16 +2,17 @@
 
 Commands::
 
-    tpdmp bench obstacle [--family bump|shape|both] [--json PATH] [--out DIR] [--no-plots]
-                         [--jobs N] [--method NAME ...]
+    tpdmp bench NAME [--json PATH] [--out DIR] [--no-plots] [--jobs N]
+                     [--backend loky|dask] [--scheduler ADDRESS] [--method NAME ...]
+                     [experiment options, e.g. obstacle: --family bump|shape|both]
     tpdmp demos obstacle OUT.npz [--family bump|shape]
     tpdmp fit DEMOS.npz [--task-params 0.09 --task-params 0.16] -o MODEL.npz
     tpdmp generate MODEL.npz --task 0.2 [--csv OUT.csv]
 
-``bench obstacle`` reproduces the obstacle experiment of Pervez & Lee (2018) Sect. 6.1: Table 2
-(interpolation / extrapolation ME and SD per method, plus the errors at the demonstrated heights),
-the ranking by extrapolation ME, and Table 3 (height changed during execution) beside the paper's
-numbers; optionally JSON and the figures of :mod:`tpdmp.plot`.
+``bench NAME`` runs any experiment registered in :mod:`tpdmp.experiments._harness` (one command
+per experiment; ``bench obstacle`` is Pervez & Lee (2018) Sect. 6.1: Table 2, the ranking by
+extrapolation ME, Table 3 beside the paper's numbers, end-point errors) and prints its tables;
+optionally JSON (the harness's result schema) and the experiment's figures.
 
 click and rich are optional dependencies (``pip install tpdmp[cli]``), imported in :func:`main`
 and :func:`build_cli`.
@@ -19,7 +20,6 @@ and :func:`build_cli`.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -87,72 +87,138 @@ def read_demos(path: str | os.PathLike[str]) -> tuple[list[np.ndarray], np.ndarr
 
 
 # ------------------------------------------------------------------------------------------------
-def _print_obstacle(console: Any, res: Any) -> None:
-    from rich.table import Table
-
-    from .experiments.obstacle import ABLATIONS, PAPER_BASELINES, ranking
-
-    fam = res.family
-    t = Table(title=f"Table 2 ({fam} demos): |T - max y| in mm; interpolation T <= "
-              f"{res.grid[res.n_interp - 1]:.5f}, extrapolation T >= {res.grid[res.n_interp]:.5f}",
-              title_justify="left")
-    for col in ("method", "interp ME", "interp SD", "extrap ME", "extrap SD", "own-T ME",
-                "own-T max", "fit (s)"):
-        t.add_column(col, justify="left" if col == "method" else "right")
-    for m in res.methods:
-        r = res.table[m]
-        t.add_row(m, _mm(r["interp_me"]), _mm(r["interp_sd"]), _mm(r["extrap_me"]),
-                  _mm(r["extrap_sd"]), _mm(r["own_me"]), _mm(r["own_max"]),
-                  f"{res.fit_times[m]:.2f}")
-    console.print(t)
-    rk = Table(title=f"Ranking by extrapolation ME ({fam})", title_justify="left")
-    rk.add_column("#", justify="right")
-    rk.add_column("method")
-    rk.add_column("extrap ME (mm)", justify="right")
-    for i, (m, v) in enumerate(ranking(res), 1):
-        rk.add_row(str(i), m, _mm(v))
-    console.print(rk)
-    if "GMR1S" in res.table:
-        others = [m for m in PAPER_BASELINES + ABLATIONS if m in res.table]
-        g = res.table["GMR1S"]["extrap_me"]
-        beaten = [m for m in others if not g < res.table[m]["extrap_me"]]
-        if others:
-            verdict = ("[green]reproduced[/green]" if not beaten else
-                       f"[red]not reproduced[/red] (not better than: {', '.join(beaten)})")
-            console.print(f"Paper claim 'GMR1S is best in extrapolation' vs {', '.join(others)}: "
-                          f"{verdict}")
-    v = res.varying
-    if v is not None:
-        t3 = Table(title=f"Table 3 ({fam} demos): height x1.5 at sample {v.switch_index}, "
-                   "|1.5 T_init - max y| in mm", title_justify="left")
-        for col in ("method", "ME ours", "SD ours", "ME paper", "SD paper"):
-            t3.add_column(col, justify="left" if col == "method" else "right")
-        for m in v.methods:
-            p = v.paper(m)
-            t3.add_row(m, _mm(v.table[m]["me"]), _mm(v.table[m]["sd"]),
-                       _mm(p["me"]) if p else "", _mm(p["sd"]) if p else "")
-        console.print(t3)
-    for m, msg in res.failures.items():
-        console.print(f"[red]FAILED[/red] {fam}: {m}: {msg}")
-    for m, ws in res.warnings.items():
-        for w in ws[:3]:
-            console.print(f"[yellow]warning[/yellow] {fam}: {m}: {w}", highlight=False)
+# experiments (generic: every experiment registered in tpdmp.experiments._harness)
+_NOTE_STYLES = {"ok": "green", "bad": "red", "warn": "yellow", "info": None}
 
 
-def _save_figures(results: list[Any], out_dir: str, jobs: int) -> list[Path]:
-    """Write the figures of every family (one worker process per family when ``jobs > 1``)."""
-    from .plot import save_obstacle_figures
+def print_tables(console: Any, tables: list[Any]) -> None:
+    """Render :class:`tpdmp.experiments._harness.Table` objects (and their notes) with rich."""
+    from rich.table import Table as RichTable
 
-    if jobs > 1 and len(results) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-        from multiprocessing import get_all_start_methods, get_context
+    for t in tables:
+        rt = RichTable(title=t.title, title_justify="left")
+        for j, col in enumerate(t.columns):
+            rt.add_column(col, justify="left" if j == 0 or col == "method" else "right")
+        for row in t.rows:
+            rt.add_row(*row)
+        console.print(rt)
+        print_notes(console, t.notes)
 
-        ctx = get_context("fork" if "fork" in get_all_start_methods() else "spawn")
-        with ProcessPoolExecutor(max_workers=min(jobs, len(results)), mp_context=ctx) as pool:
-            maps = list(pool.map(save_obstacle_figures, results, [out_dir] * len(results)))
-    else:
-        maps = [save_obstacle_figures(r, out_dir) for r in results]
-    return [p for m in maps for p in m.values()]
+
+def print_notes(console: Any, notes: list[Any]) -> None:
+    """Print :class:`tpdmp.experiments._harness.Note` lines, coloured by level."""
+    for n in notes:
+        console.print(n.text, style=_NOTE_STYLES.get(n.level), markup=False, highlight=False)
+
+
+def _bench_options(click: Any, exp: Any) -> list[Any]:
+    """click options of one experiment: the common ones and the experiment's own."""
+    from .experiments._harness import BACKENDS
+
+    opts = [
+        click.Option(["--json", "json_path"], type=click.Path(dir_okay=False), default=None,
+                     help="Write all results as JSON here (default: DIR/results.json with --out)."),
+        click.Option(["--out", "out_dir"], type=click.Path(file_okay=False), default=None,
+                     help="Directory for the figures (PNG) and results.json."),
+        click.Option(["--no-plots"], is_flag=True, help="Do not write figures."),
+        click.Option(["--jobs"], type=click.IntRange(min=1), default=min(2, os.cpu_count() or 1),
+                     show_default=True, help="Worker processes (or local Dask workers)."),
+        click.Option(["--backend"], type=click.Choice(list(BACKENDS)), default="loky",
+                     show_default=True, help="joblib's loky processes or dask.distributed."),
+        click.Option(["--scheduler"], default=None,
+                     help="Dask scheduler address (default: a local cluster of --jobs workers)."),
+        click.Option(["--method", "method_names"], multiple=True,
+                     help="Run only these methods (repeatable); default all."),
+    ]
+    for o in exp.options:
+        kind = click.Choice(list(o.choices)) if o.choices else o.type
+        opts.append(click.Option([f"--{o.name.replace('_', '-')}", o.name], default=o.default,
+                                 help=o.help, show_default=not o.is_flag, multiple=o.multiple,
+                                 is_flag=o.is_flag, type=None if o.is_flag else kind))
+    return opts
+
+
+def _run_bench(click: Any, Console: Any, exp: Any, kw: dict[str, Any]) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from .experiments._harness import diagnostics, run_experiment, select, write_json
+
+    json_path, out_dir = kw.pop("json_path"), kw.pop("out_dir")
+    no_plots, jobs, names = kw.pop("no_plots"), kw.pop("jobs"), kw.pop("method_names")
+    backend, scheduler = kw.pop("backend"), kw.pop("scheduler")
+    if scheduler is not None and backend != "dask":
+        raise click.BadParameter("only with --backend dask", param_hint="--scheduler")
+    try:
+        methods = select(exp.methods(), list(names))
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--method") from None
+    # wide enough for the tables when the output is not a terminal (rich defaults to 80)
+    console = Console(highlight=False, width=None if sys.stdout.isatty() else 140)
+    err_console = Console(stderr=True)
+    t0 = time.perf_counter()
+    with Progress("[progress.description]{task.description}", BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), console=err_console,
+                  transient=True, auto_refresh=False) as bar:
+        task = bar.add_task("fitting", total=None)
+        bar.refresh()
+
+        def progress(done: int, total: int, label: str) -> None:
+            bar.update(task, completed=done, total=total, description=f"done: {label}")
+            bar.refresh()
+
+        try:
+            result = run_experiment(exp, methods, kw, n_jobs=jobs, backend=backend,
+                                    scheduler=scheduler, progress=progress)
+        except ValueError as exc:
+            raise click.ClickException(str(exc)) from None
+    t_fit = time.perf_counter() - t0
+    print_tables(console, result.tables)
+    print_notes(console, diagnostics(result))
+    written: list[Path] = []
+    if out_dir is not None and not no_plots and exp.figures is not None:
+        err_console.print("writing figures ...")
+        written = exp.figures(result, out_dir, jobs)
+    if json_path is None and out_dir is not None:
+        json_path = str(Path(out_dir) / "results.json")
+    runtime = time.perf_counter() - t0
+    result.meta.update(runtime_s=runtime, fit_and_evaluate_s=t_fit)
+    if json_path is not None:
+        console.print(f"JSON: {write_json(result, json_path)}")
+    if written:
+        console.print(f"{len(written)} figures in {out_dir}")
+    console.print(f"runtime {runtime:.1f} s (fit and evaluate {t_fit:.1f} s, {jobs} job(s), "
+                  f"{backend})")
+
+
+def _bench_group(click: Any, Console: Any) -> Any:
+    """The ``bench`` group: one sub-command per available experiment, imported when used."""
+    from .experiments._harness import EXPERIMENT_MODULES, available_experiments, get_experiment
+
+    class BenchGroup(click.Group):
+        def list_commands(self, ctx: Any) -> list[str]:
+            return available_experiments()
+
+        def get_command(self, ctx: Any, name: str) -> Any:
+            if name not in EXPERIMENT_MODULES or name not in available_experiments():
+                return None
+            try:
+                exp = get_experiment(name)
+            except ImportError as exc:
+                msg = f"experiment {name!r} is not available: {exc}"
+
+                def unavailable() -> None:
+                    raise click.ClickException(msg)
+
+                return click.Command(name, callback=unavailable, help=msg)
+
+            def callback(**kw: Any) -> None:
+                _run_bench(click, Console, exp, kw)
+
+            return click.Command(name, callback=callback, params=_bench_options(click, exp),
+                                 help=exp.help, short_help=exp.help)
+
+    return BenchGroup("bench", help="Reproduce the paper's experiments "
+                      "(tpdmp bench NAME --help for the options).")
 
 
 def build_cli() -> Any:
@@ -169,80 +235,7 @@ def build_cli() -> Any:
     def cli() -> None:
         pass
 
-    @cli.group(help="Reproduce the paper's experiments.")
-    def bench() -> None:
-        pass
-
-    @bench.command("obstacle", help="Variable-height obstacle avoidance (Sect. 6.1, Tables 2-3).")
-    @click.option("--family", type=click.Choice([*FAMILIES, "both"]), default="both",
-                  show_default=True, help="Synthetic demo family.")
-    @click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
-                  help="Write all results as JSON here (default: DIR/results.json with --out).")
-    @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-                  help="Directory for the figures (PNG).")
-    @click.option("--no-plots", is_flag=True, help="Do not write figures.")
-    @click.option("--jobs", type=click.IntRange(min=1), default=min(2, os.cpu_count() or 1),
-                  show_default=True, help="Worker processes for fitting.")
-    @click.option("--method", "method_names", multiple=True,
-                  help="Run only these methods (repeatable); default all.")
-    def bench_obstacle(family: str, json_path: str | None, out_dir: str | None, no_plots: bool,
-                       jobs: int, method_names: tuple[str, ...]) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-        from .experiments.obstacle import PAPER_TABLE3, default_methods, run_families
-
-        t0 = time.perf_counter()
-        # wide enough for the tables when the output is not a terminal (rich defaults to 80)
-        console = Console(highlight=False, width=None if sys.stdout.isatty() else 110)
-        methods = default_methods()
-        if method_names:
-            unknown = [m for m in method_names if m not in methods]
-            if unknown:
-                raise click.BadParameter(
-                    f"unknown method(s) {unknown}; choose from {list(methods)}",
-                    param_hint="--method")
-            methods = {m: methods[m] for m in methods if m in method_names}
-        fams = list(FAMILIES) if family == "both" else [family]
-        err_console = Console(stderr=True)
-        # no auto-refresh thread: the runner forks worker processes while the bar is shown
-        with Progress("[progress.description]{task.description}", BarColumn(),
-                      MofNCompleteColumn(), TimeElapsedColumn(), console=err_console,
-                      transient=True, auto_refresh=False) as bar:
-            task = bar.add_task("fitting", total=len(fams) * len(methods))
-            bar.refresh()
-
-            def progress(done: int, total: int, label: str) -> None:
-                bar.update(task, completed=done, total=total, description=f"done: {label}")
-                bar.refresh()
-
-            results = run_families(fams, methods, progress=progress, n_jobs=jobs)
-        t_fit = time.perf_counter() - t0
-        for res in results.values():
-            _print_obstacle(console, res)
-        written: list[Path] = []
-        if out_dir is not None and not no_plots:
-            err_console.print("writing figures ...")
-            written = _save_figures(list(results.values()), out_dir, jobs)
-        if json_path is None and out_dir is not None:
-            json_path = str(Path(out_dir) / "results.json")
-        runtime = time.perf_counter() - t0
-        if json_path is not None:
-            payload = {
-                "experiment": "obstacle",
-                "units": "m",
-                "families": {f: r.to_dict() for f, r in results.items()},
-                "paper_table3": PAPER_TABLE3,
-                "runtime_s": runtime,
-                "fit_and_evaluate_s": t_fit,
-                "jobs": jobs,
-            }
-            p = Path(json_path)
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(json.dumps(payload, indent=1, allow_nan=False))
-            console.print(f"JSON: {p}")
-        if written:
-            console.print(f"{len(written)} figures in {out_dir}")
-        console.print(f"runtime {runtime:.1f} s (fit and evaluate {t_fit:.1f} s, {jobs} job(s))")
+    cli.add_command(_bench_group(click, Console))
 
     @cli.group(help="Write synthetic demonstrations.")
     def demos() -> None:

@@ -1,0 +1,145 @@
+"""One job runner for every experiment and sweep: in-process, joblib (loky) or Dask.
+
+A :class:`Job` is a picklable function call with a label. :func:`run_jobs` runs a list of them
+and returns their outputs **in job order**, whatever order they finish in, so results never
+depend on the backend or on ``n_jobs`` (fit times do: the workers share the CPU).
+
+Backends
+--------
+``"loky"`` (default)
+    ``n_jobs == 1`` (or a single job) runs in this process; otherwise a joblib ``Parallel`` on
+    the loky backend (fresh worker processes, functions shipped with cloudpickle, one BLAS
+    thread per worker). Needs ``joblib`` (``pip install tpdmp[cli]``).
+``"dask"``
+    ``dask.distributed``: ``scheduler`` is the address of a running scheduler
+    (``tcp://host:8786``), a ``distributed.Client``, or None for a temporary ``LocalCluster``
+    with ``n_jobs`` single-threaded worker processes. Needs ``pip install tpdmp[distributed]``.
+
+The ``progress`` callback, ``progress(done, total, label)``, is called in this process after each
+job.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..validation import check_int
+
+ProgressFn = Callable[[int, int, str], None]
+#: names accepted by ``backend``
+BACKENDS: tuple[str, ...] = ("loky", "dask")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of work: ``fn(*args, **kwargs)``, with a label for progress reports.
+
+    ``fn`` and its arguments must be picklable for the process backends (module-level
+    functions, classes, :func:`functools.partial`; loky and Dask also accept closures).
+    """
+
+    label: str
+    fn: Callable[..., Any]
+    args: tuple[Any, ...] = ()
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __call__(self) -> Any:
+        return self.fn(*self.args, **self.kwargs)
+
+
+def _indexed(i: int, job: Job) -> tuple[int, Any]:
+    return i, job()
+
+
+def _sequential(jobs: Sequence[Job]) -> Iterator[tuple[int, Any]]:
+    for i, job in enumerate(jobs):
+        yield i, job()
+
+
+def _loky(jobs: Sequence[Job], n_jobs: int) -> Iterator[tuple[int, Any]]:
+    try:
+        from joblib import Parallel, delayed
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("n_jobs > 1 needs joblib: pip install tpdmp[cli]") from exc
+    par = Parallel(n_jobs=min(n_jobs, len(jobs)), backend="loky",
+                   return_as="generator_unordered")
+    yield from par(delayed(_indexed)(i, job) for i, job in enumerate(jobs))
+
+
+def _dask(jobs: Sequence[Job], n_jobs: int, scheduler: Any) -> Iterator[tuple[int, Any]]:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("backend='dask' needs dask.distributed: "
+                          "pip install tpdmp[distributed]") from exc
+    owned: list[Any] = []
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        owned.append(cluster)
+        scheduler = cluster
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    if client is not scheduler:
+        owned.insert(0, client)
+    try:
+        token = uuid.uuid4().hex[:8]
+        futures = [client.submit(_indexed, i, job, key=f"tpdmp-{token}-{i}", pure=False)
+                   for i, job in enumerate(jobs)]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        for obj in owned:
+            obj.close()
+
+
+def run_jobs(
+    jobs: Sequence[Job], n_jobs: int = 1, backend: str = "loky", scheduler: Any = None,
+    progress: ProgressFn | None = None,
+) -> list[Any]:
+    """Run ``jobs`` and return their outputs in job order.
+
+    Parameters
+    ----------
+    jobs : sequence of Job
+    n_jobs : int
+        Worker processes (loky) or workers of a temporary local Dask cluster; ``1`` with loky runs
+        everything in this process.
+    backend : {'loky', 'dask'}
+    scheduler : str or distributed.Client, optional
+        Dask only: scheduler address or client; None starts a local cluster for this call.
+    progress : callable, optional
+        ``progress(done, total, label)`` after each finished job.
+
+    Returns
+    -------
+    list
+        ``[job() for job in jobs]``. An exception raised by a job propagates.
+    """
+    jobs = list(jobs)
+    for j in jobs:
+        if not isinstance(j, Job):
+            raise ValueError(f"jobs must be Job instances, got {type(j).__name__}")
+    n_jobs = check_int(n_jobs, "n_jobs")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if scheduler is not None and backend != "dask":
+        raise ValueError("scheduler is only used with backend='dask'")
+    if progress is not None and not callable(progress):
+        raise ValueError("progress must be a callable progress(done, total, label) or None")
+    if not jobs:
+        return []
+    if backend == "dask":
+        stream = _dask(jobs, n_jobs, scheduler)
+    elif n_jobs == 1 or len(jobs) == 1:
+        stream = _sequential(jobs)
+    else:
+        stream = _loky(jobs, n_jobs)
+    out: dict[int, Any] = {}
+    for i, value in stream:
+        out[i] = value
+        if progress is not None:
+            progress(len(out), len(jobs), jobs[i].label)
+    return [out[i] for i in range(len(jobs))]
