@@ -203,7 +203,7 @@ def _bench_group(click: Any, Console: Any) -> Any:
                 return None
             try:
                 exp = get_experiment(name)
-            except ImportError as exc:
+            except (ImportError, ValueError) as exc:  # missing extra, or no EXPERIMENT yet
                 msg = f"experiment {name!r} is not available: {exc}"
 
                 def unavailable() -> None:
