@@ -84,7 +84,7 @@ def _own_gmm_peak_error(demos, K, o):
     from tpdmp.gmm import conditional_terms, gmr
 
     with pytest.warns(tpdmp.ReproductionWarning):
-        m = TPDMP(**dict(PAPER_MODEL, n_components=K), iters_per_beta=1).fit(demos, T_DEMO)
+        m = TPDMP(**dict(PAPER_MODEL, n_components=K, iters_per_beta=1)).fit(demos, T_DEMO)
     w, mu, S = m.demo_gmms_
     t = conditional_terms(w[:, o], mu[:, o], S[:, o], [0], [1])
     F = gmr(t, np.broadcast_to(m.s_[None, :, None], (m.n_dofs_, m.n_steps_, 1)), False)[0][..., 0].T

@@ -63,7 +63,10 @@ K_SPRING = 100.0
 TOL = 1e-3
 
 #: Candidate numbers of components per demonstration for ``n_components='auto'``.
-K_LADDER = (2, 3, 4, 6, 8, 12, 16, 24, 32, 48)
+K_LADDER = (2, 3, 4, 6, 8, 12, 16, 24, 32)
+#: ``'auto'`` tries at most this many components over all demos (``K <= budget / n_demos``):
+#: the DAEM cost grows with ``M K``.
+K_BUDGET = 48
 
 #: Keyword arguments of :class:`TPDMP` for the paper's model (Sect. 3-4: the mixture of GMMs alone,
 #: fitted in the demonstrations' units with the absolute eigenvalue floor ``eps``) with the paper's
@@ -72,6 +75,7 @@ K_LADDER = (2, 3, 4, 6, 8, 12, 16, 24, 32, 48)
 PAPER_MODEL: dict[str, Any] = {
     "n_components": 6,
     "n_input_components": 15,
+    "iters_per_beta": None,
     "prior": "none",
     "demo_correction": False,
     "standardize": False,
@@ -123,9 +127,10 @@ class TPDMP(BaseTaskDMP):
       by a partition of unity exact at the demos (:func:`tpdmp._prior.partition_of_unity`: hat
       functions clamped at the ends for one task dim, inverse squared distances otherwise), so
       :meth:`reproduction_errors` is at the integration error;
-    * ``n_components='auto'``: the smallest ``K`` of :data:`K_LADDER` whose per-demo GMMs, rolled
-      out alone, reproduce every demo's residual within ``reproduction_tol`` of the DOF's range
-      (chosen ``K`` in ``n_components_``); ``n_input_components='auto'`` is
+    * ``n_components='auto'``: the smallest ``K`` of :data:`K_LADDER` (at most
+      ``K_BUDGET / n_demos``) whose per-demo GMMs, rolled out alone, reproduce every demo's
+      residual within ``reproduction_tol`` of the DOF's range, else the one that comes closest
+      (noisy demos); the chosen ``K`` is in ``n_components_``; ``n_input_components='auto'`` is
       ``clip(ceil(2.5 K), 10, n_steps)`` (the paper's obstacle ratio 15 / 6).
 
     Parameters
@@ -151,9 +156,10 @@ class TPDMP(BaseTaskDMP):
         EM at each temperature stops when the change in ``phi`` and relative change in ``Sigma``
         is below ``tol`` (docs/method.rst §3.3; default 1e-3; 1e-4 in
         :data:`PAPER_PROCEDURE`). At mid temperatures the cap ``max_iter`` is usually reached.
-    iters_per_beta : int, optional
-        If given, run exactly this many EM iterations per temperature instead (docs/method.rst
-        §11, not in the paper).
+    iters_per_beta : int or None
+        Run exactly this many EM iterations per temperature (docs/method.rst §11, not in the
+        paper; default 20: on the tuning families as accurate as the stopping rule and 3x
+        faster, docs/sensitivity.md §5); ``None`` uses the stopping rule (the paper).
     init : {'time', 'kmeans'}
         Initialization of the per-demo GMMs and the IDGMM's ``s``-GMM: equal time segments
         (paper Sect. 6) or k-means (docs/method.rst §11, not in the paper).
@@ -221,7 +227,7 @@ class TPDMP(BaseTaskDMP):
         tol: float = TOL,
         min_iter: int = 5,
         max_iter: int = 200,
-        iters_per_beta: int | None = None,
+        iters_per_beta: int | None = 20,
         init: str = "time",
         projection: bool = False,
         task_gating: float = 1.0,
@@ -428,10 +434,11 @@ class TPDMP(BaseTaskDMP):
         if self.n_components != "auto":
             return fit_em(Xsf, int(self.n_components), eps, self.init, self.gmm_tol,
                           max_iter=self.gmm_max_iter, random_state=self.random_state)
-        ladder = [K for K in K_LADDER if K <= n // 4] or [min(K_LADDER[0], n)]
+        k_max = max(K_LADDER[0], K_BUDGET // M)
+        ladder = [K for K in K_LADDER if K <= min(n // 4, k_max)] or [min(K_LADDER[0], n)]
         limit = self.reproduction_tol * self._dof_ranges()
         dt = float(self.times_[1] - self.times_[0])
-        fit = None
+        best, best_err = None, np.inf
         for K in ladder:
             fit = fit_em(Xsf, K, eps, self.init, self.gmm_tol, max_iter=self.gmm_max_iter,
                          random_state=self.random_state)
@@ -442,11 +449,13 @@ class TPDMP(BaseTaskDMP):
             zero = np.zeros(B * M)
             x, _ = dmp.rollout(cols[:-1], cols[1:], zero, zero, self.duration_, dt, self.k,
                                self.d_, self.alpha_s, gating=self.gating)
-            err = np.abs(x).max(axis=0).reshape(B, M)
-            if np.all(err <= limit[:, None]):
+            worst = float(np.max(np.abs(x).max(axis=0).reshape(B, M) / limit[:, None]))
+            if worst < best_err:
+                best, best_err = fit, worst
+            if worst <= 1.0:
                 break
-        assert fit is not None
-        return fit
+        assert best is not None
+        return best
 
     def _fit_correction(self, Z: FloatArray) -> None:
         """``C_o = F_o - [P + sigma_F GMR_r](s_t, T_o)`` (and the goal's) into the tables."""

@@ -1,0 +1,105 @@
+"""The library default TPDMP on families it was not built on (issue 7, items 2 and 4-7).
+
+Own demos back within the family's tolerance, the same model in any units, the goal reached at
+``t = tau``, goals that extrapolate, and honest feedback (warnings, progress) from ``fit``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import tpdmp
+from tpdmp import PAPER_MODEL, TPDMP
+from tpdmp.datasets.families import get_family
+
+#: the noise-free families that fit in about a second (both halves; the noisy ones cannot be
+#: reproduced within 1 mm by any smooth model: the recording itself carries 1 mm noise)
+CHEAP = ("via3d", "joint7_goal", "swing_up", "via3t6", "strike7", "target3")
+
+
+def _fit(fam, **kw):
+    return TPDMP(**kw).fit(fam.demos, fam.task, fam.times,
+                           goal_as_task_param=fam.goal_as_task_param)
+
+
+@pytest.fixture(scope="module")
+def fits():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", tpdmp.ReproductionWarning)  # a good fit does not warn
+        return {name: _fit(get_family(name)) for name in CHEAP}
+
+
+@pytest.mark.parametrize("name", CHEAP)
+def test_every_demo_reproduced_at_its_own_task_parameters(fits, name):
+    fam, m = get_family(name), fits[name]
+    for d, T in zip(fam.demos, fam.task, strict=True):
+        goal = None if fam.goal_as_task_param else d[-1]
+        _, x = m.generate(T, start=d[0], goal=goal)
+        if x.shape == d.shape:
+            np.testing.assert_array_less(np.abs(x - d).max(axis=0), fam.own_tolerance)
+    np.testing.assert_array_less(m.reproduction_errors_.max(axis=0), fam.own_tolerance)
+
+
+@pytest.mark.parametrize("name", ["via3d", "joint7_goal"])
+def test_goal_reached_at_the_duration_at_rest(fits, name):
+    """At t = tau the motion is within 0.1 % of the range of its goal, with ~0 velocity, also
+    at task parameters 50 % outside the demonstrated range."""
+    fam, m = get_family(name), fits[name]
+    for T, truth in zip(fam.eval_task, fam.truth, strict=True):
+        goal = None if fam.goal_as_task_param else truth[-1]
+        _, x, xd = m.generate(T, start=truth[0], goal=goal, return_velocities=True)
+        np.testing.assert_array_less(np.abs(x[-1] - truth[-1]), 1e-3 * fam.dof_ranges)
+        np.testing.assert_array_less(np.abs(xd[-1]), 1e-2 * fam.dof_ranges / fam.duration)
+
+
+def test_learned_goals_linear_in_T_extrapolate(fits):
+    """Goals linear in T: ``predict_goal`` within 1 % of the range 50 % beyond the demos."""
+    fam, m = get_family("joint7_goal"), fits["joint7_goal"]
+    lo, hi = fam.task.min(), fam.task.max()
+    for T in (lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo)):
+        true_goal = fam.ground_truth([T])[-1]
+        np.testing.assert_array_less(np.abs(m.predict_goal([T]) - true_goal),
+                                     0.01 * fam.dof_ranges)
+
+
+@pytest.mark.parametrize("scale_x, scale_T", [(1e-3, 1e3), (1e3, 1e-3)])
+def test_the_model_does_not_depend_on_units(fits, scale_x, scale_T):
+    fam, m = get_family("via3d"), fits["via3d"]
+    m2 = TPDMP().fit([d * scale_x for d in fam.demos], fam.task * scale_T, fam.times)
+    assert m2.n_components_ == m.n_components_
+    for T in ([0.05], [0.17], [0.3]):
+        _, x = m.generate(T)
+        _, x2 = m2.generate(np.array(T) * scale_T)
+        np.testing.assert_allclose(x2 / scale_x, x, rtol=0, atol=1e-9 * np.ptp(x))
+
+
+def test_reproduction_warning_names_the_error_and_what_to_try():
+    fam = get_family("via3d")
+    with pytest.warns(tpdmp.ReproductionWarning, match=r"demo \d .* % of its range.*Try"):
+        m = _fit(fam, **PAPER_MODEL)
+    rel = m.reproduction_errors_ / fam.dof_ranges
+    assert rel.max() > m.reproduction_tol  # it fired because the paper's model misses (~20 %)
+
+
+def test_convergence_warning_only_when_the_last_temperature_hits_its_cap():
+    fam = get_family("via3d")
+    kw = dict(PAPER_MODEL, max_iter=3, min_iter=1, tol=1e-12, reproduction_tol=1.0)
+    with pytest.warns(tpdmp.ConvergenceWarning, match="beta = 1 stopped at max_iter = 3"):
+        _fit(fam, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", tpdmp.ConvergenceWarning)
+        _fit(fam, **dict(kw, iters_per_beta=3))  # a fixed count is not a convergence failure
+
+
+def test_fit_reports_progress():
+    fam = get_family("via3d")
+    seen = []
+    m = TPDMP().fit(fam.demos, fam.task, fam.times, callback=seen.append)
+    assert seen[0] == {"stage": "components", "n_components": int(m.n_components_),
+                       "n_input_components": int(m.n_input_components_)}
+    daem = [e for e in seen if e["stage"] == "daem"]
+    assert [e["beta"] for e in daem] == m.trace_.betas
+    assert [e["n_iter"] for e in daem] == m.trace_.n_iter
