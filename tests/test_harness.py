@@ -80,6 +80,16 @@ def test_fit_jobs_fits_identical_estimators_once_and_records_failures():
     assert not bad.run.in_paper and done[("g1", "a")].run.params == {"a": 1.0, "fail": False}
 
 
+def test_fit_options_that_differ_only_inside_a_large_array_are_not_merged():
+    t1, t2 = np.zeros(5000), np.zeros(5000)
+    t2[2500] = 1.0  # the arrays' reprs are equal ("..."), their contents are not
+    methods = H.method_set(H.Method("a", Affine).with_fit_options(times=t1),
+                           H.Method("b", Affine).with_fit_options(times=t2),
+                           H.Method("c", Affine).with_fit_options(times=t1.copy()))
+    jobs, _ = H.fit_jobs(methods, {"": ([], None, None)})
+    assert [j.label for j in jobs] == ["a", "b"]
+
+
 def _result():
     r = H.ExperimentResult("toy", "m", ["A", "B"])
     r.runs = [H.MethodRun("A", fit_time=0.5), H.MethodRun("B", failure="X: y")]

@@ -173,7 +173,8 @@ def _run_bench(click: Any, Console: Any, exp: Any, kw: dict[str, Any]) -> None:
             raise click.ClickException(str(exc)) from None
     t_fit = time.perf_counter() - t0
     print_tables(console, result.tables)
-    print_notes(console, diagnostics(result))
+    shown = {n.text for t in result.tables for n in t.notes}
+    print_notes(console, [n for n in diagnostics(result) if n.text not in shown])
     written: list[Path] = []
     if out_dir is not None and not no_plots and exp.figures is not None:
         err_console.print("writing figures ...")

@@ -62,6 +62,7 @@ import importlib.util
 import json
 import math
 import os
+import pickle
 import tempfile
 import time
 import warnings
@@ -209,20 +210,23 @@ def as_methods(methods: Mapping[str, Any]) -> dict[str, Method]:
     return out
 
 
-def _estimator_key(method: Method) -> str | None:
-    """Identity of what a method fits (class, parameters, fit options), or None if unknown."""
+def _estimator_key(method: Method) -> bytes | None:
+    """Identity of what a method fits (class, parameters, fit options), or None if unknown.
+
+    Pickled rather than ``repr``-ed: the repr of a large array elides its middle.
+    """
     try:
         est = method()
         params = est.get_params()
-        return (f"{type(est).__module__}.{type(est).__qualname__}{sorted(params.items())!r}"
-                f"{sorted(method.fit_kwargs.items())!r}")
+        return pickle.dumps((type(est).__module__, type(est).__qualname__,
+                             sorted(params.items()), sorted(method.fit_kwargs.items())))
     except Exception:
         return None
 
 
 def _duplicates(methods: Mapping[str, Method]) -> dict[str, str]:
     """Map each method that fits the same estimator as an earlier one to that earlier name."""
-    first: dict[str, str] = {}
+    first: dict[bytes, str] = {}
     same: dict[str, str] = {}
     for name, m in methods.items():
         key = _estimator_key(m)
