@@ -1,0 +1,156 @@
+"""The docstrings of the API reference are valid reStructuredText after numpydoc.
+
+``make docs`` builds the site with warnings as errors (``-W``), so one malformed docstring in a
+documented module fails CI. This test renders every public docstring of the modules and classes
+listed in ``docs/api.rst`` through numpydoc, as Sphinx does, and parses the result with docutils
+(Sphinx roles and directives stubbed): any warning or error is reported with the object's name.
+It takes about a second, so a broken docstring shows up in ``pytest`` before anyone lands it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import io
+import re
+from pathlib import Path
+
+import pytest
+
+docutils = pytest.importorskip("docutils")
+numpydoc = pytest.importorskip("numpydoc.docscrape_sphinx")
+
+from docutils import nodes  # noqa: E402
+from docutils.core import publish_doctree  # noqa: E402
+from docutils.parsers.rst import Directive, directives, roles  # noqa: E402
+
+API = Path(__file__).resolve().parents[1] / "docs" / "api.rst"
+SPHINX_ROLES = ("class", "func", "meth", "mod", "data", "attr", "ref", "doc", "exc", "obj",
+                "term", "py:class", "py:func", "py:meth", "py:mod", "py:data", "py:attr")
+
+
+class _Stub(Directive):
+    """Any Sphinx-only directive: accept arguments, options and content, render nothing."""
+
+    has_content = True
+    optional_arguments = 10
+    final_argument_whitespace = True
+    option_spec = None
+
+    def run(self):
+        return []
+
+
+def _setup_docutils() -> None:
+    for name in SPHINX_ROLES:
+        roles.register_generic_role(name, nodes.literal)
+    for name in ("autosummary", "seealso", "versionadded", "versionchanged", "deprecated",
+                 "currentmodule", "only", "plot", "index"):
+        directives.register_directive(name, _Stub)
+
+
+def api_entries() -> list[str]:
+    """Fully qualified names listed in the autosummary blocks of docs/api.rst."""
+    names, current = [], ""
+    in_block = False
+    for line in API.read_text().splitlines():
+        if m := re.match(r"\.\. currentmodule:: (\S+)", line):
+            current = m.group(1)
+        elif line.startswith(".. autosummary::"):
+            in_block = True
+        elif in_block and re.match(r"   \S", line) and not line.strip().startswith(":"):
+            names.append(f"{current}.{line.strip()}")
+        elif in_block and line and not line.startswith(" "):
+            in_block = False
+    return names
+
+
+def _resolve(name: str):
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            obj = getattr(obj, attr)
+        return obj
+    raise ImportError(name)
+
+
+def _documented(name: str) -> list[tuple[str, object]]:
+    """The object and, for modules and classes, their public members as autodoc shows them."""
+    obj = _resolve(name)
+    out = [(name, obj)]
+    if inspect.ismodule(obj):
+        for key, member in vars(obj).items():
+            if key.startswith("_") or getattr(member, "__module__", None) != obj.__name__:
+                continue
+            if inspect.isclass(member) or inspect.isfunction(member):
+                out += _documented(f"{name}.{key}")
+    elif inspect.isclass(obj):
+        for key, member in inspect.getmembers(obj):
+            if not key.startswith("_") and (inspect.isfunction(member) or isinstance(member, property)):
+                out.append((f"{name}.{key}", member))
+    return out
+
+
+def _problems(text: str) -> list[str]:
+    """docutils warnings and errors (level >= 2) of a reST text, one line each."""
+    stream = io.StringIO()
+    publish_doctree(text, settings_overrides={
+        "report_level": 2, "halt_level": 5, "warning_stream": stream})
+    return [line for line in stream.getvalue().splitlines()
+            if re.search(r"\((WARNING|ERROR|SEVERE)/\d\)", line)]
+
+
+def test_api_reference_lists_modules_and_classes():
+    names = api_entries()
+    assert "tpdmp.TPDMP" in names and "tpdmp.plot" in names and "tpdmp.baselines.LWR2S" in names
+
+
+def test_every_documented_docstring_is_valid_restructuredtext():
+    from numpydoc.docscrape_sphinx import get_doc_object
+
+    _setup_docutils()
+    bad = []
+    seen: set[int] = set()
+    for entry in api_entries():
+        for name, obj in _documented(entry):
+            if id(obj) in seen or not inspect.getdoc(obj):
+                continue
+            seen.add(id(obj))
+            if inspect.ismodule(obj) or isinstance(obj, property):
+                text = inspect.getdoc(obj) or ""
+            else:
+                text = str(get_doc_object(obj, config={"show_class_members": False}))
+            bad += [f"{name}: {p}" for p in _problems(text)]
+    assert not bad, "docstrings that break `make docs` (-W):\n" + "\n".join(bad)
+
+
+def test_the_check_finds_what_breaks_the_build():
+    from numpydoc.docscrape_sphinx import get_doc_object
+
+    _setup_docutils()
+
+    def broken(x):
+        """Stopping rule max(|dphi|, ...) of :func:`tpdmp.gmm.fit_em`.
+
+        An unclosed ``literal.
+
+        Parameters
+        ----------
+        x : float
+        """
+
+    def fine(x):
+        """Stopping rule ``max(|dphi|, ...)`` of :func:`tpdmp.gmm.fit_em`.
+
+        Parameters
+        ----------
+        x : float
+        """
+
+    found = _problems(str(get_doc_object(broken, config={"show_class_members": False})))
+    assert any("dphi" in p for p in found) and any("literal" in p for p in found)
+    assert _problems(str(get_doc_object(fine, config={"show_class_members": False}))) == []
