@@ -395,6 +395,28 @@ def test_cli_bench_obstacle_writes_json(results, tmp_path):
         "LWR2S": True, "TP-GMM": True, "Linear2S (not in paper)": False}
 
 
+def test_cli_bench_runs_on_a_dask_scheduler(results, tmp_path):
+    from click.testing import CliRunner
+    from distributed import LocalCluster
+
+    from tpdmp.cli import build_cli
+
+    out, name = tmp_path / "r.json", "Linear2S (not in paper)"
+    args = ["bench", "obstacle", "--family", "shape", "--no-plots", "--json", str(out),
+            "--method", name]
+    r = CliRunner().invoke(build_cli(), args + ["--scheduler", "tcp://127.0.0.1:1"])
+    assert r.exit_code != 0 and "--backend dask" in r.output
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        r = CliRunner().invoke(build_cli(), args + ["--backend", "dask", "--scheduler",
+                                                    cluster.scheduler_address])
+    assert r.exit_code == 0, r.output
+    d = json.loads(out.read_text())
+    assert d["meta"]["backend"] == "dask"
+    errs = [c["metrics"]["error"] for c in d["cases"] if c["kind"] in ("interp", "extrap")]
+    np.testing.assert_allclose(errs, results["shape"].errors[name], rtol=0, atol=1e-12)
+
+
 def test_cli_rejects_unknown_method():
     from click.testing import CliRunner
 
