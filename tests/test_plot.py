@@ -113,6 +113,10 @@ def test_demonstrations_with_time_stamps_and_different_lengths():
     assert [ln.get_xdata()[-1] for ln in ax.get_lines()] == [2.0, 3.0]
     with pytest.raises(ValueError, match="times"):
         plot.plot_demonstrations(demos, [[0.0], [1.0]], times=times[::-1])
+    # without task parameters the demos are numbered
+    fig = plot.plot_demonstrations(demos, None)
+    labels = [t.get_text() for t in panels(fig)[0].get_legend().get_texts()]
+    assert labels == ["demo 1", "demo 2"]
 
 
 def test_regression_surfaces_for_1d_and_2d_task(models):

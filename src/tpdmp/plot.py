@@ -259,9 +259,9 @@ def plot_demonstrations(
     ----------
     demos : sequence of array_like, each shape (n_steps_o, n_dofs)
         Any number of DOFs; lengths may differ.
-    task_params : array_like, shape (n_demos, n_task_dims) or (n_demos,)
+    task_params : array_like, shape (n_demos, n_task_dims) or (n_demos,), or None
         Task parameters of each demonstration (colour by value for one task dimension, legend
-        otherwise).
+        otherwise); None: the demos are only numbered.
     times : sequence of array_like, each shape (n_steps_o,), optional
         Time stamps; default each demo spans one second.
     dof_names : sequence of str, optional
@@ -277,7 +277,7 @@ def plot_demonstrations(
     matplotlib.figure.Figure
     """
     X = _as_demo_list(demos)
-    T = _as_task_rows(task_params, len(X))
+    T = None if task_params is None else _as_task_rows(task_params, len(X))
     if times is None:
         ts = [np.linspace(0.0, 1.0, x.shape[0]) for x in X]
     else:
@@ -285,9 +285,11 @@ def plot_demonstrations(
         if len(ts) != len(X) or any(t.shape[0] != x.shape[0] for t, x in zip(ts, X, strict=True)):
             raise ValueError("times must have one array per demo, as long as the demo")
         ts = [t[:, 0] for t in ts]
-    colors, norm = _task_colors(T)
-    series = [_Series(t, x, c, f"demo {o + 1}: {_task_label(T[o])}", lw=2.0)
-              for o, (t, x, c) in enumerate(zip(ts, X, colors, strict=True))]
+    colors, norm = _task_colors(np.zeros((len(X), 0)) if T is None else T)
+    labels = [f"demo {o + 1}" + ("" if T is None else f": {_task_label(T[o])}")
+              for o in range(len(X))]
+    series = [_Series(t, x, c, lab, lw=2.0)
+              for t, x, c, lab in zip(ts, X, colors, labels, strict=True)]
     fig, axes = _trajectory_figure(series, dof_names, path,
                                    title or f"{len(X)} demonstrations, {X[0].shape[1]} DOFs",
                                    time_panels=time_panels)
