@@ -43,6 +43,12 @@ def _square(x):
     return x * x
 
 
+def _em_backend():
+    from tpdmp import get_backend
+
+    return get_backend()
+
+
 def test_method_with_params_merges_and_keeps_the_original():
     m = H.Method("A", partial(Affine, a=2.0))
     m2 = m.with_params(fail=True).with_fit_options(scale=3.0)
@@ -144,6 +150,15 @@ def test_run_jobs_keeps_job_order_and_reports_progress():
     assert run_jobs(jobs, progress=lambda *a: calls.append(a)) == [0, 1, 4, 9, 16]
     assert calls == [(i + 1, 5, f"j{i}") for i in range(5)]
     assert run_jobs(jobs, n_jobs=2) == [0, 1, 4, 9, 16]
+    import tpdmp
+
+    before = tpdmp.get_backend()
+    try:
+        for name in ("numpy", before):  # the workers follow the caller's tpdmp.set_backend
+            tpdmp.set_backend(name)
+            assert run_jobs([Job("b", _em_backend)] * 2, n_jobs=2) == [name, name]
+    finally:
+        tpdmp.set_backend(before)
     assert run_jobs([]) == []
     with pytest.raises(ValueError, match="backend"):
         run_jobs(jobs, backend="threads")

@@ -159,7 +159,7 @@ def _run_bench(click: Any, Console: Any, exp: Any, kw: dict[str, Any]) -> None:
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeElapsedColumn(), console=err_console,
                   transient=True, auto_refresh=False) as bar:
-        task = bar.add_task("fitting", total=None)
+        task = bar.add_task("preparing demos and jobs", total=None)
         bar.refresh()
 
         def progress(done: int, total: int, label: str) -> None:

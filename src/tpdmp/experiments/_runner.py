@@ -16,7 +16,8 @@ Backends
     with ``n_jobs`` single-threaded worker processes. Needs ``pip install tpdmp[distributed]``.
 
 The ``progress`` callback, ``progress(done, total, label)``, is called in this process after each
-job.
+job. Workers run the EM iterations on the backend of the calling process
+(:func:`tpdmp.set_backend`), so results do not depend on where a job runs.
 """
 
 from __future__ import annotations
@@ -50,7 +51,13 @@ class Job:
         return self.fn(*self.args, **self.kwargs)
 
 
-def _indexed(i: int, job: Job) -> tuple[int, Any]:
+def _indexed(i: int, job: Job, em_backend: str | None = None) -> tuple[int, Any]:
+    """Run a job in a worker, with the EM backend of the submitting process (if given)."""
+    if em_backend is not None:
+        from .. import _backend
+
+        if _backend.get_backend() != em_backend:
+            _backend.set_backend(em_backend)
     return i, job()
 
 
@@ -59,17 +66,17 @@ def _sequential(jobs: Sequence[Job]) -> Iterator[tuple[int, Any]]:
         yield i, job()
 
 
-def _loky(jobs: Sequence[Job], n_jobs: int) -> Iterator[tuple[int, Any]]:
+def _loky(jobs: Sequence[Job], n_jobs: int, em: str) -> Iterator[tuple[int, Any]]:
     try:
         from joblib import Parallel, delayed
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError("n_jobs > 1 needs joblib: pip install tpdmp[cli]") from exc
     par = Parallel(n_jobs=min(n_jobs, len(jobs)), backend="loky",
                    return_as="generator_unordered")
-    yield from par(delayed(_indexed)(i, job) for i, job in enumerate(jobs))
+    yield from par(delayed(_indexed)(i, job, em) for i, job in enumerate(jobs))
 
 
-def _dask(jobs: Sequence[Job], n_jobs: int, scheduler: Any) -> Iterator[tuple[int, Any]]:
+def _dask(jobs: Sequence[Job], n_jobs: int, scheduler: Any, em: str) -> Iterator[tuple[int, Any]]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -86,7 +93,7 @@ def _dask(jobs: Sequence[Job], n_jobs: int, scheduler: Any) -> Iterator[tuple[in
         owned.insert(0, client)
     try:
         token = uuid.uuid4().hex[:8]
-        futures = [client.submit(_indexed, i, job, key=f"tpdmp-{token}-{i}", pure=False)
+        futures = [client.submit(_indexed, i, job, em, key=f"tpdmp-{token}-{i}", pure=False)
                    for i, job in enumerate(jobs)]
         for fut in as_completed(futures):
             yield fut.result()
@@ -131,12 +138,15 @@ def run_jobs(
         raise ValueError("progress must be a callable progress(done, total, label) or None")
     if not jobs:
         return []
+    # workers run the EM on the backend chosen here (tpdmp.set_backend), not on their own default
+    from .._backend import get_backend
+
     if backend == "dask":
-        stream = _dask(jobs, n_jobs, scheduler)
+        stream = _dask(jobs, n_jobs, scheduler, get_backend())
     elif n_jobs == 1 or len(jobs) == 1:
         stream = _sequential(jobs)
     else:
-        stream = _loky(jobs, n_jobs)
+        stream = _loky(jobs, n_jobs, get_backend())
     out: dict[int, Any] = {}
     for i, value in stream:
         out[i] = value
