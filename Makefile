@@ -16,6 +16,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/tpdmp bench obstacle --out results/obstacle --json results/obstacle/results.json
+	$(BIN)/tpdmp bench sweeping --out results/sweeping --json results/sweeping/results.json --render
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

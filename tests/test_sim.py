@@ -216,3 +216,46 @@ def test_a_sweep_that_misses_the_trash_fails(demo_sweeps):
     _, miss = demo_sweeps          # the demo for y = -0.454 with the trash 15 cm further away
     assert not miss.touched and not miss.success
     np.testing.assert_allclose(miss.final_trash, [0.0, -0.6045], atol=1e-3)
+
+
+# ------------------------------------------------------------------------------------------------
+# the sweeping experiment on the harness (fast methods, no physics) and the physics collector
+@pytest.fixture(scope="module")
+def sweeping_result():
+    from tpdmp.experiments._harness import run_experiment
+
+    return run_experiment("sweeping", methods=["LWR2S", "Linear2S"],
+                          options={"no_physics": True})
+
+
+def test_sweeping_experiment_cases_and_paper_trend(sweeping_result):
+    res = sweeping_result
+    grid, interp = sweeping_grid()
+    for m in ("LWR2S", "Linear2S"):
+        assert res.run(m).failure is None
+        assert len(res.values(m, "error", ("interp",))) == 15
+        assert len(res.values(m, "error", ("extrap",))) == 10
+        assert len(res.values(m, "error", ("own",))) == 4
+        paths = res.extra["arrays"][m]["paths"]
+        assert paths.shape == (25, 501, 3)
+        # every generated sweep starts and ends where the demonstrations do
+        np.testing.assert_allclose(paths[:, 0, :2], np.broadcast_to(START, (25, 2)), atol=1e-9)
+        np.testing.assert_allclose(paths[:, -1, :2], np.broadcast_to(COLLECTION, (25, 2)),
+                                   atol=5e-3)
+        assert np.all(np.isnan(res.values(m, "success")))      # physics not run
+    # paper: the baselines' errors grow away from the demonstrated box
+    assert res.stat("LWR2S", "error", ("extrap",)) > 2 * res.stat("LWR2S", "error", ("interp",))
+    titles = [t.title for t in res.tables]
+    assert len(titles) == 1 and titles[0].startswith("Table 4")
+    assert any("does not contain Table 4" in n.text for n in res.tables[0].notes)
+
+
+def test_execute_paths_reports_unexecutable_paths_as_nan():
+    from tpdmp.experiments.sweeping import execute_paths
+
+    demos, task = sweeping_demos()
+    bad = np.full_like(demos[0], np.nan)
+    ph = execute_paths([demos[1], bad], [task[1], task[0]])
+    assert ph["success"][0] == 1.0 and ph["touched"][0] == 1.0 and np.isnan(ph["success"][1])
+    assert ph["trash_path"].shape[0] == 2 and np.all(np.isnan(ph["final_trash"][1]))
+    assert ph["ik_pos_error"][0] < 1e-3

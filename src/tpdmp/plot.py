@@ -1008,3 +1008,122 @@ def _slug(name: str) -> str:
 # ------------------------------------------------------------------------------------------------
 # Experiment-specific figures of other experiments (appended below)
 # ------------------------------------------------------------------------------------------------
+
+
+# sweeping (paper Sect. 6.2.1, Fig. 12) ------------------------------------------------------------
+def _sweeping_scene_panel(ax: Any, details: Mapping[str, Any], demos: bool = True) -> None:
+    """Demonstrated box, grid (blue interpolation, red extrapolation), dustpan, start / end."""
+    from matplotlib.patches import Rectangle
+
+    from .datasets.sweeping import BOX_X, BOX_Y, COLLECTION, DUSTPAN_X, DUSTPAN_Y, START
+
+    grid, interp = np.asarray(details["grid"]), np.asarray(details["interp"], bool)
+    ax.add_patch(Rectangle((BOX_X[0], BOX_Y[0]), BOX_X[1] - BOX_X[0], BOX_Y[1] - BOX_Y[0],
+                           fill=False, ec="k", lw=1.0, ls="--"))
+    ax.add_patch(Rectangle((DUSTPAN_X[0], DUSTPAN_Y[0]), DUSTPAN_X[1] - DUSTPAN_X[0],
+                           DUSTPAN_Y[1] - DUSTPAN_Y[0], fc=(0.2, 0.45, 0.8, 0.15), ec="C0"))
+    ax.scatter(*grid[interp].T, s=14, c="tab:blue", zorder=3, label="interpolation")
+    ax.scatter(*grid[~interp].T, s=14, c="tab:red", zorder=3, label="extrapolation")
+    if demos:
+        ax.scatter(*np.asarray(details["demo_trash"]).T, s=40, facecolors="none",
+                   edgecolors="k", zorder=4, label="demo trash")
+    ax.plot(*START, "k>", ms=6)
+    ax.plot(*COLLECTION, "ks", ms=5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def plot_sweeping_paths(result: Any) -> Figure:
+    """Fig. 12-like: demos and box, the grid, and every method's generated paths.
+
+    Parameters
+    ----------
+    result : tpdmp.experiments._harness.ExperimentResult
+        Of the sweeping experiment (``extra`` holds the demos and the generated paths).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    d, arrays = result.details, result.extra["arrays"]
+    names = [m for m in result.methods if "paths" in arrays.get(m, {})]
+    fig, axes = _figure(2 + len(names), ncols=3, panel=(4.4, 2.7))
+    _sweeping_scene_panel(axes[0], d)
+    for demo in result.extra["demos"]:
+        axes[0].plot(demo[:, 0], demo[:, 1], "k-", lw=1.2)
+    axes[0].set_title("(a) demonstrations, box of the trash positions")
+    _sweeping_scene_panel(axes[1], d)
+    axes[1].set_title("(b) evaluation grid: blue interp., red extrap.")
+    axes[1].legend(fontsize=7, loc="upper left")
+    interp = np.asarray(d["interp"], bool)
+    for k, (ax, name) in enumerate(zip(axes[2:], names, strict=True)):
+        _sweeping_scene_panel(ax, d, demos=False)
+        for p, inner in zip(arrays[name]["paths"], interp, strict=True):
+            ax.plot(p[:, 0], p[:, 1], color="tab:blue" if inner else "tab:red", lw=0.7,
+                    alpha=0.8)
+        me = [result.stat(name, "error", (k_,)) for k_ in ("interp", "extrap")]
+        ax.set_title(f"({chr(ord('c') + k)}) {name}\nME interp {1e3 * me[0]:.1f} mm, "
+                     f"extrap {1e3 * me[1]:.1f} mm", fontsize=9)
+    lims = [ax.get_xlim() for ax in axes[2:]] + [axes[0].get_xlim()]
+    lo, hi = min(v[0] for v in lims), max(v[1] for v in lims)
+    for ax in axes:
+        ax.set_xlim(lo, hi)
+    return fig
+
+
+def plot_sweeping_outcomes(result: Any) -> Figure:
+    """Final trash positions of every method's executed sweeps, with the dustpan.
+
+    Parameters
+    ----------
+    result : tpdmp.experiments._harness.ExperimentResult
+        Of the sweeping experiment run with physics.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    d, arrays = result.details, result.extra["arrays"]
+    names = [m for m in result.methods if "final_trash" in arrays.get(m, {})]
+    fig, axes = _figure(max(1, len(names)), ncols=4, panel=(3.8, 3.6))
+    interp = np.asarray(d["interp"], bool)
+    for ax, name in zip(axes, names, strict=False):
+        _sweeping_scene_panel(ax, d, demos=False)
+        tp, fin = arrays[name]["trash_path"], arrays[name]["final_trash"]
+        for track, inner in zip(tp, interp, strict=True):
+            ax.plot(track[:, 0], track[:, 1], color="tab:blue" if inner else "tab:red", lw=0.6,
+                    alpha=0.6)
+        ax.scatter(*fin.T, marker="x", s=22, c="k", zorder=5)
+        rate = result.stat(name, "success", ("interp", "extrap"), "mean")
+        ax.set_title(f"{name}\ntrash in dustpan: {100 * rate:.0f} %", fontsize=9)
+    fig.suptitle("Simulated iiwa: trash paths (blue interp., red extrap.) and final positions (x)")
+    return fig
+
+
+def save_sweeping_figures(result: Any, out_dir: str | os.PathLike[str], dpi: int = 110
+                          ) -> list[Path]:
+    """Write ``sweeping_paths.png`` (Fig. 12-like) and, with physics, ``sweeping_outcomes.png``.
+
+    Parameters
+    ----------
+    result : tpdmp.experiments._harness.ExperimentResult
+    out_dir : str or path-like
+        Created if missing.
+    dpi : int
+
+    Returns
+    -------
+    list of Path
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = {"sweeping_paths": plot_sweeping_paths(result)}
+    if result.details.get("physics"):
+        figs["sweeping_outcomes"] = plot_sweeping_outcomes(result)
+    paths = []
+    for key, fig in figs.items():
+        p = out / f"{key}.png"
+        fig.savefig(p, dpi=dpi)
+        paths.append(p)
+    return paths

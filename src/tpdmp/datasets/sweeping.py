@@ -9,7 +9,8 @@ yaw ``theta`` (the heading of its face), so a demonstration is an array ``(n_ste
 Geometry (world frame = robot base frame, z up, table surface at z = 0; metres):
 
 * start of the broom ``START = (0.20, -0.50)``, collection point ``COLLECTION = (-0.20, -0.50)``
-  (the broom stops there; the dustpan's mouth is just beyond it, towards -x);
+  (the broom stops there, at the mouth of the dustpan :data:`DUSTPAN_X` x :data:`DUSTPAN_Y`,
+  which lies beyond it towards -x);
 * demonstrated trash positions :data:`DEMO_TRASH`, spanning exactly the paper's box
   x in [-0.0216, 0.0350], y in [-0.54, -0.454];
 * evaluation grid: 5 x 5 over x in [-0.0358, 0.0491], y in [-0.6045, -0.3895] (the paper's);
@@ -49,6 +50,8 @@ DEMO_TRASH: tuple[tuple[float, float], ...] = (
 #: the paper's demonstrated box and evaluation ranges (m)
 BOX_X, BOX_Y = (-0.0216, 0.0350), (-0.54, -0.454)
 GRID_X, GRID_Y = (-0.0358, 0.0491), (-0.6045, -0.3895)
+#: dustpan interior (m): x from its back wall to its mouth, y between its side walls
+DUSTPAN_X, DUSTPAN_Y = (-0.30, -0.20), (-0.59, -0.41)
 #: grid points at most this far outside the box count as interpolation (m)
 INTERP_DISTANCE = 0.02
 #: distance of the approach point behind the trash (m)

@@ -24,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from ..datasets.sweeping import COLLECTION, START
+from ..datasets.sweeping import COLLECTION, DUSTPAN_X, DUSTPAN_Y, START
 from ..validation import FloatArray, as_finite_array
+from ._mujoco import import_mujoco
 from .ik import ik_path, planar_rotations, solve_ik
 from .scene import Scene, build_scene
 from .servo import Execution, execute
@@ -34,10 +35,8 @@ from .servo import Execution, execute
 SITE_HEIGHT = 0.01
 #: trash puck radius and half height (m)
 TRASH_RADIUS, TRASH_HALF_HEIGHT = 0.02, 0.01
-#: dustpan interior (m): x from the back wall to the mouth, y between the side walls
-DUSTPAN_X, DUSTPAN_Y = (-0.30, -0.20), (-0.59, -0.41)
 #: rest after the motion before the trash is judged (s)
-SETTLE = 1.0
+SETTLE = 0.5
 #: yaw of the broom about the flange axis, chosen so that joint 7 works mid-range here
 TOOL_YAW = -1.5708
 #: seed posture of the arm for the start pose (reaching towards -y)
@@ -179,3 +178,47 @@ def run_sweep(path: Any, trash: Any, dt: float = 0.01, settle: float = SETTLE,
         limit_margin=ik.min_limit_margin, tracking_error=ex.max_tracking_error,
         touched=ex.in_contact("broom", "trash"), execution=ex,
     )
+
+
+def render_sweep(path: Any, trash: Any, out: Any, times: Any = (0.35, 0.6, 1.0),
+                 width: int = 480, height: int = 360) -> list[Any]:
+    """Execute a sweep and write frames of it, side by side, as one PNG.
+
+    Parameters
+    ----------
+    path : array_like, shape (n_steps, 3)
+        ``(x, y, theta)`` every 10 ms.
+    trash : array_like, shape (2,)
+    out : str or path-like
+        PNG file to write.
+    times : sequence of float
+        Moments to show, as fractions of the whole run (motion and rest).
+    width, height : int
+        Size of each frame.
+
+    Returns
+    -------
+    list of path-like
+        ``[out]``.
+
+    Raises
+    ------
+    RenderingUnavailable
+        Without a GL context.
+    """
+    from .render import render, write_png
+    from .servo import place_free_body
+
+    mujoco = import_mujoco()
+    outcome = run_sweep(path, trash)
+    ex, scene = outcome.execution, sweeping_scene()
+    frames = []
+    for f in times:
+        k = min(len(ex.t) - 1, int(round(float(f) * (len(ex.t) - 1))))
+        data = scene.new_data(ex.q[k])
+        place_free_body(scene, data, "trash", ex.body_pos["trash"][k], ex.body_quat["trash"][k])
+        mujoco.mj_forward(scene.model, data)
+        frames.append(render(scene, data, width=width, height=height, lookat=(-0.08, -0.48, 0.12),
+                             distance=0.95, azimuth=70.0, elevation=-32.0))
+    write_png(np.concatenate(frames, axis=1), out)
+    return [out]
