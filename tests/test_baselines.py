@@ -501,5 +501,5 @@ def test_gp_baselines_explain_missing_sklearn(prop_demos, monkeypatch):
     monkeypatch.setitem(sys.modules, "sklearn", None)
     monkeypatch.setitem(sys.modules, "sklearn.gaussian_process", None)
     for cls in (GPR2S, GPR1S):
-        with pytest.raises(ImportError, match=r"tpdmp\[baselines\]"):
+        with pytest.raises(ImportError, match=r"\.\[baselines\]"):
             cls().fit(prop_demos, T_DEMO[:, None])

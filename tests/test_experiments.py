@@ -347,7 +347,7 @@ def test_plot_import_error_is_helpful(monkeypatch):
     from tpdmp import plot
 
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    with pytest.raises(ImportError, match=r"pip install tpdmp\[plot\]"):
+    with pytest.raises(ImportError, match=r"pip install -e .\.\[plot\]"):
         plot.plot_demonstrations(obstacle_demos(), OBSTACLE_TASK_VALUES)
 
 

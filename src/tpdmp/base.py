@@ -442,12 +442,7 @@ class BaseTaskDMP:
             that learn goals, the goal is predicted instead).
         """
         self._check_fitted()
-        out = np.empty((self.n_demos_, self.n_dofs_))
-        for o in range(self.n_demos_):
-            goal = None if self.learns_goal_ else self.goals_[o]
-            _, x = self.generate(self.task_params_[o], start=self.starts_[o], goal=goal)
-            out[o] = np.abs(x - self.positions_[o]).max(axis=0)
-        return out
+        return demo_reproduction_errors(self)
 
     def save(self, path: Any) -> None:
         """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`)."""
@@ -525,6 +520,17 @@ class BaseTaskDMP:
                                   "state are too extreme for this model")
         return DMPState(state.index + 1, state.t + state.dt, s1, x, xd, state.start, goal,
                         state.duration, state.dt, state.fixed_goal)
+
+
+def demo_reproduction_errors(model: Any) -> FloatArray:
+    """``max_t |x(t) - x_demo(t)|`` (n_demos, n_dofs) of a fitted estimator, each demo generated
+    at its own task parameters, start and goal (the goal predicted if the model learns goals)."""
+    out = np.empty((model.n_demos_, model.n_dofs_))
+    for o in range(model.n_demos_):
+        goal = None if getattr(model, "learns_goal_", False) else model.goals_[o]
+        _, x = model.generate(model.task_params_[o], start=model.starts_[o], goal=goal)
+        out[o] = np.abs(x - model.positions_[o]).max(axis=0)
+    return out
 
 
 def set_params(estimator: Any, params: dict[str, Any]) -> Any:

@@ -1,25 +1,34 @@
 """The ``tpdmp`` command line (the only place in tpdmp that prints).
 
-Commands::
+Commands (``tpdmp COMMAND --help`` for the options)::
 
     tpdmp bench NAME [--json PATH] [--out DIR] [--no-plots] [--jobs N]
                      [--backend loky|dask] [--scheduler ADDRESS] [--method NAME ...]
                      [experiment options, e.g. obstacle: --family bump|shape|both]
-    tpdmp demos obstacle OUT.npz [--family bump|shape]
-    tpdmp fit DEMOS.npz [--task-params 0.09 --task-params 0.16] -o MODEL.npz
-    tpdmp generate MODEL.npz --task 0.2 [--csv OUT.csv]
+    tpdmp demos obstacle OUT.npz|OUT.csv [--family bump|shape]
+    tpdmp fit DEMOS.npz|DEMOS.csv -o MODEL.npz [--method gmr1s|linear2s|lwr2s|gpr1s|gpr2s|tpgmm]
+              [--task-params 0.09 --task-params 0.16] [--goals-as-task] [-K N] [-W N] [--eps E]
+              [-p NAME=VALUE ...] [--json] [--force]
+    tpdmp generate MODEL.npz --task 0.2 [--start X --goal X --duration S --t-end S]
+              [-o OUT.csv] [--velocities] [--force]
+    tpdmp inspect MODEL.npz [--json]
+    tpdmp plot MODEL.npz|DEMOS -o FIG.png [--task 0.1 --task 0.2] [--kind ...] [--uncertainty]
+    tpdmp --version
+
+The user-data verbs (demos, fit, generate, inspect, plot) are in :mod:`tpdmp._cli_user`.
 
 ``bench NAME`` runs any experiment registered in :mod:`tpdmp.experiments._harness` (one command
 per experiment; ``bench obstacle`` is Pervez & Lee (2018) Sect. 6.1: Table 2, the ranking by
 extrapolation ME, Table 3 beside the paper's numbers, end-point errors) and prints its tables;
 optionally JSON (the harness's result schema) and the experiment's figures.
 
-click and rich are optional dependencies (``pip install tpdmp[cli]``), imported in :func:`main`
+click and rich are optional dependencies (``pip install -e '.[cli]'``), imported in :func:`main`
 and :func:`build_cli`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -27,7 +36,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from . import __version__
+from ._cli_user import add_user_commands
 
 
 def _require() -> tuple[Any, Any]:
@@ -36,7 +46,7 @@ def _require() -> tuple[Any, Any]:
         import rich  # noqa: F401
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "the tpdmp command needs click and rich: pip install tpdmp[cli]"
+            "the tpdmp command needs click and rich: pip install -e '.[cli]' in a clone of tpdmp"
         ) from exc
     from rich.console import Console
 
@@ -45,45 +55,6 @@ def _require() -> tuple[Any, Any]:
 
 def _mm(v: float) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{1e3 * v:.2f}"
-
-
-# ------------------------------------------------------------------------------------------------
-# demo files
-def read_demos(path: str | os.PathLike[str]) -> tuple[list[np.ndarray], np.ndarray | None]:
-    """Read demonstrations from an ``.npz`` file.
-
-    Accepted layouts: an array ``demos`` of shape (n_demos, n_steps, n_dofs), or arrays
-    ``demo_0``, ``demo_1``, ... each of shape (n_steps_o, n_dofs); optionally ``task_params`` of
-    shape (n_demos, n_task_dims) (or (n_demos,)).
-
-    Returns
-    -------
-    demos : list of ndarray, each shape (n_steps_o, n_dofs)
-    task_params : ndarray, shape (n_demos, n_task_dims), or None
-    """
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            content = {k: np.asarray(data[k]) for k in data.files}
-    except FileNotFoundError:
-        raise ValueError(f"demo file {os.fspath(path)!r} does not exist") from None
-    except Exception as exc:
-        raise ValueError(f"cannot read demo file {os.fspath(path)!r}: {exc}") from None
-    if "demos" in content:
-        arr = content["demos"]
-        if arr.ndim != 3:
-            raise ValueError(f"'demos' must have shape (n_demos, n_steps, n_dofs), got {arr.shape}")
-        demos = [np.asarray(a, dtype=float) for a in arr]
-    else:
-        keys = sorted((k for k in content if k.startswith("demo_")),
-                      key=lambda k: int(k[5:]) if k[5:].isdigit() else -1)
-        if not keys:
-            raise ValueError(f"{os.fspath(path)!r} has neither 'demos' nor 'demo_0', 'demo_1', ...")
-        demos = [np.asarray(content[k], dtype=float) for k in keys]
-    tp = content.get("task_params")
-    if tp is not None:
-        tp = np.asarray(tp, dtype=float)
-        tp = tp[:, None] if tp.ndim == 1 else tp
-    return demos, tp
 
 
 # ------------------------------------------------------------------------------------------------
@@ -230,101 +201,45 @@ def build_cli() -> Any:
     click.Group
     """
     click, Console = _require()
-    from .experiments.obstacle import FAMILIES
 
-    @click.group(help="Task-parameterized DMPs with a mixture of GMMs (Pervez & Lee 2018).")
+    @click.group(help="Task-parameterized DMPs with a mixture of GMMs (Pervez & Lee 2018).",
+                 context_settings={"help_option_names": ["-h", "--help"],
+                                   "max_content_width": 100})
+    @click.version_option(__version__, "--version", prog_name="tpdmp",
+                          message="%(prog)s %(version)s")
     def cli() -> None:
         pass
 
     cli.add_command(_bench_group(click, Console))
 
-    @cli.group(help="Write synthetic demonstrations.")
-    def demos() -> None:
-        pass
-
-    @demos.command("obstacle", help="Obstacle demos (docs/method.rst §7.1) as an .npz file.")
-    @click.argument("out", type=click.Path(dir_okay=False))
-    @click.option("--family", type=click.Choice(list(FAMILIES)), default="bump",
-                  show_default=True)
-    @click.option("--n-steps", type=click.IntRange(min=2), default=200, show_default=True)
-    def demos_obstacle(out: str, family: str, n_steps: int) -> None:
-        from .experiments.obstacle import OBSTACLE_TASK_VALUES, obstacle_demos
-
-        d = obstacle_demos(family, OBSTACLE_TASK_VALUES, n_steps)
-        np.savez(out, demos=np.array(d), task_params=np.array(OBSTACLE_TASK_VALUES)[:, None])
-        Console().print(f"{len(d)} demos, {n_steps} samples each, T = {OBSTACLE_TASK_VALUES} "
-                        f"-> {out}")
-
-    @cli.command("fit", help="Fit a TPDMP (GMR1S) to demonstrations and save it.")
-    @click.argument("demos_path", metavar="DEMOS.npz", type=click.Path(dir_okay=False))
-    @click.option("--task-params", "-t", multiple=True,
-                  help="Task parameters of one demo, comma-separated (repeat once per demo); "
-                       "default the file's 'task_params'.")
-    @click.option("--output", "-o", type=click.Path(dir_okay=False), required=True)
-    @click.option("--paper-procedure", is_flag=True,
-                  help="Use the paper's procedure (tpdmp.PAPER_PROCEDURE).")
-    def fit_cmd(demos_path: str, task_params: tuple[str, ...], output: str,
-                paper_procedure: bool) -> None:
-        from .model import PAPER_PROCEDURE, TPDMP
-
-        try:
-            demos_list, tp = read_demos(demos_path)
-            if task_params:
-                try:
-                    tp = np.array([[float(v) for v in s.split(",")] for s in task_params])
-                except ValueError:
-                    raise ValueError(f"--task-params must be numbers, got {task_params}") from None
-            if tp is None:
-                raise ValueError("no task parameters: give --task-params once per demo")
-            t0 = time.perf_counter()
-            model = TPDMP(**(PAPER_PROCEDURE if paper_procedure else {})).fit(demos_list, tp)
-            model.save(output)
-        except ValueError as exc:
-            raise click.ClickException(str(exc)) from None
-        Console().print(f"fitted TPDMP on {len(demos_list)} demos in "
-                        f"{time.perf_counter() - t0:.2f} s -> {output}")
-
-    @cli.command("generate", help="Generate a trajectory from a saved model.")
-    @click.argument("model_path", metavar="MODEL.npz", type=click.Path(dir_okay=False))
-    @click.option("--task", "task", required=True,
-                  help="Task parameters, comma-separated (e.g. 0.2).")
-    @click.option("--csv", "csv_path", type=click.Path(dir_okay=False), default=None,
-                  help="Write t, x0, x1, ... here (default: standard output).")
-    @click.option("--n-steps", type=click.IntRange(min=2), default=None)
-    @click.option("--duration", type=float, default=None)
-    def generate_cmd(model_path: str, task: str, csv_path: str | None, n_steps: int | None,
-                     duration: float | None) -> None:
-        from .io import load
-
-        try:
-            T = np.array([float(v) for v in task.split(",")])
-        except ValueError:
-            raise click.BadParameter(f"must be comma-separated numbers, got {task!r}",
-                                     param_hint="--task") from None
-        try:
-            model = load(model_path)
-            t, x = model.generate(T, n_steps=n_steps, duration=duration)
-        except ValueError as exc:
-            raise click.ClickException(str(exc)) from None
-        data = np.column_stack([t, x])
-        header = ",".join(["t"] + [f"x{j}" for j in range(x.shape[1])])
-        if csv_path is None:
-            np.savetxt(sys.stdout, data, delimiter=",", header=header, comments="", fmt="%.9g")
-        else:
-            np.savetxt(csv_path, data, delimiter=",", header=header, comments="", fmt="%.9g")
-            Console(stderr=True).print(f"{t.size} samples -> {csv_path}")
+    add_user_commands(cli, click, Console)
 
     return cli
 
 
 def main(argv: list[str] | None = None) -> Any:
-    """Entry point of the ``tpdmp`` command."""
+    """Entry point of the ``tpdmp`` command.
+
+    Exit status 0 on success, 1 on an error (``error: ...`` on standard error, no traceback;
+    set ``TPDMP_DEBUG=1`` for one on unexpected errors), 2 on a usage error, 130 on Ctrl-C.
+    """
     try:
         cli = build_cli()
     except ImportError as exc:
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
-    return cli.main(args=argv, prog_name="tpdmp")
+    try:
+        return cli.main(args=argv, prog_name="tpdmp", standalone_mode=True)
+    except BrokenPipeError:  # e.g. `tpdmp generate ... | head`
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the final flush
+        raise SystemExit(0) from None
+    except Exception as exc:  # noqa: BLE001 - a bug: report it briefly unless debugging
+        if os.environ.get("TPDMP_DEBUG"):
+            raise
+        print(f"error: internal error ({type(exc).__name__}: {exc}); set TPDMP_DEBUG=1 for "
+              "the traceback and please report it", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

@@ -90,7 +90,7 @@ def estimator_class(name: str) -> Any:
 
 # ------------------------------------------------------------------------------------------------
 # atomic writing
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> None:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
     """Write a file through ``write(fh)`` into a temporary file next to ``path``, then rename.
 
     The target is replaced only after the data is complete and flushed to disk; on any error
@@ -167,6 +167,9 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
     fitted: dict[str, Any] = {k: _jsonable(getattr(model, k)) for k in _FITTED}
     meta: dict[str, Any] = {"format": FORMAT, "version": VERSION, "class": name,
                             "params": _params_for_file(model), "fitted": fitted}
+    names = getattr(model, "dof_names_", None)  # optional DOF labels (set by the CLI)
+    if names:
+        meta["dof_names"] = [str(n) for n in names]
     if name == "TPDMP":
         from .mixture import IDGMM, Mixture
 
@@ -283,7 +286,7 @@ def _meta(zf: zipfile.ZipFile) -> dict[str, Any]:
     if type(version) is not int or version not in _READABLE_VERSIONS:
         raise ModelFileError(f"model file format version {version!r} is not supported (this "
                              f"tpdmp reads versions {list(_READABLE_VERSIONS)})")
-    allowed = {"format", "version", "class", "params", "fitted", "trace"}
+    allowed = {"format", "version", "class", "params", "fitted", "trace", "dof_names"}
     if not set(meta) <= allowed:
         raise ValueError(f"unknown metadata keys {sorted(set(meta) - allowed)}")
     if meta.get("class") not in _ESTIMATORS:
@@ -474,6 +477,7 @@ def _load(zf: zipfile.ZipFile) -> Any:
     duration = float(fitted["duration_"])
     if meta["class"] == "TPGMM":
         model._fit_resampled(X, T, duration, G)
+        _restore_dof_names(model, meta)
         return model
     model._check_dmp_constants()
     model._set_training_data(X, T, duration, G)
@@ -482,7 +486,18 @@ def _load(zf: zipfile.ZipFile) -> Any:
     else:
         model._fit_forcing()
     model._check_fit_result()
+    _restore_dof_names(model, meta)
     return model
+
+
+def _restore_dof_names(model: Any, meta: dict[str, Any]) -> None:
+    names = meta.get("dof_names")
+    if names is None:
+        return
+    if not (isinstance(names, list) and len(names) == model.n_dofs_
+            and all(isinstance(n, str) and len(n) <= 200 for n in names)):
+        raise ValueError(f"dof_names must be {model.n_dofs_} short strings")
+    model.dof_names_ = names
 
 
 def load_model(path: str | os.PathLike[str]) -> Any:
@@ -609,6 +624,11 @@ def _cell(value: str, line: int, column: str) -> float:
         raise DemoFileError(f"line {line}, column {column!r}: {value!r} is not a number") from None
 
 
+def _is_task_column(name: str) -> bool:
+    """``task...`` or ``T``, ``T0``, ``T1``, ... (the paper's symbol)."""
+    return name.startswith("task") or (name[:1] == "T" and name[1:].isdigit()) or name == "T"
+
+
 def _read_demo_csv(text: str, label: str) -> DemoSet:
     rows = [(i, r) for i, r in enumerate(csv.reader(io.StringIO(text)), 1)
             if r and not r[0].lstrip().startswith("#")]
@@ -623,7 +643,7 @@ def _read_demo_csv(text: str, label: str) -> DemoSet:
         raise DemoFileError(f"{label}: duplicated column names in {header}")
     i_demo = header.index("demo")
     i_t = header.index("t") if "t" in header else None
-    task_cols = [j for j, h in enumerate(header) if h.startswith("task")]
+    task_cols = [j for j, h in enumerate(header) if _is_task_column(h)]
     goal_cols = [j for j, h in enumerate(header) if h.startswith("goal")]
     dof_cols = [j for j, h in enumerate(header)
                 if j != i_demo and j != i_t and j not in task_cols and j not in goal_cols]
@@ -683,7 +703,8 @@ def read_demos(path: str | os.PathLike[str]) -> DemoSet:
     * ``demo``: which demonstration the row belongs to (any label; rows of one demo in time
       order; demos ordered by first appearance);
     * ``t`` (optional): time stamp;
-    * columns starting with ``task``: task parameters (constant within a demo);
+    * columns named ``task...`` or ``T``, ``T0``, ``T1``, ...: task parameters (constant
+      within a demo);
     * columns starting with ``goal`` (optional, one per DOF): the demo's goal (constant);
     * every other column: one DOF of the position, in column order (the header gives the
       DOF names).
@@ -757,7 +778,8 @@ def write_demos(
     fmt = format or ("csv" if os.fspath(path).lower().endswith(".csv") else "npz")
     if fmt not in ("npz", "csv"):
         raise ValueError(f"format must be 'npz' or 'csv', got {format!r}")
-    reserved = [n for n in ds.dof_names if n in ("demo", "t") or n.startswith(("task", "goal"))]
+    reserved = [n for n in ds.dof_names
+                if n in ("demo", "t") or n.startswith("goal") or _is_task_column(n)]
     if fmt == "csv" and reserved:
         raise ValueError(f"dof_names {reserved} are reserved CSV column names")
 

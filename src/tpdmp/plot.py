@@ -1,6 +1,6 @@
 r"""Figures for any task (any number of DOFs and task dimensions) and the obstacle experiment.
 
-matplotlib is an optional dependency (``pip install tpdmp[plot]``) and is imported only inside
+matplotlib is an optional dependency (``pip install -e '.[plot]'``) and is imported only inside
 these functions; nothing else in tpdmp imports it. Every function builds a
 :class:`matplotlib.figure.Figure` directly (no ``pyplot`` state, no GUI backend) and returns it;
 save it with ``fig.savefig(path)``.
@@ -53,7 +53,7 @@ def _mpl() -> Any:
         from matplotlib.figure import Figure  # noqa: F401
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "tpdmp.plot needs matplotlib: pip install tpdmp[plot]"
+            "tpdmp.plot needs matplotlib: pip install -e '.[plot]' in a clone of tpdmp"
         ) from exc
     return matplotlib
 

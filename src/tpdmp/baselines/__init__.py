@@ -6,7 +6,7 @@
 * :class:`TPGMM`: task-parameterized GMM with time-driven GMR, not a DMP (§6.5).
 * :class:`Linear2S`: two-step DMP with ``theta`` affine in ``T`` (beyond the paper).
 
-The GP baselines need scikit-learn (``pip install tpdmp[baselines]``), imported only in ``fit``.
+The GP baselines need scikit-learn (``pip install -e '.[baselines]'``), imported only in ``fit``.
 """
 
 from .gpr1s import GPR1S

@@ -6,7 +6,7 @@ docs/method.rst §6.3. This module also holds the small GP kernels shared with :
 hyper-parameters come from scikit-learn's type-II maximum likelihood; prediction is our own
 ``k(x*, X) @ alpha`` with the fitted kernel (fast, and usable in the online ``step``).
 
-scikit-learn is an optional dependency (``pip install tpdmp[baselines]``), imported only in
+scikit-learn is an optional dependency (``pip install -e '.[baselines]'``), imported only in
 ``fit``.
 """
 
@@ -35,7 +35,7 @@ def _import_sklearn() -> Any:
         from sklearn.gaussian_process import GaussianProcessRegressor, kernels
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "the GP baselines need scikit-learn: pip install tpdmp[baselines]"
+            "the GP baselines need scikit-learn: pip install -e '.[baselines]' in a clone of tpdmp"
         ) from exc
     return GaussianProcessRegressor, kernels
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import dmp, gmm
 from .._numerics import logsumexp
-from ..base import check_state, set_params, transactional
+from ..base import check_state, demo_reproduction_errors, set_params, transactional
 from ..validation import (
     MAX_SAMPLES,
     FloatArray,
@@ -313,6 +313,12 @@ class TPGMM:
         if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(S)) and np.all(np.isfinite(w))):
             raise ValueError("TPGMM.fit produced non-finite parameters; check eps and the data")
         return self
+
+    def reproduction_errors(self) -> FloatArray:
+        """``max_t |x(t) - x_demo(t)|`` per demo and DOF, shape (n_demos, n_dofs), each demo
+        generated at its own task parameters with its own start and goal frames."""
+        self._check_fitted()
+        return demo_reproduction_errors(self)
 
     def save(self, path: Any) -> None:
         """Save to a versioned, pickle-free ``.npz`` file (default frames only; see tpdmp.load)."""

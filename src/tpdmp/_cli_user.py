@@ -1,0 +1,470 @@
+"""The user-data verbs of the ``tpdmp`` command: ``demos``, ``fit``, ``generate``, ``inspect``,
+``plot`` (part of :mod:`tpdmp.cli`; the only other module of tpdmp that prints).
+
+Unix conventions: results on standard output (CSV or JSON when asked), messages and errors on
+standard error (``error: ...``, no traceback), exit status 0 on success, 1 on an error, 2 on a
+usage error; no existing file is overwritten without ``--force`` and the input is never
+overwritten. Warnings of the library are shown once each as ``warning: ...`` lines.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+
+#: ``--method`` name -> estimator class name (see :func:`tpdmp.io.estimator_class`)
+METHODS = {"gmr1s": "TPDMP", "linear2s": "Linear2S", "lwr2s": "LWR2S", "gpr1s": "GPR1S",
+           "gpr2s": "GPR2S", "tpgmm": "TPGMM"}
+_METHOD_OF = {v: k for k, v in METHODS.items()}
+
+#: named shortcuts of ``fit`` -> hyper-parameter name
+SHORTCUTS = {"n_components": "n_components", "n_input_components": "n_input_components",
+             "eps": "eps", "n_basis": "n_basis", "alpha_s": "alpha_s", "spring": "k"}
+
+
+class CLIError(Exception):
+    """An error the command reports as ``error: message`` with exit status 1."""
+
+
+# ------------------------------------------------------------------------------------------------
+# small helpers (no click here: they are unit-testable)
+def parse_numbers(text: str, what: str) -> np.ndarray:
+    """``'0.1, 0.2'`` -> array([0.1, 0.2]); ``CLIError`` naming ``what`` otherwise."""
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CLIError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise CLIError(f"{what} must be finite numbers, got {text!r}")
+    return np.array(vals)
+
+
+def parse_param(text: str) -> tuple[str, Any]:
+    """``'name=value'`` with value as JSON (numbers, true/false, null, lists) or a string."""
+    name, sep, raw = text.partition("=")
+    if not sep or not name.strip():
+        raise CLIError(f"--param must look like NAME=VALUE, got {text!r}")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return name.strip().replace("-", "_"), value
+
+
+def check_output(path: str, force: bool, inputs: tuple[str, ...] = ()) -> None:
+    """Refuse to overwrite an input or (without ``force``) an existing file; the directory
+    must exist and be writable. Runs *before* any work is done."""
+    real = os.path.realpath(path)
+    for inp in inputs:
+        same = os.path.realpath(inp) == real or (
+            os.path.exists(inp) and os.path.exists(path) and os.path.samefile(inp, path))
+        if same:
+            raise CLIError(f"output {path!r} is the input file; choose another name")
+    if os.path.isdir(path):
+        raise CLIError(f"output {path!r} is a directory")
+    if os.path.exists(path) and not force:
+        raise CLIError(f"output {path!r} exists; use --force to overwrite it")
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise CLIError(f"cannot write {path!r}: directory {directory!r} does not exist")
+    if not os.access(directory, os.W_OK):
+        raise CLIError(f"cannot write {path!r}: directory {directory!r} is not writable")
+
+
+def build_estimator(method: str, params: dict[str, Any], goals_as_task: bool,
+                    paper: str | None) -> tuple[Any, dict[str, Any]]:
+    """The estimator of ``--method`` with ``params`` and the keyword arguments of its ``fit``."""
+    from .io import estimator_class
+
+    cls = estimator_class(METHODS[method])
+    est = cls()
+    valid = est.get_params()
+    fit_kw: dict[str, Any] = {}
+    if paper is not None:
+        if method != "gmr1s":
+            raise CLIError(f"--{paper.replace('_', '-')} applies to gmr1s only")
+        from . import model
+
+        est.set_params(**(model.PAPER_PROCEDURE if paper == "paper_procedure"
+                          else model.PAPER_MODEL))
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise CLIError(f"{', '.join(unknown)}: not a hyper-parameter of {method}; it has "
+                       f"{', '.join(sorted(valid))}")
+    if "frames" in params:
+        raise CLIError("frames cannot be set from the command line")
+    est.set_params(**params)
+    if goals_as_task:
+        if method == "gmr1s":
+            fit_kw["goal_as_task_param"] = True
+        elif "predict_goal" in valid:
+            est.set_params(predict_goal=True)
+        else:
+            raise CLIError(f"{method} cannot learn goals as task variables")
+    return est, fit_kw
+
+
+def _names(model: Any) -> list[str]:
+    """DOF names saved with the model (from the demo file), else ``x0, x1, ...``."""
+    names = getattr(model, "dof_names_", None)
+    return list(names) if names else [f"x{j}" for j in range(model.n_dofs_)]
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if callable(v):
+        return getattr(v, "__name__", repr(v))
+    return v
+
+
+def describe(model: Any) -> dict[str, Any]:
+    """What a fitted model learned, as plain data (``tpdmp inspect``)."""
+    name = type(model).__name__
+    errs = model.reproduction_errors()
+    lo, hi = model.task_params_.min(axis=0), model.task_params_.max(axis=0)
+    info: dict[str, Any] = {
+        "class": name, "method": _METHOD_OF.get(name, name),
+        "hyper_parameters": {k: _jsonable(v) for k, v in model.get_params().items()},
+        "n_demos": int(model.n_demos_), "n_dofs": int(model.n_dofs_),
+        "n_task_dims": int(model.n_task_dims_), "n_steps": int(model.n_steps_),
+        "duration": float(model.duration_),
+        "task_params": model.task_params_.tolist(),
+        "demonstrated_task_range": {"min": lo.tolist(), "max": hi.tolist()},
+        "dof_names": _names(model),
+        "start": model.start_.tolist(), "goal": model.goal_.tolist(),
+        "learns_goal": bool(getattr(model, "learns_goal_", False)),
+        "reproduction_errors": {
+            "per_demo_max": errs.max(axis=1).tolist(), "per_demo_and_dof": errs.tolist(),
+            "units": "max |x(t) - x_demo(t)|, in the demonstrations' units"},
+    }
+    if name == "TPDMP":
+        info["learned"] = {
+            "n_components": int(model.n_components_),
+            "n_input_components": int(model.n_input_components_),
+            "daem_betas": [float(b) for b in model.trace_.betas],
+            "daem_iterations": [int(n) for n in model.trace_.n_iter],
+        }
+    return info
+
+
+@contextmanager
+def reported_warnings(echo: Callable[[str], None]) -> Iterator[None]:
+    """Collect the warnings of a command and show each distinct one once (no source line)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            seen = set()
+            for w in caught:
+                msg = f"warning: {w.category.__name__}: {w.message}"
+                if msg not in seen:
+                    seen.add(msg)
+                    echo(msg)
+
+
+def write_csv(path: str | None, header: list[str], data: np.ndarray) -> None:
+    """CSV to ``path`` (atomically) or standard output."""
+    from .io import atomic_write
+
+    lines = [",".join(header)] + [",".join(f"{v:.9g}" for v in row) for row in data]
+    text = "\n".join(lines) + "\n"
+    if path is None:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        atomic_write(path, lambda fh: fh.write(text.encode()))
+
+
+# ------------------------------------------------------------------------------------------------
+def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
+    """Add ``demos``, ``fit``, ``generate``, ``inspect`` and ``plot`` to the click group."""
+    def note(msg: str) -> None:
+        click.echo(msg, err=True)
+
+    def run(fn: Callable[[], None]) -> None:
+        """Library errors -> ``error: ...`` (exit 1), warnings shown once each."""
+        from .io import DemoFileError, ModelFileError
+
+        with reported_warnings(note):
+            try:
+                fn()
+            except (CLIError, DemoFileError, ModelFileError, ValueError) as exc:
+                raise click.ClickException(str(exc)) from None
+            except ImportError as exc:
+                raise click.ClickException(f"{exc} (install the extra it names)") from None
+            except OSError as exc:
+                where = f" {exc.filename!r}" if exc.filename else ""
+                raise click.ClickException(f"cannot write or read{where}: "
+                                           f"{exc.strerror or exc}") from None
+
+    output = click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,
+                          help="File to write.")
+    force = click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+
+    # -- demos -------------------------------------------------------------------------------
+    @cli.group(help="Write synthetic demonstrations (a demo file for `tpdmp fit`).")
+    def demos() -> None:
+        pass
+
+    @demos.command("obstacle", help="The obstacle demos of the paper's Sect. 6.1 (two bumps of "
+                   "heights 0.0903 and 0.1598) as .npz, or .csv if OUT ends in .csv.")
+    @click.argument("out", type=click.Path(dir_okay=False))
+    @click.option("--family", type=click.Choice(["bump", "shape"]), default="bump",
+                  show_default=True)
+    @click.option("--n-steps", type=click.IntRange(min=3), default=200, show_default=True)
+    @force
+    def demos_obstacle(out: str, family: str, n_steps: int, force: bool) -> None:
+        def go() -> None:
+            from .experiments.obstacle import OBSTACLE_TASK_VALUES, obstacle_demos
+            from .io import write_demos
+
+            check_output(out, force)
+            d = obstacle_demos(family, OBSTACLE_TASK_VALUES, n_steps)
+            write_demos(out, d, np.array(OBSTACLE_TASK_VALUES)[:, None], dof_names=["x", "y"])
+            note(f"{len(d)} demos, {n_steps} samples each, T = {list(OBSTACLE_TASK_VALUES)} "
+                 f"-> {out}")
+        run(go)
+
+    # -- fit -----------------------------------------------------------------------------------
+    @cli.command("fit", short_help="Fit a model to demonstrations (.npz or .csv) and save it.",
+                 help="Fit a model to the demonstrations in DEMOS (.npz or .csv, see the README "
+                 "for the layout) and save it to OUTPUT (.npz). Hyper-parameters: the named "
+                 "options below or --param NAME=VALUE for any constructor argument of the "
+                 "method (e.g. -p projection=true -p betas=[0.5,1]).")
+    @click.argument("demos_path", metavar="DEMOS", type=click.Path(dir_okay=False))
+    @output
+    @click.option("--method", "-m", type=click.Choice(list(METHODS)), default="gmr1s",
+                  show_default=True, help="gmr1s = the paper's TPDMP; the others are baselines.")
+    @click.option("--task-params", "-t", multiple=True,
+                  help="Task parameters of one demo, comma-separated; repeat once per demo "
+                       "(default: the file's).")
+    @click.option("--goals-as-task", is_flag=True,
+                  help="Learn the goal from the task parameters (paper Sect. 6.2.2).")
+    @click.option("-K", "--n-components", help="gmr1s: components per demo GMM (int or auto).")
+    @click.option("-W", "--n-input-components", help="gmr1s: IDGMM components (int or auto).")
+    @click.option("--eps", type=float, help="gmr1s, tpgmm: eigenvalue floor.")
+    @click.option("--n-basis", type=int, help="Two-step baselines: RBFs per DOF.")
+    @click.option("--alpha-s", type=float, help="DMP canonical decay.")
+    @click.option("--spring", type=float, help="DMP spring constant k.")
+    @click.option("--param", "-p", "params", multiple=True, metavar="NAME=VALUE",
+                  help="Any hyper-parameter (value as JSON, else a string); repeatable.")
+    @click.option("--paper-procedure", is_flag=True,
+                  help="gmr1s: the paper's model and procedure (tpdmp.PAPER_PROCEDURE).")
+    @click.option("--paper-model", is_flag=True,
+                  help="gmr1s: the paper's model with the library's procedure (PAPER_MODEL).")
+    @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+    @force
+    def fit_cmd(demos_path: str, output: str, method: str, task_params: tuple[str, ...],
+                goals_as_task: bool, params: tuple[str, ...], paper_procedure: bool,
+                paper_model: bool, as_json: bool, force: bool, **shortcuts: Any) -> None:
+        def go() -> None:
+            from .io import read_demos
+
+            check_output(output, force, (demos_path,))
+            if paper_procedure and paper_model:
+                raise CLIError("--paper-procedure and --paper-model exclude each other")
+            given = dict(parse_param(p) for p in params)
+            for opt, value in shortcuts.items():
+                if value is not None:
+                    if opt in ("n_components", "n_input_components") and value != "auto":
+                        try:
+                            value = int(value)
+                        except ValueError:
+                            raise CLIError(f"--{opt.replace('_', '-')} must be an integer or "
+                                           f"'auto', got {value!r}") from None
+                    given[SHORTCUTS[opt]] = value
+            paper = ("paper_procedure" if paper_procedure else
+                     "paper_model" if paper_model else None)
+            est, fit_kw = build_estimator(method, given, goals_as_task, paper)
+            ds = read_demos(demos_path)
+            tp = ds.task_params
+            if task_params:
+                tp = np.array([parse_numbers(s, "--task-params") for s in task_params])
+            if tp is None:
+                raise CLIError(f"{demos_path!r} has no task parameters: give --task-params once "
+                               "per demo")
+            t0 = time.perf_counter()
+            est.fit(ds.demos, tp, times=ds.times, goals=ds.goals, **fit_kw)
+            seconds = time.perf_counter() - t0
+            est.dof_names_ = list(ds.dof_names)  # saved with the model (labels of CSV and plots)
+            est.save(output)
+            errs = est.reproduction_errors()
+            if as_json:
+                print(json.dumps({"output": output, "method": method, "fit_seconds": seconds,
+                                  "n_demos": est.n_demos_, "n_dofs": est.n_dofs_,
+                                  "reproduction_errors": errs.max(axis=1).tolist()}))
+            note(f"fitted {method} ({type(est).__name__}) on {est.n_demos_} demos x "
+                 f"{est.n_dofs_} DOFs in {seconds:.2f} s; worst reproduction error "
+                 f"{errs.max():.4g} -> {output}")
+        run(go)
+
+    # -- generate ------------------------------------------------------------------------------
+    @cli.command("generate", short_help="Generate a motion for new task parameters (CSV).",
+                 help="Generate a motion from the model in MODEL for new task parameters and "
+                 "write it as CSV (t, x0, x1, ...; with --velocities also v0, v1, ...) to "
+                 "OUTPUT or standard output.")
+    @click.argument("model_path", metavar="MODEL", type=click.Path(dir_okay=False))
+    @click.option("--task", required=True, help="Task parameters, comma-separated (e.g. 0.2).")
+    @click.option("--start", help="Start position, comma-separated (default: the demos').")
+    @click.option("--goal", help="Goal position, comma-separated (default: learned / demos').")
+    @click.option("--duration", type=float, help="Duration (default: the demos').")
+    @click.option("--t-end", type=float, help="Continue the rollout up to this time.")
+    @click.option("--n-steps", type=click.IntRange(min=2), help="Samples over the duration.")
+    @click.option("--velocities", is_flag=True, help="Also write the velocities.")
+    @click.option("-o", "--output", "--csv", "out", type=click.Path(dir_okay=False),
+                  help="CSV file to write (default: standard output).")
+    @click.option("--dof-names", help="Column names of the DOFs, comma-separated.")
+    @force
+    def generate_cmd(model_path: str, task: str, start: str | None, goal: str | None,
+                     duration: float | None, t_end: float | None, n_steps: int | None,
+                     velocities: bool, out: str | None, dof_names: str | None,
+                     force: bool) -> None:
+        def go() -> None:
+            from .io import load
+
+            if out is not None:
+                check_output(out, force, (model_path,))
+            T = parse_numbers(task, "--task")
+            model = load(model_path)
+            kw: dict[str, Any] = {"duration": duration, "t_end": t_end, "n_steps": n_steps}
+            if start is not None:
+                kw["start"] = parse_numbers(start, "--start")
+            if goal is not None:
+                kw["goal"] = parse_numbers(goal, "--goal")
+            if "t_end" in kw and kw["t_end"] is None:
+                del kw["t_end"]
+            res = model.generate(T, return_velocities=velocities, **kw)
+            names = dof_names.split(",") if dof_names else _names(model)
+            if len(names) != res[1].shape[1]:
+                raise CLIError(f"--dof-names needs {res[1].shape[1]} names, got {len(names)}")
+            header = ["t", *names] + ([f"v_{n}" for n in names] if velocities else [])
+            write_csv(out, header, np.column_stack(res))
+            if out is not None:
+                note(f"{res[0].size} samples -> {out}")
+        run(go)
+
+    # -- inspect -------------------------------------------------------------------------------
+    @cli.command("inspect", short_help="Show what a saved model learned.",
+                 help="Show what the model in MODEL learned: method, hyper-parameters, sizes, "
+                 "the demonstrated task range, and how far it reproduces each demonstration.")
+    @click.argument("model_path", metavar="MODEL", type=click.Path(dir_okay=False))
+    @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+    def inspect_cmd(model_path: str, as_json: bool) -> None:
+        def go() -> None:
+            from rich.table import Table
+
+            from .io import load
+
+            info = describe(load(model_path))
+            if as_json:
+                print(json.dumps(info, indent=1, allow_nan=False))
+                return
+            out = console_cls(highlight=False, width=None if sys.stdout.isatty() else 110)
+            out.print(f"{model_path}: {info['method']} ({info['class']}), {info['n_demos']} "
+                      f"demos x {info['n_dofs']} DOFs, {info['n_task_dims']} task dim(s), "
+                      f"{info['n_steps']} samples over {info['duration']:.4g} s", markup=False)
+            rng = info["demonstrated_task_range"]
+            out.print(f"demonstrated task range: {rng['min']} .. {rng['max']}; learns goal: "
+                      f"{info['learns_goal']}", markup=False)
+            if "learned" in info:
+                ln = info["learned"]
+                out.print(f"K = {ln['n_components']}, W = {ln['n_input_components']}, DAEM "
+                          f"iterations per beta {ln['daem_iterations']}", markup=False)
+            t = Table(title="reproduction of each demo at its own task parameters "
+                      "(max |error| per DOF)", title_justify="left")
+            t.add_column("demo", justify="right")
+            t.add_column("task parameters")
+            for name in info["dof_names"]:
+                t.add_column(name, justify="right")
+            per = info["reproduction_errors"]["per_demo_and_dof"]
+            for o, (T, e) in enumerate(zip(info["task_params"], per, strict=True)):
+                t.add_row(str(o), ", ".join(f"{v:.5g}" for v in T), *[f"{v:.4g}" for v in e])
+            out.print(t)
+            hp = ", ".join(f"{k}={v}" for k, v in info["hyper_parameters"].items())
+            out.print(f"hyper-parameters: {hp}", markup=False)
+        run(go)
+
+    # -- plot ----------------------------------------------------------------------------------
+    @cli.command("plot", short_help="Plot demos, reproductions or generated motions (PNG/PDF/SVG).",
+                 help="Plot FILE: for a demo file its demonstrations; for a model its "
+                 "reproductions of the demos or, with --task (repeatable), the motions it "
+                 "generates for those task values. One time plot per DOF and the path for 2-3 "
+                 "DOFs. The format follows the extension of OUTPUT (png, pdf, svg).")
+    @click.argument("path", metavar="FILE", type=click.Path(dir_okay=False))
+    @output
+    @click.option("--task", "tasks", multiple=True, help="Task values of a generated motion, "
+                  "comma-separated; repeat for several motions.")
+    @click.option("--kind", type=click.Choice(["auto", "demos", "reproductions", "generated"]),
+                  default="auto", show_default=True)
+    @click.option("--uncertainty", type=click.Choice(["none", "independent", "full"]),
+                  default="none", show_default=True,
+                  help="Bands from the GMR forcing variance (gmr1s only).")
+    @click.option("--duration", type=float, help="Duration of the generated motions.")
+    @click.option("--dof-names", help="Axis labels of the DOFs, comma-separated.")
+    @click.option("--path-only", is_flag=True, help="Draw the path panel only.")
+    @force
+    def plot_cmd(path: str, output: str, tasks: tuple[str, ...], kind: str, uncertainty: str,
+                 duration: float | None, dof_names: str | None, path_only: bool,
+                 force: bool) -> None:
+        def go() -> None:
+            check_output(output, force, (path,))
+            ext = os.path.splitext(output)[1].lower().lstrip(".")
+            if ext not in ("png", "pdf", "svg"):
+                raise CLIError(f"output {output!r} must end in .png, .pdf or .svg")
+            import matplotlib
+
+            matplotlib.use("Agg")
+            from . import plot
+            from .io import ModelFileError, load, read_demos
+
+            names = dof_names.split(",") if dof_names else None
+            style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only}
+            try:
+                model = load(path)
+            except ModelFileError as exc:
+                if "no tpdmp metadata" not in str(exc) and "not an .npz" not in str(exc):
+                    raise
+                model = None
+            if model is None:
+                if kind not in ("auto", "demos") or tasks:
+                    raise CLIError(f"{path!r} is a demo file: only its demonstrations can be "
+                                   "plotted (fit a model for the other kinds)")
+                ds = read_demos(path)
+                tp = ds.task_params if ds.task_params is not None else np.arange(len(ds.demos))
+                fig = plot.plot_demonstrations(ds.demos, tp, times=ds.times,
+                                               **{**style, "dof_names": names or ds.dof_names})
+            else:
+                what = kind if kind != "auto" else ("generated" if tasks else "reproductions")
+                style["dof_names"] = names or _names(model)
+                if what == "demos":
+                    fig = plot.plot_demonstrations(list(model.positions_), model.task_params_,
+                                                   times=[model.times_] * model.n_demos_, **style)
+                elif what == "reproductions":
+                    fig = plot.plot_reproductions(model, **style)
+                else:
+                    if not tasks:
+                        raise CLIError("--kind generated needs --task (repeatable)")
+                    T = np.array([parse_numbers(s, "--task") for s in tasks])
+                    fig = plot.plot_generated(
+                        model, T, duration=duration,
+                        uncertainty=None if uncertainty == "none" else uncertainty, **style)
+            from .io import atomic_write
+
+            atomic_write(output, lambda fh: fig.savefig(fh, format=ext, dpi=120))
+            note(f"figure -> {output}")
+        run(go)

@@ -1,0 +1,243 @@
+"""The user-data verbs of the ``tpdmp`` command (fit, generate, inspect, plot, demos, --version)
+and its Unix conventions (issue 11 items 2 and 5.8)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("click")
+pytest.importorskip("matplotlib")
+from click.testing import CliRunner  # noqa: E402
+
+import tpdmp  # noqa: E402
+from tpdmp.cli import build_cli  # noqa: E402
+
+FAST = ["-p", "betas=[0.5,1.0]"]  # two temperatures: the CLI plumbing, not the method, is tested
+
+
+def run(*args: str):
+    return CliRunner().invoke(build_cli(), list(args))
+
+
+def _own_demos_csv(path) -> None:
+    """Three 3-DOF demos of different lengths and durations, as a user would log them: the
+    layout of the README (``demo,t,x,y,z,T``)."""
+    lines = ["# my robot's demonstrations", "demo,t,x,y,z,T"]
+    for demo, (T, duration, n) in enumerate([(0.10, 1.0, 60), (0.15, 1.2, 75), (0.20, 0.9, 50)]):
+        t = np.linspace(0.0, duration, n)
+        u = t / duration
+        m = 10 * u**3 - 15 * u**4 + 6 * u**5
+        lift = np.sin(np.pi * m) ** 2
+        for ti, p in zip(t, np.stack([0.4 * m, 0.2 * m, T * lift], axis=1), strict=True):
+            lines.append(f"{demo},{ti:.6f},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{T}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    _own_demos_csv(d / "demos.csv")
+    return d
+
+
+@pytest.fixture(scope="module")
+def fitted(workdir):
+    r = run("fit", str(workdir / "demos.csv"), "-o", str(workdir / "model.npz"), *FAST)
+    assert r.exit_code == 0, r.output
+    return workdir / "model.npz"
+
+
+def test_readme_flow_from_a_csv_of_own_demos_to_a_plot_and_a_csv_motion(workdir, fitted):
+    """Exactly the README's four commands (with fewer DAEM temperatures, for speed)."""
+    r = run("inspect", str(fitted))
+    assert r.exit_code == 0 and "reproduction" in r.stdout
+    png = workdir / "motions.png"
+    r = run("plot", str(fitted), "-o", str(png), "--task", "0.12", "--task", "0.25")
+    assert r.exit_code == 0, r.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    out = workdir / "motion.csv"
+    r = run("generate", str(fitted), "--task", "0.25", "-o", str(out))
+    assert r.exit_code == 0, r.output
+    lines = out.read_text().splitlines()
+    assert lines[0] == "t,x,y,z"  # the DOF names of the demo file
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert data.shape[1] == 4 and np.all(np.diff(data[:, 0]) > 0)
+    np.testing.assert_allclose(data[-1, 1:], [0.4, 0.2, 0.0], atol=2e-3)  # reaches the goal
+    assert abs(data[:, 3].max() - 0.25) < 0.01  # the via-point height asked for (extrapolated)
+
+
+def test_inspect_json_reports_what_was_learned_and_the_error_per_demo(fitted):
+    r = run("inspect", str(fitted), "--json")
+    assert r.exit_code == 0
+    info = json.loads(r.stdout)
+    model = tpdmp.load(fitted)
+    assert info["method"] == "gmr1s" and info["n_demos"] == 3 and info["n_dofs"] == 3
+    assert info["dof_names"] == ["x", "y", "z"]
+    np.testing.assert_allclose(info["reproduction_errors"]["per_demo_and_dof"],
+                               model.reproduction_errors())
+    assert info["task_params"] == [[0.1], [0.15], [0.2]]
+    assert info["learned"]["daem_betas"] == [0.5, 1.0]
+
+
+@pytest.mark.parametrize("method, extra", [
+    ("linear2s", ["--n-basis", "15"]), ("lwr2s", ["-p", "n_task_kernels=3"]),
+    ("tpgmm", ["-p", "n_components=3"]), ("gmr1s", ["-K", "3", "-W", "8", "--eps", "1e-5"]),
+])
+def test_every_method_and_its_hyper_parameters_from_the_command_line(method, extra, tmp_path):
+    r = run("demos", "obstacle", str(tmp_path / "d.npz"), "--n-steps", "60")
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "m.npz"
+    r = run("fit", str(tmp_path / "d.npz"), "-o", str(out), "--method", method, *extra, *FAST
+            if method == "gmr1s" else [], "--json")
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout)
+    model = tpdmp.load(out)
+    assert summary["method"] == method and type(model).__name__ == \
+        {"linear2s": "Linear2S", "lwr2s": "LWR2S", "tpgmm": "TPGMM", "gmr1s": "TPDMP"}[method]
+    params = model.get_params()
+    expect = {"linear2s": {"n_basis": 15}, "lwr2s": {"n_task_kernels": 3},
+              "tpgmm": {"n_components": 3},
+              "gmr1s": {"n_components": 3, "n_input_components": 8, "eps": 1e-5}}[method]
+    assert {k: params[k] for k in expect} == expect
+
+
+def test_generate_start_goal_duration_t_end_and_velocities(fitted, tmp_path):
+    model = tpdmp.load(fitted)
+    out = tmp_path / "g.csv"
+    r = run("generate", str(fitted), "--task", "0.18", "--start", "0.01,0.02,0", "--goal",
+            "0.5,0.1,0.05", "--duration", "2", "--t-end", "2.5", "--velocities", "-o", str(out))
+    assert r.exit_code == 0, r.output
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    t, x, xd = model.generate([0.18], start=[0.01, 0.02, 0], goal=[0.5, 0.1, 0.05],
+                              duration=2.0, t_end=2.5, return_velocities=True)
+    np.testing.assert_allclose(data, np.column_stack([t, x, xd]), rtol=1e-8, atol=1e-12)
+    assert out.read_text().splitlines()[0] == "t,x,y,z,v_x,v_y,v_z"
+
+
+def test_goals_as_task_variables(tmp_path):
+    """Demos with different goals: the goal is learned as a task variable (paper Sect. 6.2.2)."""
+    lines = ["demo,x,T"]
+    for o, T in enumerate((0.0, 1.0, 2.0)):
+        u = np.linspace(0, 1, 40)
+        lines += [f"{o},{(1 + T) * (10 * v**3 - 15 * v**4 + 6 * v**5):.8f},{T}" for v in u]
+    (tmp_path / "g.csv").write_text("\n".join(lines) + "\n")
+    for method in ("linear2s", "gmr1s"):
+        out = tmp_path / f"{method}.npz"
+        r = run("fit", str(tmp_path / "g.csv"), "-o", str(out), "-m", method,
+                "--goals-as-task", *(FAST if method == "gmr1s" else []))
+        assert r.exit_code == 0, r.output
+        r = run("generate", str(out), "--task", "1.5")
+        assert r.exit_code == 0
+        last = np.loadtxt(r.stdout.splitlines()[-1:], delimiter=",")
+        assert abs(last[1] - 2.5) < 0.02  # goal 1 + T predicted, not the mean demo goal 2
+
+
+def test_plot_a_demo_file_and_the_reproductions(workdir, fitted, tmp_path):
+    r = run("plot", str(workdir / "demos.csv"), "-o", str(tmp_path / "d.svg"))
+    assert r.exit_code == 0, r.output
+    assert b"<svg" in (tmp_path / "d.svg").read_bytes()[:500]
+    r = run("plot", str(fitted), "-o", str(tmp_path / "r.pdf"), "--path-only")
+    assert r.exit_code == 0 and (tmp_path / "r.pdf").read_bytes()[:4] == b"%PDF"
+    r = run("plot", str(workdir / "demos.csv"), "-o", str(tmp_path / "x.png"), "--task", "0.1")
+    assert r.exit_code == 1 and "demo file" in r.stderr
+
+
+# -- Unix conventions and the CLI defects of issue 11 item 5.8 ---------------------------------
+def test_errors_go_to_stderr_without_traceback_and_exit_1(fitted, tmp_path):
+    for args, msg in (
+        (["generate", str(tmp_path / "missing.npz"), "--task", "0.2"], "does not exist"),
+        (["generate", str(fitted), "--task", "abc"], "comma-separated numbers"),
+        (["generate", str(fitted), "--task", "1e300"], "demonstrated ranges"),
+        (["fit", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "m.npz")], "does not exist"),
+        (["fit", str(fitted), "-o", str(tmp_path / "m.npz"), "-p", "nonsense=1"],
+         "not a hyper-parameter"),
+    ):
+        r = run(*args)
+        assert r.exit_code == 1, (args, r.output)
+        assert msg in r.stderr and "Traceback" not in r.output and r.stdout == ""
+    assert run("fit", "--no-such-option").exit_code == 2
+
+
+def test_nothing_is_overwritten_without_force_and_the_input_never(fitted, tmp_path):
+    before = fitted.read_bytes()
+    r = run("generate", str(fitted), "--task", "0.2", "--csv", str(fitted))  # the issue's case
+    assert r.exit_code == 1 and "is the input" in r.stderr
+    r = run("generate", str(fitted), "--task", "0.2", "-o", str(fitted), "--force")
+    assert r.exit_code == 1
+    assert fitted.read_bytes() == before
+    out = tmp_path / "x.csv"
+    out.write_text("keep me")
+    r = run("generate", str(fitted), "--task", "0.2", "-o", str(out))
+    assert r.exit_code == 1 and "--force" in r.stderr and out.read_text() == "keep me"
+    assert run("generate", str(fitted), "--task", "0.2", "-o", str(out), "--force").exit_code == 0
+    assert out.read_text().startswith("t,")
+
+
+def test_unwritable_output_is_reported_before_the_fit_runs(workdir, tmp_path, monkeypatch):
+    import tpdmp.model
+
+    def never(*a, **k):
+        raise AssertionError("fit must not run")
+
+    monkeypatch.setattr(tpdmp.model.TPDMP, "_fit_forcing", never)
+    r = run("fit", str(workdir / "demos.csv"), "-o", str(tmp_path / "no" / "dir" / "m.npz"))
+    assert r.exit_code == 1 and "does not exist" in r.stderr and "Traceback" not in r.output
+    if os.geteuid() != 0:  # root can write anywhere
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        r = run("fit", str(workdir / "demos.csv"), "-o", str(ro / "m.npz"))
+        assert r.exit_code == 1 and "not writable" in r.stderr
+
+
+def test_demos_writes_and_names_exactly_the_given_file(tmp_path):
+    os.chdir(tmp_path)
+    r = run("demos", "obstacle", "noext")
+    assert r.exit_code == 0 and "-> noext" in r.stderr
+    assert os.listdir(tmp_path) == ["noext"]
+    ds = tpdmp.read_demos("noext")
+    assert len(ds.demos) == 2 and ds.dof_names == ["x", "y"]
+
+
+def test_library_warnings_are_one_line_each_without_source(fitted, monkeypatch):
+    import tpdmp.base
+
+    original = tpdmp.base.BaseTaskDMP.generate
+
+    def noisy(self, *a, **k):
+        for _ in range(3):
+            warnings.warn("overflow encountered in exp", RuntimeWarning, stacklevel=1)
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(tpdmp.base.BaseTaskDMP, "generate", noisy)
+    r = run("generate", str(fitted), "--task", "0.2")
+    assert r.exit_code == 0
+    assert r.stderr.splitlines() == ["warning: RuntimeWarning: overflow encountered in exp"]
+
+
+def test_version():
+    r = run("--version")
+    assert r.exit_code == 0 and r.stdout.strip() == f"tpdmp {tpdmp.__version__}"
+
+
+def test_entry_point_help_survives_a_bad_backend_variable():
+    """``tpdmp --help`` used to crash when TPDMP_BACKEND had a typo (item 5.8)."""
+    exe = os.path.join(os.path.dirname(sys.executable), "tpdmp")
+    env = dict(os.environ, TPDMP_BACKEND="nmba")
+    r = subprocess.run([exe, "--help"], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "generate" in r.stdout and "inspect" in r.stdout
+
+
+def test_bad_backend_variable_is_reported_when_a_fit_needs_it(workdir, tmp_path, monkeypatch):
+    import tpdmp._backend
+
+    monkeypatch.setattr(tpdmp._backend, "_backend", "nmba")
+    r = run("fit", str(workdir / "demos.csv"), "-o", str(tmp_path / "m.npz"))
+    assert r.exit_code == 1 and "TPDMP_BACKEND" in r.stderr and "'nmba'" in r.stderr
