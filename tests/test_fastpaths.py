@@ -343,3 +343,76 @@ def test_annealed_objective_is_the_log_likelihood_at_beta_one_and_tempered_below
     hot = mx.e_step(mix, data, 0.3).log_likelihood
     np.testing.assert_allclose(hot, (lse(0.3 * ell, axis=-1) / 0.3).mean(axis=-1), rtol=1e-12)
     assert np.all(hot >= ll)  # ||e^l||_b >= ||e^l||_1 for b < 1 (p-norms decrease in p)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("n_task", [2, 3, 5])
+def test_daem_kernel_equals_e_step_m_step_for_more_task_dims(n_task, backend):
+    """The structured kernel (residuals formed on the fly from per-demo constants) for task
+    dims up to 5 with a learned goal, three demos, and an IDGMM."""
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("prop", (0.09, 0.12, 0.16), n_steps=80)
+    rng = np.random.default_rng(n_task)
+    T = np.column_stack([[0.09, 0.12, 0.16], rng.normal(size=(3, n_task - 1))])
+    model = TPDMP(n_components=3, n_input_components=4, iters_per_beta=2).fit(
+        list(X), T, goal_as_task_param=True)
+    data = mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, model.goals_)
+    mix = model.mixture_
+    kernel = mx._DAEMKernel(mix, data, model.idgmm_, 1.0, backend=backend)
+    for beta in (0.3, 1.0):
+        est = mx.e_step(mix, data, beta, model.idgmm_)
+        ref = mx.m_step(mix, data, est, model.idgmm_, 1e-6)
+        new, ll = kernel.iterate(mix, beta, 1e-6)
+        assert rel_err(new.covariances, ref.covariances) < RTOL
+        assert rel_err(new.log_phi, ref.log_phi) < RTOL
+        assert rel_err(ll, est.log_likelihood) < RTOL
+        mix = ref
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_daem_kernel_on_data_without_demo_structure(backend):
+    """Points whose task dims are not constant per demo (any X): still the reference iteration."""
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("shape", OBSTACLE_T, n_steps=60)
+    model = TPDMP(n_components=3, n_input_components=4, iters_per_beta=2).fit(
+        list(X), list(OBSTACLE_T))
+    data = mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, None)
+    data = data + np.random.default_rng(0).normal(scale=1e-3, size=data.shape) * [0, 1, 0]
+    mix = model.mixture_
+    assert mx._grouped(data, 2)[0].shape[1] == data.shape[1]  # one point per group
+    kernel = mx._DAEMKernel(mix, data, model.idgmm_, 1.0, backend=backend)
+    est = mx.e_step(mix, data, 0.5, model.idgmm_)
+    ref = mx.m_step(mix, data, est, model.idgmm_, 1e-6)
+    new, ll = kernel.iterate(mix, 0.5, 1e-6)
+    assert rel_err(new.covariances, ref.covariances) < RTOL
+    assert rel_err(ll, est.log_likelihood) < RTOL
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+@pytest.mark.parametrize("D", [1, 2, 3, 5, 8])
+def test_compiled_eigenvalue_floor_equals_eigen_floor(D):
+    """The Jacobi-based floor == V diag(max(lambda, eps)) V^T from LAPACK, also for
+    near-singular matrices and repeated eigenvalues."""
+    from tpdmp._daem_numba import _floor
+    from tpdmp.gmm import eigen_floor
+
+    rng = np.random.default_rng(D)
+    work = np.empty((3, D, D))
+    for case in range(20):
+        A = rng.normal(size=(D, D)) * rng.uniform(0.01, 100.0, D)
+        S = A @ A.T
+        if case % 3 == 1 and D > 1:  # a direction at (or below) the floor
+            v = rng.normal(size=D)
+            v /= np.linalg.norm(v)
+            S = S - (v @ S @ v - 1e-9) * np.outer(v, v)
+            S = 0.5 * (S + S.T)
+        if case % 3 == 2:  # repeated eigenvalues
+            S = np.eye(D) * 1e-7
+        eps = float(rng.choice([1e-6, 1e-2, 1.0]))
+        ref = eigen_floor(S, eps)
+        got = S.copy()
+        _floor(got, work, eps)
+        assert np.max(np.abs(got - ref)) <= 1e-12 * max(np.max(np.abs(ref)), 1.0)
+        np.testing.assert_array_equal(got, got.T)

@@ -22,7 +22,8 @@ from numba import njit
 
 _LOG_TINY = -700.0
 _SKIP = -80.0
-_TINY = math.exp(_LOG_TINY)
+#: points per chunk of the E-step's candidate bound (see :func:`_complete_moments`)
+_CHUNK = 32
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -74,44 +75,523 @@ def _sq_whitened(L, rdiag, d, z):
 
 
 @njit(cache=True, error_model="numpy")
+def _jacobi_eigh(A, V):
+    """Eigen-decomposition of the symmetric A (D, D) in place by cyclic Jacobi rotations.
+
+    On return the diagonal of ``A`` holds the eigenvalues and the columns of ``V`` the
+    eigenvectors (``A_in = V diag(lambda) V^T`` to rounding). Each rotation zeroes ``A[p, q]``
+    with ``t = sign(theta) / (|theta| + sqrt(theta^2 + 1))``, ``theta = (A_qq - A_pp) / (2 A_pq)``
+    (the smaller angle); sweeps stop when every off-diagonal entry is below ``1e-17`` of
+    ``sqrt(|A_pp A_qq|)`` (Jacobi's eigenvalues then have high relative accuracy) or below
+    ``1e-300`` of the norm. No allocation: this replaces a LAPACK call of ~8 us on these
+    small matrices.
+    """
+    D = A.shape[0]
+    for i in range(D):
+        for j in range(D):
+            V[i, j] = 1.0 if i == j else 0.0
+    norm = 0.0
+    for i in range(D):
+        for j in range(D):
+            norm += A[i, j] * A[i, j]
+    tiny = 1e-300 * math.sqrt(norm)
+    for _sweep in range(60):
+        rotated = False
+        for p in range(D - 1):
+            for q in range(p + 1, D):
+                apq = A[p, q]
+                if abs(apq) <= tiny or abs(apq) <= 1e-17 * math.sqrt(abs(A[p, p] * A[q, q])):
+                    continue
+                rotated = True
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                A[p, p] -= t * apq
+                A[q, q] += t * apq
+                A[p, q] = 0.0
+                A[q, p] = 0.0
+                for r in range(D):
+                    if r != p and r != q:
+                        arp = A[r, p]
+                        arq = A[r, q]
+                        A[r, p] = c * arp - s * arq
+                        A[p, r] = A[r, p]
+                        A[r, q] = s * arp + c * arq
+                        A[q, r] = A[r, q]
+                    vrp = V[r, p]
+                    vrq = V[r, q]
+                    V[r, p] = c * vrp - s * vrq
+                    V[r, q] = s * vrp + c * vrq
+        if not rotated:
+            break
+
+
+@njit(cache=True, error_model="numpy")
 def _floor(S, work, eps):
     """Eigenvalue floor of the symmetric S (D, D) in place (as :func:`tpdmp.gmm.eigen_floor`).
 
     ``S`` is returned unchanged when ``S - eps I`` has a Cholesky factor (all eigenvalues above
-    ``eps``); otherwise ``V diag(max(lambda, eps)) V^T``, symmetrized.
+    ``eps``); otherwise ``V diag(max(lambda, eps)) V^T``, symmetrized, with the eigenpairs from
+    :func:`_jacobi_eigh`. ``work`` (3, D, D) is scratch space.
     """
     if eps <= 0.0:
         return
     D = S.shape[0]
+    A = work[0]
+    V = work[1]
     for i in range(D):
         for j in range(D):
-            work[i, j] = S[i, j]
-        work[i, i] -= eps
-    if _chol(work.copy(), work):
+            A[i, j] = S[i, j]
+        A[i, i] -= eps
+    if _chol(A, work[2]):
         return
-    lam, V = np.linalg.eigh(S)
-    for i in range(D):
-        if lam[i] < eps:
-            lam[i] = eps
     for i in range(D):
         for j in range(D):
+            A[i, j] = S[i, j]
+    _jacobi_eigh(A, V)
+    for i in range(D):
+        lam = A[i, i]
+        A[i, i] = lam if lam > eps else eps
+    for i in range(D):
+        for j in range(i + 1):
             s = 0.0
             for m in range(D):
-                s += V[i, m] * lam[m] * V[j, m]
-            work[i, j] = s
-    for i in range(D):
-        for j in range(D):
-            S[i, j] = 0.5 * (work[i, j] + work[j, i])
+                s += V[i, m] * A[m, m] * V[j, m]
+            S[i, j] = s
+            S[j, i] = s
 
 
 @njit(cache=True, error_model="numpy")
-def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log_phi, covs,  # noqa: E501
-                   beta, eps, n_data, denom, use_idgmm):
-    """One DAEM EM iteration; shapes as in :class:`tpdmp.mixture._DAEMKernel`.
+def _pair_terms(L, rdiag, mean, mids, av, bv, o_H, o_G, o_C, ck):
+    """Constants of one component for the structured E-step of :func:`daem_iteration`.
+
+    With ``ds = s - mu_s``, ``dF = F - mu_F`` and the task-like dims of point group ``o``
+    offset by ``c_o = mids_o - mu_mid``, the whitened residual ``z = L^-1 (ds, c_o, dF)`` has
+    ``z_j = a_j ds + b_{o,j}`` on the leading dims and ``z_F = (dF - alpha ds - gamma_o) r_F``
+    (forward substitution is linear). So ``|z|^2 = A (ds + h_o)^2 + R_o + z_F^2`` with
+    ``A = |a|^2``, ``h_o = a.b_o / A`` and ``R_o = |b_o - h_o a|^2`` (a sum of squares: no
+    cancellation). Fills ``o_H[o] = h_o``, ``o_G[o] = gamma_o``, ``o_C[o] = ck - R_o / 2``;
+    returns ``(A, alpha)``.
+    """
+    D = L.shape[0]
+    f = D - 1
+    av[0] = rdiag[0]
+    for j in range(1, f):
+        s = 0.0
+        for m in range(j):
+            s += L[j, m] * av[m]
+        av[j] = -s * rdiag[j]
+    A = 0.0
+    alpha = 0.0
+    for j in range(f):
+        A += av[j] * av[j]
+        alpha += L[f, j] * av[j]
+    bv[0] = 0.0
+    for o in range(mids.shape[0]):
+        for j in range(1, f):
+            s = mids[o, j - 1] - mean[j]
+            for m in range(j):
+                s -= L[j, m] * bv[m]
+            bv[j] = s * rdiag[j]
+        ab = 0.0
+        for j in range(f):
+            ab += av[j] * bv[j]
+        h = ab / A
+        R = 0.0
+        gam = 0.0
+        for j in range(f):
+            r = bv[j] - h * av[j]
+            R += r * r
+            gam += L[f, j] * bv[j]
+        o_H[o] = h
+        o_G[o] = gam
+        o_C[o] = ck - 0.5 * R
+    return A, alpha
+
+
+@njit(cache=True, error_model="numpy")
+def _complete_moments(s, F, beta, ms, mF, Ak, alk, rF, H, Gm, Cc, mom):  # noqa: C901
+    """E-step over the complete data of one DOF: weighted moments per (group, component).
+
+    ``s, F`` (G, n) phase and forcing of each point; component constants from
+    :func:`_pair_terms`. Accumulates into ``mom`` (G, MK, 6) the sums over the points of each
+    group of ``q, q ds, q dF, q ds^2, q ds dF, q dF^2``; returns
+    ``sum_i (1/beta) LSE_k(beta l_ik)``.
+
+    Exactly the pairs the unstructured computation keeps (``beta (l - max) > _SKIP``) are
+    evaluated. On a chunk of points with ``s`` in ``[s_lo, s_hi]`` and ``F`` in
+    ``[F_lo, F_hi]``, ``l_k <= U_k = C_k - (A_k u^2 + r_F^2 w^2) / 2`` with ``u`` the distance
+    of ``[s_lo, s_hi]`` to ``mu_s - h`` and ``w`` that of the range of ``F - alpha s`` over the
+    box to its centre ``mu_F - alpha mu_s + gamma`` (each term minimized on its own, so a lower
+    bound of ``|z|^2``). Every point's largest ``l`` is at least ``lam``, the smallest over the
+    chunk of the exact ``l`` of the component with the largest bound; a component with
+    ``U_k < lam + _SKIP / beta`` has a weight below ``e^_SKIP`` of the best at every point of
+    the chunk and is not evaluated. The loops over the points of a chunk are contiguous (they
+    vectorize); ``log`` is taken once per chunk of the product of the point sums (each in
+    ``[1, MK]``).
+    """
+    G, n = s.shape
+    MK = ms.shape[0]
+    total = 0.0
+    off = _SKIP / beta
+    U = np.empty(MK)
+    cand = np.empty(MK, dtype=np.int64)
+    E = np.empty((MK, _CHUNK))
+    mx = np.empty(_CHUNK)
+    se = np.empty(_CHUNK)
+    active = np.empty(MK, dtype=np.bool_)
+    for o in range(G):
+        for t0 in range(0, n, _CHUNK):
+            c = min(_CHUNK, n - t0)
+            sc = s[o, t0:t0 + c]
+            Fc = F[o, t0:t0 + c]
+            slo = sc[0]
+            shi = slo
+            Flo = Fc[0]
+            Fhi = Flo
+            for t in range(1, c):
+                slo = min(slo, sc[t])
+                shi = max(shi, sc[t])
+                Flo = min(Flo, Fc[t])
+                Fhi = max(Fhi, Fc[t])
+            best = -np.inf
+            kb = 0
+            for k in range(MK):
+                sig = ms[k] - H[o, k]
+                u = slo - sig if sig < slo else (sig - shi if sig > shi else 0.0)
+                a = alk[k]
+                if a >= 0.0:
+                    wlo = Flo - a * shi
+                    whi = Fhi - a * slo
+                else:
+                    wlo = Flo - a * slo
+                    whi = Fhi - a * shi
+                cst = mF[k] - a * ms[k] + Gm[o, k]
+                vd = (wlo - cst if cst < wlo else (cst - whi if cst > whi else 0.0)) * rF[k]
+                v = Cc[o, k] - 0.5 * (Ak[k] * u * u + vd * vd)
+                U[k] = v
+                if v > best:
+                    best = v
+                    kb = k
+            lam = np.inf
+            for t in range(c):
+                ds = sc[t] - ms[kb]
+                u = ds + H[o, kb]
+                v = (Fc[t] - mF[kb] - alk[kb] * ds - Gm[o, kb]) * rF[kb]
+                lam = min(lam, Cc[o, kb] - 0.5 * (Ak[kb] * u * u + v * v))
+            thr = lam + off
+            keep_all = not math.isfinite(thr)
+            nc = 0
+            for k in range(MK):
+                if keep_all or U[k] >= thr:
+                    cand[nc] = k
+                    nc += 1
+            mx[:c] = -np.inf
+            for j in range(nc):
+                k = cand[j]
+                m_s, m_F, h, al = ms[k], mF[k], H[o, k], alk[k]
+                g, r, C, A = Gm[o, k], rF[k], Cc[o, k], Ak[k]
+                Ej = E[j]
+                for t in range(c):
+                    ds = sc[t] - m_s
+                    u = ds + h
+                    v = (Fc[t] - m_F - al * ds - g) * r
+                    x = C - 0.5 * (A * u * u + v * v)
+                    Ej[t] = x
+                    mx[t] = max(mx[t], x)
+            for t in range(c):
+                if not math.isfinite(mx[t]):
+                    mx[t] = 0.0
+            se[:c] = 0.0
+            for j in range(nc):
+                Ej = E[j]
+                act = False
+                for t in range(c):
+                    v = beta * (Ej[t] - mx[t])
+                    # below _SKIP the weight (< e^-80 of the largest) changes no sum beyond rounding
+                    if v > _SKIP:
+                        x = math.exp(v)
+                        act = True
+                    else:
+                        x = 0.0
+                    Ej[t] = x
+                    se[t] += x
+                active[j] = act
+            prod = 1.0
+            for t in range(c):
+                prod *= se[t]
+                total += mx[t]
+                se[t] = 1.0 / se[t]
+            total += math.log(prod) / beta
+            for j in range(nc):
+                if not active[j]:
+                    continue
+                k = cand[j]
+                m_s, m_F = ms[k], mF[k]
+                Ej = E[j]
+                a0 = a1 = a2 = a3 = a4 = a5 = 0.0
+                for t in range(c):
+                    q = Ej[t] * se[t]
+                    ds = sc[t] - m_s
+                    dF = Fc[t] - m_F
+                    qs = q * ds
+                    qF = q * dF
+                    a0 += q
+                    a1 += qs
+                    a2 += qF
+                    a3 += qs * ds
+                    a4 += qs * dF
+                    a5 += qF * dF
+                mom[o, k, 0] += a0
+                mom[o, k, 1] += a1
+                mom[o, k, 2] += a2
+                mom[o, k, 3] += a3
+                mom[o, k, 4] += a4
+                mom[o, k, 5] += a5
+    return total
+
+
+@njit(cache=True, error_model="numpy")
+def _moment_scatter(mom, mids, mean, scatter):
+    """Lower triangle of ``sum_i q (x_i - mu)(x_i - mu)^T`` of one component from its moments.
+
+    ``mom`` (G, 6) from :func:`_complete_moments`, ``mids`` (G, D - 2), ``mean`` (D,); the
+    task-like offsets ``c_o`` are constant in a group. Returns the total responsibility.
+    """
+    D = mean.shape[0]
+    f = D - 1
+    tot = 0.0
+    for o in range(mom.shape[0]):
+        m0 = mom[o, 0]
+        tot += m0
+        scatter[0, 0] += mom[o, 3]
+        scatter[f, 0] += mom[o, 4]
+        scatter[f, f] += mom[o, 5]
+        for j in range(1, f):
+            cj = mids[o, j - 1] - mean[j]
+            scatter[j, 0] += cj * mom[o, 1]
+            scatter[f, j] += cj * mom[o, 2]
+            cm = cj * m0
+            for i in range(1, j + 1):
+                scatter[j, i] += cm * (mids[o, i - 1] - mean[i])
+    return tot
+
+
+@njit(cache=True, error_model="numpy")
+def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta,  # noqa: C901
+                   scatter, total):
+    """Incomplete-data E-step and the corrected A blocks of one DOF (algorithm.md §4.4).
+
+    Adds ``sum_w A_w`` to the lower triangle of ``scatter`` (MK, D, D) and ``sum_w d_w`` to
+    ``total`` (MK,); ``L`` are the Cholesky factors of ``covs`` (the observed dims lead).
+    Returns False if an IDGMM-convolved covariance is not positive definite.
+    """
+    MK, D = covs.shape[0], covs.shape[1]
+    W, Do = idg_means.shape[0], idg_means.shape[1]
+    Du = D - Do
+    Lc = np.empty((Do, Do))
+    Sc = np.empty((Do, Do))
+    zc = np.empty(Do)
+    ellc = np.empty((W, MK))
+    e = np.empty(MK)
+    Bm = np.empty((Du, Do))
+    X = np.empty((Do, Du))
+    Ct = np.empty((Du, Du))
+    Sd = np.empty((Do, Do))
+    Auo = np.empty((Du, Do))
+    # E-step, incomplete data: log N(mu_w; mu_k^O, Sigma_w + Sigma_k^OO) + log weight
+    for k in range(MK):
+        for w in range(W):
+            for i in range(Do):
+                for j in range(Do):
+                    Sc[i, j] = covs[k, i, j]
+                Sc[i, i] += idg_vars[w, i]
+            if not _chol(Sc, Lc):
+                return False
+            q = 0.0
+            logdet = 0.0
+            for i in range(Do):
+                s = idg_means[w, i] - means_obs[k, i]
+                for j in range(i):
+                    s -= Lc[i, j] * zc[j]
+                zc[i] = s / Lc[i, i]
+                q += zc[i] * zc[i]
+                logdet += 2.0 * math.log(Lc[i, i])
+            ellc[w, k] = -0.5 * (q + logdet + Do * _LOG_2PI) + lw[k]
+    for w in range(W):
+        mx = -np.inf
+        for k in range(MK):
+            v = beta * ellc[w, k]
+            ellc[w, k] = v
+            if v > mx:
+                mx = v
+        if not math.isfinite(mx):
+            mx = 0.0
+        se = 0.0
+        for k in range(MK):
+            v = ellc[w, k] - mx
+            e[k] = math.exp(v if v > _LOG_TINY else _LOG_TINY)
+            se += e[k]
+        scale = math.exp(log_piN[w]) / se
+        for k in range(MK):
+            ellc[w, k] = e[k] * scale  # now d_{w,k}
+    for k in range(MK):
+        # S_d = sum_w d_w G_w, d_sum = sum_w d_w
+        dsum = 0.0
+        for i in range(Do):
+            for j in range(Do):
+                Sd[i, j] = 0.0
+        for w in range(W):
+            dw = ellc[w, k]
+            dsum += dw
+            for i in range(Do):
+                for j in range(Do):
+                    Sd[i, j] += dw * G[k, w, i * Do + j]
+        # Bm = S_uo S_oo^-1 with chol(S_oo) the leading block of L[k]
+        for u in range(Du):
+            for i in range(Do):  # forward: L y = S_ou[:, u]
+                s = covs[k, i, Do + u]
+                for j in range(i):
+                    s -= L[k, i, j] * X[j, u]
+                X[i, u] = s / L[k, i, i]
+            for i in range(Do - 1, -1, -1):  # backward: L^T x = y
+                s = X[i, u]
+                for j in range(i + 1, Do):
+                    s -= L[k, j, i] * X[j, u]
+                X[i, u] = s / L[k, i, i]
+        for u in range(Du):
+            for i in range(Do):
+                Bm[u, i] = X[i, u]
+        # C = S_uu - Bm S_ou ; A_uo = Bm S_d
+        for u in range(Du):
+            for v in range(Du):
+                s = covs[k, Do + u, Do + v]
+                for i in range(Do):
+                    s -= Bm[u, i] * covs[k, i, Do + v]
+                Ct[u, v] = s
+            for j in range(Do):
+                s = 0.0
+                for i in range(Do):
+                    s += Bm[u, i] * Sd[i, j]
+                Auo[u, j] = s
+        # lower triangle of the scatter: A_oo = S_d, A_uo, A_uu = A_uo Bm^T + d_sum C
+        for i in range(Do):
+            for j in range(i + 1):
+                scatter[k, i, j] += Sd[i, j]
+        for u in range(Du):
+            for j in range(Do):
+                scatter[k, Do + u, j] += Auo[u, j]
+            for v in range(u + 1):
+                s = dsum * Ct[u, v]
+                for i in range(Do):
+                    s += Auo[u, i] * Bm[v, i]
+                scatter[k, Do + u, Do + v] += s
+        total[k] += dsum
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _m_step(covs, scatter, total, K, eps, n_data, denom, new, new_log_phi):
+    """Covariances (symmetric, eigenvalue floor; a component without responsibility keeps its
+    own) and the exactly normalized ``log phi`` of one DOF."""
+    MK, D = covs.shape[0], covs.shape[1]
+    M = new_log_phi.shape[0]
+    Sf = np.empty((D, D))
+    Lf = np.empty((3, D, D))
+    for k in range(MK):
+        if total[k] < 1e-10 * n_data:  # no responsibility: keep the covariance
+            new[k] = covs[k]
+            continue
+        t = total[k] if total[k] > 1e-300 else 1e-300
+        for i in range(D):
+            for j in range(i + 1):
+                v = scatter[k, i, j] / t
+                Sf[i, j] = v
+                Sf[j, i] = v
+        _floor(Sf, Lf, eps)
+        new[k] = Sf
+    mx = -np.inf
+    for m in range(M):
+        s = 0.0
+        for k in range(m * K, (m + 1) * K):
+            s += total[k]
+        v = math.log(s if s > 1e-300 else 1e-300) - math.log(denom)
+        new_log_phi[m] = v
+        if v > mx:
+            mx = v
+    s = 0.0
+    for m in range(M):
+        s += math.exp(new_log_phi[m] - mx)
+    lse = mx + math.log(s)
+    for m in range(M):
+        new_log_phi[m] -= lse
+
+
+@njit(cache=True, error_model="numpy")
+def _daem_member(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, log_pi,
+                 log_phi, covs, beta, eps, n_data, denom, use_idgmm, new, new_log_phi):
+    """One DAEM iteration of one DOF (arguments as :func:`daem_iteration` without the DOF
+    axis); returns ``(mean annealed objective, status)``."""
+    MK, D = means.shape[0], means.shape[1]
+    M = log_phi.shape[0]
+    K = MK // M
+    G_n = F.shape[0]
+    L = np.empty((MK, D, D))
+    rdiag = np.empty((MK, D))
+    lw = np.empty(MK)
+    ms = np.empty(MK)
+    mF = np.empty(MK)
+    Ak = np.empty(MK)
+    alk = np.empty(MK)
+    rF = np.empty(MK)
+    H = np.empty((G_n, MK))
+    Gm = np.empty((G_n, MK))
+    Cc = np.empty((G_n, MK))
+    av = np.empty(D)
+    bv = np.empty(D)
+    for k in range(MK):
+        logdet = _factor(covs[k], L[k], rdiag[k])
+        if math.isnan(logdet):
+            return 0.0, 1
+        lw[k] = log_phi[k // K] + log_pi[k]
+        ck = lw[k] - 0.5 * (logdet + D * _LOG_2PI)
+        Ak[k], alk[k] = _pair_terms(L[k], rdiag[k], means[k], mids, av, bv, H[:, k], Gm[:, k],
+                                    Cc[:, k], ck)
+        ms[k] = means[k, 0]
+        mF[k] = means[k, D - 1]
+        rF[k] = rdiag[k, D - 1]
+    mom = np.zeros((G_n, MK, 6))
+    obj = _complete_moments(s, F, beta, ms, mF, Ak, alk, rF, H, Gm, Cc, mom)
+    scatter = np.zeros((MK, D, D))
+    total = np.zeros(MK)
+    for k in range(MK):
+        total[k] = _moment_scatter(mom[:, k], mids, means[k], scatter[k])
+    if use_idgmm and not _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN,
+                                        beta, scatter, total):
+        return 0.0, 2
+    _m_step(covs, scatter, total, K, eps, n_data, denom, new, new_log_phi)
+    return obj / (F.shape[0] * F.shape[1]), 0
+
+
+@njit(cache=True, error_model="numpy")
+def daem_iteration(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, log_pi,
+                   log_phi, covs, beta, eps, n_data, denom, use_idgmm):
+    """One DAEM EM iteration for all DOFs; the computation of
+    :meth:`tpdmp.mixture._DAEMKernel.iterate` without storing any residual.
+
+    The complete data come in groups (the demonstrations) whose task-like dims (all but the
+    first, ``s``, and the last, ``F``) are constant: point ``t`` of group ``o`` of DOF ``b`` is
+    ``(s[b, o, t], mids[b, o], F[b, o, t])``. The E-step then needs, per point and component,
+    only a quadratic in ``(s - mu_s, F - mu_F)`` (:func:`_pair_terms`, the same work for any
+    number of task dims) and the M-step six weighted moments per group and component
+    (:func:`_complete_moments`, :func:`_moment_scatter`).
 
     Parameters
     ----------
-    diff : (B, N, MK, D) residuals ``x_i - mu_k``
+    s, F : (B, G, n); mids : (B, G, D - 2); means : (B, MK, D)
     G : (B, MK, W, Do*Do) ``diag(var_w) + delta delta^T``
     means_obs : (B, MK, Do); idg_means, idg_vars : (B, W, Do); log_piN : (W,)
     log_pi : (B, MK); log_phi : (B, M); covs : (B, MK, D, D)
@@ -122,210 +602,18 @@ def daem_iteration(diff, G, means_obs, idg_means, idg_vars, log_piN, log_pi, log
     new_covs (B, MK, D, D), new_log_phi (B, M), ll (B,), status (0 ok, 1 mixture covariance
     not positive definite, 2 IDGMM-convolved covariance not positive definite)
     """
-    B, N, MK, D = diff.shape
+    B, MK, D = means.shape
     M = log_phi.shape[1]
-    K = MK // M
-    W = idg_means.shape[1]
-    Do = idg_means.shape[2]
-    Du = D - Do
     new = np.empty((B, MK, D, D))
     new_log_phi = np.empty((B, M))
     ll = np.zeros(B)
-    L = np.empty((MK, D, D))
-    rdiag = np.empty((MK, D))
-    c = np.empty(MK)
-    lw = np.empty(MK)
-    ell = np.empty(MK)
-    e = np.empty(MK)
-    z = np.empty(D)
-    scatter = np.zeros((MK, D, D))
-    total = np.zeros(MK)
-    Lc = np.empty((Do, Do))
-    Sc = np.empty((Do, Do))
-    zc = np.empty(Do)
-    ellc = np.empty((W, MK))
-    Bm = np.empty((Du, Do))
-    X = np.empty((Do, Du))
-    Ct = np.empty((Du, Du))
-    Sd = np.empty((Do, Do))
-    Auo = np.empty((Du, Do))
-    Sf = np.empty((D, D))
-    Lf = np.empty((D, D))
     for b in range(B):
-        scatter[:] = 0.0
-        total[:] = 0.0
-        for k in range(MK):
-            logdet = _factor(covs[b, k], L[k], rdiag[k])
-            if math.isnan(logdet):
-                return new, new_log_phi, ll, 1
-            lw[k] = log_phi[b, k // K] + log_pi[b, k]
-            c[k] = lw[k] - 0.5 * (logdet + D * _LOG_2PI)
-        # E-step and scatter, complete data
-        acc_ll = 0.0
-        for n in range(N):
-            mx = -np.inf
-            if D == 3:  # (s, T, F), unrolled: z = L^-1 (x - mu) by forward substitution
-                for k in range(MK):
-                    z0 = diff[b, n, k, 0] * rdiag[k, 0]
-                    z1 = (diff[b, n, k, 1] - L[k, 1, 0] * z0) * rdiag[k, 1]
-                    z2 = (diff[b, n, k, 2] - L[k, 2, 0] * z0 - L[k, 2, 1] * z1) * rdiag[k, 2]
-                    v = c[k] - 0.5 * (z0 * z0 + z1 * z1 + z2 * z2)
-                    ell[k] = v
-                    if v > mx:
-                        mx = v
-            else:
-                for k in range(MK):
-                    v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], diff[b, n, k], z)
-                    ell[k] = v
-                    if v > mx:
-                        mx = v
-            if not math.isfinite(mx):
-                mx = 0.0
-            se = 0.0
-            for k in range(MK):
-                v = beta * (ell[k] - mx)
-                # below _SKIP the weight (< e^-80 of the largest) changes no sum beyond rounding
-                e[k] = math.exp(v) if v > _SKIP else _TINY
-                se += e[k]
-            acc_ll += math.log(se) / beta + mx
-            inv = 1.0 / se
-            for k in range(MK):
-                if e[k] == _TINY:
-                    continue
-                q = e[k] * inv
-                total[k] += q
-                if D == 3:
-                    d0, d1, d2 = diff[b, n, k, 0], diff[b, n, k, 1], diff[b, n, k, 2]
-                    q0, q1, q2 = q * d0, q * d1, q * d2
-                    scatter[k, 0, 0] += q0 * d0
-                    scatter[k, 1, 0] += q1 * d0
-                    scatter[k, 1, 1] += q1 * d1
-                    scatter[k, 2, 0] += q2 * d0
-                    scatter[k, 2, 1] += q2 * d1
-                    scatter[k, 2, 2] += q2 * d2
-                else:
-                    for i in range(D):
-                        di = q * diff[b, n, k, i]
-                        for j in range(i + 1):
-                            scatter[k, i, j] += di * diff[b, n, k, j]
-        ll[b] = acc_ll / N
-        if use_idgmm:
-            # E-step, incomplete data: log N(mu_w; mu_k^O, Sigma_w + Sigma_k^OO) + log weight
-            for k in range(MK):
-                for w in range(W):
-                    for i in range(Do):
-                        for j in range(Do):
-                            Sc[i, j] = covs[b, k, i, j]
-                        Sc[i, i] += idg_vars[b, w, i]
-                    if not _chol(Sc, Lc):
-                        return new, new_log_phi, ll, 2
-                    q = 0.0
-                    logdet = 0.0
-                    for i in range(Do):
-                        s = idg_means[b, w, i] - means_obs[b, k, i]
-                        for j in range(i):
-                            s -= Lc[i, j] * zc[j]
-                        zc[i] = s / Lc[i, i]
-                        q += zc[i] * zc[i]
-                        logdet += 2.0 * math.log(Lc[i, i])
-                    ellc[w, k] = -0.5 * (q + logdet + Do * _LOG_2PI) + lw[k]
-            for w in range(W):
-                mx = -np.inf
-                for k in range(MK):
-                    v = beta * ellc[w, k]
-                    ellc[w, k] = v
-                    if v > mx:
-                        mx = v
-                if not math.isfinite(mx):
-                    mx = 0.0
-                se = 0.0
-                for k in range(MK):
-                    v = ellc[w, k] - mx
-                    e[k] = math.exp(v if v > _LOG_TINY else _LOG_TINY)
-                    se += e[k]
-                scale = math.exp(log_piN[w]) / se
-                for k in range(MK):
-                    ellc[w, k] = e[k] * scale  # now d_{w,k}
-            for k in range(MK):
-                # S_d = sum_w d_w G_w, d_sum = sum_w d_w
-                dsum = 0.0
-                for i in range(Do):
-                    for j in range(Do):
-                        Sd[i, j] = 0.0
-                for w in range(W):
-                    dw = ellc[w, k]
-                    dsum += dw
-                    for i in range(Do):
-                        for j in range(Do):
-                            Sd[i, j] += dw * G[b, k, w, i * Do + j]
-                # Bm = S_uo S_oo^-1 with chol(S_oo) the leading block of L[k]
-                for u in range(Du):
-                    for i in range(Do):  # forward: L y = S_ou[:, u]
-                        s = covs[b, k, i, Do + u]
-                        for j in range(i):
-                            s -= L[k, i, j] * X[j, u]
-                        X[i, u] = s / L[k, i, i]
-                    for i in range(Do - 1, -1, -1):  # backward: L^T x = y
-                        s = X[i, u]
-                        for j in range(i + 1, Do):
-                            s -= L[k, j, i] * X[j, u]
-                        X[i, u] = s / L[k, i, i]
-                for u in range(Du):
-                    for i in range(Do):
-                        Bm[u, i] = X[i, u]
-                # C = S_uu - Bm S_ou ; A_uo = Bm S_d
-                for u in range(Du):
-                    for v in range(Du):
-                        s = covs[b, k, Do + u, Do + v]
-                        for i in range(Do):
-                            s -= Bm[u, i] * covs[b, k, i, Do + v]
-                        Ct[u, v] = s
-                    for j in range(Do):
-                        s = 0.0
-                        for i in range(Do):
-                            s += Bm[u, i] * Sd[i, j]
-                        Auo[u, j] = s
-                # lower triangle of the scatter: A_oo = S_d, A_uo, A_uu = A_uo Bm^T + d_sum C
-                for i in range(Do):
-                    for j in range(i + 1):
-                        scatter[k, i, j] += Sd[i, j]
-                for u in range(Du):
-                    for j in range(Do):
-                        scatter[k, Do + u, j] += Auo[u, j]
-                    for v in range(u + 1):
-                        s = dsum * Ct[u, v]
-                        for i in range(Do):
-                            s += Auo[u, i] * Bm[v, i]
-                        scatter[k, Do + u, Do + v] += s
-                total[k] += dsum
-        # M-step: covariances (symmetric), eigenvalue floor, dead components, phi
-        for k in range(MK):
-            if total[k] < 1e-10 * n_data:  # no responsibility: keep the covariance
-                new[b, k] = covs[b, k]
-                continue
-            t = total[k] if total[k] > 1e-300 else 1e-300
-            for i in range(D):
-                for j in range(i + 1):
-                    v = scatter[k, i, j] / t
-                    Sf[i, j] = v
-                    Sf[j, i] = v
-            _floor(Sf, Lf, eps)
-            new[b, k] = Sf
-        mx = -np.inf
-        for m in range(M):
-            s = 0.0
-            for k in range(m * K, (m + 1) * K):
-                s += total[k]
-            v = math.log(s if s > 1e-300 else 1e-300) - math.log(denom)
-            new_log_phi[b, m] = v
-            if v > mx:
-                mx = v
-        s = 0.0
-        for m in range(M):
-            s += math.exp(new_log_phi[b, m] - mx)
-        lse = mx + math.log(s)
-        for m in range(M):
-            new_log_phi[b, m] -= lse
+        ll[b], status = _daem_member(s[b], F[b], mids[b], means[b], G[b], means_obs[b],
+                                     idg_means[b], idg_vars[b], log_piN, log_pi[b], log_phi[b],
+                                     covs[b], beta, eps, n_data, denom, use_idgmm, new[b],
+                                     new_log_phi[b])
+        if status:
+            return new, new_log_phi, ll, status
     return new, new_log_phi, ll, 0
 
 
@@ -382,7 +670,7 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     dv = np.empty(D)
     nk = np.empty(K)
     Sf = np.empty((D, D))
-    Lf = np.empty((D, D))
+    Lf = np.empty((3, D, D))
     for p in range(P):
         for k in range(K):
             logdet = _factor(covs[p, k], L[k], rdiag[k])

@@ -414,6 +414,24 @@ def change(old: Mixture, new: Mixture) -> float:
 
 _LOG_TINY = -700.0
 
+
+def _grouped(X: FloatArray, n_groups: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Complete data as groups whose task-like dims (all but the first and last) are constant.
+
+    Returns ``s, F`` (B, G, n) and ``mids`` (B, G, D - 2). The data of :func:`complete_data`
+    form ``n_groups`` such groups (the demonstrations); any other ``X`` is split into groups of
+    one point (still exact, only slower).
+    """
+    B, N, D = X.shape
+    G = n_groups if N % n_groups == 0 else N
+    Xg = X.reshape(B, G, N // G, D)
+    if not np.all(Xg[:, :, 1:, 1:-1] == Xg[:, :, :1, 1:-1]):
+        G = N
+        Xg = X.reshape(B, G, 1, D)
+    return (np.ascontiguousarray(Xg[..., 0]), np.ascontiguousarray(Xg[..., -1]),
+            np.ascontiguousarray(Xg[:, :, 0, 1:-1]))
+
+
 class _DAEMKernel:
     """One DAEM iteration (:func:`e_step` + :func:`m_step`) with the constant parts precomputed.
 
@@ -433,10 +451,13 @@ class _DAEMKernel:
         self.N = X.shape[1]
         self.log_pi = mix.log_pi.reshape(B, M * K)
         means = mix.means.reshape(B, M * K, D)
-        diff = X[:, None, :, :] - means[:, :, None, :]  # (B, MK, N, D)
-        self.diff = diff
-        self.diff_t = np.ascontiguousarray(np.swapaxes(diff, -1, -2))  # (B, MK, D, N)
         self.idg = idg
+        if self.compiled is None:
+            diff = X[:, None, :, :] - means[:, :, None, :]  # (B, MK, N, D)
+            self.diff = diff
+            self.diff_t = np.ascontiguousarray(np.swapaxes(diff, -1, -2))  # (B, MK, D, N)
+        else:  # the compiled kernel forms the residuals on the fly from the grouped data
+            self._c_data = _grouped(X, M) + (np.ascontiguousarray(means),)
         if idg is not None:
             Do = idg.obs_idx.shape[0]
             self.Do = Do
@@ -457,7 +478,6 @@ class _DAEMKernel:
             Do = min(2, D)  # placeholders of the right rank for the compiled kernel
             self._c_idg = (np.zeros((B, M * K, 1, Do * Do)), np.zeros((B, M * K, Do)),
                            np.zeros((B, 1, Do)), np.ones((B, 1, Do)), np.zeros(1))
-        self._c_diff = np.ascontiguousarray(np.swapaxes(diff, 1, 2)) if self.compiled else None
         self.log_pi = np.ascontiguousarray(self.log_pi)
 
     def change(self, old: Mixture, new: Mixture) -> float:
@@ -482,7 +502,7 @@ class _DAEMKernel:
         if self.compiled is not None:
             G, mo, im, iv, lpn = self._c_idg
             new_c, log_phi_c, ll_c, status = self.compiled.daem_iteration(
-                self._c_diff, G, mo, im, iv, lpn, self.log_pi, np.ascontiguousarray(mix.log_phi),
+                *self._c_data, G, mo, im, iv, lpn, self.log_pi, np.ascontiguousarray(mix.log_phi),
                 np.ascontiguousarray(covs), float(beta), float(eps), float(self.N),
                 float(self.denom), self.idg is not None)
             if status:
