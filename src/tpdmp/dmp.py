@@ -14,8 +14,9 @@ Integration is *exact* for a forcing term that is linear in time between samples
 hold; zero-order hold as an option): the system is linear in (x, v) and driven by
 ``s(t) c(t)`` with ``c = k (F - (g - x0))`` and by the constant goal, so one step is
 ``z_{j+1} = E z_j + u_j`` with ``E = expm(A h)`` and input columns from one augmented matrix
-exponential (Van Loan). A rollout is then a 2nd-order IIR filter (``scipy.signal.lfilter``), stable at
-any ``dt``, needing no sub-steps and vectorized over DOFs. :func:`integrate_reference` is a plain
+exponential (Van Loan). A rollout is then the linear recurrence ``z_{j+1} = E z_j + u_j``, evaluated
+as a scan in ``log2(n)`` vectorized steps (:func:`linear_scan`), stable at any ``dt``, needing no
+sub-steps and vectorized over DOFs. :func:`integrate_reference` is a plain
 semi-implicit Euler integrator kept for tests (docs/method.rst §1.4).
 
 All functions are pure functions of arrays; time is the first axis of every trajectory.
@@ -29,7 +30,6 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.signal import lfilter
 
 from .validation import FloatArray, as_finite_array, check_positive
 
@@ -278,6 +278,35 @@ def _inputs(
     return u[..., 0], u[..., 1]
 
 
+def linear_scan(E: FloatArray, c: FloatArray) -> FloatArray:
+    """All states of the recurrence ``z_0 = c_0``, ``z_j = E z_{j-1} + c_j``.
+
+    ``z_j = sum_{i <= j} E^(j - i) c_i``, computed by recursive doubling (Hillis & Steele):
+    after the step with shift ``m`` each ``z_j`` holds the terms ``i > j - 2m``, so ``ceil(log2
+    n)`` steps of whole-array products (``E``, ``E^2``, ``E^4``, ...) replace ``n`` dependent ones.
+
+    Parameters
+    ----------
+    E : ndarray, shape (2, 2)
+    c : ndarray, shape (n, ..., 2)
+
+    Returns
+    -------
+    z : ndarray, shape like ``c``
+    """
+    z = np.array(c, dtype=float)
+    x, v = z[..., 0], z[..., 1]
+    (a, b), (c_, d) = np.asarray(E, dtype=float).tolist()
+    m = 1
+    while m < z.shape[0]:
+        x0, v0 = x[:-m].copy(), v[:-m]
+        x[m:] += a * x0 + b * v0
+        v[m:] += c_ * x0 + d * v0
+        a, b, c_, d = a * a + b * c_, a * b + b * d, c_ * a + d * c_, c_ * b + d * d  # P <- P^2
+        m *= 2
+    return z
+
+
 def rollout(
     F0: FloatArray,
     F1: FloatArray,
@@ -338,27 +367,14 @@ def rollout(
     goal_arr = np.broadcast_to(np.asarray(goal, dtype=float), (m, n_dofs))
     v_init = np.zeros(n_dofs) if v0 is None else np.asarray(v0, dtype=float)
     u0, u1 = _inputs(disc, F0, F1, s[:-1], start, goal_arr, k)
-    E = disc.E
-    a = np.array([1.0, -np.trace(E), np.linalg.det(E)])
-    # Zero-padded inputs: y_j depends on u_{0..j-1}.
-    U0 = np.vstack([np.zeros((1, n_dofs)), u0])
-    U1 = np.vstack([np.zeros((1, n_dofs)), u1])
-    delta = np.zeros(n)
-    delta[0] = 1.0
-    # x-output: X(z) = [(z - E11)(z x0 + U0) + E01 (z v0 + U1)] / det(zI - E)
-    x = (
-        lfilter([1.0, -E[1, 1]], a, U0, axis=0)
-        + lfilter([E[0, 1]], a, np.vstack([np.zeros((1, n_dofs)), U1[:-1]]), axis=0)
-    )
-    x += np.outer(lfilter([1.0, -E[1, 1]], a, delta), start)
-    x += np.outer(lfilter([0.0, E[0, 1]], a, delta), v_init)
-    # v-output: V(z) = [E10 (z x0 + U0) + (z - E00)(z v0 + U1)] / det(zI - E)
-    v = (
-        lfilter([1.0, -E[0, 0]], a, U1, axis=0)
-        + lfilter([E[1, 0]], a, np.vstack([np.zeros((1, n_dofs)), U0[:-1]]), axis=0)
-    )
-    v += np.outer(lfilter([0.0, E[1, 0]], a, delta), start)
-    v += np.outer(lfilter([1.0, -E[0, 0]], a, delta), v_init)
+    # z_0 = (start, v0), z_{j+1} = E z_j + u_j: an affine scan over the intervals
+    c = np.empty((n, n_dofs, 2))
+    c[0, :, 0] = start
+    c[0, :, 1] = v_init
+    c[1:, :, 0] = u0
+    c[1:, :, 1] = u1
+    z = linear_scan(disc.E, c)
+    x, v = z[..., 0], z[..., 1]
     return x, v / tau
 
 
