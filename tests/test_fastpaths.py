@@ -416,3 +416,17 @@ def test_compiled_eigenvalue_floor_equals_eigen_floor(D):
         _floor(got, work, eps)
         assert np.max(np.abs(got - ref)) <= 1e-12 * max(np.max(np.abs(ref)), 1.0)
         np.testing.assert_array_equal(got, got.T)
+
+
+def test_chunked_gmr_equals_one_chunk(model, monkeypatch):
+    """gmm.gmr in chunks of rows (bounded memory) == all rows at once, mean and covariance."""
+    from tpdmp import gmm
+
+    rng = np.random.default_rng(5)
+    x = np.broadcast_to(np.column_stack([rng.uniform(0, 1, 333), rng.uniform(0, 0.3, 333)]),
+                        (model.n_dofs_, 333, 2))
+    whole = gmm.gmr(model._direct, x, True)
+    monkeypatch.setattr(gmm, "GMR_CHUNK_ELEMENTS", 1)  # 64-row chunks
+    parts = gmm.gmr(model._direct, x, True)
+    assert parts[0].shape == whole[0].shape and parts[1].shape == whole[1].shape
+    assert rel_err(parts[0], whole[0]) < 1e-14 and rel_err(parts[1], whole[1]) < 1e-14

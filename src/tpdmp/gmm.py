@@ -417,6 +417,10 @@ def conditional_terms(
     return ConditionalTerms(log_w, means[..., ii], means[..., oo], L, reg, cond)
 
 
+#: Elements (query rows x components x batch) of the per-chunk temporaries of :func:`gmr`.
+GMR_CHUNK_ELEMENTS = 1 << 18
+
+
 def gmr(
     terms: ConditionalTerms, x_in: FloatArray, return_cov: bool = True
 ) -> tuple[FloatArray, FloatArray | None]:
@@ -434,7 +438,27 @@ def gmr(
     -------
     mean : ndarray, shape (..., n, Do)
     cov : ndarray, shape (..., n, Do, Do) or None
+
+    Notes
+    -----
+    The queries are processed in chunks of rows (:data:`GMR_CHUNK_ELEMENTS` per temporary), so
+    the memory is bounded for any ``n``; each row's result does not depend on the chunking.
     """
+    n = x_in.shape[-2]
+    size = int(np.prod(np.broadcast_shapes(x_in.shape[:-2], terms.log_w.shape[:-1]), dtype=np.int64))
+    rows = max(64, GMR_CHUNK_ELEMENTS // max(1, size * terms.log_w.shape[-1]))
+    if n <= rows:
+        return _gmr_rows(terms, x_in, return_cov)
+    parts = [_gmr_rows(terms, x_in[..., i : i + rows, :], return_cov) for i in range(0, n, rows)]
+    mean = np.concatenate([p[0] for p in parts], axis=-2)
+    cov = np.concatenate([p[1] for p in parts], axis=-3) if return_cov else None  # type: ignore[misc]
+    return mean, cov
+
+
+def _gmr_rows(
+    terms: ConditionalTerms, x_in: FloatArray, return_cov: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`gmr` on one chunk of query rows."""
     lp = log_gaussian(x_in, terms.mean_in, terms.chol_in) + terms.log_w[..., None, :]
     h = np.exp(lp - logsumexp(lp, axis=-1, keepdims=True))  # (..., n, K)
     diff = x_in[..., :, None, :] - terms.mean_in[..., None, :, :]  # (..., n, K, Di)
