@@ -383,7 +383,7 @@ def _moment_scatter(mom, mids, mean, scatter):
 @njit(cache=True, error_model="numpy")
 def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta,  # noqa: C901
                    scatter, total):
-    """Incomplete-data E-step and the corrected A blocks of one DOF (algorithm.md §4.4).
+    """Incomplete-data E-step and the corrected A blocks of one DOF (docs/method.rst §4.4).
 
     Adds ``sum_w A_w`` to the lower triangle of ``scatter`` (MK, D, D) and ``sum_w d_w`` to
     ``total`` (MK,); ``L`` are the Cholesky factors of ``covs`` (the observed dims lead).
