@@ -430,3 +430,34 @@ def test_chunked_gmr_equals_one_chunk(model, monkeypatch):
     parts = gmm.gmr(model._direct, x, True)
     assert parts[0].shape == whole[0].shape and parts[1].shape == whole[1].shape
     assert rel_err(parts[0], whole[0]) < 1e-14 and rel_err(parts[1], whole[1]) < 1e-14
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+def test_compiled_gmm_em_with_localized_components_equals_numpy():
+    """Many narrow components along a time-ordered first coordinate: the compiled E-step
+    evaluates only the components a chunk's bound cannot rule out; the iteration still equals
+    e_step + _moments, and members fitted in one batch stop independently."""
+    from tpdmp import _backend, gmm
+    from tpdmp._daem_numba import gmm_em_iteration
+
+    s = np.exp(-3.0 * np.linspace(0.0, 1.0, 400))
+    X = np.stack([np.column_stack([s, np.sin(6 * s + p)]) for p in (0.0, 1.0, 2.0)])
+    w, m, c = gmm.init_time_segments(X, 20, 1e-6)
+    for _ in range(3):
+        log_resp, ll = gmm.e_step(X, w, m, c)
+        w_ref, m_ref, c_ref = gmm._moments(X, np.exp(log_resp), 1e-6)
+        w_new, m_new, c_new, ll_c, status = gmm_em_iteration(X, w, m, c, 1e-6)
+        assert status == 0
+        assert rel_err(ll_c, ll) < RTOL and rel_err(w_new, w_ref) < RTOL
+        assert rel_err(m_new, m_ref) < RTOL and rel_err(c_new, c_ref) < RTOL
+        w, m, c = w_ref, m_ref, c_ref
+    before = _backend.get_backend()
+    try:
+        _backend.set_backend("numba")
+        both = gmm.fit_em(X, 20, 1e-6, max_iter=40)
+        alone = [gmm.fit_em(X[i], 20, 1e-6, max_iter=40) for i in range(3)]
+    finally:
+        _backend.set_backend(before)
+    for i, r in enumerate(alone):
+        np.testing.assert_array_equal(both.covariances[i], r.covariances)
+        np.testing.assert_array_equal(both.weights[i], r.weights)

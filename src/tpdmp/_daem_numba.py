@@ -641,6 +641,88 @@ def change_statistic(old_log_phi, new_log_phi, old_covs, new_covs):
 
 
 @njit(cache=True, error_model="numpy")
+def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
+    """E-step of one GMM: responsibilities into ``resp`` (n, K), zero where below ``e^_SKIP``
+    of a point's largest; ``first[k]``/``last[k]`` the first and last point with a non-zero
+    one. Returns ``sum_i log p(x_i)``.
+
+    The pairs evaluated are exactly those that can pass the cut: on a chunk of points with
+    ``x_0`` in ``[lo, hi]``, ``log N_k(x) + log w_k <= U_k = c_k - (u r_0)^2 / 2`` (``u`` the
+    distance of ``mu_k0`` to ``[lo, hi]``, ``r_0 = 1 / L_00``; the other whitened coordinates
+    only lower it), and every point's largest term is at least ``lam``, the smallest over the
+    chunk of the exact term of the component with the largest bound. A component with
+    ``U_k < lam + _SKIP`` gets a zero responsibility at every point of the chunk, as in the
+    full computation, so the result is the same to the last bit (zeros add nothing).
+    """
+    n, D = X.shape
+    K = c.shape[0]
+    U = np.empty(K)
+    cand = np.empty(K, dtype=np.int64)
+    lp = np.empty(K)
+    z = np.empty(D)
+    dv = np.empty(D)
+    resp[:] = 0.0
+    first[:] = n
+    last[:] = -1
+    acc = 0.0
+    for i0 in range(0, n, _CHUNK):
+        i1 = min(n, i0 + _CHUNK)
+        lo = X[i0, 0]
+        hi = lo
+        for i in range(i0 + 1, i1):
+            lo = min(lo, X[i, 0])
+            hi = max(hi, X[i, 0])
+        best = -np.inf
+        kb = 0
+        for k in range(K):
+            m0 = means[k, 0]
+            u = (lo - m0 if m0 < lo else (m0 - hi if m0 > hi else 0.0)) * rdiag[k, 0]
+            v = c[k] - 0.5 * u * u
+            U[k] = v
+            if v > best:
+                best = v
+                kb = k
+        lam = np.inf
+        for i in range(i0, i1):
+            for a in range(D):
+                dv[a] = X[i, a] - means[kb, a]
+            lam = min(lam, c[kb] - 0.5 * _sq_whitened(L[kb], rdiag[kb], dv, z))
+        thr = lam + _SKIP
+        keep_all = not math.isfinite(thr)
+        nc = 0
+        for k in range(K):
+            if keep_all or U[k] >= thr:
+                cand[nc] = k
+                nc += 1
+        for i in range(i0, i1):
+            mx = -np.inf
+            for j in range(nc):
+                k = cand[j]
+                for a in range(D):
+                    dv[a] = X[i, a] - means[k, a]
+                v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], dv, z)
+                lp[j] = v
+                if v > mx:
+                    mx = v
+            se = 0.0
+            for j in range(nc):
+                v = lp[j] - mx
+                r = math.exp(v) if v > _SKIP else 0.0  # < e^-80 of the largest: no effect
+                lp[j] = r
+                se += r
+            acc += math.log(se) + mx
+            inv = 1.0 / se
+            for j in range(nc):
+                if lp[j] != 0.0:
+                    k = cand[j]
+                    resp[i, k] = lp[j] * inv
+                    if first[k] == n:
+                        first[k] = i
+                    last[k] = i
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
 def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     """One EM iteration of :func:`tpdmp.gmm.fit_em` for a batch of full-covariance GMMs.
 
@@ -664,10 +746,10 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     L = np.empty((K, D, D))
     rdiag = np.empty((K, D))
     c = np.empty(K)
-    lp = np.empty(K)
     z = np.empty(D)
     resp = np.empty((n, K))
-    dv = np.empty(D)
+    first = np.empty(K, dtype=np.int64)
+    last = np.empty(K, dtype=np.int64)
     nk = np.empty(K)
     Sf = np.empty((D, D))
     Lf = np.empty((3, D, D))
@@ -678,31 +760,12 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
                 return new_w, new_m, new_c, ll, 1
             w = weights[p, k]
             c[k] = (math.log(w) if w > 0.0 else -np.inf) - 0.5 * (logdet + D * _LOG_2PI)
-        acc = 0.0
-        for i in range(n):
-            mx = -np.inf
-            for k in range(K):
-                for a in range(D):
-                    dv[a] = X[p, i, a] - means[p, k, a]
-                v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], dv, z)
-                lp[k] = v
-                if v > mx:
-                    mx = v
-            se = 0.0
-            for k in range(K):
-                v = lp[k] - mx
-                r = math.exp(v) if v > _SKIP else 0.0  # < e^-80 of the largest: no effect
-                resp[i, k] = r
-                se += r
-            acc += math.log(se) + mx
-            inv = 1.0 / se
-            for k in range(K):
-                resp[i, k] *= inv
+        acc = _gmm_e_step(X[p], c, means[p], L, rdiag, resp, first, last)
         ll[p] = acc / n
         tot = 0.0
         for k in range(K):
             s = 0.0
-            for i in range(n):
+            for i in range(first[k], last[k] + 1):  # the other responsibilities are zero
                 s += resp[i, k]
             nk[k] = s
             tot += s
@@ -718,13 +781,13 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
             safe = nk[k] if nk[k] > 1e-300 else 1e-300
             for a in range(D):
                 s = 0.0
-                for i in range(n):
+                for i in range(first[k], last[k] + 1):
                     s += resp[i, k] * X[p, i, a]
                 new_m[p, k, a] = s / safe
             for a in range(D):
                 for b in range(a + 1):
                     Sf[a, b] = 0.0
-            for i in range(n):
+            for i in range(first[k], last[k] + 1):
                 r = resp[i, k]
                 if r == 0.0:
                     continue

@@ -327,8 +327,12 @@ def fit_em(
     for it in range(1, max_iter + 1):  # noqa: B007
         if kern is None:
             w_new, m_new, c_new, ll = _em_iteration(X, w, m, c, eps)
-        else:
+        elif np.all(active):
             w_new, m_new, c_new, ll = _em_iteration_compiled(kern, X, w, m, c, eps)
+        else:  # the compiled loop runs member by member: skip the frozen ones (same results)
+            w_new, m_new, c_new, ll = w.copy(), m.copy(), c.copy(), trace[-1].copy()
+            w_new[active], m_new[active], c_new[active], ll[active] = _em_iteration_compiled(
+                kern, X[active], w[active], m[active], c[active], eps)
         trace.append(ll)
         if it > min_iter:
             active = active & ~(ll - trace[-2] < tol)
