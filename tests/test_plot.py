@@ -288,9 +288,33 @@ def test_mixture_ellipses_are_under_the_forcing_targets(obstacle_results):
     fig = plot.plot_mixture(m)
     ax = fig.axes[0]
     top_patch = max(p.get_zorder() for p in ax.patches)
-    ftar = [ln for ln in ax.get_lines() if str(ln.get_label()).startswith("F_tar")]
+    ftar = [ln for ln in ax.get_lines() if str(ln.get_label()).startswith("data")]
     assert len(ftar) == m.n_demos_ and all(ln.get_zorder() > top_patch for ln in ftar)
     face_alpha = [p.get_facecolor()[3] for p in ax.patches]
     assert max(face_alpha) <= 0.1 and sum(a > 0 for a in face_alpha) == len(ax.patches) // 2
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any("2-sigma ellipse" in t and "86 %" in t for t in legend)
+
+
+def test_mixture_figure_draws_the_data_in_the_mixtures_coordinates(obstacle_results):
+    from tpdmp import PAPER_MODEL
+    from tpdmp.experiments import obstacle_demos
+
+    r = obstacle_results["shape"]
+    demos, T = obstacle_demos("shape", r.task_values), np.asarray(r.task_values)[:, None]
+    paper = TPDMP(**PAPER_MODEL).fit(demos, T)
+    ax_s, _, ax_t = plot.plot_mixture(paper).axes[:3]
+    lines = [ln for ln in ax_s.get_lines() if str(ln.get_label()).startswith("data")]
+    for o, ln in enumerate(lines):  # the paper's model: the forcing targets over the raw T
+        np.testing.assert_array_equal(ln.get_ydata(), paper.forcing_targets_[o, :, 1])
+    marks = [ln for ln in ax_t.get_lines() if str(ln.get_label()).startswith("data")]
+    assert [float(ln.get_xdata()[0]) for ln in marks] == list(r.task_values)
+    # the default: the residual of a linear prior over z(T); through two demos a line is exact,
+    # so the residual is zero, and two standardized values are -1 and +1
+    default = r.models["GMR1S"]
+    ax_s, _, ax_t = plot.plot_mixture(default).axes[:3]
+    for ln in (ln for ln in ax_s.get_lines() if str(ln.get_label()).startswith("data")):
+        np.testing.assert_allclose(ln.get_ydata(), 0.0, atol=1e-9)
+    marks = [ln for ln in ax_t.get_lines() if str(ln.get_label()).startswith("data")]
+    np.testing.assert_allclose([float(ln.get_xdata()[0]) for ln in marks], [-1.0, 1.0])
+    assert "residual" in ax_s.get_ylabel() and "standardized" in ax_t.get_xlabel()

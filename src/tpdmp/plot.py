@@ -509,12 +509,15 @@ def plot_mixture(
 ) -> Figure:
     r"""Per-demo GMMs and the transformed (post-DAEM) GMMs of one DOF (paper Figs. 6b, 6c).
 
-    Three panels: the initial per-demo GMMs over ``(s, F)`` with the forcing targets; the
-    transformed components over ``(s, F)``; the transformed components over ``(T, F)`` (the
-    initial ones there are needles of variance ``eps`` at ``T_o``, drawn as vertical marks).
-    Each component is drawn as its ``n_std``-sigma ellipse (the marginal over the two plotted
-    dims; at 2 sigma it holds 86 % of the component's mass), lightly filled and under the
-    ``F_tar`` curves, which are drawn on top in a darker line.
+    Three panels: the initial per-demo GMMs over ``(s, F)`` with the data they were fitted to;
+    the transformed components over ``(s, F)``; the transformed components over ``(T, F)`` (the
+    initial ones there are needles of variance ``eps`` at ``T_o``; the data are vertical marks).
+    The data are drawn in the mixture's own coordinates: the forcing targets over ``T`` for the
+    paper's model (``tpdmp.PAPER_MODEL``), the residual of the linear prior divided by the forcing
+    scale over the standardized ``z(T)`` for the library's default (method page §11.1). Each
+    component is drawn as its ``n_std``-sigma ellipse (the marginal over the two plotted dims; at
+    2 sigma it holds 86 % of the component's mass), lightly filled and under the data curves,
+    which are drawn on top in a darker line.
 
     Parameters
     ----------
@@ -549,7 +552,8 @@ def plot_mixture(
     from matplotlib.patches import Patch
 
     fi, ti = D - 1, 1 + task_dim
-    s, F, Tp = model.s_, model.forcing_targets_[:, :, dof], model.task_params_[:, task_dim]
+    s = model.s_
+    F, Tp, f_label, t_label = _mixture_data(model, dof, task_dim)
     fig, axes = _figure(3, ncols=3, panel=(5.0, 4.4))
     panels = ((init, 0, "initial per-demo GMMs over (s, F) (Fig. 6b)"),
               (mix, 0, "transformed GMMs over (s, F) (Fig. 6c)"),
@@ -559,30 +563,66 @@ def plot_mixture(
         idx = np.array([xi, fi])
         for o in range(M):
             c = DEMO_COLORS[o % len(DEMO_COLORS)]
-            label = f"demo {o + 1} (T = {Tp[o]:.4f})"
+            label = f"demo {o + 1} (T = {model.task_params_[o, task_dim]:.4g})"
             for m in range(K):
                 _ellipse(ax, mx.means[dof, o, m, idx],
                          mx.covariances[dof, o, m][np.ix_(idx, idx)], c, n_std, alpha=0.08)
             if xi == 0:
                 ax.plot(s, F[o], color="k", lw=2.6, alpha=0.8, zorder=3)
-                ax.plot(s, F[o], color=c, lw=1.4, zorder=4, label=f"F_tar, {label}")
+                ax.plot(s, F[o], color=c, lw=1.4, zorder=4, label=f"data, {label}")
             else:
                 ax.plot(np.full_like(F[o], Tp[o]), F[o], "|", color=c, ms=5, zorder=4,
-                        label=f"F_tar at T_o, {label}")
+                        label=f"data at T_o, {label}")
         ax.autoscale_view()
-        ax.set_xlabel("phase s" if xi == 0 else f"task parameter T{'' if n_task == 1 else task_dim}")
-        ax.set_ylabel(f"forcing term F (DOF {dof})")
+        ax.set_xlabel("phase s" if xi == 0 else t_label)
+        ax.set_ylabel(f_label)
         ax.set_title(name, fontsize=10)
         ax.grid(alpha=0.3)
         handles, _ = ax.get_legend_handles_labels()
         handles.append(Patch(facecolor="0.8", edgecolor="0.3", label=ell))
         ax.legend(handles=handles, fontsize=7, loc="best")
-    if xi_range := np.ptp(Tp):
+    if xi_range := float(np.ptp(Tp)):
         lo, hi = float(Tp.min()), float(Tp.max())
         axes[2].set_xlim(lo - 1.5 * xi_range, hi + 1.5 * xi_range)
     fig.suptitle(title or f"Mixture of GMMs, DOF {dof}: {n_std:g}-sigma ellipses of the "
-                 "components over the forcing targets F_tar")
+                 "components under the data they model")
     return fig
+
+
+def _mixture_data(model: Any, dof: int, task_dim: int) -> tuple[np.ndarray, np.ndarray, str, str]:
+    """The data the mixture models, in its own coordinates, and the axis labels.
+
+    The paper's model (``prior='none'``, ``standardize=False``) fits the forcing targets over the
+    task parameters. The library's default fits the residual of the linear prior, divided by the
+    forcing scale, over the standardized task parameters (method page §11.1); the mixture's means
+    and covariances are in those units, so the data are drawn in them too.
+
+    Returns
+    -------
+    F : ndarray, shape (n_demos, n_steps)
+    T : ndarray, shape (n_demos,)
+    f_label, t_label : str
+    """
+    F = model.forcing_targets_[:, :, dof]
+    T = model.task_params_
+    center = getattr(model, "task_center_", np.zeros(T.shape[1]))
+    scale = getattr(model, "task_scale_", np.ones(T.shape[1]))
+    Z = (T - center) / scale
+    name = "T" if T.shape[1] == 1 else f"T{task_dim}"
+    standardized = bool(np.any(center != 0) or np.any(scale != 1))
+    t_label = f"standardized task parameter z({name})" if standardized else f"task parameter {name}"
+    table = getattr(model, "forcing_table_", None)
+    f_label = f"forcing target F_tar (DOF {dof})"
+    if table is not None:
+        coef = table[:, : 1 + T.shape[1], dof]  # (n_steps, 1 + D_T): the linear prior
+        if np.any(coef != 0):
+            F = F - np.hstack([np.ones((Z.shape[0], 1)), Z]) @ coef.T
+            f_label = f"residual of the linear prior (DOF {dof})"
+    f_scale = float(np.asarray(getattr(model, "forcing_scale_", np.ones(dof + 1)))[dof])
+    if f_scale != 1.0:
+        F = F / f_scale
+        f_label += ", / forcing scale"
+    return F, Z[:, task_dim], f_label, t_label
 
 
 def _s_grid(model: Any, n: int) -> np.ndarray:
@@ -979,7 +1019,7 @@ def save_obstacle_figures(
         if model is not None and hasattr(model, "mixture_"):
             figs["mixture_" + _slug(name)] = plot_mixture(
                 model, dof=1, title=f"{name}: mixture of GMMs for the y DOF ({fam} demos; "
-                "2-sigma ellipses under the forcing targets F_tar)")
+                "2-sigma ellipses under the data they model)")
     dmp_models = {n: result.models[n] for n in result.methods
                   if n in result.models and hasattr(result.models[n], "predict_forcing")}
     if dmp_models:
