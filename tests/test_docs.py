@@ -154,3 +154,17 @@ def test_the_check_finds_what_breaks_the_build():
     found = _problems(str(get_doc_object(broken, config={"show_class_members": False})))
     assert any("dphi" in p for p in found) and any("literal" in p for p in found)
     assert _problems(str(get_doc_object(fine, config={"show_class_members": False}))) == []
+
+
+def test_included_readme_sections_exist():
+    """docs/*.md pages include README sections by heading; renaming a heading breaks make docs."""
+    docs = API.parent
+    found = 0
+    for page in docs.glob("*.md"):
+        text = page.read_text()
+        for m in re.finditer(r"```\{include\} (\S+)\n(.*?)```", text, re.S):
+            target = (docs / m.group(1)).read_text()
+            for marker in re.findall(r':(?:start-after|end-before): "(.*)"', m.group(2)):
+                found += 1
+                assert marker in target, f"{page.name}: {marker!r} is not in {m.group(1)}"
+    assert found >= 2
