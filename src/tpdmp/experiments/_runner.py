@@ -13,7 +13,8 @@ Backends
 ``"dask"``
     ``dask.distributed``: ``scheduler`` is the address of a running scheduler
     (``tcp://host:8786``), a ``distributed.Client``, or None for a temporary ``LocalCluster``
-    with ``n_jobs`` single-threaded worker processes. Needs ``pip install tpdmp[distributed]``.
+    with ``n_jobs`` single-threaded worker processes (a script that uses it needs an
+    ``if __name__ == '__main__':`` guard). Needs ``pip install tpdmp[distributed]``.
 
 The ``progress`` callback, ``progress(done, total, label)``, is called in this process after each
 job. Workers run the EM iterations on the backend of the calling process
@@ -84,8 +85,14 @@ def _dask(jobs: Sequence[Job], n_jobs: int, scheduler: Any, em: str) -> Iterator
                           "pip install tpdmp[distributed]") from exc
     owned: list[Any] = []
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        try:
+            cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        except RuntimeError as exc:
+            raise RuntimeError(
+                "backend='dask' without a scheduler starts a local cluster of worker processes, "
+                "which re-import the calling script: put its code under "
+                "`if __name__ == '__main__':`, or pass scheduler=ADDRESS") from exc
         owned.append(cluster)
         scheduler = cluster
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
