@@ -168,3 +168,19 @@ def test_included_readme_sections_exist():
                 found += 1
                 assert marker in target, f"{page.name}: {marker!r} is not in {m.group(1)}"
     assert found >= 2
+
+
+def test_gallery_examples_import_what_exists():
+    """The gallery runs in ``make docs``; a renamed function fails CI there. Check the imports."""
+    import ast
+
+    examples = sorted((API.parents[1] / "examples").glob("plot_*.py"))
+    assert len(examples) >= 5
+    missing = []
+    for path in examples:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("tpdmp"):
+                module = importlib.import_module(node.module)
+                missing += [f"{path.name}: {node.module}.{a.name}" for a in node.names
+                            if not hasattr(module, a.name)]
+    assert not missing, missing
