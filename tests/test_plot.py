@@ -156,7 +156,7 @@ def test_colorbar_extends_when_clipped(models):
 
 
 def test_dmp_constants_label(models):
-    assert plot.dmp_constants(models[(1, 1)]) == "alpha_s = 3, k = 100, d = 20"
+    assert plot.dmp_constants(models[(1, 1)]) == "alpha_s = 4.605, k = 1000, d = 63.25"
     assert plot.dmp_constants(object()) == "no DMP"
 
 
@@ -266,7 +266,7 @@ def test_obstacle_error_plot_is_signed_and_linear(obstacle_results):
     assert zoom.get_ylim() == (-plot.ERROR_ZOOM_MM, plot.ERROR_ZOOM_MM)
     # the footnote names the DMP constants of each method
     note = " | ".join(t.get_text() for t in fig.texts)
-    assert "GMR1S: alpha_s = 3, k = 100" in note and "TP-GMM: no DMP" in note
+    assert "GMR1S: alpha_s = 4.605, k = 1000" in note and "TP-GMM: no DMP" in note
     assert "Linear2S: alpha_s = 4.605, k = 156.2" in note
 
 

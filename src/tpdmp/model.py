@@ -55,11 +55,13 @@ from .validation import (
 
 PAPER_BETAS = tuple(np.round(np.linspace(0.1, 1.0, 10), 10).tolist())
 
-#: DMP constants and per-temperature tolerance of the library defaults. The paper states none of
-#: them; they were chosen by the sensitivity sweep of ``benchmarks/sensitivity.py`` on the
-#: ``bump`` and ``shape`` obstacle families (docs/sensitivity.md), and judged on two others.
-ALPHA_S = 3.0
-K_SPRING = 100.0
+#: DMP constants of the library default. alpha_s = ln 100 is the baselines' (s(tau) = 0.01); the
+#: stiff spring k = 1000 (d = 2 sqrt(k), critical) follows a task parameter changed during the
+#: motion within 1 mm on the obstacle task (Table 3) and costs nothing in fixed-T accuracy on the
+#: tuning families with the linear prior and the demo correction (docs/sensitivity.md §5).
+ALPHA_S = dmp.ALPHA_S_DEFAULT
+K_SPRING = 1000.0
+#: Per-temperature tolerance of the EM stopping rule (when ``iters_per_beta=None``).
 TOL = 1e-3
 
 #: Candidate numbers of components per demonstration for ``n_components='auto'``.
@@ -70,12 +72,16 @@ K_BUDGET = 48
 
 #: Keyword arguments of :class:`TPDMP` for the paper's model (Sect. 3-4: the mixture of GMMs alone,
 #: fitted in the demonstrations' units with the absolute eigenvalue floor ``eps``) with the paper's
-#: K = 6, W = 15 for the obstacle task and the library's DMP constants. This was the library's
+#: K = 6, W = 15 for the obstacle task, EM to its stopping rule (tol 1e-3) and the DMP constants
+#: alpha_s = 3, k = 100 of the sensitivity sweep (docs/sensitivity.md §1-2). This was the library's
 #: default before the prior, the standardization and the demo correction were added.
 PAPER_MODEL: dict[str, Any] = {
     "n_components": 6,
     "n_input_components": 15,
     "iters_per_beta": None,
+    "tol": 1e-3,
+    "alpha_s": 3.0,
+    "k": 100.0,
     "prior": "none",
     "demo_correction": False,
     "standardize": False,
@@ -188,9 +194,10 @@ class TPDMP(BaseTaskDMP):
     gmm_tol, gmm_max_iter : float, int
         Stopping rule of the per-demo and IDGMM EM (mean log-likelihood gain).
     alpha_s, k, d : float
-        DMP constants. The paper does not state them; the defaults ``alpha_s = 3`` and
-        ``k = 100`` (``d = 2 sqrt(k)``) come from the sensitivity sweep (docs/sensitivity.md);
-        docs/method.rst §1.3 suggests ``ln 100`` and ``156.25``.
+        DMP constants. The paper does not state them; the defaults ``alpha_s = ln 100`` and
+        ``k = 1000`` (``d = 2 sqrt(k)``) were chosen on the tuning families and the obstacle
+        task (docs/sensitivity.md §5); :data:`PAPER_MODEL` keeps the sweep's ``3`` and ``100``,
+        :data:`PAPER_PROCEDURE` docs/method.rst's ``ln 100`` and ``156.25``.
     gating : bool
         Gradual activation ``(1 - s**10)`` of the forcing term (paper Sect. 6.2.2).
     random_state : int
