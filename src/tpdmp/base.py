@@ -219,6 +219,7 @@ class BaseTaskDMP:
         self.forcing_targets_ = F
         self.task_params_ = T
         self.task_bounds_ = task_bounds(T)
+        self._task_bounds_list = tuple(v.tolist() for v in self.task_bounds_)
         self.starts_ = X[:, 0, :].copy()
         self.goals_ = G
         self.start_ = self.starts_.mean(axis=0)
@@ -474,17 +475,31 @@ class BaseTaskDMP:
                         tau, dt, g is not None or not self.learns_goal_)
 
     def _step_task(self, state: Any, task_params: Any) -> FloatArray:
-        """Checks of :meth:`step`: fitted, valid state, task parameters (n_task_dims,) in range."""
-        self._check_fitted()
-        check_state(state, self.n_dofs_)
+        """Checks of :meth:`step`: fitted, valid state, task parameters (n_task_dims,) in range.
+
+        A cheap path for the usual case (a DMPState from this model, a float64 vector in range:
+        well under a microsecond); anything else goes through the full checks, which raise.
+        """
+        bounds = getattr(self, "_task_bounds_list", None)
+        if bounds is None:
+            self._check_fitted()
+            lo, hi = self.task_bounds_  # a model restored without the cached lists
+            bounds = self._task_bounds_list = (lo.tolist(), hi.tolist())
+        shape = (self.n_dofs_,)
+        if not (type(state) is DMPState and 0.0 < state.dt < math.inf
+                and 0.0 < state.duration < math.inf and 0.0 <= state.s <= 1.0
+                and type(state.x) is np.ndarray and state.x.shape == shape
+                and type(state.xd) is np.ndarray and state.xd.shape == shape
+                and type(state.start) is np.ndarray and state.start.shape == shape
+                and type(state.goal) is np.ndarray and state.goal.shape == shape):
+            check_state(state, self.n_dofs_)
         T = _fast_query_task(task_params, self.n_task_dims_)
-        if T is None:  # anything but a finite float64 vector of the right shape: full validation
-            T = check_query_task(task_params, self.n_task_dims_)
-        lo, hi = self.task_bounds_
-        if not all(a <= v <= b for a, v, b in zip(lo.tolist(), T.tolist(), hi.tolist(),
+        if T is not None:
+            if all(a <= v <= b for a, v, b in zip(bounds[0], T.tolist(), bounds[1],
                                                    strict=True)):
-            self._check_task_range(T)
-        return T
+                return T
+        T = check_query_task(task_params, self.n_task_dims_)
+        return self._check_task_range(T)
 
     def step(self, state: DMPState, task_params: Any) -> DMPState:
         """Advance one control period with the current task parameters (pure function).
