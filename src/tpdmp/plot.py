@@ -640,7 +640,7 @@ def dmp_constants(model: Any) -> str:
     Returns
     -------
     str
-        E.g. ``'alpha_s = 3, k = 100, d = 20'``.
+        E.g. ``'alpha_s = 4.605, k = 1000, d = 63.25'``.
     """
     if not hasattr(model, "k") or not hasattr(model, "alpha_s"):
         return "no DMP"
