@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import tpdmp
 from tpdmp import TPDMP, DemoFileError, ModelFileError, read_demos, write_demos
-from tpdmp.baselines import GPR2S, LWR2S, TPGMM, Linear2S
+from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
 from tpdmp.experiments.obstacle import obstacle_demos
 
 T_DEMO = np.array([[0.0903], [0.1598]])
@@ -69,8 +69,8 @@ def _same_model(a, b) -> bool:
 @pytest.mark.parametrize("make", [
     lambda: TPDMP(n_components=3, n_input_components=4, betas=[0.5, 1.0], projection=True),
     lambda: Linear2S(predict_goal=True), lambda: LWR2S(), lambda: GPR2S(n_restarts=0),
-    lambda: TPGMM(),
-], ids=["TPDMP", "Linear2S", "LWR2S", "GPR2S", "TPGMM"])  # GPR1S: same code path as GPR2S
+    lambda: GPR1S(max_fit_points=30, n_restarts=0, predict_goal=True), lambda: TPGMM(),
+], ids=["TPDMP", "Linear2S", "LWR2S", "GPR2S", "GPR1S", "TPGMM"])
 def test_every_estimator_saves_and_loads_to_an_identical_model(make, demos, tmp_path):
     goals = np.array([d[-1] for d in demos]) + 0.01
     m = make().fit(demos, T_DEMO, goals=goals)
@@ -78,6 +78,30 @@ def test_every_estimator_saves_and_loads_to_an_identical_model(make, demos, tmp_
     m2 = tpdmp.load(tmp_path / "m.npz")
     assert _same_model(m, m2)
     np.testing.assert_array_equal(m2.goals_, goals)
+
+
+def test_gp_models_load_their_hyper_parameters_without_the_optimizer(demos, tmp_path,
+                                                                     monkeypatch):
+    import tpdmp.baselines.gpr1s
+    import tpdmp.baselines.gpr2s
+
+    m = GPR2S(n_restarts=0).fit(demos, T_DEMO)
+    m.save(tmp_path / "gp.npz")
+
+    def no_optimizer(*a, **k):
+        raise AssertionError("load must not re-run ML-II")
+
+    monkeypatch.setattr(tpdmp.baselines.gpr2s, "fit_gp_hyperparameters", no_optimizer)
+    monkeypatch.setattr(tpdmp.baselines.gpr1s, "fit_gp_hyperparameters", no_optimizer)
+    m2 = tpdmp.load(tmp_path / "gp.npz")
+    assert _same_model(m, m2) and m2.hyperparameters_ == m.hyperparameters_
+    assert not hasattr(m2, "_restored_hyperparameters")
+    members = _members((tmp_path / "gp.npz").read_bytes())
+    meta = json.loads(str(members["__meta__"]))
+    meta["gp_hyperparameters"][0]["length_scale"] = -1.0
+    with pytest.raises(ModelFileError, match="positive"):
+        tpdmp.load(_tampered(members, tmp_path, meta_gp_hyperparameters=meta[
+            "gp_hyperparameters"]))
 
 
 def test_goals_as_task_parameters_round_trip(demos, tmp_path):

@@ -167,6 +167,11 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
     fitted: dict[str, Any] = {k: _jsonable(getattr(model, k)) for k in _FITTED}
     meta: dict[str, Any] = {"format": FORMAT, "version": VERSION, "class": name,
                             "params": _params_for_file(model), "fitted": fitted}
+    if name in ("GPR1S", "GPR2S"):  # restored on load instead of re-running the optimizer
+        meta["gp_hyperparameters"] = [
+            {"signal_var": h.signal_var, "length_scale": h.length_scale, "noise_var": h.noise_var,
+             "log_marginal_likelihood": h.log_marginal_likelihood, "at_bounds": list(h.at_bounds)}
+            for h in model.hyperparameters_]
     names = getattr(model, "dof_names_", None)  # optional DOF labels (set by the CLI)
     if names:
         meta["dof_names"] = [str(n) for n in names]
@@ -286,7 +291,8 @@ def _meta(zf: zipfile.ZipFile) -> dict[str, Any]:
     if type(version) is not int or version not in _READABLE_VERSIONS:
         raise ModelFileError(f"model file format version {version!r} is not supported (this "
                              f"tpdmp reads versions {list(_READABLE_VERSIONS)})")
-    allowed = {"format", "version", "class", "params", "fitted", "trace", "dof_names"}
+    allowed = {"format", "version", "class", "params", "fitted", "trace", "dof_names",
+               "gp_hyperparameters"}
     if not set(meta) <= allowed:
         raise ValueError(f"unknown metadata keys {sorted(set(meta) - allowed)}")
     if meta.get("class") not in _ESTIMATORS:
@@ -484,10 +490,44 @@ def _load(zf: zipfile.ZipFile) -> Any:
     if meta["class"] == "TPDMP":
         _restore_tpdmp(model, arrays, meta, K, W)
     else:
-        model._fit_forcing()
+        if meta["class"] in ("GPR1S", "GPR2S"):
+            model._restored_hyperparameters = _gp_hyperparameters(meta, float(model.nu))
+        try:
+            model._fit_forcing()
+        finally:
+            model.__dict__.pop("_restored_hyperparameters", None)
+        if meta["class"] in ("GPR1S", "GPR2S") and \
+                len(model.hyperparameters_) != len(meta["gp_hyperparameters"]):
+            raise ValueError("the number of GP hyper-parameter sets does not match the model")
     model._check_fit_result()
     _restore_dof_names(model, meta)
     return model
+
+
+def _gp_hyperparameters(meta: dict[str, Any], nu: float) -> list[Any]:
+    """The saved ML-II hyper-parameters of a GP baseline, validated."""
+    from .baselines.gpr2s import GPHyperparameters
+
+    raw = meta.get("gp_hyperparameters")
+    keys = {"signal_var", "length_scale", "noise_var", "log_marginal_likelihood", "at_bounds"}
+    if not isinstance(raw, list) or not 1 <= len(raw) <= 10_000:
+        raise ValueError("gp_hyperparameters must be a non-empty list")
+    out = []
+    for h in raw:
+        if not isinstance(h, dict) or set(h) != keys:
+            raise ValueError(f"gp_hyperparameters entries need the keys {sorted(keys)}")
+        pos = [h[k] for k in ("signal_var", "length_scale", "noise_var")]
+        if not all(_is_number(v) and v > 0 for v in pos) or \
+                not _is_number(h["log_marginal_likelihood"]):
+            raise ValueError("GP hyper-parameters must be finite and positive")
+        if not (isinstance(h["at_bounds"], list)
+                and all(isinstance(b, str) and len(b) < 100 for b in h["at_bounds"])):
+            raise ValueError("at_bounds must be a list of strings")
+        out.append(GPHyperparameters(
+            signal_var=float(pos[0]), length_scale=float(pos[1]), noise_var=float(pos[2]), nu=nu,
+            log_marginal_likelihood=float(h["log_marginal_likelihood"]),
+            at_bounds=tuple(h["at_bounds"])))
+    return out
 
 
 def _restore_dof_names(model: Any, meta: dict[str, Any]) -> None:

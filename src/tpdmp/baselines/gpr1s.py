@@ -20,6 +20,7 @@ from .gpr2s import (
     check_nu,
     fit_gp_hyperparameters,
     matern,
+    restored_or_fitted,
 )
 
 
@@ -130,16 +131,16 @@ class GPR1S(BaseTaskDMP):
         idx = even_subsample(X.shape[0], m)
         self.fit_indices_ = idx
 
-        def fit_one(y: FloatArray) -> GPPosterior:
-            hyper = fit_gp_hyperparameters(Xs[idx], y[idx, None], nu, bounds,
-                                           self.n_restarts, self.random_state)
+        def fit_one(i: int, y: FloatArray) -> GPPosterior:
+            hyper = restored_or_fitted(self, i, lambda: fit_gp_hyperparameters(
+                Xs[idx], y[idx, None], nu, bounds, self.n_restarts, self.random_state))
             return GPPosterior.fit(Xs, y[:, None], hyper)
 
-        self.gps_ = [fit_one(self.forcing_targets_[:, :, j].ravel())
+        self.gps_ = [fit_one(j, self.forcing_targets_[:, :, j].ravel())
                      for j in range(self.n_dofs_)]
         self.goal_gps_: list[GPPosterior] = []
         if self.predict_goal:
-            self.goal_gps_ = [fit_one(np.repeat(self.goals_[:, j], n))
+            self.goal_gps_ = [fit_one(self.n_dofs_ + j, np.repeat(self.goals_[:, j], n))
                               for j in range(self.n_dofs_)]
         self.hyperparameters_: list[GPHyperparameters] = [
             gp.hyper for gp in self.gps_ + self.goal_gps_

@@ -13,6 +13,7 @@ scikit-learn is an optional dependency (``pip install -e '.[baselines]'``), impo
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -93,6 +94,21 @@ class GPHyperparameters:
     nu: float
     log_marginal_likelihood: float
     at_bounds: tuple[str, ...] = field(default_factory=tuple)
+
+
+def restored_or_fitted(
+    est: Any, i: int, fit: Callable[[], GPHyperparameters]
+) -> GPHyperparameters:
+    """Hyper-parameters of the ``i``-th GP of ``est``: those :func:`tpdmp.load` restored from a
+    file (attribute ``_restored_hyperparameters``; no optimizer run, so a loaded model does not
+    depend on the installed scikit-learn), else ``fit()`` (ML-II)."""
+    restored = getattr(est, "_restored_hyperparameters", None)
+    if restored is None:
+        return fit()
+    if i >= len(restored):
+        raise ValueError(f"the file holds {len(restored)} GP hyper-parameter sets, the model "
+                         "needs more")
+    return restored[i]
 
 
 def fit_gp_hyperparameters(
@@ -250,10 +266,14 @@ class GPR2S(TwoStepDMP):
         nu = check_nu(self.nu)
         self.gps_: list[GPPosterior] = []
         self.hyperparameters_: list[GPHyperparameters] = []
-        for g in self.output_groups_:
+        for i, g in enumerate(self.output_groups_):
             Y = Theta[:, g]
-            hyper = fit_gp_hyperparameters(T, Y, nu, (1e-2 * span, 1e2 * span),
-                                           self.n_restarts, self.random_state)
+
+            def ml2(Y: FloatArray = Y) -> GPHyperparameters:
+                return fit_gp_hyperparameters(T, Y, nu, (1e-2 * span, 1e2 * span),
+                                              self.n_restarts, self.random_state)
+
+            hyper = restored_or_fitted(self, i, ml2)
             self.gps_.append(GPPosterior.fit(T, Y, hyper))
             self.hyperparameters_.append(hyper)
 
