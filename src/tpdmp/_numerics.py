@@ -30,3 +30,8 @@ def logsumexp(a: FloatArray, axis: int | tuple[int, ...] = -1, keepdims: bool = 
     with np.errstate(divide="ignore"):
         out = np.log(np.sum(np.exp(a - m), axis=axis, keepdims=True)) + m
     return out if keepdims else np.squeeze(out, axis=axis)
+
+
+def chol_logdet(L: FloatArray) -> FloatArray:
+    """``log det(L L^T)`` from lower Cholesky factors ``L`` of shape (..., D, D), shape (...)."""
+    return 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)

@@ -26,8 +26,16 @@ import numpy as np
 from .validation import FloatArray
 
 
+def spread(values: FloatArray, fallback: FloatArray | None = None) -> FloatArray:
+    """Standard deviation of each column of ``values`` (n, d); where it is zero (to rounding),
+    ``fallback`` (default 1), shape (d,)."""
+    sd = values.std(axis=0)
+    alt = np.ones(values.shape[1]) if fallback is None else fallback
+    return np.where(sd > 1e-12 * np.maximum(np.abs(values).max(axis=0), 1e-300), sd, alt)
+
+
 def standardizer(values: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Centre and scale of each column: mean and standard deviation (1 where it is 0).
+    """Centre and scale of each column: mean and :func:`spread`.
 
     Parameters
     ----------
@@ -37,10 +45,7 @@ def standardizer(values: FloatArray) -> tuple[FloatArray, FloatArray]:
     -------
     center, scale : ndarray, shape (d,)
     """
-    center = values.mean(axis=0)
-    scale = values.std(axis=0)
-    floor = 1e-12 * np.maximum(np.abs(center), np.finfo(float).tiny)
-    return center, np.where(scale > floor, scale, 1.0)
+    return values.mean(axis=0), spread(values)
 
 
 def fit_linear(Z: FloatArray, Y: FloatArray) -> FloatArray:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ._backend import compiled_kernels
-from ._numerics import logsumexp
+from ._numerics import chol_logdet, logsumexp
 from .validation import FloatArray, as_finite_array, check_int, check_positive
 
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -143,7 +143,7 @@ def log_gaussian(X: FloatArray, means: FloatArray, chol: FloatArray) -> FloatArr
     diff = X[..., :, None, :] - means[..., None, :, :]
     z = solve_lower(chol[..., None, :, :, :], diff)
     maha = np.einsum("...d,...d->...", z, z)
-    logdet = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)
+    logdet = chol_logdet(chol)
     D = X.shape[-1]
     return -0.5 * (maha + logdet[..., None, :] + D * LOG_2PI)
 

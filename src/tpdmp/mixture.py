@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from ._backend import compiled_kernels
-from ._numerics import logsumexp
+from ._numerics import chol_logdet, logsumexp
 from .gmm import (
     LOG_2PI,
     chol_solve,
@@ -254,7 +254,7 @@ def expected_log_density(idg: IDGMM, means_obs: FloatArray, covs_obs: FloatArray
     L = cholesky(S, "IDGMM-convolved covariance")
     diff = idg.means[:, :, None, :] - means_obs[:, None]  # (B, W, MK, Do)
     z = solve_lower(L, diff)
-    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    logdet = chol_logdet(L)
     Do = diff.shape[-1]
     return -0.5 * (np.einsum("...d,...d->...", z, z) + logdet + Do * LOG_2PI)
 
@@ -514,7 +514,7 @@ class _DAEMKernel:
         L = cholesky(covs, "mixture covariance")
         # E-step, complete data: z = L^-1 (x - mu) for all points by one matmul
         z = self.diff @ np.swapaxes(inverse_lower(L), -1, -2)  # (B, MK, N, D)
-        logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+        logdet = chol_logdet(L)
         ell = (lw - 0.5 * (logdet + D * LOG_2PI))[..., None] - 0.5 * np.einsum(
             "bknd,bknd->bkn", z, z)  # (B, MK, N)
         m = np.max(ell, axis=1, keepdims=True)

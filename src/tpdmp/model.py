@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from . import _prior, dmp
-from ._numerics import logsumexp
+from ._numerics import chol_logdet, logsumexp
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
@@ -380,7 +380,7 @@ class TPDMP(BaseTaskDMP):
         linear = self.prior == "linear"
         coef = _prior.fit_linear(Z, F) if linear else np.zeros((1 + Z.shape[1], n, B))
         R = F - np.einsum("mp,pnb->mnb", _prior.design(Z), coef)
-        self.forcing_scale_ = _spread(F.reshape(M * n, B)) if self.standardize else np.ones(B)
+        self.forcing_scale_ = _prior.spread(F.reshape(M * n, B)) if self.standardize else np.ones(B)
         Rz = R / self.forcing_scale_
         goals = None
         gcoef = np.zeros((1 + Z.shape[1], B))
@@ -388,7 +388,7 @@ class TPDMP(BaseTaskDMP):
         if learn_goal:
             gcoef = _prior.fit_linear(Z, self.goals_) if linear else gcoef
             if self.standardize:
-                self.goal_scale_ = _spread(self.goals_, fallback=self.forcing_scale_)
+                self.goal_scale_ = _prior.spread(self.goals_, fallback=self.forcing_scale_)
             goals = (self.goals_ - _prior.design(Z) @ gcoef) / self.goal_scale_
         # 2. per-demo GMMs over (s, F), all demos and DOFs in one batched EM
         demo = self._per_demo_gmms(s, Rz, eps)
@@ -533,7 +533,7 @@ class TPDMP(BaseTaskDMP):
         linv = inverse_lower(terms.chol_in) * np.sqrt(0.5)  # (B, MK, Di, Di)
         x_ref = terms.mean_in.mean(axis=(0, 1))  # (Di,)
         mu_c = terms.mean_in - x_ref  # (B, MK, Di)
-        c = terms.log_w - 0.5 * (_logdet(terms.chol_in) + Di * LOG_2PI)  # (B, MK)
+        c = terms.log_w - 0.5 * (chol_logdet(terms.chol_in) + Di * LOG_2PI)  # (B, MK)
         reg = terms.regression[..., 0, :]  # (B, MK, Di)
         G = np.zeros((B, Di + 1, Di + 3, MK))  # (B, input j | constant, block, component)
         G[:, :Di, :Di] = np.moveaxis(linv, (1, 2, 3), (3, 2, 1))
@@ -575,7 +575,7 @@ class TPDMP(BaseTaskDMP):
         cond = conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx])
         self._cond = cond
         self._cond_linv = inverse_lower(cond.chol_in)  # (B, MK, D_T, D_T)
-        self._cond_const = cond.log_w - 0.5 * (_logdet(cond.chol_in) + D_T * LOG_2PI)
+        self._cond_const = cond.log_w - 0.5 * (chol_logdet(cond.chol_in) + D_T * LOG_2PI)
         # 1-D GMR of F on s inside the conditional GMM; its covariances do not depend on T
         cS = cond.cond_cov
         self._fix_sig = np.sqrt(cS[..., 0, 0])  # the 1x1 Cholesky factor of Sigma^{ss|T}
@@ -853,19 +853,6 @@ _LOG_TINY = -700.0
 #: Below this weight sum (shift ``c_max``) :meth:`TPDMP._forcing_quadratic` recomputes a query
 #: with the exact per-query shift.
 _QUAD_MIN_SUM = float(np.exp(-650.0))
-
-
-def _spread(values: FloatArray, fallback: FloatArray | None = None) -> FloatArray:
-    """Standard deviation of each column of ``values`` (n, d); where it is 0, ``fallback``
-    (or 1)."""
-    sd = values.std(axis=0)
-    alt = np.ones(values.shape[1]) if fallback is None else fallback
-    return np.where(sd > 1e-12 * np.maximum(np.abs(values).max(axis=0), 1e-300), sd, alt)
-
-
-def _logdet(L: FloatArray) -> FloatArray:
-    """``log det(L L^T)`` from Cholesky factors (..., D, D)."""
-    return 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
 
 
 def _gmr_1d(
