@@ -240,7 +240,8 @@ class BaseTaskDMP:
             ) -> BaseTaskDMP:
         """Learn from demonstrations.
 
-        Transactional: if it raises, the estimator is exactly as before the call.
+        Transactional: if it raises, the estimator is exactly as before the call. Fitting one
+        object from two threads at the same time is not supported.
 
         Parameters
         ----------

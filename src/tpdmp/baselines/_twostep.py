@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import dmp
 from ..base import BaseTaskDMP
-from ..validation import FloatArray, as_finite_array, check_int
+from ..validation import FloatArray, as_finite_array, check_finite_result, check_int
 
 WEIGHT_FITS = ("ls", "lwr")
 
@@ -189,7 +189,7 @@ class TwoStepDMP(BaseTaskDMP):
         """
         self._check_fitted()
         T = self._query_rows(task_params)
-        return self._predict_theta(T)
+        return check_finite_result(self._predict_theta(T), "the predicted parameters")
 
     def predict_weights(self, task_params: Any) -> FloatArray:
         """Predicted RBF weights ``omega(T)``.
