@@ -224,7 +224,7 @@ def test_a_sweep_that_misses_the_trash_fails(demo_sweeps):
 def sweeping_result():
     from tpdmp.experiments._harness import run_experiment
 
-    return run_experiment("sweeping", methods=["LWR2S", "Linear2S"],
+    return run_experiment("sweeping", methods=["GMR1S", "LWR2S", "GPR2S", "TP-GMM", "Linear2S"],
                           options={"no_physics": True})
 
 
@@ -248,6 +248,16 @@ def test_sweeping_experiment_cases_and_paper_trend(sweeping_result):
     titles = [t.title for t in res.tables]
     assert len(titles) == 1 and titles[0].startswith("Table 4")
     assert any("does not contain Table 4" in n.text for n in res.tables[0].notes)
+
+
+def test_sweeping_gmr1s_extrapolates_best_of_the_fast_paper_baselines(sweeping_result):
+    # paper Sect. 6.2.1: GMR1S has the lowest extrapolation error (GPR1S is left out: too slow
+    # to fit here; `tpdmp bench sweeping` compares it)
+    res = sweeping_result
+    g = res.stat("GMR1S", "error", ("extrap",))
+    for m in ("LWR2S", "GPR2S", "TP-GMM"):
+        assert g < res.stat(m, "error", ("extrap",)), m
+    assert res.stat("GMR1S", "error", ("own",), "max") < 1e-3     # the demos are given back
 
 
 def test_execute_paths_reports_unexecutable_paths_as_nan():
