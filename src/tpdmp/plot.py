@@ -1167,3 +1167,154 @@ def save_sweeping_figures(result: Any, out_dir: str | os.PathLike[str], dpi: int
         fig.savefig(p, dpi=dpi)
         paths.append(p)
     return paths
+
+
+# ------------------------------------------------------------------------------------------------
+# striking experiment (paper Sect. 6.2.2, Figs. 13-19)
+def plot_striking_motions(
+    t: Any, demos_q: Sequence[Any], demos_path: Sequence[Any], motions: Mapping[str, tuple[Any, Any]],
+    title: str,
+) -> Figure:
+    """Joint angles over time with the demos, and the end-effector path (paper Figs. 13-18).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Times (s) of every trajectory.
+    demos_q, demos_path : sequence of array_like, shapes (n, 7) and (n, 3)
+        Demonstrated joint angles and their end-effector positions (forward kinematics).
+    motions : mapping of str -> (array_like (n, 7), array_like (n, 3))
+        Generated joint angles and end-effector positions per label (e.g. the target).
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _mpl()
+    import matplotlib
+
+    tt = as_finite_array(t, "t", ndim=1)
+    cmap = matplotlib.colormaps["plasma"]
+    colors = [cmap(0.1 + 0.75 * i / max(len(motions) - 1, 1)) for i in range(len(motions))]
+    joints = [_Series(tt, as_finite_array(q, "demos_q", ndim=2), "k",
+                      "demos" if o == 0 else None, "--", 1.0) for o, q in enumerate(demos_q)]
+    paths = [_Series(tt, as_finite_array(p, "demos_path", ndim=2), "k", None, "--", 1.0)
+             for p in demos_path]
+    for (label, (q, p)), c in zip(motions.items(), colors, strict=True):
+        joints.append(_Series(tt, as_finite_array(q, "motions q", ndim=2), c, label))
+        paths.append(_Series(tt, as_finite_array(p, "motions path", ndim=2), c, label))
+    fig, axes = _figure(8, ncols=4, panel=(3.6, 2.9))
+    for j in range(7):
+        ax = axes[j]
+        for sr in joints:
+            ax.plot(sr.t, sr.x[:, j], color=sr.color, ls=sr.ls, lw=sr.lw, label=sr.label)
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel(f"joint {j + 1} (rad)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    ax = _path_panel(fig, axes[7], paths, (0, 1, 2), ["x (m)", "y (m)", "z (m)"], 2.0)
+    ax.set_title("end-effector (stick end) path", fontsize=10)
+    fig.suptitle(title)
+    return fig
+
+
+def plot_landing_errors(
+    targets: Mapping[str, Any], errors: Mapping[str, Any], success: Mapping[str, Any],
+    demo_targets: Sequence[float], tolerance: float, title: str,
+) -> Figure:
+    """Signed landing error along the target line against the target, per method.
+
+    Parameters
+    ----------
+    targets, errors, success : mapping of method -> array_like, shape (n,)
+        Targets (m), signed errors ``x_land - x_target`` (m; NaN: no landing) and success flags.
+    demo_targets : sequence of float
+        Demonstrated targets (vertical lines; between them is interpolation).
+    tolerance : float
+        Success band along the line (m), drawn as +-tolerance.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _mpl()
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 5.0), layout="constrained")
+    ax = fig.add_subplot()
+    for i, name in enumerate(errors):
+        x = as_finite_array(targets[name], "targets", ndim=1)
+        e = np.asarray(errors[name], dtype=float)
+        ok = np.asarray(success[name], dtype=bool)
+        color = f"C{i % 10}"
+        ax.plot(x, 1e3 * e, color=color, lw=1.2, label=name)
+        ax.plot(x[ok], 1e3 * e[ok], "o", color=color, ms=5)
+        ax.plot(x[~ok], 1e3 * e[~ok], "x", color=color, ms=6)
+        gone = ~np.isfinite(e)
+        if gone.any():
+            ax.plot(x[gone], np.zeros(gone.sum()), "v", color=color, ms=6)
+    ax.axhspan(-1e3 * tolerance, 1e3 * tolerance, color="tab:green", alpha=0.12, lw=0,
+               label=f"success band +-{1e3 * tolerance:.0f} mm")
+    for xd in demo_targets:
+        ax.axvline(xd, color="k", ls="--", lw=0.8)
+    ax.set_xlabel("target x (m); dashed: demonstrated targets")
+    ax.set_ylabel("landing error along the line (mm)")
+    ax.set_ylim(-300, 300)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title + "\n(o: success, x: failure, v: no landing; errors beyond 300 mm clipped)",
+                 fontsize=10)
+    return fig
+
+
+def plot_strike_frames(
+    frames: Mapping[str, Sequence[tuple[str, Any]]], balls: Mapping[str, Any],
+    targets: Mapping[str, float], ball_start: Sequence[float], title: str,
+) -> Figure:
+    """Rendered strikes and the ball's flight (paper Fig. 19).
+
+    Parameters
+    ----------
+    frames : mapping of label -> sequence of (caption, image (h, w, 3) uint8)
+        One row of rendered frames per strike.
+    balls : mapping of label -> array_like, shape (n, 3)
+        Ball centre over time for each strike.
+    targets : mapping of label -> float
+        Target x (m) of each strike.
+    ball_start : sequence of float, shape (3,)
+        Initial ball centre.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _mpl()
+    from matplotlib.figure import Figure
+
+    n_rows = len(frames)
+    n_cols = max(len(v) for v in frames.values()) + 1
+    fig = Figure(figsize=(3.6 * n_cols, 3.0 * n_rows), layout="constrained")
+    axes = fig.subplots(n_rows, n_cols, squeeze=False)
+    for r, (label, row) in enumerate(frames.items()):
+        for c, (caption, img) in enumerate(row):
+            axes[r][c].imshow(np.asarray(img))
+            axes[r][c].set_title(f"{label}: {caption}", fontsize=9)
+            axes[r][c].axis("off")
+        for c in range(len(row), n_cols - 1):
+            axes[r][c].axis("off")
+        ax = axes[r][-1]
+        b = as_finite_array(balls[label], "balls", ndim=2)
+        ax.plot(b[:, 0], b[:, 2], color="tab:orange", lw=1.5, label="ball centre")
+        ax.plot([ball_start[0]], [ball_start[2]], "o", color="tab:orange")
+        ax.axvline(targets[label], color="tab:red", ls="--", lw=1, label="target")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("z (m)")
+        ax.set_title(f"{label}: ball flight (side view)", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title)
+    return fig

@@ -3,8 +3,10 @@ r"""The striking experiment (Pervez & Lee 2018, Sect. 6.2.2, Figs. 13-19) on the
 Two demonstrations (targets x = -0.4891 and -0.6703 m, :mod:`tpdmp.datasets.striking`) are
 learned in joint space, one DMP per joint, with the final joint configuration unknown at
 reproduction: GMR1S learns ``(s, [T, g], F)`` per joint and infers the goal ``g`` from the target
-``T`` (both variants of ``goal_in_idgmm``); LWR2S and GPR2S (100 basis functions) predict the goal
-in their first step; GPR1S predicts it at every step; TP-GMM (4 components) has frames at the
+``T`` (both variants of ``goal_in_idgmm``; the paper's K = W = 60, eps = 1e-4 on the paper's
+model with ``paper=True``, about 150 s of CPU per fit here, and the library defaults); LWR2S and
+GPR2S (100 basis functions) predict the goal in their first step; GPR1S predicts it at every step
+(fitted on the 10 ms recording, :class:`OnRecording`); TP-GMM (4 components) has frames at the
 start and at a GP-predicted end configuration; Linear2S (not in the paper) and a linear blend of
 the two demonstrations (a reference, not a learning method) complete the table. Every DMP
 method gates its forcing term by ``(1 - s^10)`` (paper).
@@ -53,9 +55,12 @@ CLAIM = ("GMR1S succeeds on all three paper targets and the others fail on the e
 PAPER_BASELINES: tuple[str, ...] = ("LWR2S", "GPR1S", "GPR2S", "TP-GMM")
 #: GMR1S with the paper's settings (Sect. 6.2.2) and with the library defaults
 GMR1S_PAPER = "GMR1S K=W=60"
-GMR1S_PAPER_B = "GMR1S K=W=60, goal in IDGMM"
+GMR1S_PAPER_B = "GMR1S K=W=60 (goal in IDGMM)"
 GMR1S_DEFAULT = "GMR1S"
-GMR1S_DEFAULT_B = "GMR1S, goal in IDGMM"
+#: the paper's GMR1S settings of the striking task (on top of the paper's model, PAPER_MODEL)
+PAPER_GMR1S: dict[str, Any] = {"n_components": 60, "n_input_components": 60, "eps": 1e-4,
+                               "gating": True}
+GMR1S_DEFAULT_B = "GMR1S (goal in IDGMM)"
 BLEND = "linear blend of the demos"
 #: demonstration sampling and the execution reference (10 ms) vs the learning grid (1 ms)
 SUBSAMPLE = 10
@@ -144,6 +149,53 @@ class TPGMMPredictedEnd:
         return self.tpgmm_.generate(T, goal=goal, n_steps=n_steps)
 
 
+class OnRecording:
+    """Fit an estimator on the 10 ms recording instead of the ten times up-sampled demos.
+
+    For GPR1S, whose exact GP costs O(N^3) in the N = 2 x 1501 up-sampled points (minutes of CPU
+    here for the 14 GPs): the linear interpolation adds no information, so the GP sees every
+    ``step``-th sample (the recorded ones). Generation runs on the full 1 ms grid.
+
+    Parameters
+    ----------
+    estimator : type
+        Estimator class (e.g. :class:`tpdmp.baselines.GPR1S`).
+    step : int
+        Keep every ``step``-th sample of each demo (and its time stamp).
+    **params
+        Constructor parameters of ``estimator``.
+    """
+
+    def __init__(self, estimator: type, step: int = SUBSAMPLE, **params: Any) -> None:
+        self.estimator = estimator
+        self.step = step
+        self.params = params
+
+    @property
+    def learns_goal_(self) -> bool:
+        return bool(getattr(self.model_, "learns_goal_", False))
+
+    def get_params(self) -> dict[str, Any]:
+        """The wrapped estimator's parameters, its class and ``step``."""
+        return {"estimator": self.estimator.__name__, "step": self.step, **self.params}
+
+    def fit(self, demos: Any, task_params: Any, times: Any = None, **kwargs: Any) -> OnRecording:
+        """Fit the wrapped estimator on every ``step``-th sample."""
+        k = check_int(self.step, "step")
+        self.n_steps_ = len(demos[0])
+        sub = [np.asarray(d)[::k] for d in demos]
+        tsub = None if times is None else [np.asarray(t)[::k] for t in times]
+        self.model_ = self.estimator(**self.params).fit(sub, task_params, tsub, **kwargs)
+        return self
+
+    def _predict_goal(self, T: FloatArray) -> FloatArray:
+        return self.model_._predict_goal(T)
+
+    def generate(self, task_params: Any, n_steps: Any = None) -> tuple[FloatArray, FloatArray]:
+        """Generate on the up-sampled grid (``n_steps`` default: the demos' length)."""
+        return self.model_.generate(task_params, n_steps=n_steps or self.n_steps_)
+
+
 class DemoBlend:
     """Reference, not a learning method: the two demos blended (or extrapolated) linearly in T.
 
@@ -199,13 +251,17 @@ def striking_methods(paper: bool = False) -> dict[str, Method]:
     gmr = base["GMR1S"].with_params(gating=True).with_fit_options(**goal)
     out = []
     if paper:
-        gp = gmr.with_params(n_components=60, n_input_components=60, eps=1e-4)
-        out += [gp.renamed(GMR1S_PAPER), gp.with_params(goal_in_idgmm=True).renamed(GMR1S_PAPER_B)]
+        from ..model import PAPER_MODEL, TPDMP
+
+        gp = Method(GMR1S_PAPER, partial(TPDMP, **{**PAPER_MODEL, **PAPER_GMR1S}), goal,
+                    paper_name="GMR1S")
+        out += [gp, gp.with_params(goal_in_idgmm=True).renamed(GMR1S_PAPER_B)]
     out += [gmr.renamed(GMR1S_DEFAULT), gmr.with_params(goal_in_idgmm=True).renamed(GMR1S_DEFAULT_B)]
     two = {"n_basis": 100, "predict_goal": True, "gating": True}
     out += [
         base["LWR2S"].with_params(**two),
-        base["GPR1S"].with_params(predict_goal=True, gating=True),
+        Method("GPR1S", partial(OnRecording, base["GPR1S"].factory, predict_goal=True,
+                                gating=True), paper_name="GPR1S"),
         base["GPR2S"].with_params(**two),
         Method("TP-GMM", partial(TPGMMPredictedEnd, n_components=4), paper_name="TP-GMM"),
         base["Linear2S"].with_params(**two),
@@ -374,6 +430,8 @@ def paper_claim(result: ExperimentResult) -> Note:
     from ..datasets import striking as ds
 
     gmr = _gmr1s_name(result.methods)
+    if gmr not in result.methods:
+        return Note(f"Paper claim '{CLAIM}': not evaluated (GMR1S was not run)", "warn")
     extrap = [x for x, k in ds.TEST_TARGETS.items() if k == "extrapolation"]
     missed = [f"{x:+.4f}" for x in ds.TEST_TARGETS if not _succeeded(result, gmr, x)]
     others = [m for m in PAPER_BASELINES if m in result.methods]
@@ -431,11 +489,88 @@ def striking_tables(result: ExperimentResult) -> list[Table]:
     return [t1, t2]
 
 
-def striking_figures(result: ExperimentResult, out_dir: str, n_jobs: int = 1) -> list[Path]:
-    """Figures: joints and end-effector paths per method, landing error vs target, renders."""
-    from .. import plot
+def _tip_path(q: FloatArray, every: int = SUBSAMPLE) -> FloatArray:
+    """Stick-end positions by forward kinematics at every ``every``-th sample, shape (m, 3)."""
+    from ..sim import striking as st
 
-    return plot.striking_figures(result, out_dir, render=bool(result.details.get("render")))
+    scene = st.striking_scene()
+    return np.array([scene.site_pose(qi, "tip")[0] for qi in q[::every]])
+
+
+def _render_strike(arrays: dict[str, FloatArray], x: float) -> list[tuple[str, Any]]:
+    """Frames of one executed strike: start, contact, and the ball in flight."""
+    from ..sim import place_free_body, render
+    from ..sim import striking as st
+    from ..sim._mujoco import import_mujoco
+
+    scene = st.striking_scene()
+    q, ball = arrays[f"qexec_{x:.4f}"], arrays[f"ball_{x:.4f}"]
+    dt = 0.005  # run_strike records every 5 physics steps
+    out = []
+    for caption, time_s in (("start", 0.0), ("contact", st.T_CONTACT), ("flight", 1.05)):
+        k = min(int(round(time_s / dt)), len(q) - 1)
+        data = scene.new_data(q[k])
+        place_free_body(scene, data, "ball", ball[k])
+        import_mujoco().mj_forward(scene.model, data)
+        img = render(scene, data, width=480, height=360, lookat=(-0.3, 0.45, 0.25),
+                     distance=2.0, azimuth=-90.0, elevation=-15.0)
+        out.append((f"{caption} (t = {k * dt:.2f} s)", img))
+    return out
+
+
+def striking_figures(result: ExperimentResult, out_dir: str, n_jobs: int = 1) -> list[Path]:
+    """Figures: joints and end-effector paths per method (Figs. 13-18), landing error vs target,
+    and with ``--render`` the executed strikes of the extrapolation targets (Fig. 19)."""
+    from .. import plot
+    from ..datasets import striking as ds
+    from ..sim import RenderingUnavailable
+    from ..sim import striking as st
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    demos = result.extra["demos"]
+    t = demos[0].times_learn[::SUBSAMPLE]
+    dq = [d.q for d in demos]
+    dp = [_tip_path(d.q_learn) for d in demos]
+    paths: list[Path] = []
+
+    def save(fig: Any, name: str) -> None:
+        p = out / f"striking_{name}.png"
+        fig.savefig(p, dpi=110)
+        paths.append(p)
+
+    save(plot.plot_striking_motions(t, dq, dp, {}, "Demonstrations (Fig. 13): joint angles and "
+                                    "stick-end path"), "demos")
+    for name in result.methods:
+        arr = result.extra["arrays"].get(name, {})
+        motions = {f"x = {x:+.4f}": (arr[f"q_{x:.4f}"][::SUBSAMPLE], _tip_path(arr[f"q_{x:.4f}"]))
+                   for x in ds.TEST_TARGETS if f"q_{x:.4f}" in arr}
+        if motions:
+            save(plot.plot_striking_motions(t, dq, dp, motions, f"{name} (Figs. 14-18)"),
+                 plot._slug(name))
+    sweep = {m: [c for c in result.cases if c.method == m and c.kind == "sweep"]
+             for m in result.methods}
+    sweep = {m: v for m, v in sweep.items() if v}
+    save(plot.plot_landing_errors(
+        {m: [c.task[0] for c in v] for m, v in sweep.items()},
+        {m: [c.metrics["error_x"] for c in v] for m, v in sweep.items()},
+        {m: [c.metrics["success"] == 1.0 for c in v] for m, v in sweep.items()},
+        ds.DEMO_TARGETS, st.TOL_ALONG, "Striking: landing error against the target"),
+        "landing_errors")
+    gmr = _gmr1s_name(result.methods)
+    if result.details.get("render") and gmr in result.methods:
+        arr = result.extra["arrays"].get(gmr, {})
+        extrap = [x for x, k in ds.TEST_TARGETS.items() if k == "extrapolation"]
+        try:
+            frames = {f"x = {x:+.4f}": _render_strike(arr, x) for x in extrap}
+        except RenderingUnavailable:
+            frames = {}
+        if frames:
+            save(plot.plot_strike_frames(
+                frames, {f"x = {x:+.4f}": arr[f"ball_{x:.4f}"] for x in extrap},
+                {f"x = {x:+.4f}": x for x in extrap}, st.ball_centre(),
+                f"{gmr}: executed strikes for the extrapolation targets (Fig. 19)"), "render")
+    return paths
 
 
 EXPERIMENT = Experiment(

@@ -1,0 +1,101 @@
+"""Striking experiment: estimators glue, the goal-inference report and the paper-claim check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pybullet_data")
+
+from tpdmp.datasets import striking as ds  # noqa: E402
+from tpdmp.experiments import striking as ex  # noqa: E402
+from tpdmp.experiments._harness import Case, ExperimentResult  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return ds.striking_demos()
+
+
+def test_start_end_frames():
+    A, b = ex.start_end_frames(np.array([-0.5]), np.arange(7.0), np.arange(7.0) + 1, 1.5)
+    assert A.shape == (2, 8, 8) and b.shape == (2, 8)
+    np.testing.assert_array_equal(A[0], np.eye(8))
+    np.testing.assert_array_equal(b[0], np.r_[0.0, np.arange(7.0)])
+    np.testing.assert_array_equal(b[1], np.r_[1.5, np.arange(7.0) + 1])
+
+
+def test_demo_blend_reproduces_demos_and_is_linear(demos):
+    m = ex.DemoBlend().fit([d.q for d in demos], [[d.target] for d in demos])
+    for d in demos:
+        np.testing.assert_array_equal(m.generate([d.target])[1], d.q)
+    mid = 0.5 * (demos[0].target + demos[1].target)
+    np.testing.assert_allclose(m.generate([mid])[1], 0.5 * (demos[0].q + demos[1].q))
+    np.testing.assert_allclose(m._predict_goal(np.array([[mid]]))[0],
+                               0.5 * (demos[0].q[-1] + demos[1].q[-1]))
+    with pytest.raises(ValueError, match="two demos"):
+        ex.DemoBlend().fit([demos[0].q], [[0.0]])
+
+
+def test_goal_inference_error_is_reported(demos):
+    from tpdmp.baselines import Linear2S
+
+    model = Linear2S(n_basis=100, predict_goal=True, gating=True).fit(
+        [d.q_learn for d in demos], [[d.target] for d in demos],
+        [d.times_learn for d in demos])
+    truth = ds.demonstrate(-0.5663)
+    targets = [(-0.5663, "interp"), (demos[0].target, "own")]
+    true_goals = {-0.5663: truth.q[-1], demos[0].target: demos[0].q[-1]}
+    cases, arrays = ex.evaluate_striking(model, targets, true_goals, keep=(-0.5663,))
+    assert [c.kind for c in cases] == ["interp", "own"]
+    interp, own = (c.metrics for c in cases)
+    # a line through two points: the goal is exact at a demo, off elsewhere (the family's
+    # final configuration is not linear in the target)
+    assert own["goal_error"] < 1e-6
+    assert interp["goal_error"] > 1e-3
+    expect = np.abs(model._predict_goal(np.array([[-0.5663]]))[0] - truth.q[-1])
+    np.testing.assert_allclose([interp[f"goal_error_j{j}"] for j in range(1, 8)], expect)
+    assert own["success"] == 1.0 and abs(own["error_x"]) < 0.01
+    assert arrays["q_-0.5663"].shape == (1501, 7)
+
+
+def _result(hits: dict[str, set[float]]) -> ExperimentResult:
+    res = ExperimentResult("striking", "m", list(hits))
+    for m, ok in hits.items():
+        for x, k in ds.TEST_TARGETS.items():
+            res.cases.append(Case(m, "interp" if k == "interpolation" else "extrap", (x,),
+                                  {"success": float(x in ok), "error_x": 0.0}))
+    return res
+
+
+ALL = set(ds.TEST_TARGETS)
+INTERP = {-0.5663}
+
+
+def test_paper_claim_reproduced_and_not():
+    base = {m: INTERP for m in ex.PAPER_BASELINES}
+    note = ex.paper_claim(_result({"GMR1S": ALL, **base}))
+    assert note.level == "ok" and "reproduced" in note.text
+    note = ex.paper_claim(_result({"GMR1S": INTERP | {-0.4146}, **base}))
+    assert note.level == "bad" and "GMR1S misses -0.7933" in note.text
+    note = ex.paper_claim(_result({"GMR1S": ALL, **base, "LWR2S": ALL}))
+    assert note.level == "bad" and "LWR2S hits -0.4146" in note.text
+    # the paper's K = W = 60 variant is the one judged when it was run
+    note = ex.paper_claim(_result({ex.GMR1S_PAPER: INTERP, "GMR1S": ALL, **base}))
+    assert note.level == "bad" and ex.GMR1S_PAPER in note.text
+    assert ex.paper_claim(_result({"LWR2S": ALL})).level == "warn"
+
+
+def test_on_recording_fits_the_recorded_samples(demos):
+    from tpdmp.baselines import Linear2S
+
+    m = ex.OnRecording(Linear2S, n_basis=30, predict_goal=True).fit(
+        [d.q_learn for d in demos], [[d.target] for d in demos], [d.times_learn for d in demos])
+    assert m.model_.n_steps_ == 151 and m.learns_goal_
+    np.testing.assert_allclose(m.model_.positions_[0], demos[0].q, atol=1e-12)
+    t, q = m.generate([-0.6])
+    assert q.shape == (1501, 7)
+    np.testing.assert_allclose(t[-1], 1.5)
+    assert m.get_params() == {"estimator": "Linear2S", "step": 10, "n_basis": 30,
+                              "predict_goal": True}
