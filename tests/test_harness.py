@@ -122,6 +122,9 @@ def test_stats_tables_and_claims():
     assert note.level == "bad" and "B (interp)" in note.text  # NaN is not beaten
     r.cases.append(H.Case("B", "interp", (0.1,), {"error": 9.0}))
     assert H.claim_lowest(r, "A is best", "A", ["B", "C"], kinds=("interp",)).level == "ok"
+    for who, others in (("A", ["C"]), ("C", ["A", "B"])):  # nothing to compare: not checked
+        note = H.claim_lowest(r, "best", who, others)
+        assert note.level == "info" and "not checked" in note.text
     notes = H.diagnostics(r)
     assert [(n.level, n.text) for n in notes] == [("bad", "FAILED B: X: y")]
 

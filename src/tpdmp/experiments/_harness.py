@@ -622,9 +622,14 @@ def claim_lowest(
     Returns
     -------
     Note
-        ``level="ok"`` if reproduced, ``"bad"`` with the methods it does not beat otherwise.
+        ``level="ok"`` if reproduced, ``"bad"`` with the methods it does not beat otherwise,
+        ``"info"`` (not checked) if ``method`` or all of ``others`` were not run.
     """
-    others = [m for m in others if m in result.methods and m != method]
+    wanted = list(others)
+    others = [m for m in wanted if m in result.methods and m != method]
+    if method not in result.methods or not others:
+        return Note(f"Paper claim '{claim}': not checked ({method} and at least one of "
+                    f"{', '.join(wanted)} must be run)", "info")
     beaten: list[str] = []
     for k in kinds:
         g = result.stat(method, metric, (k,), "me", group)
