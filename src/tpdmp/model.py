@@ -16,6 +16,7 @@ Options that are *not in the paper* are off unless stated and documented on the 
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -478,7 +479,7 @@ class TPDMP(BaseTaskDMP):
         if self.learns_goal_:
             g = self._goal_full(Z, np.zeros((M, M)))
             self.goal_table_[1 + D_T :] = self.goals_ - g
-        self._step_cache = (None, None)
+        self._step_cache = (None, None, None)
 
     def _dof_ranges(self) -> FloatArray:
         """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
@@ -510,7 +511,8 @@ class TPDMP(BaseTaskDMP):
         self.mixture_ = mix
         self.learns_goal_ = bool(getattr(self, "goal_as_task_param_", False))
         self._demo_z = self._standardized(self.task_params_)
-        self._step_cache: tuple[bytes | None, FloatArray | None] = (None, None)
+        self._step_cache: tuple[Any, Any, Any] = (None, None, None)
+        self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
         B, M, K, D = mix.shape
         D_T = self.n_task_dims_
         self._f_idx = D - 1
@@ -720,16 +722,33 @@ class TPDMP(BaseTaskDMP):
         return np.array([a / b for a, b in zip(num, den, strict=True)]).reshape(n, B)
 
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
-        Z = ((T - self.task_center_) / self.task_scale_)
-        Zl = Z.tolist()
-        mix = self._forcing_quadratic((s0, s1), (Zl, Zl))
-        key = Z.tobytes()
-        cached_key, tab = self._step_cache
+        """Forcing term (2, n_dofs) of one control period (the ``step`` hot path).
+
+        The same numbers as :meth:`_predict_forcing` (same operations, in Python floats for the
+        few values involved): the mixture part by :meth:`_forcing_quadratic`, prior and demo
+        correction from the tables contracted once per task value (cached).
+        """
+        Tl = T.tolist()
+        key = tuple(Tl)
+        cached_key, Zl, tabl = self._step_cache
         if cached_key != key:  # the tables contracted for this T: two row lookups per step
+            Z = (T - self.task_center_) / self.task_scale_
             tab = np.einsum("p,npb->nb", self._outer_coeffs(Z[None])[0], self.forcing_table_)
-            self._step_cache = (key, tab)
-        i0, frac = _prior.phase_index(np.array([s0, s1]), self.alpha_s, self.n_steps_)
-        return mix * self.forcing_scale_ + _prior.lerp_rows(tab, i0, frac)
+            Zl, tabl = Z.tolist(), tab.tolist()
+            self._step_cache = (key, Zl, tabl)
+        mix = self._forcing_quadratic((s0, s1), (Zl, Zl)).tolist()
+        scale = self._forcing_scale_list
+        last = self.n_steps_ - 1
+        rate = last / self.alpha_s
+        out = []
+        for row, s in zip(mix, (s0, s1), strict=True):
+            j = min(max(-math.log(max(s, _TINY)) * rate, 0.0), float(last))
+            i0 = min(int(j), last - 1)
+            f = j - i0
+            lo, hi = tabl[i0], tabl[i0 + 1]
+            out.append([m * c + (a * (1.0 - f) + b * f)
+                        for m, c, a, b in zip(row, scale, lo, hi, strict=True)])
+        return np.array(out)
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
@@ -853,6 +872,8 @@ _LOG_TINY = -700.0
 #: Below this weight sum (shift ``c_max``) :meth:`TPDMP._forcing_quadratic` recomputes a query
 #: with the exact per-query shift.
 _QUAD_MIN_SUM = float(np.exp(-650.0))
+#: smallest positive float (the phase is clamped there before its logarithm)
+_TINY = float(np.finfo(float).tiny)
 
 
 def _gmr_1d(
