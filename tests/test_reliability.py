@@ -201,7 +201,15 @@ def test_extreme_task_values_raise_the_named_error(name, T, fitted):
 
 @pytest.mark.parametrize("name", list(FACTORIES))
 def test_far_but_accepted_task_values_give_finite_numbers(name, fitted):
+    """Up to the edge of the accepted range (MAX_EXTRAPOLATION demonstrated ranges) every
+    estimator gives finite numbers, without overflow warnings on the way."""
     est = fitted[name]
+    lo, hi = est.task_bounds_
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        for T in (0.999 * hi[0], 0.999 * lo[0]):
+            assert np.all(np.isfinite(est.generate([T])[1]))
+            assert np.all(np.isfinite(est.step(est.initial_state(), [T]).x))
     for T in (1e6, -1e6, 1e3):
         _, x = est.generate([T])
         assert np.all(np.isfinite(x))
