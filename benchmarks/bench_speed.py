@@ -57,6 +57,7 @@ from tpdmp.experiments.obstacle import (  # noqa: E402
     default_methods,
     obstacle_demos,
 )
+from tpdmp.model import PAPER_MODEL  # noqa: E402
 
 # targets of the issue (seconds)
 TARGET_FIT = 0.3
@@ -76,16 +77,19 @@ def timeit(fn: Callable[[], Any], repeat: int, number: int = 1, warmup: int = 1)
     """Median (and min/max) seconds per call of ``fn`` over ``repeat`` repeats of ``number`` calls."""
     for _ in range(warmup):
         fn()
-    samples = []
+    samples, cpu = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         for _ in range(number):
             fn()
+        cpu.append((time.process_time() - c0) / number)
         samples.append((time.perf_counter() - t0) / number)
     return {
         "median_s": statistics.median(samples),
         "min_s": min(samples),
         "max_s": max(samples),
+        "cpu_median_s": statistics.median(cpu),
         "repeat": repeat,
         "number": number,
     }
@@ -181,8 +185,11 @@ def synthetic_3d_demos(task_values=SYN_TASK_VALUES, n: int = SYN_N_DEMO_STEPS):
 
 def fit_synthetic() -> TPDMP:
     demos, T = synthetic_3d_demos()
-    # fit settings do not matter for generation speed; keep the fit cheap
-    return TPDMP(n_components=SYN_K, n_input_components=SYN_K, iters_per_beta=2).fit(demos, T)
+    # fit settings do not matter for generation speed; keep the fit cheap. The paper's model
+    # (no prior, no standardization, no demo correction): its forcing term is the GMR of the
+    # mixture alone, so the gmr package can compute the same thing (benchmarks 4, 11)
+    return TPDMP(**{**PAPER_MODEL, "n_components": SYN_K, "n_input_components": SYN_K,
+                    "iters_per_beta": 2}).fit(demos, T)
 
 
 def step_loop(model: TPDMP, tasks: list[np.ndarray]) -> Callable[[], Any]:
@@ -204,6 +211,339 @@ def gmr_models(model: TPDMP) -> list[Any]:
 
 
 # ------------------------------------------------------------------------------------------------
+# robot-sized workloads (issue 8)
+TARGET_ROBOT_FIT = 1.0
+TARGET_STRIKE_FIT = 5.0
+TARGET_PEAK_MIB = 400.0
+TARGET_IMPORT_RATIO = 1.3
+TARGET_FIRST_FIT_RATIO = 2.0
+TARGET_GMR_RATIO = 3.0
+
+
+def joint_demos(n_demos: int, n_steps: int, n_dofs: int, n_task: int, seed: int = 0):
+    """Synthetic joint-space demonstrations: a minimum-jerk reach per DOF whose amplitude, via
+    bump and end point depend smoothly on a task parameter in [-1, 1]^n_task (seeded)."""
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0.0, 1.0, n_steps)
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    T = rng.uniform(-1.0, 1.0, (n_demos, n_task))
+    demos = []
+    for o in range(n_demos):
+        cols = []
+        for j in range(n_dofs):
+            t0, t1 = T[o, j % n_task], T[o, (j + 1) % n_task]
+            cols.append((0.3 + 0.1 * j + 0.2 * t0) * mj + 0.1 * t1 * np.sin(np.pi * mj * (1 + j % 3))
+                        + 0.05 * t0 * np.sin(2 * np.pi * mj))
+        demos.append(np.stack(cols, 1))
+    return demos, T
+
+
+ROBOT = {"n_demos": 4, "n_steps": 500, "n_dofs": 7, "n_task": 2}
+STRIKE = {"n_demos": 2, "n_steps": 1500, "n_dofs": 7, "n_task": 1}
+STRIKE_PARAMS = {"n_components": 60, "n_input_components": 60}
+MEMORY = {"n_demos": 16, "n_steps": 1000, "n_dofs": 7, "n_task": 2}
+MEMORY_PARAMS = {"n_components": 20}
+
+
+def run_python(code: str, repeat: int = 1, env: dict[str, str] | None = None) -> list[dict[str, Any]]:
+    """Run ``code`` in fresh interpreters (threads pinned); each prints one JSON line."""
+    import subprocess
+
+    out = []
+    for _ in range(repeat):
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env={**os.environ, **(env or {})}, check=True)
+        out.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    return out
+
+
+def import_times(repeat: int) -> dict[str, float]:
+    """Median wall time of ``import numpy, scipy.linalg`` and of ``import tpdmp`` (fresh
+    interpreters, alternating)."""
+    base = ("import time, json; t0 = time.perf_counter(); import numpy, scipy.linalg; "
+            "print(json.dumps({'t': time.perf_counter() - t0}))")
+    ours = ("import time, json; t0 = time.perf_counter(); import tpdmp; "
+            "print(json.dumps({'t': time.perf_counter() - t0, "
+            "'signal': __import__('sys').modules.get('scipy.signal') is not None}))")
+    a, b = [], []
+    signal = False
+    for _ in range(repeat):
+        a.append(run_python(base)[0]["t"])
+        r = run_python(ours)[0]
+        b.append(r["t"])
+        signal = signal or r["signal"]
+    return {"numpy_scipy": statistics.median(a), "tpdmp": statistics.median(b),
+            "scipy_signal_loaded": signal}
+
+
+_FIT_CODE = """
+import json, resource, sys, time
+sys.path.insert(0, {bench_dir!r})
+from bench_speed import joint_demos
+from tpdmp import TPDMP
+demos, T = joint_demos(**{setup!r})
+t0 = time.perf_counter()
+m = TPDMP(**{params!r}).fit(demos, T, goal_as_task_param=True)
+first = time.perf_counter() - t0
+t0 = time.perf_counter()
+TPDMP(**{params!r}).fit(demos, T, goal_as_task_param=True)
+second = time.perf_counter() - t0
+print(json.dumps({{"first": first, "second": second,
+                   "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+"""
+
+
+def fresh_process_fit(setup: dict[str, int], params: dict[str, Any],
+                      empty_cache: bool = False) -> dict[str, float]:
+    """First and second fit in a fresh interpreter (the first loads the compiled kernels, or
+    compiles them with ``empty_cache``: a fresh install) and the process's peak RSS."""
+    import tempfile
+
+    code = _FIT_CODE.format(bench_dir=os.path.dirname(os.path.abspath(__file__)), setup=setup,
+                            params=params)
+    if not empty_cache:
+        return run_python(code)[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        return run_python(code, env={"NUMBA_CACHE_DIR": tmp})[0]
+
+
+_RSS_CODE = """
+import json, resource, sys
+sys.path.insert(0, {bench_dir!r})
+from bench_speed import joint_demos
+import tpdmp
+demos, T = joint_demos(**{setup!r})
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+tpdmp.set_backend({backend!r})
+tpdmp.TPDMP(**{params!r}).fit(demos, T, goal_as_task_param=True)
+print(json.dumps({{"base_mib": base,
+                   "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+"""
+
+
+def peak_memory(setup: dict[str, int], params: dict[str, Any], backend: str) -> dict[str, float]:
+    """Peak RSS of a fresh process fitting ``setup`` (and its RSS before the fit)."""
+    code = _RSS_CODE.format(bench_dir=os.path.dirname(os.path.abspath(__file__)), setup=setup,
+                            params=params, backend=backend)
+    return run_python(code)[0]
+
+
+def daem_iteration_time(setup: dict[str, int], params: dict[str, Any], repeat: int = 5,
+                        number: int = 3) -> dict[str, Any]:
+    """Seconds per DAEM iteration (compiled kernel) at beta = 0.5 from a briefly fitted mixture,
+    and per (point, component) pair."""
+    from tpdmp import mixture as mx
+
+    demos, T = joint_demos(**setup)
+    m = TPDMP(**{**params, "iters_per_beta": 1}).fit(demos, T, goal_as_task_param=True)
+    X = mx.complete_data(m.s_, m.task_params_, m.forcing_targets_, m.goals_)
+    kernel = mx._DAEMKernel(m.mixture_, X, m.idgmm_, 1.0)
+    t = timeit(lambda: kernel.iterate(m.mixture_, 0.5, float(m.eps)), repeat=repeat,
+               number=number)
+    B, M, K, _ = m.mixture_.shape
+    pairs = B * X.shape[1] * M * K
+    return {**t, "pairs": pairs, "ns_per_pair": t["median_s"] / pairs * 1e9}
+
+
+def fitted_exponent(x: list[float], y: list[float]) -> float:
+    """Least-squares slope of log y on log x."""
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+SCALING = {
+    "n_demos": [2, 4, 8, 16],
+    "n_dofs": [1, 3, 7],
+    "n_components": [5, 10, 20, 40],
+    "n_steps": [250, 500, 1000, 2000],
+    "n_task": [1, 2, 3, 5],
+}
+
+
+def scaling_table(quick: bool) -> list[dict[str, Any]]:
+    """DAEM iteration time over one factor at a time (base: the robot-sized case, K = 6)."""
+    rows = []
+    for factor, values in SCALING.items():
+        times, per_pair = [], []
+        for v in values:
+            setup = dict(ROBOT)
+            # the paper's model (no prior, no standardization): the kernel alone
+            params: dict[str, Any] = {**PAPER_MODEL, "n_components": 6, "n_input_components": 15}
+            if factor == "n_components":
+                params["n_components"] = v
+            else:
+                setup[factor] = v
+            r = daem_iteration_time(setup, params, repeat=3 if quick else 5)
+            times.append(r["median_s"])
+            per_pair.append(r["ns_per_pair"])
+            print(f"  scaling {factor}={v}: {fmt_time(r['median_s'])} per DAEM iteration "
+                  f"({r['ns_per_pair']:.2f} ns/pair)", file=sys.stderr, flush=True)
+        rows.append({"factor": factor, "values": values, "seconds": times,
+                     "ns_per_pair": per_pair, "exponent": fitted_exponent(values, times)})
+    return rows
+
+
+def gmr_sizes(quick: bool) -> list[dict[str, Any]]:
+    """GMR of the synthetic 3-DOF model at 100 .. 100k queries (T varying): tpdmp's
+    ``predict_forcing`` vs one ``gmr.GMM.predict`` per DOF; time and traced peak memory."""
+    import tracemalloc
+
+    from gmr import GMM
+
+    model = fit_synthetic()
+    w, mu, S = model.mixture_.flat()
+    gmms = [GMM(n_components=w.shape[1], priors=w[b], means=mu[b], covariances=S[b])
+            for b in range(w.shape[0])]
+    rng = np.random.default_rng(0)
+    out = []
+    for n in (100, 1_000, 10_000, 100_000):
+        s = np.exp(-model.alpha_s * rng.uniform(0.0, 1.0, n))
+        Tq = rng.uniform(0.10, 0.30, (n, 1))
+        X = np.column_stack([s, Tq[:, 0]])
+        ours = model.predict_forcing(s, Tq)
+        theirs = np.column_stack([g.predict([0, 1], X)[:, 0] for g in gmms])
+        err = float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs))))
+        if not err <= 1e-8:
+            raise AssertionError(f"tpdmp and gmr disagree at n={n}: {err:.3g}")
+        rep = 3 if n >= 10_000 or quick else 7
+        t_ours = timeit(lambda s=s, Tq=Tq: model.predict_forcing(s, Tq), repeat=rep,
+                        number=1 if n >= 10_000 else 10)
+        t_gmr = timeit(lambda X=X: [g.predict([0, 1], X) for g in gmms], repeat=1 if n >= 10_000
+                       else rep, warmup=0 if n >= 10_000 else 1)
+        peaks = []
+        for fn in (lambda s=s, Tq=Tq: model.predict_forcing(s, Tq),
+                   lambda X=X: [g.predict([0, 1], X) for g in gmms]):
+            tracemalloc.start()
+            fn()
+            peaks.append(tracemalloc.get_traced_memory()[1] / 2**20)
+            tracemalloc.stop()
+        out.append({"n": n, "tpdmp_s": t_ours["median_s"], "gmr_s": t_gmr["median_s"],
+                    "ratio": t_gmr["median_s"] / t_ours["median_s"], "tpdmp_peak_mib": peaks[0],
+                    "gmr_peak_mib": peaks[1], "max_rel_error": err})
+        print(f"  GMR n={n}: tpdmp {fmt_time(t_ours['median_s'])} ({peaks[0]:.0f} MiB), gmr "
+              f"{fmt_time(t_gmr['median_s'])} ({peaks[1]:.0f} MiB)", file=sys.stderr, flush=True)
+    return out
+
+
+def rollout_vs_movement_primitives(quick: bool) -> dict[str, Any] | None:
+    """DMP rollout of 500 steps x 7 DOFs: ``dmp.rollout`` vs movement_primitives' ``DMP.open_loop``
+    (its own discretization and integrator; a speed comparison, not an equivalence)."""
+    try:
+        from movement_primitives.dmp import DMP
+    except ImportError:
+        return None
+    from tpdmp import dmp
+
+    n, dofs = 500, 7
+    rng = np.random.default_rng(0)
+    F = rng.normal(size=(n, dofs))
+    theirs = DMP(n_dims=dofs, execution_time=1.0, dt=1.0 / (n - 1), n_weights_per_dim=10)
+    Y = np.cumsum(rng.normal(size=(n, dofs)), axis=0) * 0.01
+    theirs.imitate(np.linspace(0.0, 1.0, n), Y)
+    t_ours = timeit(lambda: dmp.rollout(F[:-1], F[1:], Y[0], Y[-1], 1.0, 1.0 / (n - 1)),
+                    repeat=5 if quick else 11, number=20)
+    t_theirs = timeit(lambda: theirs.open_loop(), repeat=3 if quick else 5)
+    return {"tpdmp_s": t_ours["median_s"], "mp_s": t_theirs["median_s"],
+            "ratio": t_theirs["median_s"] / t_ours["median_s"]}
+
+
+def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
+    """Benchmarks 6-12: the robot-sized targets of issue 8 (see the module docstring)."""
+    extra: dict[str, Any] = {}
+    rep = 2 if quick else 3
+    # 6-7. robot-sized and striking-sized fits, warm
+    for key, label, setup, params, target in (
+        ("robot", "6. fit 7 DOFs, 4 demos x 500, 2 task dims, goals, TPDMP()", ROBOT, {},
+         TARGET_ROBOT_FIT),
+        ("robot_paper", "6. same, TPDMP(**PAPER_MODEL) (EM to convergence per temperature)",
+         ROBOT, PAPER_MODEL, None),
+        ("strike", "7. fit 7 DOFs, 2 demos x 1500, K = W = 60, goals, TPDMP(K, W)", STRIKE,
+         STRIKE_PARAMS, TARGET_STRIKE_FIT),
+    ):
+        demos, T = joint_demos(**setup)
+        with warnings.catch_warnings():  # the paper's model misses the demos (ReproductionWarning)
+            warnings.simplefilter("ignore")
+            m = TPDMP(**params).fit(demos, T, goal_as_task_param=True)
+        t = timeit(lambda d=demos, T=T, p=params: TPDMP(**p).fit(d, T, goal_as_task_param=True),
+                   repeat=1 if key == "robot_paper" else rep, warmup=0)
+        n_iter = int(sum(m.trace_.n_iter))
+        add(label, t, target, f"K={int(m.n_components_)}, W={int(m.n_input_components_)}, "
+            f"{n_iter} DAEM EM iterations; CPU time {fmt_time(t['cpu_median_s'])} (the machine "
+            "is shared: wall time includes waiting for a core)", em_iterations=n_iter)
+    # 8. peak memory, 16 demos x 7 DOFs x 1000 samples, K = 20, 2 task dims (one iteration
+    #    per temperature: the iterations reuse the same buffers)
+    mem = []
+    for n_demos in (2, 4, 8, 16):
+        setup = {**MEMORY, "n_demos": n_demos}
+        params = {**MEMORY_PARAMS, "iters_per_beta": 1}
+        r = peak_memory(setup, params, "auto")
+        mem.append({"n_demos": n_demos, **r})
+        print(f"  peak RSS, {n_demos} demos: {r['peak_mib']:.0f} MiB (before fit "
+              f"{r['base_mib']:.0f})", file=sys.stderr, flush=True)
+    extra["memory"] = mem
+    top = mem[-1]
+    add("8. peak RSS of a fit: 16 demos x 7 DOFs x 1000, K = 20, 2 task dims", None,
+        None, f"process before the fit: {top['base_mib']:.0f} MiB; exponent in n_demos "
+        f"{fitted_exponent([r['n_demos'] for r in mem], [r['peak_mib'] - r['base_mib'] for r in mem]):.2f}"
+        " (of the growth)", value=f"{top['peak_mib']:.0f} MiB", target_text="<= 400 MiB",
+        meets=top["peak_mib"] <= TARGET_PEAK_MIB, peak_mib=top["peak_mib"])
+    # 9. import time
+    it = import_times(3 if quick else 7)
+    ratio = it["tpdmp"] / it["numpy_scipy"]
+    add("9. import tpdmp vs import numpy, scipy.linalg (fresh interpreters)", None, None,
+        f"{fmt_time(it['tpdmp'])} vs {fmt_time(it['numpy_scipy'])}; scipy.signal loaded: "
+        f"{it['scipy_signal_loaded']}", value=f"{ratio:.2f}x", target_text="<= 1.3x",
+        meets=ratio <= TARGET_IMPORT_RATIO, **it)
+    # 10. first fit in a fresh process vs the second
+    for label, setup in (("obstacle", None), ("robot-sized", ROBOT)):
+        if setup is None:
+            code = _FIT_CODE.replace("from bench_speed import joint_demos\n", "").replace(
+                "demos, T = joint_demos(**{setup!r})",
+                "from bench_speed import obstacle_setup; demos, T = obstacle_setup()").replace(
+                ", goal_as_task_param=True", "")
+            r = run_python(code.format(bench_dir=os.path.dirname(os.path.abspath(__file__)),
+                                       params={}, setup=None))[0]
+        else:
+            r = fresh_process_fit(setup, {})
+        ratio = r["first"] / r["second"]
+        add(f"10. first fit in a fresh process / second fit, {label}", None, None,
+            f"first {fmt_time(r['first'])}, second {fmt_time(r['second'])} (the first loads "
+            "the compiled kernels from numba's cache)", value=f"{ratio:.2f}x",
+            target_text="<= 2x", meets=ratio <= TARGET_FIRST_FIT_RATIO, **r)
+    r = fresh_process_fit(ROBOT, {}, empty_cache=True)
+    add("10b. first fit with an empty numba cache (a fresh install), robot-sized", None, None,
+        f"first {fmt_time(r['first'])} (compiles the kernels, then caches them), second "
+        f"{fmt_time(r['second'])}", value=fmt_time(r["first"] - r["second"]) + " compile",
+        **r)
+    # 11. GMR vs gmr over sizes
+    try:
+        sizes = gmr_sizes(quick)
+    except ImportError:
+        sizes = []
+    extra["gmr_sizes"] = sizes
+    if sizes:
+        worst = min(r["ratio"] for r in sizes)
+        add("11. GMR vs gmr, 100 .. 100k queries (T varying, 3 DOFs x 160 components)", None,
+            None, "; ".join(f"{r['n']}: {r['ratio']:.1f}x ({r['tpdmp_peak_mib']:.0f} vs "
+                            f"{r['gmr_peak_mib']:.0f} MiB)" for r in sizes),
+            value=f"{worst:.1f}x (worst)", target_text=">= 3x", meets=worst >= TARGET_GMR_RATIO)
+    mp = rollout_vs_movement_primitives(quick)
+    if mp is not None:
+        add("11b. DMP rollout 500 steps x 7 DOFs vs movement_primitives open_loop", None, None,
+            f"tpdmp {fmt_time(mp['tpdmp_s'])}, movement_primitives {fmt_time(mp['mp_s'])}",
+            value=f"{mp['ratio']:.0f}x faster", **mp)
+    # 12. scaling and per-pair cost over task dims
+    scal = scaling_table(quick)
+    extra["scaling"] = scal
+    task = next(r for r in scal if r["factor"] == "n_task")
+    per_pair = task["ns_per_pair"]
+    spread = max(per_pair) / min(per_pair)
+    add("12. DAEM iteration cost per (point, component) pair, task dims 1, 2, 3, 5", None, None,
+        " / ".join(f"{v:.2f}" for v in per_pair) + " ns (K = 6, goals)",
+        value=f"{spread:.2f}x spread", target_text="same", meets=spread <= 1.3)
+    return extra
+
+
+# ------------------------------------------------------------------------------------------------
 def profile(fn: Callable[[], Any], title: str, calls: int = 1, top: int = 15) -> str:
     pr = cProfile.Profile()
     pr.enable()
@@ -216,21 +556,26 @@ def profile(fn: Callable[[], Any], title: str, calls: int = 1, top: int = 15) ->
         + buf.getvalue().strip() + "\n```\n"
 
 
-def run(quick: bool, do_profile: bool) -> dict[str, Any]:
+def run(quick: bool, do_profile: bool, robot: bool = True, basic: bool = True) -> dict[str, Any]:
     r = 2 if quick else 1  # repeat divisor
     rows: list[dict[str, Any]] = []
 
     def add(bench: str, timing: dict[str, Any] | None, target: float | None, note: str = "",
-            value: str | None = None, **extra: Any) -> None:
+            value: str | None = None, target_text: str | None = None, meets: bool | None = None,
+            **extra: Any) -> None:
         med = None if timing is None else timing["median_s"]
         status = "" if target is None or med is None else ("yes" if med <= target else "NO")
+        if meets is not None:
+            status = "yes" if meets else "NO"
+        text = target_text or ("" if target is None else f"<= {fmt_time(target)}")
         rows.append({"benchmark": bench, "median_s": med, "measured": value or fmt_time(med),
-                     "target_s": target, "target": "" if target is None else
-                     f"<= {fmt_time(target)}", "meets_target": status, "note": note,
+                     "target_s": target, "target": text, "meets_target": status, "note": note,
                      "timing": timing, **extra})
         print(f"  {bench}: {rows[-1]['measured']}  {note}", file=sys.stderr, flush=True)
 
     profiles: list[str] = []
+    if not basic:
+        return {"rows": rows, "profiles": profiles, **run_robot_targets(add, quick)}
     demos, T_obs = obstacle_setup()
 
     # 1. fit, obstacle setup -------------------------------------------------------------------
@@ -340,7 +685,8 @@ def run(quick: bool, do_profile: bool) -> dict[str, Any]:
         add(f"5. {name}: fit obstacle", t_fit, None, type(m).__name__)
         add(f"5. {name}: generate([T], n_steps=200)", t_gen, None, "")
 
-    return {"rows": rows, "profiles": profiles}
+    extra = run_robot_targets(add, quick) if robot else {}
+    return {"rows": rows, "profiles": profiles, **extra}
 
 
 def gmr_version() -> str:
@@ -357,22 +703,57 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def extra_tables(res: dict[str, Any]) -> list[tuple[str, str]]:
+    """Markdown tables of the scaling, GMR-size and memory measurements (if run)."""
+    out = []
+    if res.get("scaling"):
+        lines = ["| factor | values | s per DAEM iteration | ns per pair | fitted exponent |",
+                 "|---|---|---|---|---:|"]
+        for r in res["scaling"]:
+            lines.append(f"| {r['factor']} | {', '.join(map(str, r['values']))} | "
+                         f"{', '.join(fmt_time(t) for t in r['seconds'])} | "
+                         f"{', '.join(f'{v:.2f}' for v in r['ns_per_pair'])} | "
+                         f"{r['exponent']:.2f} |")
+        out.append(("Scaling of one DAEM iteration (base: 7 DOFs, 4 demos x 500, 2 task dims, "
+                    "goals, K = 6, W = 15; one factor varied at a time)", "\n".join(lines)))
+    if res.get("gmr_sizes"):
+        lines = ["| queries | tpdmp | gmr | ratio | tpdmp peak | gmr peak |",
+                 "|---:|---:|---:|---:|---:|---:|"]
+        for r in res["gmr_sizes"]:
+            lines.append(f"| {r['n']} | {fmt_time(r['tpdmp_s'])} | {fmt_time(r['gmr_s'])} | "
+                         f"{r['ratio']:.1f}x | {r['tpdmp_peak_mib']:.1f} MiB | "
+                         f"{r['gmr_peak_mib']:.1f} MiB |")
+        out.append(("GMR over the number of queries (3 DOFs x 160 components, T varying; peak "
+                    "memory traced by tracemalloc)", "\n".join(lines)))
+    if res.get("memory"):
+        lines = ["| demos | RSS before the fit | peak RSS |", "|---:|---:|---:|"]
+        for r in res["memory"]:
+            lines.append(f"| {r['n_demos']} | {r['base_mib']:.0f} MiB | {r['peak_mib']:.0f} MiB |")
+        out.append(("Peak RSS of a fresh process fitting 7 DOFs x 1000 samples per demo, K = 20, "
+                    "2 task dims, goals (compiled backend)", "\n".join(lines)))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     ap.add_argument("--quick", action="store_true", help="fewer repeats (noisier)")
     ap.add_argument("--profile", action="store_true",
                     help="also print cProfile summaries of fit, generate and step")
+    ap.add_argument("--only", choices=("basic", "robot"),
+                    help="only benchmarks 1-5 (basic) or 6-12 (robot-sized, issue 8)")
     args = ap.parse_args(argv)
 
     facts = machine_facts()
     print_facts(facts)
     t0 = time.perf_counter()
-    res = run(args.quick, args.profile)
+    res = run(args.quick, args.profile, robot=args.only != "basic", basic=args.only != "robot")
     if hasattr(os, "getloadavg"):
         facts["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     print("## Results\n")
     print(markdown_table(res["rows"]))
+    for title, text in extra_tables(res):
+        print(f"\n### {title}\n\n{text}")
     print(f"\nMedian of repeats; total benchmark time {time.perf_counter() - t0:.0f} s; "
           f"load average at end: {facts.get('loadavg_end')}.")
     for p in res["profiles"]:
