@@ -59,6 +59,9 @@ from tpdmp.experiments.obstacle import (  # noqa: E402
 )
 from tpdmp.model import PAPER_MODEL  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _workloads import joint_demos  # noqa: E402
+
 # targets of the issue (seconds)
 TARGET_FIT = 0.3
 TARGET_GENERATE = 2e-3
@@ -220,24 +223,6 @@ TARGET_FIRST_FIT_RATIO = 2.0
 TARGET_GMR_RATIO = 3.0
 
 
-def joint_demos(n_demos: int, n_steps: int, n_dofs: int, n_task: int, seed: int = 0):
-    """Synthetic joint-space demonstrations: a minimum-jerk reach per DOF whose amplitude, via
-    bump and end point depend smoothly on a task parameter in [-1, 1]^n_task (seeded)."""
-    rng = np.random.default_rng(seed)
-    u = np.linspace(0.0, 1.0, n_steps)
-    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
-    T = rng.uniform(-1.0, 1.0, (n_demos, n_task))
-    demos = []
-    for o in range(n_demos):
-        cols = []
-        for j in range(n_dofs):
-            t0, t1 = T[o, j % n_task], T[o, (j + 1) % n_task]
-            cols.append((0.3 + 0.1 * j + 0.2 * t0) * mj + 0.1 * t1 * np.sin(np.pi * mj * (1 + j % 3))
-                        + 0.05 * t0 * np.sin(2 * np.pi * mj))
-        demos.append(np.stack(cols, 1))
-    return demos, T
-
-
 ROBOT = {"n_demos": 4, "n_steps": 500, "n_dofs": 7, "n_task": 2}
 STRIKE = {"n_demos": 2, "n_steps": 1500, "n_dofs": 7, "n_task": 1}
 STRIKE_PARAMS = {"n_components": 60, "n_input_components": 60}
@@ -279,7 +264,7 @@ def import_times(repeat: int) -> dict[str, float]:
 _FIT_CODE = """
 import json, resource, sys, time
 sys.path.insert(0, {bench_dir!r})
-from bench_speed import joint_demos
+from _workloads import joint_demos
 from tpdmp import TPDMP
 demos, T = joint_demos(**{setup!r})
 t0 = time.perf_counter()
@@ -310,7 +295,7 @@ def fresh_process_fit(setup: dict[str, int], params: dict[str, Any],
 _RSS_CODE = """
 import json, resource, sys
 sys.path.insert(0, {bench_dir!r})
-from bench_speed import joint_demos
+from _workloads import joint_demos
 import tpdmp
 demos, T = joint_demos(**{setup!r})
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -496,7 +481,7 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
     # 10. first fit in a fresh process vs the second
     for label, setup in (("obstacle", None), ("robot-sized", ROBOT)):
         if setup is None:
-            code = _FIT_CODE.replace("from bench_speed import joint_demos\n", "").replace(
+            code = _FIT_CODE.replace("from _workloads import joint_demos\n", "").replace(
                 "demos, T = joint_demos(**{setup!r})",
                 "from bench_speed import obstacle_setup; demos, T = obstacle_setup()").replace(
                 ", goal_as_task_param=True", "")

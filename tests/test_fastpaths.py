@@ -461,3 +461,15 @@ def test_compiled_gmm_em_with_localized_components_equals_numpy():
     for i, r in enumerate(alone):
         np.testing.assert_array_equal(both.covariances[i], r.covariances)
         np.testing.assert_array_equal(both.weights[i], r.weights)
+
+
+def test_chunked_direct_gmr_equals_one_chunk(model, monkeypatch):
+    """TPDMP._forcing_direct over many queries in chunks of rows == one chunk."""
+    from tpdmp import gmm
+
+    rng = np.random.default_rng(6)
+    s, T = rng.uniform(0, 1, 700), rng.uniform(0, 0.3, (700, 1))
+    whole = model._forcing_direct(s, T)
+    monkeypatch.setattr(gmm, "GMR_CHUNK_ELEMENTS", 1)  # 256-row chunks
+    parts = model._forcing_direct(s, T)
+    assert parts.shape == whole.shape and rel_err(parts, whole) < 1e-13

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _prior, dmp
+from . import _prior, dmp, gmm
 from ._numerics import chol_logdet, logsumexp
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
@@ -656,10 +656,15 @@ class TPDMP(BaseTaskDMP):
 
         One matmul with the factors of :meth:`_set_mixture` (linear in the centered input); it
         agrees with the textbook ``L^-1 (x - mu)`` form to rounding of order
-        ``|z| u ||L^-1|| (||x - x_ref|| + ||mu - x_ref||)`` in the log-weights.
+        ``|z| u ||L^-1|| (||x - x_ref|| + ||mu - x_ref||)`` in the log-weights. Many queries are
+        processed in chunks of rows (bounded temporaries, as :func:`tpdmp.gmm.gmr`).
         """
         Di = T.shape[1] + 1
         n = s.shape[0]
+        rows = max(256, gmm.GMR_CHUNK_ELEMENTS // self._direct_G[..., 0, :].size)
+        if n > rows:
+            return np.concatenate([self._forcing_direct(s[i : i + rows], T[i : i + rows])
+                                   for i in range(0, n, rows)])
         xa = np.empty((n, Di + 1))
         xa[:, 0] = s
         xa[:, 1:Di] = T
