@@ -17,6 +17,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 demo: $(STAMP)
 	$(BIN)/tpdmp bench obstacle --out results/obstacle --json results/obstacle/results.json
 	$(BIN)/tpdmp bench sweeping --out results/sweeping --json results/sweeping/results.json --render
+	$(BIN)/tpdmp bench striking --out results/striking --json results/striking/results.json --render
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -99,3 +99,19 @@ def test_on_recording_fits_the_recorded_samples(demos):
     np.testing.assert_allclose(t[-1], 1.5)
     assert m.get_params() == {"estimator": "Linear2S", "step": 10, "n_basis": 30,
                               "predict_goal": True}
+
+
+def test_outcome_label_names_the_reason():
+    from tpdmp.sim import striking as st
+
+    assert ex.TOL_ACROSS == st.TOL_ACROSS
+    res = ExperimentResult("striking", "m", ["A"])
+    res.cases = [Case("A", "interp", (-0.5663,), {"success": 0.0, "error_x": 0.009,
+                                                  "error_y": 0.065, "ball_hits": 1.0}),
+                 Case("A", "extrap", (-0.7933,), {"success": 0.0, "error_x": 0.16,
+                                                  "error_y": 0.0, "ball_hits": 2.0,
+                                                  "forbidden": 1.0}),
+                 Case("A", "extrap", (-0.4146,), {"success": 1.0, "error_x": -0.012})]
+    assert ex.outcome_label(res, "A", -0.5663) == "miss +9 (+65 across)"
+    assert ex.outcome_label(res, "A", -0.7933) == "miss +160 (2 contacts, robot contact)"
+    assert ex.outcome_label(res, "A", -0.4146) == "hit -12"

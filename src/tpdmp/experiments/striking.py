@@ -62,6 +62,8 @@ PAPER_GMR1S: dict[str, Any] = {"n_components": 60, "n_input_components": 60, "ep
                                "gating": True}
 GMR1S_DEFAULT_B = "GMR1S (goal in IDGMM)"
 BLEND = "linear blend of the demos"
+#: success tolerance across the line (m), as :data:`tpdmp.sim.striking.TOL_ACROSS` (no MuJoCo import)
+TOL_ACROSS = 0.05
 #: demonstration sampling and the execution reference (10 ms) vs the learning grid (1 ms)
 SUBSAMPLE = 10
 
@@ -404,7 +406,7 @@ def plan_striking(methods: dict[str, Method], n_sweep: int = N_SWEEP, paper: boo
 
 
 def outcome_label(result: ExperimentResult, method: str, target: float) -> str:
-    """``'hit +12'`` / ``'miss -85'`` (signed error along the line, mm) for one case."""
+    """``'hit +12'`` / ``'miss -85 (...)'`` (signed error along the line, mm; why) for one case."""
     for c in result.cases:
         if c.method == method and c.kind != "sweep" and abs(c.task[0] - target) < 1e-9:
             m = c.metrics
@@ -415,6 +417,9 @@ def outcome_label(result: ExperimentResult, method: str, target: float) -> str:
                 why.append(f"{int(m['ball_hits'])} contacts")
             if m.get("forbidden", 0) > 0:
                 why.append("robot contact")
+            ey = m.get("error_y", np.nan)
+            if np.isfinite(ey) and abs(ey) > TOL_ACROSS:
+                why.append(f"{1e3 * ey:+.0f} across")
             err = "no landing" if not np.isfinite(ex) else f"{1e3 * ex:+.0f}"
             return f"{tag} {err}" + (f" ({', '.join(why)})" if why else "")
     return "-"
