@@ -74,7 +74,28 @@ def design(Z: FloatArray) -> FloatArray:
     return np.hstack([np.ones((Z.shape[0], 1)), Z])
 
 
-def partition_of_unity(Z_demos: FloatArray, Z: FloatArray) -> FloatArray:
+def partition_nodes(Z_demos: FloatArray) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """Distinct demo task values, each demo's group and the group sizes (for
+    :func:`partition_of_unity`, which depends on the demos only through them).
+
+    Parameters
+    ----------
+    Z_demos : ndarray, shape (M, D_T)
+
+    Returns
+    -------
+    uniq : ndarray, shape (U, D_T)
+    group : ndarray of int, shape (M,)
+    count : ndarray of int, shape (U,)
+    """
+    uniq, group, count = np.unique(Z_demos, axis=0, return_inverse=True, return_counts=True)
+    return uniq, np.asarray(group).reshape(-1), count
+
+
+def partition_of_unity(
+    Z_demos: FloatArray, Z: FloatArray,
+    nodes: tuple[FloatArray, np.ndarray, np.ndarray] | None = None,
+) -> FloatArray:
     r"""Weights ``w_o(T)`` that sum to one, are ``>= 0`` and equal ``delta_op`` at demo ``p``.
 
     * One task dim: linear interpolation between neighbouring demo values (hat functions),
@@ -89,14 +110,15 @@ def partition_of_unity(Z_demos: FloatArray, Z: FloatArray) -> FloatArray:
         Standardized task parameters of the demos.
     Z : ndarray, shape (n, D_T)
         Standardized query task parameters.
+    nodes : tuple, optional
+        :func:`partition_nodes` of ``Z_demos``, if already computed (hot paths).
 
     Returns
     -------
     w : ndarray, shape (n, M)
     """
-    M, D_T = Z_demos.shape
-    uniq, group, count = np.unique(Z_demos, axis=0, return_inverse=True, return_counts=True)
-    group = np.asarray(group).reshape(-1)
+    D_T = Z_demos.shape[1]
+    uniq, group, count = partition_nodes(Z_demos) if nodes is None else nodes
     U = uniq.shape[0]
     if U == 1:
         wu = np.ones((Z.shape[0], 1))

@@ -511,6 +511,7 @@ class TPDMP(BaseTaskDMP):
         self.mixture_ = mix
         self.learns_goal_ = bool(getattr(self, "goal_as_task_param_", False))
         self._demo_z = self._standardized(self.task_params_)
+        self._demo_nodes = _prior.partition_nodes(self._demo_z)
         self._step_cache: tuple[Any, Any, Any] = (None, None, None)
         self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
         B, M, K, D = mix.shape
@@ -616,7 +617,7 @@ class TPDMP(BaseTaskDMP):
 
     def _outer_coeffs(self, Z: FloatArray) -> FloatArray:
         """Coefficients ``(1, z, w(z))`` (n, 1 + D_T + M) of the rows of the forcing/goal tables."""
-        w = (_prior.partition_of_unity(self._demo_z, Z) if self.demo_correction
+        w = (_prior.partition_of_unity(self._demo_z, Z, self._demo_nodes) if self.demo_correction
              else np.zeros((Z.shape[0], self.n_demos_)))
         return np.hstack([_prior.design(Z), w])
 
@@ -731,26 +732,34 @@ class TPDMP(BaseTaskDMP):
 
         The same numbers as :meth:`_predict_forcing` (same operations, in Python floats for the
         few values involved): the mixture part by :meth:`_forcing_quadratic`, prior and demo
-        correction from the tables contracted once per task value (cached).
+        correction from the four table rows the period reads (coefficients cached per task value).
         """
         Tl = T.tolist()
         key = tuple(Tl)
-        cached_key, Zl, tabl = self._step_cache
-        if cached_key != key:  # the tables contracted for this T: two row lookups per step
+        cached_key, Zl, coef = self._step_cache
+        if cached_key != key:  # per task value: standardized T and the table's coefficients
             Z = (T - self.task_center_) / self.task_scale_
-            tab = np.einsum("p,npb->nb", self._outer_coeffs(Z[None])[0], self.forcing_table_)
-            Zl, tabl = Z.tolist(), tab.tolist()
-            self._step_cache = (key, Zl, tabl)
+            outer = self.prior == "linear" or self.demo_correction  # else the table is zero
+            coef = self._outer_coeffs(Z[None])[0] if outer else None
+            Zl = Z.tolist()
+            self._step_cache = (key, Zl, coef)
         mix = self._forcing_quadratic((s0, s1), (Zl, Zl)).tolist()
         scale = self._forcing_scale_list
         last = self.n_steps_ - 1
         rate = last / self.alpha_s
-        out = []
-        for row, s in zip(mix, (s0, s1), strict=True):
+        rows, fracs = [], []
+        for s in (s0, s1):
             j = min(max(-math.log(max(s, _TINY)) * rate, 0.0), float(last))
             i0 = min(int(j), last - 1)
-            f = j - i0
-            lo, hi = tabl[i0], tabl[i0 + 1]
+            rows += [i0, i0 + 1]
+            fracs.append(j - i0)
+        if coef is None:
+            return np.array([[m * c for m, c in zip(row, scale, strict=True)] for row in mix])
+        # only the four table rows this period reads, contracted with the coefficients
+        tab = (coef @ self.forcing_table_[rows]).tolist()
+        out = []
+        for i, (row, f) in enumerate(zip(mix, fracs, strict=True)):
+            lo, hi = tab[2 * i], tab[2 * i + 1]
             out.append([m * c + (a * (1.0 - f) + b * f)
                         for m, c, a, b in zip(row, scale, lo, hi, strict=True)])
         return np.array(out)
