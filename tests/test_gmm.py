@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gmr import GMM as RefGMM
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import cho_solve, solve_triangular
 from scipy.special import logsumexp
@@ -222,6 +222,7 @@ def test_em_finds_mle_fixed_point():
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(8, 60), D=st.integers(1, 3),
        K=st.integers(1, 4), init=st.sampled_from(["time", "kmeans"]),
        duplicates=st.booleans())
+@example(seed=21, n=10, D=2, K=4, init="time", duplicates=False)
 def test_em_log_likelihood_non_decreasing(seed, n, D, K, init, duplicates):
     rng = np.random.default_rng(seed)
     X = rng.normal(size=(n, D)) * rng.uniform(0.01, 5.0, size=D)
@@ -231,7 +232,14 @@ def test_em_log_likelihood_non_decreasing(seed, n, D, K, init, duplicates):
     r = gmm.fit_em(X, K, eps=1e-6, init=init, tol=-np.inf, max_iter=40)
     ll = np.array(r.log_likelihood)
     assert np.all(np.isfinite(ll))
-    assert np.all(np.diff(ll) >= -1e-10 * max(1.0, np.abs(ll).max())), np.diff(ll).min()
+    # EM with the eigenvalue floor is monotone in exact arithmetic; in floating point a
+    # log-density is accurate to about u * cond(Sigma) relative, so once components collapse onto
+    # the floor (cond ~ |Sigma| / eps) the converged plateau wobbles by that much (hypothesis
+    # found seed=21, n=10, D=2, K=4, 'time': a -4.7e-10 step at cond 7e5, on both backends)
+    lam = np.linalg.eigvalsh(r.covariances)
+    rounding = 64 * np.finfo(float).eps * float(np.max(lam[:, -1] / lam[:, 0]))
+    tol = max(1e-10, rounding) * max(1.0, np.abs(ll).max())
+    assert np.all(np.diff(ll) >= -tol), np.diff(ll).min()
     # the floor holds after every M-step, hence for the result (up to the rounding of the
     # V diag V^T reconstruction, which scales with |Sigma|, not with eps)
     assert_floored(r.covariances, 1e-6)
