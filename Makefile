@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench sweep docs clean
+.PHONY: demo test lint bench bench-accuracy sweep docs clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -32,6 +32,9 @@ docs: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py
+
+bench-accuracy: $(STAMP)
+	nice -n 10 $(BIN)/python benchmarks/generalization.py --jobs 2
 
 sweep: $(STAMP)
 	$(BIN)/python benchmarks/sensitivity.py

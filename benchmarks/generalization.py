@@ -1,0 +1,402 @@
+"""Acceptance benchmark of issue 7: generalization of GMR1S and the baselines on the validation families.
+
+For every family of :mod:`tpdmp.datasets.families` (both halves) and every method it fits the
+demonstrations and reports, with the metrics defined in that module:
+
+* own-demo error (worst demo and DOF, absolute and relative to the DOF range; target
+  ``<= max(1e-3, 0.5 % range)``),
+* interpolation and extrapolation error (mean over the tasks of the worst deviation from the
+  ground truth over the motion),
+* end-point error at ``t = tau`` (position, and the speed there),
+
+for the library default ``TPDMP()``, ``TPDMP(**PAPER_MODEL)`` (the paper's model with the
+library's DMP constants, the default before issue 7), ``TPDMP(**PAPER_PROCEDURE)``, Linear2S and the paper's
+baselines LWR2S, GPR1S, GPR2S and TP-GMM, and the check of issue 7 item 3 per family: the
+default's extrapolation error ``<= 1.25 x`` the best baseline's and strictly below LWR2S,
+GPR1S, GPR2S and TP-GMM.
+
+Methods that learn goals (``family.goal_as_task_param``): ``TPDMP.fit(...,
+goal_as_task_param=True)``, the DMP baselines with ``predict_goal=True``. TP-GMM does not learn
+goals: it reproduces with the mean demonstrated goal and three frames (start, goal, and a task
+frame at ``start + S T`` with ``S`` the least-squares slope in ``T`` of the demos' positions at
+mid-motion; for the obstacle task this is the paper's frame at the desired height). The DMP
+baselines keep the constants of ``experiments.obstacle.default_methods``, except that GPR1S is
+fitted on :data:`GPR1S_POINTS` subsampled points per DOF (run time).
+
+Usage::
+
+    python benchmarks/generalization.py [--jobs 2] [--half tune|validate] [--families a,b]
+        [--methods "GMR1S,Linear2S"] [--tag NAME]
+
+writes ``benchmarks/results/generalization[_TAG].md`` and ``.json`` and prints the Markdown.
+``make bench-accuracy`` runs it with ``nice`` and two jobs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import inspect
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+import warnings
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+# one BLAS thread per process (set before NumPy loads; the workers inherit it): the jobs supply
+# the parallelism, and oversubscribed BLAS threads make the GP baselines many times slower
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+import tpdmp  # noqa: E402
+from tpdmp import PAPER_PROCEDURE, TPDMP  # noqa: E402
+from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S  # noqa: E402
+from tpdmp.datasets.families import (  # noqa: E402
+    FAMILY_NAMES,
+    Family,
+    evaluate,
+    get_family,
+    summarize,
+)
+
+RESULTS = Path(__file__).resolve().parent / "results"
+DEFAULT = "GMR1S"
+#: the paper's baselines: the default must be strictly better in extrapolation than each
+PAPER_BASELINES = ("LWR2S", "GPR1S", "GPR2S", "TP-GMM")
+BASELINES = ("Linear2S", *PAPER_BASELINES)
+#: the default's extrapolation error may be at most this factor times the best baseline's
+FACTOR = 1.25
+#: GPR1S is fitted on this many evenly subsampled points per DOF (its default 1000 costs about
+#: a minute per family on this machine; the obstacle benchmark keeps 1000)
+GPR1S_POINTS = 400
+
+
+class TaskFrames:
+    """TP-GMM frames ``(start, start + S T, goal)``, all ``A = I`` (time is the first entry).
+
+    Parameters
+    ----------
+    slope : ndarray, shape (n_dofs, n_task_dims)
+    """
+
+    def __init__(self, slope: np.ndarray) -> None:
+        self.slope = np.asarray(slope, dtype=float)
+
+    def __call__(self, task: Any, start: Any, goal: Any) -> tuple[np.ndarray, np.ndarray]:
+        T = np.atleast_1d(np.asarray(task, dtype=float))
+        x0, g = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+        b = np.stack([np.r_[0.0, x0], np.r_[0.0, x0 + self.slope @ T], np.r_[0.0, g]])
+        D = x0.size + 1
+        return np.broadcast_to(np.eye(D), (3, D, D)).copy(), b
+
+
+def mid_motion_slope(family: Family) -> np.ndarray:
+    """Least-squares slope (n_dofs, n_task_dims) of the demos' ``x(u = 1/2) - x(0)`` in ``T``."""
+    mids = np.array([d[np.searchsorted(t / t[-1], 0.5)] - d[0]
+                     for d, t in zip(family.demos, family.times, strict=True)])
+    X = np.hstack([np.ones((family.n_demos, 1)), family.task])
+    return np.linalg.lstsq(X, mids, rcond=None)[0][1:].T
+
+
+def methods(family: Family) -> dict[str, Any]:
+    """Name -> factory of an unfitted estimator for ``family`` (display order)."""
+    g = family.goal_as_task_param
+    paper_model = getattr(tpdmp, "PAPER_MODEL", None)  # the former default, once it changed
+    return {
+        DEFAULT: TPDMP,
+        **({"GMR1S (paper model)": partial(TPDMP, **paper_model)} if paper_model else {}),
+        "GMR1S (paper procedure)": partial(TPDMP, **PAPER_PROCEDURE),
+        "Linear2S": partial(Linear2S, n_basis=10, predict_goal=g),
+        "LWR2S": partial(LWR2S, n_basis=10, n_task_kernels=5, predict_goal=g),
+        "GPR1S": partial(GPR1S, max_fit_points=GPR1S_POINTS, predict_goal=g),
+        "GPR2S": partial(GPR2S, n_basis=10, predict_goal=g),
+        "TP-GMM": partial(TPGMM, n_components=4, frames=TaskFrames(mid_motion_slope(family))),
+    }
+
+
+def run_one(family_name: str, method: str) -> dict[str, Any]:
+    """Fit one method on one family and summarize its errors (never raises)."""
+    f = get_family(family_name)
+    out: dict[str, Any] = {"family": family_name, "method": method}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            model = methods(f)[method]()
+            kw = ({"goal_as_task_param": True} if f.goal_as_task_param
+                  and "goal_as_task_param" in inspect.signature(model.fit).parameters else {})
+            t0 = time.perf_counter()
+            model.fit(f.demos, f.task, f.times, **kw)
+            out["fit_time"] = time.perf_counter() - t0
+            out.update(summarize(evaluate(model, f), f))
+            for attr in ("n_components_", "n_input_components_"):  # K, W chosen from the data
+                if hasattr(model, attr):
+                    out[attr] = int(np.asarray(getattr(model, attr)).max())
+        except Exception as exc:  # reported in the table, not fatal
+            out["failure"] = f"{type(exc).__name__}: {exc}"
+    out["warnings"] = sorted({f"{w.category.__name__}: {str(w.message)[:160]}" for w in caught})
+    return out
+
+
+#: code a result depends on besides TPDMP itself; a stored row is reused only if these match
+FINGERPRINT_PATHS = ("src/tpdmp/baselines", "src/tpdmp/base.py", "src/tpdmp/dmp.py",
+                     "src/tpdmp/gmm.py", "src/tpdmp/validation.py",
+                     "src/tpdmp/datasets/families.py")
+
+
+def fingerprint(paths: tuple[str, ...] = FINGERPRINT_PATHS) -> str | None:
+    """Git object ids of ``paths`` at HEAD, or None if unknown or changed in the worktree."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", *paths], cwd=root)
+        if dirty.returncode != 0:
+            return None
+        ids = subprocess.run(["git", "rev-parse", *[f"HEAD:{p}" for p in paths]], cwd=root,
+                             capture_output=True, text=True, check=True).stdout.split()
+    except Exception:
+        return None
+    return ",".join(i[:12] for i in ids)
+
+
+def fingerprints() -> dict[str, str | None]:
+    """``base``: what the baselines depend on; ``all``: the whole package (for GMR1S rows)."""
+    return {"base": fingerprint(), "all": fingerprint(("src/tpdmp",))}
+
+
+def _reusable(r: dict[str, Any], fps: dict[str, str | None]) -> bool:
+    key = "base" if r.get("method") in BASELINES else "all"
+    have = (r.get("fingerprint") or {}).get(key)
+    return have is not None and have == fps[key] and "failure" not in r
+
+
+def load_reusable(path: Path, meths: list[str], fps: dict[str, str | None]
+                  ) -> dict[tuple[str, str], Any]:
+    """Rows of ``meths`` from a previous result file (JSON or JSON lines) whose code is unchanged.
+
+    Baseline rows need the same :data:`FINGERPRINT_PATHS`, GMR1S rows the same package tree.
+    """
+    if not path.exists():
+        return {}
+    text = path.read_text()
+    rows = (json.loads(text)["results"] if path.suffix == ".json"
+            else [json.loads(line) for line in text.splitlines() if line.strip()])
+    return {(r["family"], r["method"]): {**r, "reused_from": r.get("reused_from", path.name)}
+            for r in rows if r.get("method") in meths and _reusable(r, fps)}
+
+
+def run_all(names: list[str], meths: list[str], n_jobs: int, done: dict[tuple[str, str], Any],
+            log: Path | None, fps: dict[str, str | None]) -> list[dict[str, Any]]:
+    """Run every (family, method) not in ``done``; progress on stderr, rows appended to ``log``."""
+    tasks = [(f, m) for f in names for m in meths]
+    todo = [fm for fm in tasks if fm not in done]
+    # the slow families first, so the workers finish together
+    todo.sort(key=lambda fm: -len(get_family(fm[0]).truth_times))
+    res: dict[tuple[str, str], Any] = {}
+    t0 = time.perf_counter()
+
+    def record(r: dict[str, Any]) -> None:
+        r.setdefault("fingerprint", fps)
+        res[(r["family"], r["method"])] = r
+        print(f"[{len(res)}/{len(tasks)} {time.perf_counter() - t0:6.0f} s] {r['family']}: "
+              f"{r['method']} ({r.get('fit_time', float('nan')):.1f} s fit)"
+              f"{' FAILED ' + r['failure'] if 'failure' in r else ''}", file=sys.stderr,
+              flush=True)
+        if log is not None:
+            with log.open("a") as fh:
+                fh.write(json.dumps(_clean(r)) + "\n")
+
+    for fm in tasks:  # reused rows go to the log too, so an interrupted run loses nothing
+        if fm in done:
+            record(done[fm])
+    if n_jobs > 1 and len(todo) > 1:
+        from joblib import Parallel, delayed
+
+        for r in Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
+                delayed(run_one)(*fm) for fm in todo):
+            record(r)
+    else:
+        for fm in todo:
+            record(run_one(*fm))
+    return [res[fm] for fm in tasks]
+
+
+def check(rows: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Issue 7 item 3 for one family: ratio to the best baseline and the strict comparisons."""
+    d = rows.get(DEFAULT, {}).get("extrap", math.nan)
+    base = {m: rows[m].get("extrap", math.nan) for m in BASELINES if m in rows}
+    finite = {m: v for m, v in base.items() if math.isfinite(v)}
+    best = min(finite, key=finite.get) if finite else None  # type: ignore[arg-type]
+    ratio = d / finite[best] if best is not None and finite[best] > 0 else math.nan
+    beaten = [m for m in PAPER_BASELINES if m in base and not d < base[m]]
+    return {"default_extrap": d, "best": best, "ratio": ratio,
+            "not_strictly_below": beaten,
+            "pass": bool(ratio <= FACTOR and not beaten) if math.isfinite(ratio) else False,
+            "own_ok": bool(rows.get(DEFAULT, {}).get("own_ok", 0.0) == 1.0),
+            "end_ok": bool(rows.get(DEFAULT, {}).get("end_pos_rel", math.inf) <= 1e-3)}
+
+
+def _fmt(v: Any, scale: float = 1e3) -> str:
+    if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return "—"
+    x = v * scale
+    return f"{x:.2f}" if abs(x) < 10 else f"{x:.1f}" if abs(x) < 1000 else f"{x:.3g}"
+
+
+def _kw(r: dict[str, Any]) -> str:
+    k, w = r.get("n_components_"), r.get("n_input_components_")
+    return "" if k is None else f"{k}/{w}"
+
+
+def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
+             header: dict[str, Any]) -> str:
+    by = {(r["family"], r["method"]): r for r in results}
+    lines = [
+        "# Generalization benchmark (issue 7 acceptance)", "",
+        f"- date: {header['date']}", f"- command: `{header['command']}`",
+        f"- commit: `{header['commit']}`; wall time {header['wall_time']:.0f} s with "
+        f"{header['jobs']} jobs on {header['machine']}",
+        *([f"- rows marked * were reused from {', '.join(header['reused'])} (same code "
+           "fingerprint of the baselines, DMP core and families)"] if header["reused"] else []),
+        "",
+        "Families and metrics: `tpdmp.datasets.families` (docstring). Errors in mm (families in m)"
+        " or mrad (families in rad): *own* = worst own-demo deviation (and in % of the DOF "
+        "range); *interp* / *extrap* = mean over the evaluation tasks of the worst deviation from "
+        "the ground truth over the motion (worst task in brackets); *end* = worst |x(tau) - goal|;"
+        " *v_end* = worst speed at tau (mm/s or mrad/s). Fit time in s. `—` = failed.", "",
+    ]
+    for half in ("tune", "validate"):
+        fams = [n for n in names if get_family(n).half == half]
+        if not fams:
+            continue
+        lines += [f"## Half: {half}", ""]
+        lines += ["| family | method | own | own % | interp | extrap | end | v_end | fit s | K/W |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for n in fams:
+            for m in meths:
+                r = by[(n, m)]
+                if "failure" in r:
+                    lines.append(f"| {n} | {m} | failed: {r['failure'][:80]} |||||||| |")
+                    continue
+                star = "*" if "reused_from" in r else ""
+                lines.append(
+                    f"| {n} | {m}{star} | {_fmt(r['own'])} | {_fmt(r['own_rel'], 100)} | "
+                    f"{_fmt(r['interp'])} ({_fmt(r['interp_worst'])}) | "
+                    f"{_fmt(r['extrap'])} ({_fmt(r['extrap_worst'])}) | {_fmt(r['end_pos'])} | "
+                    f"{_fmt(r['end_vel'])} | {r['fit_time']:.1f} | {_kw(r)} |")
+        lines += ["", f"### Checks of the default ({DEFAULT}) on the {half} half", "",
+                  "| family | extrap | best baseline | ratio (<= 1.25) | not strictly below |"
+                  " item 3 | own <= tol | end <= 0.1 % |",
+                  "|---|---|---|---|---|---|---|---|"]
+        n_pass = 0
+        for n in fams:
+            c = header["checks"][n]
+            n_pass += c["pass"]
+            lines.append(
+                f"| {n} | {_fmt(c['default_extrap'])} | {c['best']} | "
+                f"{_fmt(c['ratio'], 1)} | {', '.join(c['not_strictly_below']) or 'none'} | "
+                f"{'pass' if c['pass'] else 'FAIL'} | {'yes' if c['own_ok'] else 'no'} | "
+                f"{'yes' if c['end_ok'] else 'no'} |")
+        cs = [header["checks"][n] for n in fams]
+        ratios = [c["ratio"] for c in cs if math.isfinite(c["ratio"])]
+        med = f"{np.median(ratios):.2f}" if ratios else "—"
+        lines += ["", f"{half}: item 3 passes on {n_pass} of {len(fams)} families (median ratio "
+                  f"{med}); own-demo within tolerance on {sum(c['own_ok'] for c in cs)}, end "
+                  f"point within 0.1 % of the range on {sum(c['end_ok'] for c in cs)}.", ""]
+    warned = sorted({(r["method"], w) for r in results for w in r.get("warnings", [])})
+    if warned:
+        lines += ["## Warnings raised (method: warning)", ""]
+        lines += [f"- {m}: {w}" for m, w in warned[:40]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, cwd=Path(__file__).parent, check=True).stdout.strip()
+    except Exception:
+        return "unknown"
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_clean(x) for x in v]
+    return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--half", choices=("tune", "validate"))
+    ap.add_argument("--families", help="comma-separated family names (default: all)")
+    ap.add_argument("--methods", help="comma-separated method names (default: all)")
+    ap.add_argument("--tag", help="write generalization_TAG.md/.json instead")
+    ap.add_argument("--no-write", action="store_true", help="only print")
+    ap.add_argument("--reuse", action="append", default=[], metavar="FILE",
+                    help="take rows of --reuse-methods from this earlier result (.json, or the "
+                         ".jsonl log of an interrupted run) when the code they depend on is "
+                         "unchanged (FINGERPRINT_PATHS); repeatable")
+    ap.add_argument("--reuse-methods", default=",".join(BASELINES),
+                    help="methods whose rows may be reused (default: the baselines; GMR1S rows "
+                         "only if the whole package is unchanged)")
+    args = ap.parse_args(argv)
+    names = list(FAMILY_NAMES) if not args.families else args.families.split(",")
+    for n in names:
+        get_family(n)  # ValueError on unknown names
+    if args.half:
+        names = [n for n in names if get_family(n).half == args.half]
+    all_methods = list(methods(get_family(names[0])))
+    meths = all_methods if not args.methods else args.methods.split(",")
+    unknown = set(meths) - set(all_methods)
+    if unknown:
+        ap.error(f"unknown methods {sorted(unknown)}; choose from {all_methods}")
+    stem = "generalization" + (f"_{args.tag}" if args.tag else "")
+    fps = fingerprints()
+    reuse_meths = [m for m in args.reuse_methods.split(",") if m in meths]
+    done: dict[tuple[str, str], Any] = {}
+    for path in args.reuse:
+        done.update(load_reusable(Path(path), reuse_meths, fps))
+    done = {k: v for k, v in done.items() if k[0] in names}
+    log = None if args.no_write else RESULTS / f"{stem}.jsonl"
+    if log is not None:
+        RESULTS.mkdir(exist_ok=True)
+        log.write_text("")
+    t0 = time.perf_counter()
+    results = run_all(names, meths, args.jobs, done, log, fps)
+    rows = {n: {r["method"]: r for r in results if r["family"] == n and "failure" not in r}
+            for n in names}
+    header = {
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "command": "python benchmarks/generalization.py " + " ".join(
+            argv if argv is not None else sys.argv[1:]),
+        "commit": _commit(), "wall_time": time.perf_counter() - t0, "jobs": args.jobs,
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
+                   f"{platform.python_version()}",
+        "checks": {n: check(rows[n]) for n in names},
+        "fingerprint": fps,
+        "reused": sorted({r["reused_from"] for r in results if "reused_from" in r}),
+    }
+    md = markdown(results, names, meths, header)
+    print(md)
+    if log is not None:
+        (RESULTS / f"{stem}.md").write_text(md + "\n")
+        payload = {**header, "families": {n: get_family(n).half for n in names},
+                   "results": results}
+        (RESULTS / f"{stem}.json").write_text(json.dumps(_clean(payload), indent=1) + "\n")
+        log.unlink()  # the run completed: the JSON holds every row
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
