@@ -19,9 +19,10 @@ Methods that learn goals (``family.goal_as_task_param``): ``TPDMP.fit(...,
 goal_as_task_param=True)``, the DMP baselines with ``predict_goal=True``. TP-GMM does not learn
 goals: it reproduces with the mean demonstrated goal and three frames (start, goal, and a task
 frame at ``start + S T`` with ``S`` the least-squares slope in ``T`` of the demos' positions at
-mid-motion; for the obstacle task this is the paper's frame at the desired height). The DMP
-baselines keep the constants of ``experiments.obstacle.default_methods``, except that GPR1S is
-fitted on :data:`GPR1S_POINTS` subsampled points per DOF (run time).
+mid-motion; for the obstacle task this is the paper's frame at the desired height). The methods
+come from the harness registry (``tpdmp.experiments._harness.base_methods``) with the obstacle
+experiment's settings, except that GPR1S is fitted on :data:`GPR1S_POINTS` subsampled points per
+DOF (run time); the jobs run on the harness runner (loky or Dask).
 
 Usage::
 
@@ -36,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import inspect
 import json
 import math
 import os
@@ -56,9 +56,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-import tpdmp  # noqa: E402
-from tpdmp import PAPER_PROCEDURE, TPDMP  # noqa: E402
-from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S  # noqa: E402
+from tpdmp import PAPER_MODEL, TPDMP  # noqa: E402
 from tpdmp.datasets.families import (  # noqa: E402
     FAMILY_NAMES,
     Family,
@@ -66,6 +64,8 @@ from tpdmp.datasets.families import (  # noqa: E402
     get_family,
     summarize,
 )
+from tpdmp.experiments._harness import Method, base_methods  # noqa: E402
+from tpdmp.experiments._runner import BACKENDS, Job, run_jobs  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DEFAULT = "GMR1S"
@@ -106,34 +106,46 @@ def mid_motion_slope(family: Family) -> np.ndarray:
     return np.linalg.lstsq(X, mids, rcond=None)[0][1:].T
 
 
-def methods(family: Family) -> dict[str, Any]:
-    """Name -> factory of an unfitted estimator for ``family`` (display order)."""
+def methods(family: Family) -> dict[str, Method]:
+    """The compared methods for ``family``, from the harness registry (display order).
+
+    :func:`tpdmp.experiments._harness.base_methods` with the family's settings: goals learned
+    where the family says so, GPR1S on :data:`GPR1S_POINTS` points, TP-GMM with
+    :class:`TaskFrames`; plus ``TPDMP(**PAPER_MODEL)``.
+    """
+    reg = base_methods()
     g = family.goal_as_task_param
-    paper_model = getattr(tpdmp, "PAPER_MODEL", None)  # the former default, once it changed
-    return {
-        DEFAULT: TPDMP,
-        **({"GMR1S (paper model)": partial(TPDMP, **paper_model)} if paper_model else {}),
-        "GMR1S (paper procedure)": partial(TPDMP, **PAPER_PROCEDURE),
-        "Linear2S": partial(Linear2S, n_basis=10, predict_goal=g),
-        "LWR2S": partial(LWR2S, n_basis=10, n_task_kernels=5, predict_goal=g),
-        "GPR1S": partial(GPR1S, max_fit_points=GPR1S_POINTS, predict_goal=g),
-        "GPR2S": partial(GPR2S, n_basis=10, predict_goal=g),
-        "TP-GMM": partial(TPGMM, n_components=4, frames=TaskFrames(mid_motion_slope(family))),
-    }
+    dmp_baseline = {"predict_goal": g}
+    out = [
+        reg[DEFAULT].with_fit_options(goal_as_task_param=g),
+        Method("GMR1S (paper model)", partial(TPDMP, **PAPER_MODEL), in_paper=False)
+        .with_fit_options(goal_as_task_param=g),
+        reg["GMR1S (paper procedure)"].with_fit_options(goal_as_task_param=g),
+        reg["Linear2S"].with_params(n_basis=10, **dmp_baseline),
+        reg["LWR2S"].with_params(n_basis=10, n_task_kernels=5, **dmp_baseline),
+        reg["GPR1S"].with_params(max_fit_points=GPR1S_POINTS, **dmp_baseline),
+        reg["GPR2S"].with_params(n_basis=10, **dmp_baseline),
+        reg["TP-GMM"].with_params(n_components=4, frames=TaskFrames(mid_motion_slope(family))),
+    ]
+    return {m.name: m for m in out}
 
 
-def run_one(family_name: str, method: str) -> dict[str, Any]:
-    """Fit one method on one family and summarize its errors (never raises)."""
+def run_one(family_name: str, method: str, log: Path | None = None,
+            fps: dict[str, str | None] | None = None) -> dict[str, Any]:
+    """Fit one method on one family and summarize its errors (never raises).
+
+    With ``log``, the row (with the code fingerprints ``fps``) is also appended to that
+    JSON-lines file as soon as it is done.
+    """
     f = get_family(family_name)
-    out: dict[str, Any] = {"family": family_name, "method": method}
+    out: dict[str, Any] = {"family": family_name, "method": method, "fingerprint": fps}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            model = methods(f)[method]()
-            kw = ({"goal_as_task_param": True} if f.goal_as_task_param
-                  and "goal_as_task_param" in inspect.signature(model.fit).parameters else {})
+            m = methods(f)[method]
+            model = m()
             t0 = time.perf_counter()
-            model.fit(f.demos, f.task, f.times, **kw)
+            model.fit(f.demos, f.task, f.times, **dict(m.fit_kwargs))
             out["fit_time"] = time.perf_counter() - t0
             out.update(summarize(evaluate(model, f), f))
             for attr in ("n_components_", "n_input_components_"):  # K, W chosen from the data
@@ -142,6 +154,9 @@ def run_one(family_name: str, method: str) -> dict[str, Any]:
         except Exception as exc:  # reported in the table, not fatal
             out["failure"] = f"{type(exc).__name__}: {exc}"
     out["warnings"] = sorted({f"{w.category.__name__}: {str(w.message)[:160]}" for w in caught})
+    if log is not None:
+        with log.open("a") as fh:  # one short append per row
+            fh.write(json.dumps(_clean(out)) + "\n")
     return out
 
 
@@ -192,38 +207,32 @@ def load_reusable(path: Path, meths: list[str], fps: dict[str, str | None]
 
 
 def run_all(names: list[str], meths: list[str], n_jobs: int, done: dict[tuple[str, str], Any],
-            log: Path | None, fps: dict[str, str | None]) -> list[dict[str, Any]]:
-    """Run every (family, method) not in ``done``; progress on stderr, rows appended to ``log``."""
+            log: Path | None, fps: dict[str, str | None], backend: str = "loky",
+            ) -> list[dict[str, Any]]:
+    """Run every (family, method) not in ``done`` on the harness runner; progress on stderr.
+
+    Rows are appended to ``log`` as they finish (reused rows first), so an interrupted run can
+    be resumed with ``--reuse LOG``.
+    """
     tasks = [(f, m) for f in names for m in meths]
     todo = [fm for fm in tasks if fm not in done]
     # the slow families first, so the workers finish together
     todo.sort(key=lambda fm: -len(get_family(fm[0]).truth_times))
-    res: dict[tuple[str, str], Any] = {}
+    if log is not None:
+        with log.open("a") as fh:
+            for fm in tasks:
+                if fm in done:
+                    fh.write(json.dumps(_clean(done[fm])) + "\n")
     t0 = time.perf_counter()
 
-    def record(r: dict[str, Any]) -> None:
-        r.setdefault("fingerprint", fps)
-        res[(r["family"], r["method"])] = r
-        print(f"[{len(res)}/{len(tasks)} {time.perf_counter() - t0:6.0f} s] {r['family']}: "
-              f"{r['method']} ({r.get('fit_time', float('nan')):.1f} s fit)"
-              f"{' FAILED ' + r['failure'] if 'failure' in r else ''}", file=sys.stderr,
+    def progress(i: int, total: int, label: str) -> None:
+        print(f"[{i}/{total} {time.perf_counter() - t0:6.0f} s] {label}", file=sys.stderr,
               flush=True)
-        if log is not None:
-            with log.open("a") as fh:
-                fh.write(json.dumps(_clean(r)) + "\n")
 
-    for fm in tasks:  # reused rows go to the log too, so an interrupted run loses nothing
-        if fm in done:
-            record(done[fm])
-    if n_jobs > 1 and len(todo) > 1:
-        from joblib import Parallel, delayed
-
-        for r in Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
-                delayed(run_one)(*fm) for fm in todo):
-            record(r)
-    else:
-        for fm in todo:
-            record(run_one(*fm))
+    jobs = [Job(f"{f}: {m}", run_one, (f, m, log, fps)) for f, m in todo]
+    res = dict(done)
+    for r in run_jobs(jobs, n_jobs=n_jobs, backend=backend, progress=progress):
+        res[(r["family"], r["method"])] = r
     return [res[fm] for fm in tasks]
 
 
@@ -338,6 +347,7 @@ def _clean(v: Any) -> Any:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--backend", choices=BACKENDS, default="loky")
     ap.add_argument("--half", choices=("tune", "validate"))
     ap.add_argument("--families", help="comma-separated family names (default: all)")
     ap.add_argument("--methods", help="comma-separated method names (default: all)")
@@ -373,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
         RESULTS.mkdir(exist_ok=True)
         log.write_text("")
     t0 = time.perf_counter()
-    results = run_all(names, meths, args.jobs, done, log, fps)
+    results = run_all(names, meths, args.jobs, done, log, fps, args.backend)
     rows = {n: {r["method"]: r for r in results if r["family"] == n and "failure" not in r}
             for n in names}
     header = {
