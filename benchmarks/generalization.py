@@ -392,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
             argv if argv is not None else sys.argv[1:]),
         "commit": _commit(), "wall_time": time.perf_counter() - t0, "jobs": args.jobs,
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
-                   f"{platform.python_version()}",
+                   f"{platform.python_version()}, load average {os.getloadavg()[0]:.1f} at the end",
         "checks": {n: check(rows[n]) for n in names},
         "fingerprint": fps,
         "reused": sorted({r["reused_from"] for r in results if "reused_from" in r}),
