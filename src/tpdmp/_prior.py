@@ -123,9 +123,9 @@ def partition_of_unity(
     if U == 1:
         wu = np.ones((Z.shape[0], 1))
     elif D_T == 1:
-        nodes = uniq[:, 0]
+        knots = uniq[:, 0]
         eye = np.eye(U)
-        wu = np.stack([np.interp(Z[:, 0], nodes, eye[i]) for i in range(U)], axis=1)
+        wu = np.stack([np.interp(Z[:, 0], knots, eye[i]) for i in range(U)], axis=1)
     else:
         d2 = np.sum((Z[:, None, :] - uniq[None, :, :]) ** 2, axis=-1)  # (n, U)
         hit = d2 <= 1e-24

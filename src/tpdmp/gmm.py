@@ -455,7 +455,7 @@ def gmr(
         return _gmr_rows(terms, x_in, return_cov)
     parts = [_gmr_rows(terms, x_in[..., i : i + rows, :], return_cov) for i in range(0, n, rows)]
     mean = np.concatenate([p[0] for p in parts], axis=-2)
-    cov = np.concatenate([p[1] for p in parts], axis=-3) if return_cov else None  # type: ignore[misc]
+    cov = np.concatenate([p[1] for p in parts], axis=-3) if return_cov else None
     return mean, cov
 
 

@@ -479,7 +479,7 @@ class TPDMP(BaseTaskDMP):
         if self.learns_goal_:
             g = self._goal_full(Z, np.zeros((M, M)))
             self.goal_table_[1 + D_T :] = self.goals_ - g
-        self._step_cache = (None, None, None)
+        self._step_cache: tuple[Any, Any, Any] = (None, None, None)
 
     def _dof_ranges(self) -> FloatArray:
         """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
@@ -512,7 +512,7 @@ class TPDMP(BaseTaskDMP):
         self.learns_goal_ = bool(getattr(self, "goal_as_task_param_", False))
         self._demo_z = self._standardized(self.task_params_)
         self._demo_nodes = _prior.partition_nodes(self._demo_z)
-        self._step_cache: tuple[Any, Any, Any] = (None, None, None)
+        self._step_cache = (None, None, None)
         self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
         B, M, K, D = mix.shape
         D_T = self.n_task_dims_
