@@ -165,6 +165,19 @@ def _floor(S, work, eps):
 
 
 @njit(cache=True, error_model="numpy")
+def _candidates(U, thr, n, cand):
+    """Write into ``cand`` the indices ``k < n`` with ``U[k] >= thr`` (all of them if ``thr`` is
+    not finite); return how many. The chunk skip of both EM kernels."""
+    keep_all = not math.isfinite(thr)
+    nc = 0
+    for k in range(n):
+        if keep_all or U[k] >= thr:
+            cand[nc] = k
+            nc += 1
+    return nc
+
+
+@njit(cache=True, error_model="numpy")
 def _pair_terms(L, rdiag, mean, mids, av, bv, o_H, o_G, o_C, ck):
     """Constants of one component for the structured E-step of :func:`daem_iteration`.
 
@@ -282,13 +295,7 @@ def _complete_moments(s, F, beta, ms, mF, Ak, alk, rF, H, Gm, Cc, mom):  # noqa:
                 u = ds + H[o, kb]
                 v = (Fc[t] - mF[kb] - alk[kb] * ds - Gm[o, kb]) * rF[kb]
                 lam = min(lam, Cc[o, kb] - 0.5 * (Ak[kb] * u * u + v * v))
-            thr = lam + off
-            keep_all = not math.isfinite(thr)
-            nc = 0
-            for k in range(MK):
-                if keep_all or U[k] >= thr:
-                    cand[nc] = k
-                    nc += 1
+            nc = _candidates(U, lam + off, MK, cand)
             mx[:c] = -np.inf
             for j in range(nc):
                 k = cand[j]
@@ -687,13 +694,7 @@ def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
             for a in range(D):
                 dv[a] = X[i, a] - means[kb, a]
             lam = min(lam, c[kb] - 0.5 * _sq_whitened(L[kb], rdiag[kb], dv, z))
-        thr = lam + _SKIP
-        keep_all = not math.isfinite(thr)
-        nc = 0
-        for k in range(K):
-            if keep_all or U[k] >= thr:
-                cand[nc] = k
-                nc += 1
+        nc = _candidates(U, lam + _SKIP, K, cand)
         for i in range(i0, i1):
             mx = -np.inf
             for j in range(nc):
