@@ -1271,7 +1271,7 @@ def plot_landing_errors(
 
 def plot_strike_frames(
     frames: Mapping[str, Sequence[tuple[str, Any]]], balls: Mapping[str, Any],
-    targets: Mapping[str, float], ball_start: Sequence[float], title: str,
+    targets: Mapping[str, float], ball_start: Sequence[float] | np.ndarray, title: str,
 ) -> Figure:
     """Rendered strikes and the ball's flight (paper Fig. 19).
 
@@ -1283,7 +1283,7 @@ def plot_strike_frames(
         Ball centre over time for each strike.
     targets : mapping of label -> float
         Target x (m) of each strike.
-    ball_start : sequence of float, shape (3,)
+    ball_start : array_like, shape (3,)
         Initial ball centre.
     title : str
 

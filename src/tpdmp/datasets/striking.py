@@ -107,7 +107,7 @@ class StrikeDemo:
     @property
     def times_learn(self) -> FloatArray:
         """Times of :attr:`q_learn` (s), shape (1501,)."""
-        return np.arange(self.q_learn.shape[0]) * (DEMO_DT / UPSAMPLE)
+        return np.arange(self.q_learn.shape[0], dtype=np.float64) * np.float64(DEMO_DT / UPSAMPLE)
 
 
 def teacher_strike(target_x: float, speed: float, pose: tuple | None = None) -> FloatArray:

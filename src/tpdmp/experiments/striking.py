@@ -23,6 +23,7 @@ Nothing here prints or plots; ``tpdmp bench striking`` renders the tables and fi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -148,7 +149,8 @@ class TPGMMPredictedEnd:
         """Trajectory for a target: TP-GMM with the end frame at the predicted goal."""
         T = np.atleast_1d(as_finite_array(task_params, "task_params", ndim=(0, 1)))
         goal = self._predict_goal(T[None])[0]
-        return self.tpgmm_.generate(T, goal=goal, n_steps=n_steps)
+        t, x = self.tpgmm_.generate(T, goal=goal, n_steps=n_steps)[:2]
+        return t, x
 
 
 class OnRecording:
@@ -160,15 +162,15 @@ class OnRecording:
 
     Parameters
     ----------
-    estimator : type
-        Estimator class (e.g. :class:`tpdmp.baselines.GPR1S`).
+    estimator : callable
+        Estimator class or factory (e.g. :class:`tpdmp.baselines.GPR1S`).
     step : int
         Keep every ``step``-th sample of each demo (and its time stamp).
     **params
         Constructor parameters of ``estimator``.
     """
 
-    def __init__(self, estimator: type, step: int = SUBSAMPLE, **params: Any) -> None:
+    def __init__(self, estimator: Callable[..., Any], step: int = SUBSAMPLE, **params: Any) -> None:
         self.estimator = estimator
         self.step = step
         self.params = params
@@ -179,7 +181,8 @@ class OnRecording:
 
     def get_params(self) -> dict[str, Any]:
         """The wrapped estimator's parameters, its class and ``step``."""
-        return {"estimator": self.estimator.__name__, "step": self.step, **self.params}
+        name = getattr(self.estimator, "__name__", repr(self.estimator))
+        return {"estimator": name, "step": self.step, **self.params}
 
     def fit(self, demos: Any, task_params: Any, times: Any = None, **kwargs: Any) -> OnRecording:
         """Fit the wrapped estimator on every ``step``-th sample."""
@@ -231,7 +234,7 @@ class DemoBlend:
     def generate(self, task_params: Any, n_steps: Any = None) -> tuple[FloatArray, FloatArray]:
         """The blended trajectory on the demos' grid."""
         a, b = self.demos_
-        return np.arange(a.shape[0]), a + self._weight(task_params) * (b - a)
+        return np.arange(a.shape[0], dtype=float), a + self._weight(task_params) * (b - a)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -197,7 +197,7 @@ def contact_pose(scene: Scene, psi: float) -> tuple[FloatArray, FloatArray]:
     d = scene.new_data(q_c)
     jp = np.zeros((3, scene.model.nv))
     mujoco.mj_jacSite(scene.model, d, jp, None, scene.site_id("tip"))
-    u = np.linalg.lstsq(jp[:, scene.dof_adr], contact_normal(), rcond=None)[0]
+    u = np.linalg.lstsq(jp[:, scene.dof_adr], contact_normal(), rcond=None)[0].astype(np.float64)
     return q_c, u
 
 
