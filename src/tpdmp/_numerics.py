@@ -11,6 +11,13 @@ import numpy as np
 
 from .validation import FloatArray
 
+#: Log-weights (relative to the largest, 0) are clipped here before ``exp``: ``exp`` of a value
+#: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
+#: result beyond rounding.
+LOG_TINY = -700.0
+#: Smallest positive normal float (a phase is clamped there before its logarithm).
+TINY = float(np.finfo(float).tiny)
+
 
 def logsumexp(a: FloatArray, axis: int | tuple[int, ...] = -1, keepdims: bool = False) -> FloatArray:
     """``log(sum(exp(a), axis))`` computed stably; rows that are all ``-inf`` give ``-inf``.

@@ -459,16 +459,23 @@ def gmr(
     return mean, cov
 
 
-def _gmr_rows(
-    terms: ConditionalTerms, x_in: FloatArray, return_cov: bool
-) -> tuple[FloatArray, FloatArray | None]:
-    """:func:`gmr` on one chunk of query rows."""
+def _posterior(terms: ConditionalTerms, x_in: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Posterior component weights ``h`` (..., n, K) and conditional means ``mu^O + R (x - mu^I)``
+    (..., n, K, Do) of every component at the query inputs ``x_in`` (..., n, Di)."""
     lp = log_gaussian(x_in, terms.mean_in, terms.chol_in) + terms.log_w[..., None, :]
     h = np.exp(lp - logsumexp(lp, axis=-1, keepdims=True))  # (..., n, K)
     diff = x_in[..., :, None, :] - terms.mean_in[..., None, :, :]  # (..., n, K, Di)
     mk = terms.mean_out[..., None, :, :] + np.einsum(
         "...koi,...nki->...nko", terms.regression, diff
     )
+    return h, mk
+
+
+def _gmr_rows(
+    terms: ConditionalTerms, x_in: FloatArray, return_cov: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`gmr` on one chunk of query rows."""
+    h, mk = _posterior(terms, x_in)
     mean = np.einsum("...nk,...nko->...no", h, mk)
     if not return_cov:
         return mean, None
@@ -502,11 +509,8 @@ def condition(
     D = means.shape[-1]
     out_idx = [i for i in range(D) if i not in set(in_idx)]
     t = conditional_terms(weights, means, covs, in_idx, out_idx)
-    xq = np.asarray(x_in, dtype=float)[..., None, :]  # (..., 1, Di)
-    lp = log_gaussian(xq, t.mean_in, t.chol_in)[..., 0, :] + t.log_w
-    w = np.exp(lp - logsumexp(lp, axis=-1, keepdims=True))
-    mu = t.mean_out + np.einsum("...koi,...ki->...ko", t.regression, xq - t.mean_in)
-    return w, mu, t.cond_cov
+    h, mk = _posterior(t, np.asarray(x_in, dtype=float)[..., None, :])  # one query row
+    return h[..., 0, :], mk[..., 0, :, :], t.cond_cov
 
 
 class GMM:

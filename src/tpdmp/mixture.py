@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from ._backend import compiled_kernels
-from ._numerics import chol_logdet, logsumexp
+from ._numerics import LOG_TINY, chol_logdet, logsumexp
 from .gmm import (
     LOG_2PI,
     chol_solve,
@@ -412,9 +412,6 @@ def change(old: Mixture, new: Mixture) -> float:
     return float(max(dphi, np.max(num / den)))
 
 
-_LOG_TINY = -700.0
-
-
 def _grouped(X: FloatArray, n_groups: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Complete data as groups whose task-like dims (all but the first and last) are constant.
 
@@ -519,9 +516,9 @@ class _DAEMKernel:
             "bknd,bknd->bkn", z, z)  # (B, MK, N)
         m = np.max(ell, axis=1, keepdims=True)
         m = np.where(np.isfinite(m), m, 0.0)
-        # exp of log-weights below _LOG_TINY is clipped (weights < 1e-304 of the best change
+        # exp of log-weights below LOG_TINY is clipped (weights < 1e-304 of the best change
         # nothing): an exp whose result underflows runs ~8x slower
-        e = np.exp(np.maximum(beta * (ell - m), _LOG_TINY))
+        e = np.exp(np.maximum(beta * (ell - m), LOG_TINY))
         se = np.sum(e, axis=1, keepdims=True)
         ll = (np.log(se[:, 0]) / beta + m[:, 0]).mean(axis=-1)
         q = e / se  # (B, MK, N)
@@ -539,7 +536,7 @@ class _DAEMKernel:
             bc = beta * ellc
             mc = np.max(bc, axis=-1, keepdims=True)
             mc = np.where(np.isfinite(mc), mc, 0.0)
-            ec = np.exp(np.maximum(bc - mc, _LOG_TINY))
+            ec = np.exp(np.maximum(bc - mc, LOG_TINY))
             d = ec / np.sum(ec, axis=-1, keepdims=True) * np.exp(self.log_piN)  # (B, W, MK)
             d_sum = d.sum(axis=1)
             S_d = (np.swapaxes(d, 1, 2)[:, :, None, :] @ self.G).reshape(B, MK, Do, Do)

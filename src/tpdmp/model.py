@@ -23,17 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from . import _prior, dmp, gmm
-from ._numerics import chol_logdet, logsumexp
+from . import _predict, _prior, dmp
+from ._numerics import TINY
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
     GMM,
-    LOG_2PI,
     conditional_terms,
     fit_em,
     gmr,
-    inverse_lower,
 )
 from .mixture import (
     IDGMM,
@@ -514,87 +512,24 @@ class TPDMP(BaseTaskDMP):
         self._demo_nodes = _prior.partition_nodes(self._demo_z)
         self._step_cache = (None, None, None)
         self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
-        B, M, K, D = mix.shape
         D_T = self.n_task_dims_
-        self._f_idx = D - 1
+        self._f_idx = mix.shape[-1] - 1
         self._t_idx = list(range(1, 1 + D_T))
         self._g_idx = [1 + D_T] if self.learns_goal_ else []
         w, mu, S = mix.flat()
         # direct GMR (s, T) -> F, goal marginalized (Sect. 3.1, docs/method.rst §5.1)
-        terms = conditional_terms(w, mu, S, [0] + self._t_idx, [self._f_idx])
-        self._direct = terms
-        # One matrix G maps the centered, augmented input (x - x_ref, 1) of a query to, for every
-        # component k (blocks of MK columns):
-        #   w_r = z_r / sqrt(2), z = L^-1 (x - mu_in)      (r < Di, whitened residuals)
-        #   w_Di = sqrt(c_max - c_k)                        (c_k the log-density constant)
-        #   mu_F + Sigma^{FI} (Sigma^{II})^-1 (x - mu_in)   (the regression mean)
-        #   1                                               (to get the weight sum in the same op)
-        # so log h_k = c_max - sum_r w_r^2 and the hot path is one matmul and a few reductions.
-        # x_ref (the mean of the input means) keeps the linear expansion well conditioned.
-        Di = 1 + D_T
-        MK = M * K
-        linv = inverse_lower(terms.chol_in) * np.sqrt(0.5)  # (B, MK, Di, Di)
-        x_ref = terms.mean_in.mean(axis=(0, 1))  # (Di,)
-        mu_c = terms.mean_in - x_ref  # (B, MK, Di)
-        c = terms.log_w - 0.5 * (chol_logdet(terms.chol_in) + Di * LOG_2PI)  # (B, MK)
-        reg = terms.regression[..., 0, :]  # (B, MK, Di)
-        G = np.zeros((B, Di + 1, Di + 3, MK))  # (B, input j | constant, block, component)
-        G[:, :Di, :Di] = np.moveaxis(linv, (1, 2, 3), (3, 2, 1))
-        G[:, Di, :Di] = -np.swapaxes(np.sum(linv * mu_c[..., None, :], axis=-1), 1, 2)
-        G[:, Di, Di] = np.sqrt(c.max(axis=-1, keepdims=True) - c)
-        G[:, :Di, Di + 1] = np.swapaxes(reg, 1, 2)
-        G[:, Di, Di + 1] = terms.mean_out[..., 0] - np.sum(reg * mu_c, axis=-1)
-        G[:, Di, Di + 2] = 1.0
-        self._direct_x_ref = x_ref
-        self._direct_G = G.reshape(B, Di + 1, (Di + 3) * MK)
-        # The same GMR as a quadratic polynomial in the centered input x' = x - x_ref, for the
-        # online step (two query points): with P = L^-T L^-1 (from the Cholesky factors),
-        #   log h_k(x') = c_k - 1/2 mu'^T P mu' + (P mu')^T x' - 1/2 x'^T P x'
-        #   m_k(x')     = mu_F - R mu' + R x'
-        # so both are one matmul of the features phi(x') = (1, x'_i, x'_i x'_j (i <= j)).
-        P = np.swapaxes(linv, -1, -2) @ linv * 2.0  # (B, MK, Di, Di); linv carried sqrt(1/2)
-        Pm = np.einsum("bkij,bkj->bki", P, mu_c)
-        iu = np.triu_indices(Di)
-        quad = -0.5 * P[..., iu[0], iu[1]] * np.where(iu[0] == iu[1], 1.0, 2.0)
-        n_feat = 1 + Di + iu[0].size
-        Q = np.zeros((n_feat, B * MK + B * MK * 2))  # (feature, logits (B, MK) | (B, MK, 2))
-        QL = Q[:, : B * MK].reshape(n_feat, B, MK)
-        QM = Q[:, B * MK :].reshape(n_feat, B, MK, 2)  # (mean, one) of each component
-        QL[0] = (c - c.max(axis=-1, keepdims=True)) - 0.5 * np.sum(Pm * mu_c, axis=-1)
-        QL[1 : 1 + Di] = np.moveaxis(Pm, -1, 0)
-        QL[1 + Di :] = np.moveaxis(quad, -1, 0)
-        QM[0, ..., 0] = terms.mean_out[..., 0] - np.sum(reg * mu_c, axis=-1)
-        QM[1 : 1 + Di, ..., 0] = np.moveaxis(reg, -1, 0)
-        QM[0, ..., 1] = 1.0  # the weight sum comes out of the same product as the weighted mean
-        self._quad_pairs = list(zip(iu[0].tolist(), iu[1].tolist(), strict=True))
-        self._quad_Q = Q
-        self._direct_x_ref_list = x_ref.tolist()
-        self._quad_floor = np.full(MK, _LOG_TINY)  # an array operand: faster than a scalar
-        self._quad_split = B * MK
+        self._direct = conditional_terms(w, mu, S, [0] + self._t_idx, [self._f_idx])
+        self._direct_f = _predict.direct_factors(self._direct)
         # goal GMR g | T (Sect. 6.2.2): s and F marginalized
         self._goal_terms = (conditional_terms(w, mu, S, self._t_idx, self._g_idx)
                             if self.learns_goal_ else None)
         # conditional GMM p(s, [g], F | T) (Sect. 4.3): the parts that do not depend on T
-        cond = conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx])
-        self._cond = cond
-        self._cond_linv = inverse_lower(cond.chol_in)  # (B, MK, D_T, D_T)
-        self._cond_const = cond.log_w - 0.5 * (chol_logdet(cond.chol_in) + D_T * LOG_2PI)
-        # 1-D GMR of F on s inside the conditional GMM; its covariances do not depend on T
-        cS = cond.cond_cov
-        self._fix_sig = np.sqrt(cS[..., 0, 0])  # the 1x1 Cholesky factor of Sigma^{ss|T}
-        self._fix_slope = cS[..., -1, 0] / cS[..., 0, 0]
-        self._fix_var = cS[..., -1, -1] - self._fix_slope * cS[..., 0, -1]
-        self._fix_const = -np.log(self._fix_sig) - 0.5 * LOG_2PI
+        self._fixed_f = _predict.fixed_task_factors(
+            conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx]))
 
     def _conditional_log(self, T: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Log-weights (B, MK) and means (B, MK, D - D_T) of ``p(s, [g], F | T)``, T (D_T,)."""
-        c = self._cond
-        diff = T - c.mean_in  # (B, MK, D_T)
-        z = np.sum(self._cond_linv * diff[..., None, :], axis=-1)
-        lp = self._cond_const - 0.5 * np.sum(z * z, axis=-1)
-        log_w = lp - logsumexp(lp, axis=-1, keepdims=True)
-        mu = c.mean_out + np.sum(c.regression * diff[..., None, :], axis=-1)
-        return log_w, mu
+        return _predict.conditional_log(self._fixed_f, T)
 
     def _conditional(self, T: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Conditional GMM ``p(s, [g], F | T)`` per DOF (Sect. 4.3). T shape (D_T,).
@@ -603,7 +538,7 @@ class TPDMP(BaseTaskDMP):
         T-independent factors precomputed in :meth:`_set_mixture`.
         """
         log_w, mu = self._conditional_log(T)
-        return np.exp(log_w), mu, self._cond.cond_cov
+        return np.exp(log_w), mu, self._fixed_f.cond.cond_cov
 
     def _mixture_forcing(self, s: FloatArray, Z: FloatArray) -> FloatArray:
         """GMR of the mixture at ``s`` (n,) and standardized task parameters ``Z`` (n, D_T)."""
@@ -638,94 +573,23 @@ class TPDMP(BaseTaskDMP):
     def _forcing_fixed(
         self, s: FloatArray, T: FloatArray, return_cov: bool
     ) -> tuple[FloatArray, FloatArray | None]:
-        """GMR through the conditional GMM for fixed ``T`` (Sect. 4.3): one 1-D GMR per DOF.
-
-        The goal dim (if any) is marginalized and ``F`` regressed on ``s``. The mean uses the
-        chunked kernel :func:`_gmr_1d_mean`, which skips components whose weight is provably
-        negligible; the variance path evaluates every component.
-        """
-        log_w, cmu = self._conditional_log(T)  # dims (s, [g], F)
-        c = log_w + self._fix_const
-        mu_s, mu_F = cmu[..., 0], cmu[..., -1]
-        if not return_cov:
-            return _gmr_1d_mean(s, c, mu_s, self._fix_sig, mu_F, self._fix_slope).T, None
-        mean, var = _gmr_1d(s, c, mu_s, self._fix_sig, mu_F, self._fix_slope, self._fix_var)
-        return mean.T, var.T
+        """GMR through the conditional GMM for fixed ``T`` (Sect. 4.3): one 1-D GMR per DOF
+        (:func:`tpdmp._predict.gmr_fixed`)."""
+        return _predict.gmr_fixed(self._fixed_f, s, T, return_cov)
 
     def _forcing_direct(self, s: FloatArray, T: FloatArray) -> FloatArray:
-        """Direct GMR (s, T) -> F for per-sample task parameters (hot path of ``step``).
-
-        One matmul with the factors of :meth:`_set_mixture` (linear in the centered input); it
-        agrees with the textbook ``L^-1 (x - mu)`` form to rounding of order
-        ``|z| u ||L^-1|| (||x - x_ref|| + ||mu - x_ref||)`` in the log-weights. Many queries are
-        processed in chunks of rows (bounded temporaries, as :func:`tpdmp.gmm.gmr`).
-        """
-        Di = T.shape[1] + 1
-        n = s.shape[0]
-        rows = max(256, gmm.GMR_CHUNK_ELEMENTS // self._direct_G[..., 0, :].size)
-        if n > rows:
-            return np.concatenate([self._forcing_direct(s[i : i + rows], T[i : i + rows])
-                                   for i in range(0, n, rows)])
-        xa = np.empty((n, Di + 1))
-        xa[:, 0] = s
-        xa[:, 1:Di] = T
-        xa[:, :Di] -= self._direct_x_ref
-        xa[:, Di] = 1.0
-        Y = xa @ self._direct_G  # (B, n, (Di + 3) MK)
-        B = Y.shape[0]
-        Y4 = Y.reshape(B, n, Di + 3, -1)
-        W = Y4[:, :, : Di + 1]
-        q = np.einsum("bnrk,bnrk->bnk", W, W)  # c_max - log h
-        np.subtract(np.minimum.reduce(q, axis=-1, keepdims=True), q, out=q)
-        h = np.exp(np.maximum(q, _LOG_TINY, out=q), out=q)
-        r = np.einsum("bnk,bnrk->bnr", h, Y4[:, :, Di + 1 :])  # (weighted mean, weight sum)
-        F = r[..., 0] / r[..., 1]
-        return F.T
+        """Direct GMR (s, T) -> F for per-sample task parameters
+        (:func:`tpdmp._predict.gmr_linear`)."""
+        return _predict.gmr_linear(self._direct_f, s, T)
 
     def _forcing_quadratic(self, s: Any, T: Any) -> FloatArray:
-        """Direct GMR (s, T) -> F as one matmul of quadratic features (hot path of ``step``).
-
-        Evaluates the polynomial form of :meth:`_set_mixture`: ``log h_k - c_max`` and the
-        regression means of every component come out of one product ``phi(x') Q``. The weights
-        are ``exp`` of the log-weights shifted by the constant ``c_max >= max_k log h_k`` (no
-        per-query maximum is needed for overflow safety). If for some query the weight sum is
-        below ``e^-650`` (far from every component), the largest weight may be within reach of
-        the ``-700`` clip and that query is recomputed by :meth:`_forcing_direct` (exact
-        per-query shift). Otherwise each clipped weight is ``< e^-700`` and their sum below
-        ``e^-39`` of the largest one, beneath rounding. The polynomial form equals the textbook
-        ``L^-1 (x - mu)`` one to rounding of order ``u ||P|| (||x'|| + ||mu'||)^2`` in the
-        log-weights (the tests compare both, also outside the demonstrated range).
-
-        Parameters
-        ----------
-        s : sequence of float, length n
-        T : sequence of sequences of float, shape (n, n_task_dims)
-            Plain Python numbers (the features are built in Python: this is for a few points).
-
-        Returns
-        -------
-        F : ndarray, shape (n, n_dofs)
-        """
-        xr = self._direct_x_ref_list
-        rows = []
-        if len(xr) == 2:  # one task dim, unrolled: (1, s, T, s^2, s T, T^2)
-            for si, Ti in zip(s, T, strict=True):
-                a, b = si - xr[0], Ti[0] - xr[1]
-                rows.append([1.0, a, b, a * a, a * b, b * b])
-        else:
-            for si, Ti in zip(s, T, strict=True):
-                x = [si - xr[0]] + [t - r for t, r in zip(Ti, xr[1:], strict=True)]
-                rows.append([1.0, *x, *[x[i] * x[j] for i, j in self._quad_pairs]])
-        n, B, cut = len(rows), self.n_dofs_, self._quad_split
-        Y = np.array(rows) @ self._quad_Q
-        lg = Y[:, :cut].reshape(n, B, -1)  # log h_k - c_max <= 0
-        h = np.exp(np.maximum(lg, self._quad_floor), out=lg)
-        r = h[:, :, None, :] @ Y[:, cut:].reshape(n, B, -1, 2)  # (n, B, 1, (sum h m, sum h))
-        rl = r.ravel().tolist()  # a handful of numbers: Python beats two NumPy calls here
-        num, den = rl[0::2], rl[1::2]
-        if min(den) < _QUAD_MIN_SUM:
+        """Direct GMR (s, T) -> F for a few points given as Python numbers (hot path of ``step``,
+        :func:`tpdmp._predict.gmr_quadratic`); far from every component, by
+        :meth:`_forcing_direct` with the exact per-query shift."""
+        F = _predict.gmr_quadratic(self._direct_f, s, T)
+        if F is None:
             return self._forcing_direct(np.asarray(s, dtype=float), np.asarray(T, dtype=float))
-        return np.array([a / b for a, b in zip(num, den, strict=True)]).reshape(n, B)
+        return F
 
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
         """Forcing term (2, n_dofs) of one control period (the ``step`` hot path).
@@ -749,7 +613,7 @@ class TPDMP(BaseTaskDMP):
         rate = last / self.alpha_s
         rows, fracs = [], []
         for s in (s0, s1):
-            j = min(max(-math.log(max(s, _TINY)) * rate, 0.0), float(last))
+            j = min(max(-math.log(max(s, TINY)) * rate, 0.0), float(last))
             i0 = min(int(j), last - 1)
             rows += [i0, i0 + 1]
             fracs.append(j - i0)
@@ -869,130 +733,3 @@ class TPDMP(BaseTaskDMP):
         from .io import save_model
 
         save_model(self, path)
-
-
-# ----------------------------------------------------------------------------------------------
-# Prediction kernels (private; equivalence with the generic GMR is tested in test_fastpaths.py)
-# ----------------------------------------------------------------------------------------------
-
-#: A component is skipped on a chunk of query points only if its log-weight there is provably at
-#: least ``_SKIP_MARGIN + log(K) + log1p(R_k / A)`` below the best one (see :func:`_gmr_1d_mean`).
-_SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
-
-#: Log-weights (relative to the largest, 0) are clipped here before ``exp``: ``exp`` of a value
-#: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
-#: result beyond rounding.
-_LOG_TINY = -700.0
-#: Below this weight sum (shift ``c_max``) :meth:`TPDMP._forcing_quadratic` recomputes a query
-#: with the exact per-query shift.
-_QUAD_MIN_SUM = float(np.exp(-650.0))
-#: smallest positive float (the phase is clamped there before its logarithm)
-_TINY = float(np.finfo(float).tiny)
-
-
-def _gmr_1d(
-    s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
-    slope: FloatArray, var: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """1-D GMR ``E[F | s]`` and ``Var[F | s]`` over every component (reference kernel).
-
-    Parameters
-    ----------
-    s : ndarray, shape (n,)
-    c : ndarray, shape (B, K)
-        ``log w_k - log sigma_k - log(2 pi) / 2``.
-    mu_s, sig, mu_F, slope, var : ndarray, shape (B, K)
-        Input mean and standard deviation, output mean, regression slope and conditional
-        variance of each component.
-
-    Returns
-    -------
-    mean, var : ndarray, shape (B, n)
-    """
-    d = s[None, :, None] - mu_s[:, None, :]  # (B, n, K)
-    z = d / sig[:, None, :]
-    lp = c[:, None, :] - 0.5 * (z * z)
-    lp -= lp.max(axis=-1, keepdims=True)
-    h = np.exp(np.maximum(lp, _LOG_TINY, out=lp))
-    h /= h.sum(axis=-1, keepdims=True)
-    mk = mu_F[:, None, :] + slope[:, None, :] * d
-    mean = np.sum(h * mk, axis=-1)
-    dev = mk - mean[..., None]
-    return mean, np.sum(h * (var[:, None, :] + dev * dev), axis=-1)
-
-
-def _gmr_1d_mean(
-    s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
-    slope: FloatArray, chunk: int = 100,
-) -> FloatArray:
-    """1-D GMR mean ``E[F | s]`` (arguments as :func:`_gmr_1d`), skipping negligible components.
-
-    The sorted query points are split into chunks ``[a, b]``. On a chunk, component ``k`` has
-    log-weight ``l_k(s) = c_k - z_k(s)^2 / 2 <= U_k`` (``z`` at the point of ``[a, b]`` nearest
-    ``mu_k``), and the largest log-weight is at least ``L = max_j min(l_j(a), l_j(b))`` (each
-    ``l_j`` is concave). Component ``k`` is skipped there only if
-    ``U_k < L - 41.5 - log(K) - log1p(R_k / A)``, where ``R_k`` bounds ``|mu^F_k + slope_k (s -
-    mu_k)|`` on the chunk and ``A = max_k |mu^F_k|``. The skipped components then change the
-    weighted mean by less than ``1e-18 (A + |F|)``, far below the rounding error of the sum;
-    the result equals the full GMR to rounding. Log-weights are shifted per chunk by the upper
-    bound ``max_k U_k`` (the exact per-point maximum only if that bound is loose by > 600) and
-    clipped at -700 before ``exp`` (weights < 1e-304 of the best change nothing).
-
-    Returns
-    -------
-    mean : ndarray, shape (B, n)
-    """
-    B, K = c.shape
-    n = s.shape[0]
-    order = np.argsort(s, kind="stable")
-    n_chunks = -(-n // chunk)
-    ss = np.empty(n_chunks * chunk)
-    ss[:n] = s[order]
-    ss[n:] = ss[n - 1]  # pad the last chunk with its last point (results are dropped)
-    sc = ss.reshape(n_chunks, chunk)
-    lo, hi = sc[:, :1], sc[:, -1:]  # (C, 1) chunk ends
-    mu, sg, cc = mu_s[:, None, :], sig[:, None, :], c[:, None, :]  # (B, 1, K)
-    z_lo = (lo - mu) / sg  # (B, C, K)
-    z_hi = (hi - mu) / sg
-    l_lo = cc - 0.5 * (z_lo * z_lo)
-    l_hi = cc - 0.5 * (z_hi * z_hi)
-    lower = np.max(np.minimum(l_lo, l_hi), axis=-1, keepdims=True)  # (B, C, 1)
-    z_near = np.where(z_lo * z_hi <= 0.0, 0.0, np.minimum(np.abs(z_lo), np.abs(z_hi)))
-    upper = cc - 0.5 * (z_near * z_near)
-    a = slope[:, None, :]
-    R = np.maximum(np.abs(mu_F[:, None, :] + a * (lo - mu)), np.abs(mu_F[:, None, :] + a * (hi - mu)))
-    A = max(float(np.max(np.abs(mu_F))), np.finfo(float).tiny)
-    keep = upper - lower >= -(_SKIP_MARGIN + np.log(K) + np.log1p(R / A))
-    W = int(keep.sum(axis=-1).max())
-    idx = np.argsort(~keep, axis=-1, kind="stable")[..., :W]  # kept components first (B, C, W)
-    bi = np.arange(B)[:, None, None]
-    valid = np.take_along_axis(keep, idx, axis=-1)
-    # Shift the log-weights of each chunk by their upper bound U >= max_k l_k(s): when
-    # U - L <= 600 the largest weight is >= e^-600 (no underflow of the sum) and none exceeds 1,
-    # so the exact per-point maximum (a full pass over the data) is not needed.
-    top = np.max(upper, axis=-1, keepdims=True)  # (B, C, 1)
-    exact_max = not bool(np.all(top - lower <= 600.0))
-    with np.errstate(divide="ignore"):
-        cg = np.where(valid, c[bi, idx] - (0.0 if exact_max else top), -np.inf)[:, :, None, :]
-    mu_g = mu_s[bi, idx]  # (B, C, W)
-    d = np.subtract(sc[None, :, :, None], mu_g[:, :, None, :])  # (B, C, chunk, W)
-    np.multiply(d, (np.sqrt(0.5) / sig[bi, idx])[:, :, None, :], out=d)  # z / sqrt(2)
-    np.multiply(d, d, out=d)
-    lp = np.subtract(cg, d, out=d)
-    if exact_max:
-        np.subtract(lp, lp.max(axis=-1, keepdims=True), out=lp)
-    floor = np.full(lp.shape[-1], _LOG_TINY)  # an array operand: ~1.5x faster than a scalar
-    h = np.exp(np.maximum(lp, floor, out=lp), out=lp)
-    # sum_k h_k (mu_F + slope (s - mu_s)) with s - mu_s = (s - s_mid) + (s_mid - mu_s): one
-    # matmul gives it and sum_k h_k; s_mid (the chunk middle) keeps the split well conditioned
-    s_mid = 0.5 * (lo + hi)  # (C, 1)
-    sl = slope[bi, idx]
-    P = np.empty(sl.shape + (3,))
-    P[..., 0] = mu_F[bi, idx] + sl * (s_mid - mu_g)
-    P[..., 1] = sl
-    P[..., 2] = 1.0
-    r = h @ P  # (B, C, chunk, 3)
-    F = ((r[..., 0] + (sc - s_mid) * r[..., 1]) / r[..., 2]).reshape(B, -1)
-    out = np.empty((B, n))
-    out[:, order] = F[:, :n]
-    return out
