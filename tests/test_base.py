@@ -290,7 +290,8 @@ def test_unfitted_model_raises():
 
 def test_get_set_params():
     m = OracleDMP(k=100.0, alpha_s=2.5)
-    assert m.get_params() == {"alpha_s": 2.5, "k": 100.0, "d": None, "gating": False}
+    assert m.get_params() == {"alpha_s": 2.5, "k": 100.0, "d": None, "gating": False,
+                             "smoothing": "auto"}
     assert m.d_ == pytest.approx(20.0)
     m.set_params(d=3.0)
     assert m.d_ == 3.0

@@ -129,6 +129,23 @@ class BaseTaskDMP:
         Damping; default critical, ``2 sqrt(k)``.
     gating : bool
         Multiply the forcing term by ``(1 - s**10)`` at reproduction (paper Sect. 6.2.2).
+    smoothing : {'auto', 'always', None}
+        Smoothing of the resampled demonstrations before their forcing targets
+        (:func:`tpdmp.dmp.smooth_demos`; *not in the paper*): ``'auto'`` (default) smooths the
+        DOFs whose estimated sensor noise exceeds :data:`tpdmp.dmp.NOISE_THRESHOLD` of their
+        range (noise-free demonstrations are used unchanged), ``'always'`` every DOF, ``None``
+        none (the paper).
+
+    Attributes
+    ----------
+    positions_ : ndarray, shape (n_demos, n_steps, n_dofs)
+        The demonstrations the forcing term is fitted to: resampled, and smoothed where
+        ``smoothing`` applied; :meth:`reproduction_errors` compares against them.
+    noise_std_ : ndarray, shape (n_dofs,)
+        Estimated sensor noise of each DOF (:func:`tpdmp.dmp.noise_std`, largest over the
+        demos), set by ``fit``.
+    smoothed_dofs_ : ndarray of bool, shape (n_dofs,)
+        The DOFs that were smoothed, set by ``fit``.
     """
 
     #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
@@ -143,12 +160,13 @@ class BaseTaskDMP:
 
     def __init__(
         self, alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
-        d: float | None = None, gating: bool = False,
+        d: float | None = None, gating: bool = False, smoothing: str | None = "auto",
     ) -> None:
         self.alpha_s = alpha_s
         self.k = k
         self.d = d
         self.gating = gating
+        self.smoothing = smoothing
 
     # -- sklearn-style parameter access ---------------------------------------------------------
     def get_params(self) -> dict[str, Any]:
@@ -188,7 +206,9 @@ class BaseTaskDMP:
                                  f"{(len(demo_list), demo_list[0].shape[1])}, got {G.shape}")
             check_max_abs(G, "goals")
         t, X, duration = dmp.resample_demos(demo_list, time_list)
+        X, sigma, applied = dmp.smooth_demos(X, float(t[1] - t[0]), self.smoothing)
         self._set_training_data(X, T, duration, G)
+        self.noise_std_, self.smoothed_dofs_ = sigma, applied
 
     def _set_training_data(
         self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None = None,

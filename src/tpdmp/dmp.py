@@ -117,6 +117,102 @@ def resample_demos(
     return u * duration, out, duration
 
 
+#: ``smoothing='auto'`` smooths a DOF when its estimated sensor noise exceeds this fraction of
+#: the DOF's range (noise-free recordings, also resampled or up-sampled ones, stay below 3e-5).
+NOISE_THRESHOLD = 1e-4
+
+
+def noise_std(positions: FloatArray) -> FloatArray:
+    r"""Robust estimate of white sensor noise per demo and DOF, from fourth differences.
+
+    For white noise of standard deviation ``sigma`` the fourth difference ``Delta^4 x`` has
+    standard deviation ``sqrt(70) sigma``, while for a smooth motion sampled at ``dt`` it is of
+    order ``dt^4 x''''``. The estimate is ``median |Delta^4 x| / (0.6745 sqrt(70))`` (the median
+    absolute value of a normal variable is ``0.6745 sigma``), insensitive to a few kinks such as
+    those of linear up-sampling.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (..., n_steps, n_dofs)
+        Equally spaced samples, ``n_steps >= 5``.
+
+    Returns
+    -------
+    sigma : ndarray, shape (..., n_dofs)
+    """
+    x = np.asarray(positions, dtype=float)
+    if x.shape[-2] < 5:
+        return np.zeros(x.shape[:-2] + x.shape[-1:])
+    d4 = np.diff(x, n=4, axis=-2)
+    return np.median(np.abs(d4), axis=-2) / (0.6745 * np.sqrt(70.0))
+
+
+def _smooth_at_rest(y: FloatArray, dt: float) -> FloatArray:
+    """Cubic smoothing spline of one signal (n,), its smoothing chosen by generalized
+    cross-validation, with a quarter of the signal mirrored at each end first (at rest there)."""
+    from scipy.interpolate import make_smoothing_spline
+
+    n = y.shape[0]
+    m = min(n - 1, max(4, n // 4))
+    padded = np.concatenate([y[m:0:-1], y, y[-2 : -m - 2 : -1]])
+    spline = make_smoothing_spline(dt * np.arange(-m, n + m), padded)
+    return np.asarray(spline(dt * np.arange(n)), dtype=float)
+
+
+def smooth_demos(
+    positions: FloatArray, dt: float, smoothing: str | None = "auto",
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    r"""Remove sensor noise from resampled demonstrations before their forcing targets.
+
+    The forcing target (:func:`forcing_targets`) holds the second derivative of the recording
+    divided by ``k s``; finite differences of white noise of standard deviation ``sigma`` at
+    spacing ``dt`` give accelerations of order ``sigma / dt^2`` that grow a further ``1 / s``
+    towards the end of the motion, and the rollout does not undo the differentiation. With
+    ``'auto'`` the noise of each DOF is estimated (:func:`noise_std`, the largest over the
+    demos); where it exceeds :data:`NOISE_THRESHOLD` times the DOF's range every demo of that
+    DOF is replaced by a cubic smoothing spline (``scipy.interpolate.make_smoothing_spline``),
+    its smoothing chosen by generalized cross-validation. A quarter of each signal is mirrored
+    about each end before smoothing, so the smoothed demo is at rest at its start and end as a DMP is
+    (zero velocity). Noise-free DOFs are returned unchanged (bit for bit).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_demos, n_steps, n_dofs)
+        Resampled demonstrations (a common uniform grid of spacing ``dt``).
+    dt : float
+        Sample spacing.
+    smoothing : {'auto', 'always', None}
+        ``'auto'``: smooth the DOFs where noise is detected; ``'always'``: smooth every DOF;
+        ``None`` (or ``'none'``): no smoothing (the paper).
+
+    Returns
+    -------
+    smoothed : ndarray, shape like ``positions``
+    sigma : ndarray, shape (n_dofs,)
+        Estimated noise standard deviation of each DOF (the largest over the demos).
+    applied : ndarray of bool, shape (n_dofs,)
+        Which DOFs were smoothed.
+    """
+    if smoothing not in ("auto", "always", "none", None):
+        raise ValueError(f"smoothing must be 'auto', 'always' or None, got {smoothing!r}")
+    x = np.asarray(positions, dtype=float)
+    sigma = noise_std(x).max(axis=0)
+    span = np.ptp(x, axis=(0, 1))
+    if smoothing in ("none", None) or x.shape[1] < 5:
+        applied = np.zeros(x.shape[2], dtype=bool)
+    elif smoothing == "always":
+        applied = np.ones(x.shape[2], dtype=bool)
+    else:
+        applied = sigma > NOISE_THRESHOLD * span
+    if not applied.any():
+        return x, sigma, applied
+    out = x.copy()
+    for j in np.flatnonzero(applied):
+        for o in range(x.shape[0]):
+            out[o, :, j] = _smooth_at_rest(x[o, :, j], dt)
+    return out, sigma, applied
+
+
 def derivatives(positions: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
     """First and second time derivatives by second-order finite differences (docs/method.rst §1.2).
 
@@ -568,6 +664,7 @@ def check_times_grid(duration: float, n_steps: int) -> tuple[float, FloatArray]:
 __all__ = [
     "ALPHA_S_DEFAULT",
     "K_DEFAULT",
+    "NOISE_THRESHOLD",
     "Discretization",
     "as_finite_array",
     "critical_damping",
@@ -577,11 +674,13 @@ __all__ = [
     "forcing_targets",
     "gate",
     "integrate_reference",
+    "noise_std",
     "phase",
     "rbf_centers_widths",
     "rbf_features",
     "resample_demos",
     "rollout",
     "rollout_loop",
+    "smooth_demos",
     "step",
 ]

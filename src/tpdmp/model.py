@@ -72,8 +72,9 @@ K_BUDGET = 48
 #: Keyword arguments of :class:`TPDMP` for the paper's model (Sect. 3-4: the mixture of GMMs alone,
 #: fitted in the demonstrations' units with the absolute eigenvalue floor ``eps``) with the paper's
 #: K = 6, W = 15 for the obstacle task, EM to its stopping rule (tol 1e-3) and the DMP constants
-#: alpha_s = 3, k = 100 of the sensitivity sweep (docs/sensitivity.md §1-2). This was the library's
-#: default before the prior, the standardization and the demo correction were added.
+#: alpha_s = 3, k = 100 of the sensitivity sweep (docs/sensitivity.md §1-2), and the recordings
+#: used as they are (no smoothing). This was the library's default before the prior, the
+#: standardization, the demo correction and the smoothing were added.
 PAPER_MODEL: dict[str, Any] = {
     "n_components": 6,
     "n_input_components": 15,
@@ -84,6 +85,7 @@ PAPER_MODEL: dict[str, Any] = {
     "prior": "none",
     "demo_correction": False,
     "standardize": False,
+    "smoothing": None,
 }
 
 #: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
@@ -199,6 +201,10 @@ class TPDMP(BaseTaskDMP):
         :data:`PAPER_PROCEDURE` docs/method.rst's ``ln 100`` and ``156.25``.
     gating : bool
         Gradual activation ``(1 - s**10)`` of the forcing term (paper Sect. 6.2.2).
+    smoothing : {'auto', 'always', None}
+        Smoothing of noisy demonstrations before the forcing targets, shared by every
+        estimator (:class:`tpdmp.base.BaseTaskDMP`, :func:`tpdmp.dmp.smooth_demos`; not in the
+        paper, default ``'auto'``: only where sensor noise is detected).
     random_state : int
         Seed (k-means only; everything else is deterministic).
 
@@ -248,9 +254,10 @@ class TPDMP(BaseTaskDMP):
         k: float = K_SPRING,
         d: float | None = None,
         gating: bool = False,
+        smoothing: str | None = "auto",
         random_state: int = 0,
     ) -> None:
-        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating)
+        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating, smoothing=smoothing)
         self.n_components = n_components
         self.n_input_components = n_input_components
         self.betas = betas

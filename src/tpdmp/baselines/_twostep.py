@@ -87,8 +87,8 @@ class TwoStepDMP(BaseTaskDMP):
         Append the demo goals to ``theta`` and predict the goal from ``T`` (striking task).
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator, see :func:`fit_demo_weights`.
-    alpha_s, k, d, gating :
-        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+    alpha_s, k, d, gating, smoothing :
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -104,8 +104,9 @@ class TwoStepDMP(BaseTaskDMP):
         self, n_basis: int = 10, predict_goal: bool = False, weight_fit: str = "ls",
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
+        smoothing: str | None = "auto",
     ) -> None:
-        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating)
+        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating, smoothing=smoothing)
         self.n_basis = n_basis
         self.predict_goal = predict_goal
         self.weight_fit = weight_fit

@@ -81,8 +81,8 @@ class GPR1S(BaseTaskDMP):
         dimension before the isotropic kernel.
     predict_goal : bool
         Learn the time-varying goal GP.
-    alpha_s, k, d, gating :
-        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+    alpha_s, k, d, gating, smoothing :
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -101,8 +101,9 @@ class GPR1S(BaseTaskDMP):
         random_state: int = 0, standardize_inputs: bool = False, predict_goal: bool = False,
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
+        smoothing: str | None = "auto",
     ) -> None:
-        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating)
+        super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating, smoothing=smoothing)
         self.nu = nu
         self.max_fit_points = max_fit_points
         self.n_restarts = n_restarts

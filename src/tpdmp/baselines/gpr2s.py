@@ -232,8 +232,8 @@ class GPR2S(TwoStepDMP):
         Also regress the goals (their own GP and hyper-parameters).
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
-    alpha_s, k, d, gating :
-        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+    alpha_s, k, d, gating, smoothing :
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -248,9 +248,11 @@ class GPR2S(TwoStepDMP):
         predict_goal: bool = False, weight_fit: str = "ls",
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
+        smoothing: str | None = "auto",
     ) -> None:
         super().__init__(n_basis=n_basis, predict_goal=predict_goal, weight_fit=weight_fit,
-                         alpha_s=alpha_s, k=k, d=d, gating=gating)
+                         alpha_s=alpha_s, k=k, d=d, gating=gating,
+                         smoothing=smoothing)
         self.nu = nu
         self.n_restarts = n_restarts
         self.random_state = random_state

@@ -35,8 +35,8 @@ class Linear2S(TwoStepDMP):
         Also regress the goals (affine in ``T``).
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
-    alpha_s, k, d, gating :
-        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+    alpha_s, k, d, gating, smoothing :
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -48,9 +48,11 @@ class Linear2S(TwoStepDMP):
         self, n_basis: int = 10, predict_goal: bool = False, weight_fit: str = "ls",
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
+        smoothing: str | None = "auto",
     ) -> None:
         super().__init__(n_basis=n_basis, predict_goal=predict_goal, weight_fit=weight_fit,
-                         alpha_s=alpha_s, k=k, d=d, gating=gating)
+                         alpha_s=alpha_s, k=k, d=d, gating=gating,
+                         smoothing=smoothing)
 
     def _fit_regressor(self, T: FloatArray, Theta: FloatArray) -> None:
         X = np.hstack([np.ones((T.shape[0], 1)), T])

@@ -85,8 +85,8 @@ class LWR2S(TwoStepDMP):
         Also regress the goals (striking task).
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
-    alpha_s, k, d, gating :
-        DMP constants, see :class:`tpdmp.base.BaseTaskDMP`.
+    alpha_s, k, d, gating, smoothing :
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -100,9 +100,11 @@ class LWR2S(TwoStepDMP):
         self, n_basis: int = 10, n_task_kernels: int = 5, predict_goal: bool = False,
         weight_fit: str = "ls", alpha_s: float = dmp.ALPHA_S_DEFAULT,
         k: float = dmp.K_DEFAULT, d: float | None = None, gating: bool = False,
+        smoothing: str | None = "auto",
     ) -> None:
         super().__init__(n_basis=n_basis, predict_goal=predict_goal, weight_fit=weight_fit,
-                         alpha_s=alpha_s, k=k, d=d, gating=gating)
+                         alpha_s=alpha_s, k=k, d=d, gating=gating,
+                         smoothing=smoothing)
         self.n_task_kernels = n_task_kernels
 
     def _check_hyperparameters(self) -> None:

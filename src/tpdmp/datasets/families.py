@@ -71,6 +71,14 @@ demonstrations).
   instead when goals are learned) -- what ``reproduction_errors()`` reports. The target of issue
   7 is ``<= max(1e-3, 0.005 range)`` per DOF (:attr:`Family.own_tolerance`; 1e-3 in the DOF's
   units, i.e. 1 mm or 1 mrad). In the noisy families the recorded demo contains the noise.
+* **own-demo error against the noise-free demo** (``own_clean``): the same generated motion,
+  but from the model's own estimate of the demo's start and goal (``starts_`` / ``goals_``,
+  as ``reproduction_errors()`` does; the recorded ones if the model has none), compared with
+  :attr:`Family.clean_demos`. A smooth model cannot follow 1 mm white noise: against the
+  recording its error is at least the largest noise sample (about 3 sigma over 200 samples).
+  So for a noisy family "reproduced within the tolerance" means ``own_clean <= own_tolerance``
+  (``own_ok``); ``own`` is still reported. Without noise the two agree up to the start/goal
+  choice.
 * **interpolation / extrapolation error**: for every evaluation task, the largest
   (``max_t max_dof``) and the mean (``mean_t mean_dof``) deviation from the ground truth over
   the motion, from the true start to the true goal (the goal predicted when goals are learned);
@@ -143,6 +151,8 @@ class Family:
         Standard deviation of the added sensor noise (0 for none).
     generator : callable
         ``generator(T (n_task_dims,), u (n,)) -> (n, n_dofs)``.
+    clean_demos : list of ndarray, each shape (n_steps_o, n_dofs)
+        The demonstrations before the sensor noise (equal to ``demos`` without noise).
     """
 
     name: str
@@ -161,6 +171,7 @@ class Family:
     units: str
     noise_std: float
     generator: Generator = field(repr=False)
+    clean_demos: list[FloatArray] = field(repr=False)
 
     @property
     def n_demos(self) -> int:
@@ -318,6 +329,7 @@ def _make(
             x = x + rng.normal(0.0, noise, size=x.shape)
         times.append(_freeze(t))
         demos.append(_freeze(x))
+        clean[-1] = _freeze(clean[-1])
     n_truth = max(len(t) for t in times)
     D = T.shape[1]
     E = _eval_1d(T) if D == 1 else _eval_grid(T) if D == 2 else _eval_3d(T)
@@ -330,7 +342,7 @@ def _make(
         eval_task=_freeze(E), eval_kind=label_tasks(E, T),
         truth_times=_freeze(np.linspace(0.0, float(durs.mean()), n_truth)),
         truth=_freeze(truth), dof_ranges=_freeze(ranges), units=units, noise_std=noise,
-        generator=gen,
+        generator=gen, clean_demos=clean,
     )
 
 
@@ -548,15 +560,22 @@ def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
     Returns
     -------
     dict of str -> ndarray
-        ``own`` (n_demos, n_dofs); ``eval_max``, ``eval_mean``, ``end_pos``, ``end_vel``
+        ``own`` and ``own_clean`` (n_demos, n_dofs); ``eval_max``, ``eval_mean``, ``end_pos``, ``end_vel``
         (n_eval, n_dofs). Absolute, in the DOF's units (per second for ``end_vel``).
     """
     goal_learned = family.goal_as_task_param
     own = np.empty((family.n_demos, family.n_dofs))
+    own_clean = np.empty((family.n_demos, family.n_dofs))
+    starts, goals = getattr(model, "starts_", None), getattr(model, "goals_", None)
     for o, (d, td) in enumerate(zip(family.demos, family.times, strict=True)):
         goal = None if goal_learned else d[-1]
+        u_o = (td - td[0]) / (td[-1] - td[0])
         t, x, _ = model.generate(family.task[o], start=d[0], goal=goal, return_velocities=True)
-        own[o] = np.abs(_on_grid(t, x, (td - td[0]) / (td[-1] - td[0])) - d).max(axis=0)
+        own[o] = np.abs(_on_grid(t, x, u_o) - d).max(axis=0)
+        if starts is not None and goals is not None:
+            goal = None if goal_learned else goals[o]
+            t, x = model.generate(family.task[o], start=starts[o], goal=goal)
+        own_clean[o] = np.abs(_on_grid(t, x, u_o) - family.clean_demos[o]).max(axis=0)
     n_eval = len(family.eval_task)
     u = np.linspace(0.0, 1.0, len(family.truth_times))
     out = {k: np.empty((n_eval, family.n_dofs)) for k in ("eval_max", "eval_mean", "end_pos",
@@ -570,6 +589,7 @@ def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
         out["end_pos"][i] = np.abs(x[-1] - xs[-1])
         out["end_vel"][i] = np.abs(xd[-1])
     out["own"] = own
+    out["own_clean"] = own_clean
     return out
 
 
@@ -579,8 +599,10 @@ def summarize(errors: dict[str, FloatArray], family: Family) -> dict[str, float]
     Returns
     -------
     dict of str -> float
-        ``own`` (worst demo and DOF), ``own_rel`` (worst of ``own / range``), ``own_ok``
-        (1.0 if every DOF is within :attr:`Family.own_tolerance`), ``interp`` / ``extrap``
+        ``own`` (worst demo and DOF), ``own_rel`` (worst of ``own / range``), ``own_clean``
+        and ``own_clean_rel`` (the same against the noise-free demos), ``own_ok`` (1.0 if
+        every DOF is within :attr:`Family.own_tolerance`: ``own_clean`` for the noisy families,
+        ``own`` otherwise), ``interp`` / ``extrap``
         (mean over the tasks of the worst deviation over time and DOFs), ``interp_worst`` /
         ``extrap_worst`` (their maximum), ``interp_mean`` / ``extrap_mean`` (mean deviation
         over time, DOFs and tasks), ``interp_rel`` / ``extrap_rel`` (like ``interp`` with the
@@ -589,10 +611,14 @@ def summarize(errors: dict[str, FloatArray], family: Family) -> dict[str, float]
     """
     r = family.dof_ranges
     own = errors["own"]
+    clean = errors.get("own_clean", own)
+    judged = clean if family.noise_std > 0 else own
     out = {
         "own": float(own.max()),
         "own_rel": float((own / r).max()),
-        "own_ok": float(np.all(own <= family.own_tolerance)),
+        "own_clean": float(clean.max()),
+        "own_clean_rel": float((clean / r).max()),
+        "own_ok": float(np.all(judged <= family.own_tolerance)),
         "end_pos": float(errors["end_pos"].max()),
         "end_pos_rel": float((errors["end_pos"] / r).max()),
         "end_vel": float(errors["end_vel"].max()),
