@@ -163,3 +163,89 @@ def lerp_rows(table: FloatArray, i0: np.ndarray, frac: FloatArray) -> FloatArray
     """Rows of ``table`` (n_steps, ...) linearly interpolated at ``i0 + frac``."""
     f = frac.reshape(frac.shape + (1,) * (table.ndim - 1))
     return table[i0] * (1.0 - f) + table[i0 + 1] * f
+
+
+def leave_one_out_extrapolation(
+    Z: FloatArray, F: FloatArray, goals: FloatArray | None = None,
+) -> tuple[list[int], FloatArray, FloatArray]:
+    r"""Forcing-term (and goal) errors of the two extrapolation rules, one demo held out at a time.
+
+    For every demo ``o`` that lies outside the box ``[min, max]`` (per task dim) of the other
+    demos, the cheap sub-model *prior + demo correction* (no mixture) is fitted to the others
+    (``P_{-o}`` linear in ``z`` by least squares, ``C_p = F_p - P_{-o}(z_p)``, weights
+    :func:`partition_of_unity`) and evaluated at ``z_o`` in two ways:
+
+    * *trend*: the sub-model at ``z_o`` (its own extrapolation, ``lambda = 1``);
+    * *held*: the sub-model at ``c_o``, the point of the others' box nearest to ``z_o``
+      (``lambda = 0``).
+
+    Demos inside the others' box carry no information on extrapolation (both rules agree there)
+    and are skipped.
+
+    Parameters
+    ----------
+    Z : ndarray, shape (M, D_T)
+        Standardized task parameters of the demos.
+    F : ndarray, shape (M, n, B)
+        Forcing targets on the sample grid.
+    goals : ndarray, shape (M, B), optional
+        Goals learned as task variables (same rules).
+
+    Returns
+    -------
+    held_out : list of int, length k
+        The demos used.
+    err_trend, err_held : ndarray, shape (k, 1 + n, B)
+        Prediction minus the held-out demo: row 0 the goal (0 when ``goals`` is None), rows
+        ``1:`` the forcing term on the sample grid.
+    """
+    M, n, B = F.shape
+    Y = np.concatenate([np.zeros((M, 1, B)) if goals is None else goals[:, None, :], F], axis=1)
+    used, e_trend, e_held = [], [], []
+    for o in range(M):
+        rest = np.arange(M) != o
+        Zr, Yr = Z[rest], Y[rest]
+        lo, hi = Zr.min(axis=0), Zr.max(axis=0)
+        zq = np.vstack([Z[o], np.clip(Z[o], lo, hi)])  # (2, D_T): the demo, its held point
+        if np.all(zq[0] == zq[1]) or np.linalg.matrix_rank(design(Zr)) < 1 + Z.shape[1]:
+            continue  # inside the others' box, or the others do not determine a linear trend
+        coef = fit_linear(Zr, Yr)  # (1 + D_T, 1 + n, B)
+        C = Yr - np.einsum("mp,pnb->mnb", design(Zr), coef)
+        w = partition_of_unity(Zr, zq)  # (2, M - 1)
+        pred = (np.einsum("qp,pnb->qnb", design(zq), coef)
+                + np.einsum("qm,mnb->qnb", w, C))
+        used.append(o)
+        e_trend.append(pred[0] - Y[o])
+        e_held.append(pred[1] - Y[o])
+    shape = (0, 1 + n, B)
+    return (used, np.array(e_trend).reshape(shape) if not used else np.array(e_trend),
+            np.array(e_held).reshape(shape) if not used else np.array(e_held))
+
+
+def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,
+                  fallback: float = 1.0) -> FloatArray:
+    r"""Per-DOF weight ``lambda`` in ``[0, 1]`` of the model's own extrapolation.
+
+    The errors of the blend ``held + lambda (trend - held)`` are ``x_held + lambda (x_trend -
+    x_held)`` (everything is linear in the forcing term); ``lambda`` minimizes their sum of
+    squares over the held-out demos and time, clipped to ``[0, 1]``. A DOF for which the two
+    rules differ by at most ``atol`` everywhere (no evidence) gets ``fallback``.
+
+    Parameters
+    ----------
+    x_trend, x_held : ndarray, shape (k, n, B)
+        Errors (e.g. trajectory deviations) of the two rules for ``k`` held-out demos.
+    atol : ndarray, shape (B,)
+        Differences up to this size are rounding, not evidence.
+    fallback : float
+
+    Returns
+    -------
+    lam : ndarray, shape (B,)
+    """
+    diff = x_trend - x_held
+    num = -np.einsum("knb,knb->b", x_held, diff)
+    den = np.einsum("knb,knb->b", diff, diff)
+    ok = np.abs(diff).max(axis=(0, 1), initial=0.0) > atol
+    lam = np.where(ok, num / np.where(ok, den, 1.0), fallback)
+    return np.clip(lam, 0.0, 1.0)

@@ -379,7 +379,7 @@ def _tpdmp_shapes(fitted: dict[str, Any], params: dict[str, Any], K: int, W: int
     known: dict[str, tuple[int, ...]] = {
         "task_center_": (D_T,), "task_scale_": (D_T,), "forcing_scale_": (B,),
         "goal_scale_": (B,), "forcing_table_": (n, 1 + D_T + M, B),
-        "goal_table_": (1 + D_T + M, B)}
+        "goal_table_": (1 + D_T + M, B), "extrapolation_weight_": (B,)}
     shapes: dict[str, tuple[int, ...] | None] = {
         "fit." + k: v for k, v in known.items() if k in TPDMP.FITTED_ARRAYS}
     for name in TPDMP.FITTED_ARRAYS:  # arrays this reader has no shape rule for: any shape
@@ -421,6 +421,9 @@ def _restore_tpdmp(model: Any, arrays: dict[str, FloatArray], meta: dict[str, An
     for name in ("task_scale_", "forcing_scale_", "goal_scale_"):
         if "fit." + name in arrays and np.any(arrays["fit." + name] <= 0):
             raise ValueError(f"fit.{name} must be > 0")
+    lam = arrays.get("fit.extrapolation_weight_")
+    if lam is not None and not np.all((lam >= 0) & (lam <= 1)):
+        raise ValueError("fit.extrapolation_weight_ must be in [0, 1]")
     for name in model.FITTED_ARRAYS:
         if name not in ("n_components_", "n_input_components_"):
             setattr(model, name, arrays["fit." + name])

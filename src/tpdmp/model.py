@@ -86,6 +86,7 @@ PAPER_MODEL: dict[str, Any] = {
     "demo_correction": False,
     "standardize": False,
     "smoothing": None,
+    "extrapolation": 1.0,
 }
 
 #: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
@@ -138,7 +139,22 @@ class TPDMP(BaseTaskDMP):
       ``K_BUDGET / n_demos``) whose per-demo GMMs, rolled out alone, reproduce every demo's
       residual within ``reproduction_tol`` of the DOF's range, else the one that comes closest
       (noisy demos); the chosen ``K`` is in ``n_components_``; ``n_input_components='auto'`` is
-      ``clip(ceil(2.5 K), 10, n_steps)`` (the paper's obstacle ratio 15 / 6).
+      ``clip(ceil(2.5 K), 10, n_steps)`` (the paper's obstacle ratio 15 / 6);
+    * ``extrapolation='auto'``: beyond the demonstrated box (per task dim) the forcing term (and a
+      learned goal) of DOF ``b`` is blended between the model's own extrapolation and the value
+      at ``z_c``, the nearest point of the box::
+
+          F_b(s, z) = F^_b(s, z_c) + lambda_b [F^_b(s, z) - F^_b(s, z_c)],   lambda_b in [0, 1]
+
+      (``F^`` the three-part model above; inside the box nothing changes). ``lambda_b`` is chosen
+      by leave-one-demo-out on the cheap sub-model *prior + demo correction*: every demo outside
+      the others' box whose others determine a linear trend is predicted both ways
+      (:func:`tpdmp._prior.leave_one_out_extrapolation`), the errors are rolled out through the
+      DMP, and ``lambda_b`` is their least-squares blend clipped to ``[0, 1]``
+      (:func:`tpdmp._prior.shrink_factor`): 1 keeps the linear trend (tasks linear in ``T``), 0
+      holds the motion of the nearest demonstrated task (tasks that change non-monotonically
+      with ``T``). Without such evidence (two demos, demos on the corners of a grid)
+      ``lambda_b = 1``. The weights are in ``extrapolation_weight_``.
 
     Parameters
     ----------
@@ -188,6 +204,11 @@ class TPDMP(BaseTaskDMP):
         at the demos (default, not in the paper).
     standardize : bool
         Fit the mixture in standardized coordinates (default, not in the paper).
+    extrapolation : 'auto' or float in [0, 1]
+        Weight ``lambda`` of the model's own extrapolation beyond the demonstrated box (see
+        above; not in the paper): ``'auto'`` chooses it per DOF from the demos (default), 1 is
+        the model's own extrapolation (the paper, :data:`PAPER_MODEL`), 0 holds the forcing term
+        and goal of the nearest point of the box.
     reproduction_tol : float
         ``fit`` emits :class:`tpdmp.ReproductionWarning` when a demo is missed at its own task
         parameters by more than this fraction of the DOF's range (default 0.5 %); also the
@@ -221,11 +242,14 @@ class TPDMP(BaseTaskDMP):
         Iterations per temperature and the log-likelihood trace.
     reproduction_errors_ : ndarray, shape (n_demos, n_dofs)
         :meth:`reproduction_errors` at the end of ``fit``.
+    extrapolation_weight_ : ndarray, shape (n_dofs,)
+        ``lambda`` of each DOF (the ``extrapolation`` parameter, or the one chosen by ``'auto'``).
     """
 
     #: fitted arrays besides the mixture that prediction needs (saved by :mod:`tpdmp.io`)
     FITTED_ARRAYS = ("task_center_", "task_scale_", "forcing_scale_", "goal_scale_",
-                     "forcing_table_", "goal_table_", "n_components_", "n_input_components_")
+                     "forcing_table_", "goal_table_", "n_components_", "n_input_components_",
+                     "extrapolation_weight_")
 
     def __init__(
         self,
@@ -247,6 +271,7 @@ class TPDMP(BaseTaskDMP):
         prior: str = "linear",
         demo_correction: bool = True,
         standardize: bool = True,
+        extrapolation: float | str = "auto",
         reproduction_tol: float = 0.005,
         gmm_tol: float = 1e-6,
         gmm_max_iter: int = 500,
@@ -276,6 +301,7 @@ class TPDMP(BaseTaskDMP):
         self.prior = prior
         self.demo_correction = demo_correction
         self.standardize = standardize
+        self.extrapolation = extrapolation
         self.reproduction_tol = reproduction_tol
         self.gmm_tol = gmm_tol
         self.gmm_max_iter = gmm_max_iter
@@ -323,6 +349,11 @@ class TPDMP(BaseTaskDMP):
             raise ValueError(f"init must be 'time' or 'kmeans', got {self.init!r}")
         if self.prior not in ("linear", "none"):
             raise ValueError(f"prior must be 'linear' or 'none', got {self.prior!r}")
+        if self.extrapolation != "auto":
+            lam = check_positive(self.extrapolation, "extrapolation", strict=False)
+            if lam > 1.0:
+                raise ValueError(f"extrapolation must be 'auto' or a number in [0, 1], got "
+                                 f"{self.extrapolation!r}")
 
     def fit(
         self, demos: Any, task_params: Any, times: Any = None, goal_as_task_param: bool = False,
@@ -426,9 +457,11 @@ class TPDMP(BaseTaskDMP):
         # the prior (and, below, the correction) in one table over the phase grid
         self.forcing_table_ = np.concatenate([np.moveaxis(coef, 0, 1), np.zeros((n, M, B))], 1)
         self.goal_table_ = np.concatenate([gcoef, np.zeros((M, B))], 0)
+        self.extrapolation_weight_ = np.ones(B)
         self._set_mixture(mix)
         if self.demo_correction:
             self._fit_correction(Z)
+        self._fit_extrapolation(Z)
         if (self.iters_per_beta is None and trace.n_iter and trace.betas[-1] == 1.0
                 and trace.n_iter[-1] >= self.max_iter):
             warnings.warn(
@@ -450,7 +483,6 @@ class TPDMP(BaseTaskDMP):
         k_max = max(K_LADDER[0], K_BUDGET // M)
         ladder = [K for K in K_LADDER if K <= min(n // 4, k_max)] or [min(K_LADDER[0], n)]
         limit = self.reproduction_tol * self._dof_ranges()
-        dt = float(self.times_[1] - self.times_[0])
         best, best_err = None, np.inf
         for K in ladder:
             fit = fit_em(Xsf, K, eps, self.init, self.gmm_tol, max_iter=self.gmm_max_iter,
@@ -458,10 +490,7 @@ class TPDMP(BaseTaskDMP):
             terms = conditional_terms(fit.weights, fit.means, fit.covariances, [0], [1])
             Fg = gmr(terms, np.broadcast_to(s[:, None], (B, M, n, 1)), return_cov=False)[0]
             dF = ((Fg[..., 0] - Xsf[..., 1]) * self.forcing_scale_[:, None, None])  # (B, M, n)
-            cols = dF.reshape(B * M, n).T
-            zero = np.zeros(B * M)
-            x, _ = dmp.rollout(cols[:-1], cols[1:], zero, zero, self.duration_, dt, self.k,
-                               self.d_, self.alpha_s, gating=self.gating)
+            x = self._deviation(dF.reshape(B * M, n).T)
             worst = float(np.max(np.abs(x).max(axis=0).reshape(B, M) / limit[:, None]))
             if worst < best_err:
                 best, best_err = fit, worst
@@ -484,7 +513,59 @@ class TPDMP(BaseTaskDMP):
         if self.learns_goal_:
             g = self._goal_full(Z, np.zeros((M, M)))
             self.goal_table_[1 + D_T :] = self.goals_ - g
-        self._step_cache: tuple[Any, Any, Any] = (None, None, None)
+        self._step_cache = (None, None)
+
+    def _deviation(self, dF: FloatArray, dg: FloatArray | None = None) -> FloatArray:
+        """Deviation of the rollout (n, C) caused by a forcing-term deviation ``dF`` (n, C) on the
+        sample grid and a goal deviation ``dg`` (C,) (the DMP is linear: zero start)."""
+        zero = np.zeros(dF.shape[1])
+        dt = float(self.times_[1] - self.times_[0])
+        x, _ = dmp.rollout(dF[:-1], dF[1:], zero, zero if dg is None else dg, self.duration_, dt,
+                           self.k, self.d_, self.alpha_s, gating=self.gating)
+        return x
+
+    def _fit_extrapolation(self, Z: FloatArray) -> None:
+        """``extrapolation_weight_``: the parameter, or with ``'auto'`` the leave-one-demo-out
+        blend of :func:`tpdmp._prior.shrink_factor` (1 where there is no evidence)."""
+        B = self.n_dofs_
+        lam = np.ones(B)
+        if self.extrapolation != "auto":
+            lam = np.full(B, float(self.extrapolation))
+        else:
+            goals = self.goals_ if self.learns_goal_ else None
+            used, e_trend, e_held = _prior.leave_one_out_extrapolation(
+                Z, self.forcing_targets_, goals)
+            if used:
+                k, n = len(used), self.n_steps_
+
+                def roll(e: FloatArray) -> FloatArray:  # (k, 1 + n, B) -> (k, n, B)
+                    x = self._deviation(np.moveaxis(e[:, 1:], 1, 0).reshape(n, k * B),
+                                        e[:, 0].reshape(k * B))
+                    return np.moveaxis(x.reshape(n, k, B), 0, 1)
+
+                lam = _prior.shrink_factor(roll(e_trend), roll(e_held), 1e-9 * self._dof_ranges())
+        self.extrapolation_weight_ = lam
+        self._set_extrapolation()
+
+    def _set_extrapolation(self) -> None:
+        """Derived state of the blend beyond the demonstrated box (from ``extrapolation_weight_``)."""
+        lam = np.asarray(self.extrapolation_weight_, dtype=float)
+        self._lam_one = lam == 1.0
+        self._extrap_identity = bool(np.all(self._lam_one))
+        self._step_cache = (None, None)
+
+    def _outside(self, Z: FloatArray) -> tuple[np.ndarray, FloatArray] | None:
+        """Rows of ``Z`` (n, D_T) outside the demonstrated box and their nearest points of the box,
+        or None when there are none or the blend is the identity (every ``lambda = 1``)."""
+        if self._extrap_identity:
+            return None
+        Zc = np.clip(Z, self._box_z[0], self._box_z[1])
+        rows = np.flatnonzero(np.any(Zc != Z, axis=1))
+        return (rows, Zc[rows]) if rows.size else None
+
+    def _blend(self, V: FloatArray, Vc: FloatArray) -> FloatArray:
+        """``Vc + lambda (V - Vc)`` per DOF (last axis); exactly ``V`` where ``lambda = 1``."""
+        return np.where(self._lam_one, V, Vc + self.extrapolation_weight_ * (V - Vc))
 
     def _dof_ranges(self) -> FloatArray:
         """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
@@ -517,7 +598,8 @@ class TPDMP(BaseTaskDMP):
         self.learns_goal_ = bool(getattr(self, "goal_as_task_param_", False))
         self._demo_z = self._standardized(self.task_params_)
         self._demo_nodes = _prior.partition_nodes(self._demo_z)
-        self._step_cache = (None, None, None)
+        self._box_z = (self._demo_z.min(axis=0), self._demo_z.max(axis=0))
+        self._set_extrapolation()
         self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
         D_T = self.n_task_dims_
         self._f_idx = mix.shape[-1] - 1
@@ -573,9 +655,18 @@ class TPDMP(BaseTaskDMP):
         c = self._outer_coeffs(Z)
         return np.einsum("qp,qpb->qb", c, _prior.lerp_rows(tab, i0, frac))
 
+    def _forcing_at(self, s: FloatArray, Z: FloatArray) -> FloatArray:
+        """The three-part forcing term ``F^`` at ``s`` (n,) and standardized ``Z`` (n, D_T)."""
+        return self._mixture_forcing(s, Z) * self.forcing_scale_ + self._outer_forcing(s, Z)
+
     def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
         Z = self._standardized(T)
-        return self._mixture_forcing(s, Z) * self.forcing_scale_ + self._outer_forcing(s, Z)
+        F = self._forcing_at(s, Z)
+        out = self._outside(Z)
+        if out is not None:
+            rows, Zc = out
+            F[rows] = self._blend(F[rows], self._forcing_at(s[rows], Zc))
+        return F
 
     def _forcing_fixed(
         self, s: FloatArray, T: FloatArray, return_cov: bool
@@ -603,19 +694,18 @@ class TPDMP(BaseTaskDMP):
 
         The same numbers as :meth:`_predict_forcing` (same operations, in Python floats for the
         few values involved): the mixture part by :meth:`_forcing_quadratic`, prior and demo
-        correction from the four table rows the period reads (coefficients cached per task value).
+        correction from the four table rows the period reads (coefficients cached per task value);
+        beyond the demonstrated box also at the nearest point of the box, then blended.
         """
-        Tl = T.tolist()
-        key = tuple(Tl)
-        cached_key, Zl, coef = self._step_cache
-        if cached_key != key:  # per task value: standardized T and the table's coefficients
+        key = tuple(T.tolist())
+        cached_key, points = self._step_cache
+        if cached_key != key:  # per task value: standardized T (and its box point), coefficients
             Z = (T - self.task_center_) / self.task_scale_
+            out = self._outside(Z[None])
+            zs = [Z] if out is None else [Z, out[1][0]]
             outer = self.prior == "linear" or self.demo_correction  # else the table is zero
-            coef = self._outer_coeffs(Z[None])[0] if outer else None
-            Zl = Z.tolist()
-            self._step_cache = (key, Zl, coef)
-        mix = self._forcing_quadratic((s0, s1), (Zl, Zl)).tolist()
-        scale = self._forcing_scale_list
+            points = [(z.tolist(), self._outer_coeffs(z[None])[0] if outer else None) for z in zs]
+            self._step_cache = (key, points)
         last = self.n_steps_ - 1
         rate = last / self.alpha_s
         rows, fracs = [], []
@@ -624,6 +714,14 @@ class TPDMP(BaseTaskDMP):
             i0 = min(int(j), last - 1)
             rows += [i0, i0 + 1]
             fracs.append(j - i0)
+        F = [self._step_at(s0, s1, Zl, coef, rows, fracs) for Zl, coef in points]
+        return F[0] if len(F) == 1 else self._blend(F[0], F[1])
+
+    def _step_at(self, s0: float, s1: float, Zl: list[float], coef: FloatArray | None,
+                 rows: list[int], fracs: list[float]) -> FloatArray:
+        """:meth:`_step_forcing` of the three-part model at one standardized task value."""
+        mix = self._forcing_quadratic((s0, s1), (Zl, Zl)).tolist()
+        scale = self._forcing_scale_list
         if coef is None:
             return np.array([[m * c for m, c in zip(row, scale, strict=True)] for row in mix])
         # only the four table rows this period reads, contracted with the coefficients
@@ -659,18 +757,28 @@ class TPDMP(BaseTaskDMP):
         if not return_cov:
             return check_finite_result(self._predict_forcing(sv, T), what)
         Z = self._standardized(T)
+        mean, var = self._forcing_and_variance(sv, Z)
+        out = self._outside(Z)
+        if out is not None:  # the variance is blended like the mean
+            rows, Zc = out
+            mean_c, var_c = self._forcing_and_variance(sv[rows], Zc)
+            mean[rows] = self._blend(mean[rows], mean_c)
+            var[rows] = self._blend(var[rows], var_c)
+        return check_finite_result(mean, what), check_finite_result(var, what)
+
+    def _forcing_and_variance(self, s: FloatArray, Z: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``F^`` and the mixture's GMR variance (n, n_dofs) at ``s`` (n,), ``Z`` (n, D_T)."""
         if np.all(Z == Z[:1]):
-            mean, var = self._forcing_fixed(sv, Z[0], return_cov=True)
+            mean, var = self._forcing_fixed(s, Z[0], return_cov=True)
             assert var is not None
         else:
-            x_in = np.broadcast_to(np.concatenate([sv[:, None], Z], 1),
-                                   (self.n_dofs_, sv.shape[0], 1 + self.n_task_dims_))
+            x_in = np.broadcast_to(np.concatenate([s[:, None], Z], 1),
+                                   (self.n_dofs_, s.shape[0], 1 + self.n_task_dims_))
             m3, cov = gmr(self._direct, x_in, True)
             assert cov is not None
             mean, var = m3[..., 0].T, cov[..., 0, 0].T
         scale = self.forcing_scale_
-        return (check_finite_result(mean * scale + self._outer_forcing(sv, Z), what),
-                check_finite_result(var * scale**2, what))
+        return mean * scale + self._outer_forcing(s, Z), var * scale**2
 
     def _goal_mixture(self, Z: FloatArray) -> FloatArray:
         """Mixture part ``E[g | z]`` per DOF for every row of Z (n, D_T): GMR over the task
@@ -689,10 +797,19 @@ class TPDMP(BaseTaskDMP):
         return (_prior.design(Z) @ tab[: 1 + D_T] + self._goal_mixture(Z) * self.goal_scale_
                 + w @ tab[1 + D_T :])
 
+    def _goal_at(self, Z: FloatArray) -> FloatArray:
+        """Goal of the three-part model for every row of Z (n, D_T)."""
+        return self._goal_full(Z, self._outer_coeffs(Z)[:, 1 + Z.shape[1] :])
+
     def _predict_goal(self, T: FloatArray) -> FloatArray:
         """Predicted goal per DOF for every row of T (n, D_T) (Sect. 6.2.2, with the additions)."""
         Z = self._standardized(T)
-        return self._goal_full(Z, self._outer_coeffs(Z)[:, 1 + Z.shape[1] :])
+        g = self._goal_at(Z)
+        out = self._outside(Z)
+        if out is not None:
+            rows, Zc = out
+            g[rows] = self._blend(g[rows], self._goal_at(Zc))
+        return g
 
     def predict_goal(self, task_params: Any) -> FloatArray:
         """Goal ``E[g | T]`` of each DOF when goals were learned as task variables (Sect. 6.2.2).
