@@ -14,6 +14,11 @@ class)::
   weighted by a partition of unity ``w_o(T)`` with ``w_o(T_p) = delta_op`` so every demo is
   reproduced at its own task parameters.
 
+Beyond the demonstrated box the model is blended per DOF between its own extrapolation and its
+value at the nearest point of the box, ``F^(z_c) + lambda_b [F^(z) - F^(z_c)]``, with
+``lambda_b`` chosen by leave-one-demo-out (:func:`leave_one_out_extrapolation`,
+:func:`shrink_factor`).
+
 Functions of the phase are stored on the common sample grid ``s_t = exp(-alpha_s t / tau)``,
 ``t = j tau / (n - 1)``, which is uniform in ``j = -(n - 1) ln(s) / alpha_s``; values between
 samples are linear in ``j`` (:func:`phase_index`, :func:`lerp_rows`).
@@ -165,6 +170,10 @@ def lerp_rows(table: FloatArray, i0: np.ndarray, frac: FloatArray) -> FloatArray
     return table[i0] * (1.0 - f) + table[i0 + 1] * f
 
 
+#: :func:`shrink_factor` rounds weights this close to 0 or 1 to the end
+SNAP = 1e-6
+
+
 def leave_one_out_extrapolation(
     Z: FloatArray, F: FloatArray, goals: FloatArray | None = None,
 ) -> tuple[list[int], FloatArray, FloatArray]:
@@ -217,9 +226,9 @@ def leave_one_out_extrapolation(
         used.append(o)
         e_trend.append(pred[0] - Y[o])
         e_held.append(pred[1] - Y[o])
-    shape = (0, 1 + n, B)
-    return (used, np.array(e_trend).reshape(shape) if not used else np.array(e_trend),
-            np.array(e_held).reshape(shape) if not used else np.array(e_held))
+    if not used:
+        return used, np.zeros((0, 1 + n, B)), np.zeros((0, 1 + n, B))
+    return used, np.array(e_trend), np.array(e_held)
 
 
 def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,
@@ -228,8 +237,9 @@ def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,
 
     The errors of the blend ``held + lambda (trend - held)`` are ``x_held + lambda (x_trend -
     x_held)`` (everything is linear in the forcing term); ``lambda`` minimizes their sum of
-    squares over the held-out demos and time, clipped to ``[0, 1]``. A DOF for which the two
-    rules differ by at most ``atol`` everywhere (no evidence) gets ``fallback``.
+    squares over the held-out demos and time, clipped to ``[0, 1]`` (values within ``1e-6`` of
+    an end are that end: rounding in the errors of an exact rule). A DOF for which the two rules
+    differ by at most ``atol`` everywhere (no evidence) gets ``fallback``.
 
     Parameters
     ----------
@@ -247,5 +257,5 @@ def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,
     num = -np.einsum("knb,knb->b", x_held, diff)
     den = np.einsum("knb,knb->b", diff, diff)
     ok = np.abs(diff).max(axis=(0, 1), initial=0.0) > atol
-    lam = np.where(ok, num / np.where(ok, den, 1.0), fallback)
-    return np.clip(lam, 0.0, 1.0)
+    lam = np.clip(np.where(ok, num / np.where(ok, den, 1.0), fallback), 0.0, 1.0)
+    return np.where(lam > 1.0 - SNAP, 1.0, np.where(lam < SNAP, 0.0, lam))

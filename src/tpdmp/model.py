@@ -513,7 +513,7 @@ class TPDMP(BaseTaskDMP):
         if self.learns_goal_:
             g = self._goal_full(Z, np.zeros((M, M)))
             self.goal_table_[1 + D_T :] = self.goals_ - g
-        self._step_cache = (None, None)
+        self._step_cache: tuple[Any, Any] = (None, None)
 
     def _deviation(self, dF: FloatArray, dg: FloatArray | None = None) -> FloatArray:
         """Deviation of the rollout (n, C) caused by a forcing-term deviation ``dF`` (n, C) on the
