@@ -21,8 +21,16 @@ goals: it reproduces with the mean demonstrated goal and three frames (start, go
 frame at ``start + S T`` with ``S`` the least-squares slope in ``T`` of the demos' positions at
 mid-motion; for the obstacle task this is the paper's frame at the desired height). The methods
 come from the harness registry (``tpdmp.experiments._harness.base_methods``) with the obstacle
-experiment's settings, except that GPR1S is fitted on :data:`GPR1S_POINTS` subsampled points per
-DOF (run time); the jobs run on the harness runner (loky or Dask).
+experiment's settings, except for GPR1S's cost (the exact GP is ``O(N^3)`` in the ``N`` samples
+of all demos): its ML-II hyper-parameters are fitted on :data:`GPR1S_POINTS` evenly subsampled
+points per DOF, as in the sweeping experiment (the GP is then conditioned on every sample; the
+obstacle experiment's 600 points fit in GPR1S's default 1000), and on the families whose demos
+were recorded at 10 ms and up-sampled ten times (``Family.upsample > 1``: swing_up, strike7,
+striking) it is fitted on the recorded samples only, every 10th
+(:class:`tpdmp.experiments._harness.OnRecording`, as in the striking experiment; the linear
+interpolation adds no information), and generates on the full grid. Both are stated in the
+table header; their effect on GPR1S's errors is measured in ``benchmarks/results/README.md``.
+The jobs run on the harness runner (loky or Dask), the slow families first.
 
 Usage::
 
@@ -64,7 +72,7 @@ from tpdmp.datasets.families import (  # noqa: E402
     get_family,
     summarize,
 )
-from tpdmp.experiments._harness import Method, base_methods  # noqa: E402
+from tpdmp.experiments._harness import Method, OnRecording, base_methods  # noqa: E402
 from tpdmp.experiments._runner import BACKENDS, Job, run_jobs  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -74,8 +82,8 @@ PAPER_BASELINES = ("LWR2S", "GPR1S", "GPR2S", "TP-GMM")
 BASELINES = ("Linear2S", *PAPER_BASELINES)
 #: the default's extrapolation error may be at most this factor times the best baseline's
 FACTOR = 1.25
-#: GPR1S is fitted on this many evenly subsampled points per DOF (its default 1000 costs about
-#: a minute per family on this machine; the obstacle benchmark keeps 1000)
+#: GPR1S's ML-II hyper-parameters are fitted on this many evenly subsampled points per DOF (its
+#: default 1000 costs minutes per family here; as in the sweeping experiment)
 GPR1S_POINTS = 400
 
 
@@ -110,12 +118,18 @@ def methods(family: Family) -> dict[str, Method]:
     """The compared methods for ``family``, from the harness registry (display order).
 
     :func:`tpdmp.experiments._harness.base_methods` with the family's settings: goals learned
-    where the family says so, GPR1S on :data:`GPR1S_POINTS` points, TP-GMM with
+    where the family says so, GPR1S with ML-II on :data:`GPR1S_POINTS` points (and on the
+    recorded samples of up-sampled demos, :class:`OnRecording`), TP-GMM with
     :class:`TaskFrames`; plus ``TPDMP(**PAPER_MODEL)``.
     """
     reg = base_methods()
     g = family.goal_as_task_param
     dmp_baseline = {"predict_goal": g}
+    gpr1s = reg["GPR1S"].with_params(max_fit_points=GPR1S_POINTS, **dmp_baseline)
+    if family.upsample > 1:
+        gpr1s = Method("GPR1S", partial(OnRecording, reg["GPR1S"].factory, step=family.upsample,
+                                        max_fit_points=GPR1S_POINTS, **dmp_baseline),
+                       paper_name="GPR1S")
     out = [
         reg[DEFAULT].with_fit_options(goal_as_task_param=g),
         Method("GMR1S (paper model)", partial(TPDMP, **PAPER_MODEL), in_paper=False)
@@ -123,7 +137,7 @@ def methods(family: Family) -> dict[str, Method]:
         reg["GMR1S (paper procedure)"].with_fit_options(goal_as_task_param=g),
         reg["Linear2S"].with_params(n_basis=10, **dmp_baseline),
         reg["LWR2S"].with_params(n_basis=10, n_task_kernels=5, **dmp_baseline),
-        reg["GPR1S"].with_params(max_fit_points=GPR1S_POINTS, **dmp_baseline),
+        gpr1s,
         reg["GPR2S"].with_params(n_basis=10, **dmp_baseline),
         reg["TP-GMM"].with_params(n_components=4, frames=TaskFrames(mid_motion_slope(family))),
     ]
@@ -144,10 +158,13 @@ def run_one(family_name: str, method: str, log: Path | None = None,
         try:
             m = methods(f)[method]
             model = m()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             model.fit(f.demos, f.task, f.times, **dict(m.fit_kwargs))
             out["fit_time"] = time.perf_counter() - t0
+            t1 = time.perf_counter()
             out.update(summarize(evaluate(model, f), f))
+            out["eval_time"] = time.perf_counter() - t1
+            out["cpu_time"] = time.process_time() - c0  # fit + evaluation, this process
             for attr in ("n_components_", "n_input_components_"):  # K, W chosen from the data
                 if hasattr(model, attr):
                     out[attr] = int(np.asarray(getattr(model, attr)).max())
@@ -248,7 +265,8 @@ def check(rows: dict[str, dict[str, Any]]) -> dict[str, Any]:
             "not_strictly_below": beaten,
             "pass": bool(ratio <= FACTOR and not beaten) if math.isfinite(ratio) else False,
             "own_ok": bool(rows.get(DEFAULT, {}).get("own_ok", 0.0) == 1.0),
-            "end_ok": bool(rows.get(DEFAULT, {}).get("end_pos_rel", math.inf) <= 1e-3)}
+            "end_ok": bool(rows.get(DEFAULT, {}).get("end_pos_rel", math.inf) <= 1e-3),
+            "end_goal_ok": bool(rows.get(DEFAULT, {}).get("end_goal_rel", math.inf) <= 1e-3)}
 
 
 def _fmt(v: Any, scale: float = 1e3) -> str:
@@ -263,9 +281,45 @@ def _kw(r: dict[str, Any]) -> str:
     return "" if k is None else f"{k}/{w}"
 
 
+def _row(n: str, m: str, r: dict[str, Any], clean: bool) -> str:
+    if "failure" in r:
+        return f"| {n} | {m} | failed: {r['failure'][:80]} |" + "|" * (10 + clean) + " |"
+    star = "†" if "merged_from" in r else "*" if "reused_from" in r else ""
+    own = f"{_fmt(r['own'])}" + (f" | {_fmt(r.get('own_clean'))}" if clean else "")
+    return (f"| {n} | {m}{star} | {own} | {_fmt(r['own_rel'], 100)} | "
+            f"{_fmt(r['interp'])} ({_fmt(r['interp_worst'])}) | "
+            f"{_fmt(r['extrap'])} ({_fmt(r['extrap_worst'])}) | {_fmt(r['end_pos'])} | "
+            f"{_fmt(r.get('end_goal'))} | {_fmt(r['end_vel'])} | {r['fit_time']:.1f} | "
+            f"{_fmt(r.get('cpu_time'), 1)} | {_kw(r)} |")
+
+
+def _check_lines(fams: list[str], half: str, checks: dict[str, Any]) -> list[str]:
+    lines = ["", f"### Checks of the default ({DEFAULT}) on the {half} half", "",
+             "| family | extrap | best baseline | ratio (<= 1.25) | not strictly below |"
+             " item 3 | own <= tol | end <= 0.1 % (true goal) | end <= 0.1 % (own goal) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for n in fams:
+        c = checks[n]
+        lines.append(
+            f"| {n} | {_fmt(c['default_extrap'])} | {c['best']} | "
+            f"{_fmt(c['ratio'], 1)} | {', '.join(c['not_strictly_below']) or 'none'} | "
+            f"{'pass' if c['pass'] else 'FAIL'} | {'yes' if c['own_ok'] else 'no'} | "
+            f"{'yes' if c['end_ok'] else 'no'} | {'yes' if c.get('end_goal_ok') else 'no'} |")
+    cs = [checks[n] for n in fams]
+    ratios = [c["ratio"] for c in cs if math.isfinite(c["ratio"])]
+    med = f"{np.median(ratios):.2f}" if ratios else "—"
+    lines += ["", f"{half}: item 3 passes on {sum(c['pass'] for c in cs)} of {len(fams)} "
+              f"families (median ratio {med}); own-demo within tolerance on "
+              f"{sum(c['own_ok'] for c in cs)}, end point within 0.1 % of the range of the true "
+              f"goal on {sum(c['end_ok'] for c in cs)} and of the model's own goal on "
+              f"{sum(bool(c.get('end_goal_ok')) for c in cs)}.", ""]
+    return lines
+
+
 def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
              header: dict[str, Any]) -> str:
     by = {(r["family"], r["method"]): r for r in results}
+    clean = any("own_clean" in r for r in results)
     lines = [
         "# Generalization benchmark (issue 7 acceptance)", "",
         f"- date: {header['date']}", f"- command: `{header['command']}`",
@@ -273,57 +327,64 @@ def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
         f"{header['jobs']} jobs on {header['machine']}",
         *([f"- rows marked * were reused from {', '.join(header['reused'])} (same code "
            "fingerprint of the baselines, DMP core and families)"] if header["reused"] else []),
+        *([f"- rows marked † were not re-run: taken from {header['merged']}"]
+          if header.get("merged") else []),
+        f"- GPR1S (cost of the exact GP): ML-II hyper-parameters on {GPR1S_POINTS} evenly "
+        "subsampled points per DOF, conditioned on every sample; on the up-sampled families "
+        "(demos recorded at 10 ms, up-sampled 10x: swing_up, strike7, striking) fitted on the "
+        "recorded samples (every 10th), generated on the full grid.",
         "",
         "Families and metrics: `tpdmp.datasets.families` (docstring). Errors in mm (families in m)"
-        " or mrad (families in rad): *own* = worst own-demo deviation (and in % of the DOF "
-        "range); *interp* / *extrap* = mean over the evaluation tasks of the worst deviation from "
-        "the ground truth over the motion (worst task in brackets); *end* = worst |x(tau) - goal|;"
-        " *v_end* = worst speed at tau (mm/s or mrad/s). Fit time in s. `—` = failed.", "",
+        " or mrad (families in rad): *own* = worst own-demo deviation from the recording"
+        + (" (*own clean*: from the noise-free demo)" if clean else "")
+        + " (and in % of the DOF range); *interp* / *extrap* = mean over the evaluation tasks "
+        "of the worst deviation from the ground truth over the motion (worst task in brackets); "
+        "*end* = worst |x(tau) - true goal|; *end own* = worst |x(tau) - the model's own goal| "
+        "(given, or predicted when goals are learned); *v_end* = worst speed at tau (mm/s or "
+        "mrad/s). *fit s* = fit wall time, *cpu s* = CPU time of fit + evaluation (one process)."
+        " `—` = failed.", "",
     ]
     for half in ("tune", "validate"):
         fams = [n for n in names if get_family(n).half == half]
         if not fams:
             continue
         lines += [f"## Half: {half}", ""]
-        lines += ["| family | method | own | own % | interp | extrap | end | v_end | fit s | K/W |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
-        for n in fams:
-            for m in meths:
-                r = by[(n, m)]
-                if "failure" in r:
-                    lines.append(f"| {n} | {m} | failed: {r['failure'][:80]} |||||||| |")
-                    continue
-                star = "*" if "reused_from" in r else ""
-                lines.append(
-                    f"| {n} | {m}{star} | {_fmt(r['own'])} | {_fmt(r['own_rel'], 100)} | "
-                    f"{_fmt(r['interp'])} ({_fmt(r['interp_worst'])}) | "
-                    f"{_fmt(r['extrap'])} ({_fmt(r['extrap_worst'])}) | {_fmt(r['end_pos'])} | "
-                    f"{_fmt(r['end_vel'])} | {r['fit_time']:.1f} | {_kw(r)} |")
-        lines += ["", f"### Checks of the default ({DEFAULT}) on the {half} half", "",
-                  "| family | extrap | best baseline | ratio (<= 1.25) | not strictly below |"
-                  " item 3 | own <= tol | end <= 0.1 % |",
-                  "|---|---|---|---|---|---|---|---|"]
-        n_pass = 0
-        for n in fams:
-            c = header["checks"][n]
-            n_pass += c["pass"]
-            lines.append(
-                f"| {n} | {_fmt(c['default_extrap'])} | {c['best']} | "
-                f"{_fmt(c['ratio'], 1)} | {', '.join(c['not_strictly_below']) or 'none'} | "
-                f"{'pass' if c['pass'] else 'FAIL'} | {'yes' if c['own_ok'] else 'no'} | "
-                f"{'yes' if c['end_ok'] else 'no'} |")
-        cs = [header["checks"][n] for n in fams]
-        ratios = [c["ratio"] for c in cs if math.isfinite(c["ratio"])]
-        med = f"{np.median(ratios):.2f}" if ratios else "—"
-        lines += ["", f"{half}: item 3 passes on {n_pass} of {len(fams)} families (median ratio "
-                  f"{med}); own-demo within tolerance on {sum(c['own_ok'] for c in cs)}, end "
-                  f"point within 0.1 % of the range on {sum(c['end_ok'] for c in cs)}.", ""]
+        heads = ["family", "method", "own", *(["own clean"] if clean else []), "own %", "interp",
+                 "extrap", "end", "end own", "v_end", "fit s", "cpu s", "K/W"]
+        lines += ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+        lines += [_row(n, m, by[(n, m)], clean) for n in fams for m in meths]
+        lines += _check_lines(fams, half, header["checks"])
     warned = sorted({(r["method"], w) for r in results for w in r.get("warnings", [])})
     if warned:
         lines += ["## Warnings raised (method: warning)", ""]
         lines += [f"- {m}: {w}" for m, w in warned[:40]]
         lines.append("")
     return "\n".join(lines)
+
+
+class LoadSampler:
+    """The machine's 1-minute load average, sampled every ``period`` s in a daemon thread."""
+
+    def __init__(self, period: float = 10.0) -> None:
+        import threading
+
+        self.samples = [os.getloadavg()[0]]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(period,), daemon=True)
+        self._thread.start()
+
+    def _run(self, period: float) -> None:
+        while not self._stop.wait(period):
+            self.samples.append(os.getloadavg()[0])
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.samples.append(os.getloadavg()[0])
+
+    def summary(self) -> str:
+        x = np.array(self.samples)
+        return (f"load average (1 min) {x[0]:.1f} at the start, {x[-1]:.1f} at the end, mean "
+                f"{x.mean():.1f}, max {x.max():.1f} during the run")
 
 
 def _commit() -> str:
@@ -360,6 +421,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reuse-methods", default=",".join(BASELINES),
                     help="methods whose rows may be reused (default: the baselines; GMR1S rows "
                          "only if the whole package is unchanged)")
+    ap.add_argument("--merge", metavar="FILE",
+                    help="with --methods: the table also shows every other method, its rows "
+                         "taken unchanged from this earlier result (.json; marked †, with that "
+                         "file's commit), e.g. to re-run only the GMR1S rows on a newer commit")
     args = ap.parse_args(argv)
     names = list(FAMILY_NAMES) if not args.families else args.families.split(",")
     for n in names:
@@ -377,13 +442,25 @@ def main(argv: list[str] | None = None) -> int:
     done: dict[tuple[str, str], Any] = {}
     for path in args.reuse:
         done.update(load_reusable(Path(path), reuse_meths, fps))
+    merged = ""
+    table_meths = meths
+    if args.merge:
+        prev = json.loads(Path(args.merge).read_text())
+        merged = f"{Path(args.merge).name} (commit {prev['commit']}, {prev['date']})"
+        table_meths = [m for m in all_methods if m in meths or any(
+            r["method"] == m for r in prev["results"])]
+        for r in prev["results"]:
+            if r["method"] not in meths and r["family"] in names:
+                done[(r["family"], r["method"])] = {**r, "merged_from": merged}
     done = {k: v for k, v in done.items() if k[0] in names}
     log = None if args.no_write else RESULTS / f"{stem}.jsonl"
     if log is not None:
         RESULTS.mkdir(exist_ok=True)
         log.write_text("")
     t0 = time.perf_counter()
-    results = run_all(names, meths, args.jobs, done, log, fps, args.backend)
+    load = LoadSampler()
+    results = run_all(names, table_meths, args.jobs, done, log, fps, args.backend)
+    load.stop()
     rows = {n: {r["method"]: r for r in results if r["family"] == n and "failure" not in r}
             for n in names}
     header = {
@@ -392,12 +469,13 @@ def main(argv: list[str] | None = None) -> int:
             argv if argv is not None else sys.argv[1:]),
         "commit": _commit(), "wall_time": time.perf_counter() - t0, "jobs": args.jobs,
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
-                   f"{platform.python_version()}, load average {os.getloadavg()[0]:.1f} at the end",
+                   f"{platform.python_version()}, {load.summary()}",
         "checks": {n: check(rows[n]) for n in names},
         "fingerprint": fps,
         "reused": sorted({r["reused_from"] for r in results if "reused_from" in r}),
+        "merged": merged,
     }
-    md = markdown(results, names, meths, header)
+    md = markdown(results, names, table_meths, header)
     print(md)
     if log is not None:
         (RESULTS / f"{stem}.md").write_text(md + "\n")

@@ -13,8 +13,16 @@ SPLIT = {
     "via3d": "tune", "joint7_goal": "tune", "wave4": "tune", "box2d": "tune",
     "swing_up": "tune", "via3t6": "tune", "grid2d": "validate", "strike7": "validate",
     "slide1": "validate", "fold": "validate", "target3": "validate", "joint7_2d": "validate",
+    "sweeping": "validate", "striking": "validate",  # the robot experiments' demos
 }
-ALL = [get_family(n) for n in FAMILY_NAMES]
+#: the striking family needs MuJoCo (the ``sim`` extra); without it that family is not tested
+try:
+    import mujoco  # noqa: F401
+    NAMES = FAMILY_NAMES
+except ImportError:  # pragma: no cover - depends on the installed extras
+    NAMES = tuple(n for n in FAMILY_NAMES if n != "striking")
+ALL = [get_family(n) for n in NAMES]
+SYNTHETIC = [f for f in ALL if f.experiment is None]
 
 
 def _normalized(t: np.ndarray) -> np.ndarray:
@@ -22,10 +30,12 @@ def _normalized(t: np.ndarray) -> np.ndarray:
 
 
 def test_split_is_fixed_and_families_select_it():
-    assert {f.name: f.half for f in ALL} == SPLIT
+    assert tuple(SPLIT) == FAMILY_NAMES
+    assert {f.name: f.half for f in ALL} == {n: SPLIT[n] for n in NAMES}
     assert [f.name for f in families("tune")] == [n for n, h in SPLIT.items() if h == "tune"]
-    assert [f.name for f in families("validate")] == [
-        n for n, h in SPLIT.items() if h == "validate"]
+    if NAMES == FAMILY_NAMES:
+        assert [f.name for f in families("validate")] == [
+            n for n, h in SPLIT.items() if h == "validate"]
     assert len(ALL) >= 10
 
 
@@ -45,7 +55,7 @@ def test_split_is_balanced_across_properties():
             assert any(prop in f.properties for f in families(half)), (half, prop)
 
 
-@pytest.mark.parametrize("f", ALL, ids=FAMILY_NAMES)
+@pytest.mark.parametrize("f", ALL, ids=NAMES)
 def test_shapes_and_invariants(f):
     D, n_dofs = f.n_task_dims, f.n_dofs
     assert f.task.shape == (f.n_demos, D)
@@ -61,7 +71,7 @@ def test_shapes_and_invariants(f):
     assert f.duration == pytest.approx(np.mean([t[-1] for t in f.times]))
     assert f.dof_ranges.shape == (n_dofs,) and np.all(f.dof_ranges > 0)
     assert np.all(f.own_tolerance >= fam.ABS_TOL)
-    assert f.units in ("m", "rad") and f.half in fam.HALVES
+    assert set(f.units.split(" and ")) <= {"m", "rad"} and f.half in fam.HALVES
     assert set(f.properties) <= set(fam.PROPERTIES)
     assert ("linear" in f.properties) != ("nonlinear" in f.properties)
     assert ("goal" in f.properties) == f.goal_as_task_param
@@ -69,7 +79,7 @@ def test_shapes_and_invariants(f):
         f.truth.flat[0] = 1.0  # read-only: the cached family cannot be changed by a user
 
 
-@pytest.mark.parametrize("f", ALL, ids=FAMILY_NAMES)
+@pytest.mark.parametrize("f", SYNTHETIC, ids=[f.name for f in SYNTHETIC])
 def test_interp_inside_box_extrap_reaches_half_the_range(f):
     lo, hi = f.task.min(axis=0), f.task.max(axis=0)
     z = (f.eval_task - lo) / (hi - lo)
@@ -82,7 +92,7 @@ def test_interp_inside_box_extrap_reaches_half_the_range(f):
         assert len(f.eval_task) == 25  # the 5x5 grid
 
 
-@pytest.mark.parametrize("f", ALL, ids=FAMILY_NAMES)
+@pytest.mark.parametrize("f", ALL, ids=NAMES)
 def test_truth_at_a_demos_task_is_that_demo(f):
     for d, t, T in zip(f.demos, f.times, f.task, strict=True):
         x = f.generator(T, _normalized(t))
@@ -102,7 +112,7 @@ def test_truth_at_a_demos_task_is_that_demo(f):
     np.testing.assert_array_equal(f.truth[i], f.ground_truth(f.eval_task[i]))
 
 
-@pytest.mark.parametrize("f", ALL, ids=FAMILY_NAMES)
+@pytest.mark.parametrize("f", ALL, ids=NAMES)
 def test_motions_start_and_end_at_rest_from_a_fixed_start(f):
     h = 1e-4
     for T in np.vstack([f.task, f.eval_task]):
@@ -114,7 +124,7 @@ def test_motions_start_and_end_at_rest_from_a_fixed_start(f):
     np.testing.assert_allclose(starts, np.broadcast_to(starts[0], starts.shape), atol=1e-12)
 
 
-@pytest.mark.parametrize("f", ALL, ids=FAMILY_NAMES)
+@pytest.mark.parametrize("f", ALL, ids=NAMES)
 def test_goals_move_with_T_exactly_where_claimed(f):
     ends = f.truth[:, -1]
     spread = np.ptp(ends, axis=0) / f.dof_ranges
@@ -124,7 +134,7 @@ def test_goals_move_with_T_exactly_where_claimed(f):
         assert spread.max() < 1e-12
 
 
-@pytest.mark.parametrize("f", ALL, ids=FAMILY_NAMES)
+@pytest.mark.parametrize("f", ALL, ids=NAMES)
 def test_linear_families_are_affine_in_T_and_nonlinear_ones_are_not(f):
     X = np.hstack([np.ones((len(f.eval_task), 1)), f.eval_task])
     Y = f.truth.reshape(len(f.eval_task), -1)
@@ -186,8 +196,52 @@ def test_metrics_zero_for_the_truth_and_equal_to_an_offset(name):
     own_expected = 4.5 * f.noise_std + 1e-8  # noise-free: exact; noisy: the noise itself
     assert e["own"].max() < own_expected
     s = summarize(evaluate(_Oracle(f, offset=0.002, n=3001), f), f)
-    for key in ("interp", "extrap", "interp_worst", "extrap_worst", "end_pos"):
+    for key in ("interp", "extrap", "interp_worst", "extrap_worst", "end_pos", "end_goal"):
         assert s[key] == pytest.approx(0.002, abs=1e-6)  # finer grid: interpolated back
     assert s["interp_mean"] == pytest.approx(0.002, abs=1e-6)
     assert s["interp_rel"] == pytest.approx((0.002 / f.dof_ranges).max(), rel=1e-3)
     assert s["own_ok"] == 0.0 or 0.002 <= f.own_tolerance.max()
+
+
+def test_robot_families_are_the_experiments_demos_and_tasks():
+    from tpdmp.datasets import sweeping as sw
+
+    f = get_family("sweeping")
+    demos, T = sw.sweeping_demos()
+    np.testing.assert_array_equal(f.task, T)
+    for a, b in zip(f.demos, demos, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    grid, interp = sw.sweeping_grid()
+    np.testing.assert_array_equal(f.eval_task, grid)
+    np.testing.assert_array_equal(f.interp, interp)
+    # the ground truth is the teacher's path through each evaluation trash position
+    for i in (0, 12, 24):
+        assert sw.path_distance(f.truth[i], grid[i]) < 1e-3
+    if "striking" not in NAMES:
+        return
+    from tpdmp.datasets import striking as ds
+
+    g = get_family("striking")
+    assert g.upsample == ds.UPSAMPLE and g.goal_as_task_param
+    np.testing.assert_array_equal(g.task[:, 0], ds.DEMO_TARGETS)
+    np.testing.assert_array_equal(g.eval_task[:, 0], list(ds.TEST_TARGETS))
+    assert g.eval_kind == ("interp", "extrap", "extrap")
+    demos = ds.striking_demos()
+    for a, d in zip(g.demos, demos, strict=True):
+        np.testing.assert_allclose(a, d.q_learn, rtol=0, atol=1e-12)
+    # the teacher's strike for the interpolation target lands there in the simulation
+    assert abs(ds.landing_x(g.truth[0][:: ds.UPSAMPLE]) - g.eval_task[0, 0]) < 2e-3
+
+
+class _GoalOracle(_Oracle):
+    """The ground truth, aiming (by its own account) at a goal 3 units of 1e-3 off the true one."""
+
+    def _predict_goal(self, T):
+        return np.array([self.f.ground_truth(t, 2)[-1] + 3e-3 for t in np.atleast_2d(T)])
+
+
+def test_end_point_against_the_models_own_goal_when_goals_are_learned():
+    f = get_family("joint7_goal")
+    s = summarize(evaluate(_GoalOracle(f), f), f)
+    assert s["end_pos"] < 1e-12  # it ends on the true goal ...
+    assert s["end_goal"] == pytest.approx(3e-3, abs=1e-12)  # ... not on the one it predicts

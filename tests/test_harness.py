@@ -181,3 +181,20 @@ def test_experiment_registry():
         H.get_experiment("juggling")
     with pytest.raises(ValueError, match="unknown method"):
         H.select(exp.methods(), ["nope"])
+
+
+def test_on_recording_keeps_the_last_sample_and_forwards_generate():
+    from tpdmp.baselines import Linear2S
+    from tpdmp.experiments._harness import OnRecording
+
+    u = np.linspace(0.0, 1.0, 96)  # 95 intervals: not a multiple of the step
+    demos = [np.column_stack([g * u**2 * (3 - 2 * u)]) for g in (0.5, 0.8)]
+    times = [1.9 * u, 1.9 * u]
+    m = OnRecording(Linear2S, step=10, n_basis=8).fit(demos, [[0.0], [1.0]], times)
+    assert m.model_.n_steps_ == 11  # samples 0, 10, ..., 90 and the last, 95
+    np.testing.assert_allclose(m.goals_[:, 0], [0.5, 0.8])
+    np.testing.assert_allclose(m.model_.duration_, 1.9)
+    t, x, v = m.generate([1.0], goal=[0.7], return_velocities=True)
+    assert x.shape == v.shape == (96, 1)  # the full grid
+    t2, x2 = m.model_.generate([1.0], goal=[0.7], n_steps=96)
+    np.testing.assert_array_equal(x, x2)

@@ -33,6 +33,8 @@ linear / nonlinear in ``T``, goals learned, unequal durations, 1 mm noise, up-sa
     fold         validate  2     1       4      nonlinear     no            unequal durations
     target3      validate  3     3       6      nonlinear     yes (goal=T)
     joint7_2d    validate  7     2       6      nonlinear     no            joint space, 5x5 grid
+    sweeping     validate  3     2       4      nonlinear     no            robot: sweeping task
+    striking     validate  7     1       2      nonlinear     yes           robot: striking, x10
 
 Rationale: each property is represented in both halves by a family with a *different* generator,
 so a default that works on the tuning half only because it fits one generator is caught by the
@@ -41,12 +43,26 @@ the 7-DOF striking motion with learned goals) are validation families (``grid2d`
 the issue's other two cases (3-DOF via-point heights 0.10 / 0.15 / 0.20, 7-DOF joint space with
 goals linear in ``T``), whose numbers the issue already states, are tuning families. The
 validation half has slightly more nonlinear and more goal-learning families: it is the harder
-half on purpose. The sweeping and striking demonstrations of the robot experiments join the
-validation half when they land (they live in their own modules).
+half on purpose.
+
+The robot experiments' demonstrations joined the validation half after the split, as issue 7
+planned (nothing was tuned on them): ``sweeping`` (:mod:`tpdmp.datasets.sweeping`: the teacher's
+broom path ``(x, y, yaw)`` through the trash at ``T = (x, y)``, 4 demos, 5 s at 10 ms) and
+``striking`` (:mod:`tpdmp.datasets.striking`: the teacher's 7-DOF strike onto the target
+``x = T``, 2 demos, 1.5 s at 10 ms up-sampled 10x, goals learned; needs the ``sim`` extra,
+MuJoCo, and takes a few seconds to build: the teacher's contact speed for every target is found
+by root finding in the simulation). Their generators are the teachers' laws, so the ground truth
+is the teacher's motion at every evaluation task, and their evaluation tasks are the robot
+experiments' own (:attr:`Family.experiment`): the paper's 5x5 sweeping grid, with the sweeping
+experiment's labels (interpolation = at most 2 cm outside the demonstrated box: 15 of 25), and
+the paper's three striking test targets (one interpolation, two extrapolation, 41 % and 68 % of
+the range beyond it). The robot experiments' own metrics (distance of the path to the trash,
+where the ball lands) are reported by ``tpdmp bench sweeping`` / ``striking``, not here.
 
 Evaluation task values
 ----------------------
-Let ``lo, hi`` be the per-dimension minimum and maximum of the demonstrated task parameters and
+For the synthetic families (the robot families use their experiments' tasks, see above), let
+``lo, hi`` be the per-dimension minimum and maximum of the demonstrated task parameters and
 ``r = hi - lo``. A task value is **interpolation** if it lies in the box ``[lo, hi]`` (and, by
 construction, in the demos' convex hull), **extrapolation** otherwise; extrapolation values reach
 50 % of the range beyond the box (``lo - r/2`` or ``hi + r/2``) in at least one dimension.
@@ -84,7 +100,10 @@ demonstrations).
   the motion, from the true start to the true goal (the goal predicted when goals are learned);
   summarized as the mean over the interpolation (extrapolation) tasks, and their worst case.
 * **end-point error** at ``t = tau`` (the demonstrated duration): ``|x(tau) - x*(tau)|`` (the
-  true goal) and the speed ``|xdot(tau)|`` (the truth is at rest), worst DOF and task.
+  true goal), ``|x(tau) - g|`` with ``g`` the model's own goal (the given goal, or the goal the
+  model predicts when goals are learned: whether the motion reaches the goal it aims at,
+  separately from whether that goal is right), and the speed ``|xdot(tau)|`` (the truth is at
+  rest), worst DOF and task.
 
 Everything is deterministic (the noise is seeded per family); nothing prints.
 """
@@ -146,13 +165,19 @@ class Family:
     dof_ranges : ndarray, shape (n_dofs,)
         Peak-to-peak range of each DOF over the noise-free demonstrations.
     units : str
-        'm' or 'rad'.
+        'm', 'rad', or 'm and rad' (sweeping: positions in m, the yaw in rad).
     noise_std : float
         Standard deviation of the added sensor noise (0 for none).
     generator : callable
         ``generator(T (n_task_dims,), u (n,)) -> (n, n_dofs)``.
     clean_demos : list of ndarray, each shape (n_steps_o, n_dofs)
         The demonstrations before the sensor noise (equal to ``demos`` without noise).
+    upsample : int
+        The demos were recorded every ``upsample`` samples and linearly up-sampled (1: recorded
+        as given).
+    experiment : str or None
+        The robot experiment (``tpdmp bench NAME``) whose demonstrations and evaluation tasks
+        the family uses; None for the synthetic families.
     """
 
     name: str
@@ -172,6 +197,8 @@ class Family:
     noise_std: float
     generator: Generator = field(repr=False)
     clean_demos: list[FloatArray] = field(repr=False)
+    upsample: int = 1
+    experiment: str | None = None
 
     @property
     def n_demos(self) -> int:
@@ -315,6 +342,7 @@ def _make(
     name: str, half: str, description: str, properties: Sequence[str], gen: Generator,
     task: Any, *, durations: Sequence[float] | float = 1.0, dt: float = 0.005,
     upsample: int = 1, units: str = "m", goal: bool = False, noise: float = 0.0, seed: int = 0,
+    evaluation: tuple[FloatArray, tuple[str, ...]] | None = None, experiment: str | None = None,
 ) -> Family:
     T = np.atleast_2d(np.asarray(task, dtype=float))
     if T.shape[0] == 1:
@@ -332,17 +360,21 @@ def _make(
         clean[-1] = _freeze(clean[-1])
     n_truth = max(len(t) for t in times)
     D = T.shape[1]
-    E = _eval_1d(T) if D == 1 else _eval_grid(T) if D == 2 else _eval_3d(T)
+    if evaluation is None:
+        E = _eval_1d(T) if D == 1 else _eval_grid(T) if D == 2 else _eval_3d(T)
+        kinds = label_tasks(E, T)
+    else:
+        E, kinds = np.asarray(evaluation[0], dtype=float), evaluation[1]
     u = np.linspace(0.0, 1.0, n_truth)
     truth = np.stack([gen(e, u) for e in E])
     ranges = np.ptp(np.vstack(clean), axis=0)
     return Family(
         name=name, half=half, description=description, properties=tuple(properties),
         demos=demos, times=times, task=_freeze(T), goal_as_task_param=goal,
-        eval_task=_freeze(E), eval_kind=label_tasks(E, T),
+        eval_task=_freeze(E), eval_kind=kinds,
         truth_times=_freeze(np.linspace(0.0, float(durs.mean()), n_truth)),
         truth=_freeze(truth), dof_ranges=_freeze(ranges), units=units, noise_std=noise,
-        generator=gen, clean_demos=clean,
+        generator=gen, clean_demos=clean, upsample=upsample, experiment=experiment,
     )
 
 
@@ -443,6 +475,61 @@ def _corners(lo: Sequence[float], hi: Sequence[float], z: Sequence[Sequence[floa
     return lo_ + np.asarray(z, dtype=float) * (hi_ - lo_)
 
 
+# robot experiments' demonstrations (tpdmp.datasets.sweeping / .striking) as families
+def _sweep(T: FloatArray, u: FloatArray) -> FloatArray:
+    from .sweeping import sweep_path
+
+    return sweep_path(T, u=u)
+
+
+def _sweeping_family() -> Family:
+    from . import sweeping as sw
+
+    grid, interp = sw.sweeping_grid()
+    kinds = tuple("interp" if i else "extrap" for i in interp)
+    return _make(
+        "sweeping", "validate", "sweeping task (Sect. 6.2.1): broom (x, y, yaw) pushing the trash at "
+        "T = (x, y) to a fixed collection point; the paper's 5x5 evaluation grid", ["nonlinear"],
+        _sweep, sw.DEMO_TRASH, durations=sw.DURATION, dt=sw.DURATION / (sw.N_STEPS - 1),
+        units="m and rad", evaluation=(grid, kinds), experiment="sweeping")
+
+
+@cache
+def _strike_law(target: float) -> tuple[FloatArray, FloatArray, float]:
+    """Contact pose, direction and the teacher's contact speed (Brent in MuJoCo) for a target."""
+    from ..sim import striking as st
+    from .striking import demonstrate, wrist_angle
+
+    q_c, direction = st.contact_pose(st.striking_scene(), wrist_angle(target))
+    return q_c, direction, demonstrate(target).speed
+
+
+def _strike(T: FloatArray, u: FloatArray) -> FloatArray:
+    from ..sim import striking as st
+
+    q_c, direction, speed = _strike_law(float(T[0]))
+    return st.strike_trajectory(u * st.DURATION, q_c, direction, speed)
+
+
+def _striking_family() -> Family:
+    from . import striking as ds
+
+    try:
+        from ..sim import striking as st
+    except ImportError as exc:  # pragma: no cover - depends on the installed extras
+        raise ImportError("the striking family needs MuJoCo: pip install -e '.[sim]'") from exc
+    targets = np.array(list(ds.TEST_TARGETS))[:, None]
+    kinds = tuple("interp" if k == "interpolation" else "extrap"
+                  for k in ds.TEST_TARGETS.values())
+    return _make(
+        "striking", "validate", "striking task (Sect. 6.2.2): 7-DOF strike of a ball onto the "
+        "target x = T in MuJoCo (wrist angle quadratic in T, contact speed found in the "
+        "simulation); 1.5 s at 10 ms, up-sampled 10x; the paper's three test targets",
+        ["nonlinear", "goal", "upsampled"], _strike, ds.DEMO_TARGETS, durations=st.DURATION,
+        dt=ds.DEMO_DT, upsample=ds.UPSAMPLE, units="rad", goal=True,
+        evaluation=(targets, kinds), experiment="striking")
+
+
 _BUILDERS: dict[str, Callable[[], Family]] = {
     "via3d": lambda: _make(
         "via3d", "tune", "3-DOF reach (0.4, 0.2, 0) over a via point whose height is T",
@@ -496,6 +583,8 @@ _BUILDERS: dict[str, Callable[[], Family]] = {
         "bilinear in T", ["nonlinear"], _joint7_2d,
         _corners([0.0, 0.0], [1.0, 1.0], [[0, 0], [0.5, 0], [1, 0], [0, 1], [0.5, 1], [1, 1]]),
         durations=2.0, dt=0.01, units="rad"),
+    "sweeping": _sweeping_family,
+    "striking": _striking_family,
 }
 
 #: family names in display order (tuning half first)
@@ -547,6 +636,18 @@ def _on_grid(t: FloatArray, x: FloatArray, u: FloatArray) -> FloatArray:
     return np.stack([np.interp(u, ut, x[:, j]) for j in range(x.shape[1])], axis=1)
 
 
+def model_goal(model: Any, task: Any) -> FloatArray:
+    """The goal a fitted estimator aims at for ``task`` when none is given, shape (n_dofs,).
+
+    ``_predict_goal`` of the library's estimators (the learned goal, or the mean demonstrated
+    goal), else the ``goal_`` attribute (TP-GMM: the mean demonstrated goal); NaN if neither.
+    """
+    T = np.atleast_2d(np.asarray(task, dtype=float))
+    if hasattr(model, "_predict_goal"):
+        return np.asarray(model._predict_goal(T), dtype=float)[0]
+    return np.asarray(getattr(model, "goal_", np.nan), dtype=float)
+
+
 def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
     """Errors of a fitted estimator on a family (see the module docstring).
 
@@ -560,7 +661,8 @@ def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
     Returns
     -------
     dict of str -> ndarray
-        ``own`` and ``own_clean`` (n_demos, n_dofs); ``eval_max``, ``eval_mean``, ``end_pos``, ``end_vel``
+        ``own`` and ``own_clean`` (n_demos, n_dofs); ``eval_max``, ``eval_mean``, ``end_pos``,
+        ``end_goal`` (against the model's own goal, :func:`model_goal`), ``end_vel``
         (n_eval, n_dofs). Absolute, in the DOF's units (per second for ``end_vel``).
     """
     goal_learned = family.goal_as_task_param
@@ -579,7 +681,7 @@ def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
     n_eval = len(family.eval_task)
     u = np.linspace(0.0, 1.0, len(family.truth_times))
     out = {k: np.empty((n_eval, family.n_dofs)) for k in ("eval_max", "eval_mean", "end_pos",
-                                                          "end_vel")}
+                                                          "end_goal", "end_vel")}
     for i, (T, xs) in enumerate(zip(family.eval_task, family.truth, strict=True)):
         goal = None if goal_learned else xs[-1]
         t, x, xd = model.generate(T, start=xs[0], goal=goal, return_velocities=True)
@@ -587,6 +689,7 @@ def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
         out["eval_max"][i] = dev.max(axis=0)
         out["eval_mean"][i] = dev.mean(axis=0)
         out["end_pos"][i] = np.abs(x[-1] - xs[-1])
+        out["end_goal"][i] = np.abs(x[-1] - (xs[-1] if goal is not None else model_goal(model, T)))
         out["end_vel"][i] = np.abs(xd[-1])
     out["own"] = own
     out["own_clean"] = own_clean
@@ -606,8 +709,8 @@ def summarize(errors: dict[str, FloatArray], family: Family) -> dict[str, float]
         (mean over the tasks of the worst deviation over time and DOFs), ``interp_worst`` /
         ``extrap_worst`` (their maximum), ``interp_mean`` / ``extrap_mean`` (mean deviation
         over time, DOFs and tasks), ``interp_rel`` / ``extrap_rel`` (like ``interp`` with the
-        deviation divided by the DOF range first), ``end_pos``, ``end_pos_rel`` and ``end_vel``
-        (worst task and DOF at ``t = tau``).
+        deviation divided by the DOF range first), ``end_pos``, ``end_pos_rel``, ``end_goal``,
+        ``end_goal_rel`` and ``end_vel`` (worst task and DOF at ``t = tau``).
     """
     r = family.dof_ranges
     own = errors["own"]
@@ -623,6 +726,9 @@ def summarize(errors: dict[str, FloatArray], family: Family) -> dict[str, float]
         "end_pos_rel": float((errors["end_pos"] / r).max()),
         "end_vel": float(errors["end_vel"].max()),
     }
+    if "end_goal" in errors:
+        out["end_goal"] = float(errors["end_goal"].max())
+        out["end_goal_rel"] = float((errors["end_goal"] / r).max())
     for kind, mask in (("interp", family.interp), ("extrap", family.extrap)):
         em = errors["eval_max"][mask]
         out[kind] = float(em.max(axis=1).mean())

@@ -61,7 +61,7 @@ DURATION, N_STEPS = 5.0, 501
 
 def sweep_path(
     trash: Any, n_steps: int = N_STEPS, start: Any = START,
-    collection: Any = COLLECTION, behind: float = BEHIND,
+    collection: Any = COLLECTION, behind: float = BEHIND, u: Any = None,
 ) -> FloatArray:
     """The teacher's sweep for one trash position.
 
@@ -76,15 +76,23 @@ def sweep_path(
         Broom start and collection point (m).
     behind : float
         Distance of the approach point behind the trash (m).
+    u : array_like, shape (n,), optional
+        Normalized times ``t / duration`` in ``[0, 1]`` to sample instead of ``n_steps`` equally
+        spaced ones (``n_steps`` is then ignored).
 
     Returns
     -------
-    path : ndarray, shape (n_steps, 3)
+    path : ndarray, shape (n_steps, 3) or (n, 3)
         ``(x, y, theta)`` of the broom contact point, ``theta`` its yaw (rad, continuous).
     """
     p_t, p_s, p_c = (_xy(v, n) for v, n in ((trash, "trash"), (start, "start"),
                                            (collection, "collection")))
-    n = check_int(n_steps, "n_steps", minimum=2)
+    if u is None:
+        uu = np.linspace(0.0, 1.0, check_int(n_steps, "n_steps", minimum=2))
+    else:
+        uu = as_finite_array(u, "u", ndim=1)
+        if uu.size == 0 or uu.min() < 0.0 or uu.max() > 1.0:
+            raise ValueError("u must be a non-empty vector of normalized times in [0, 1]")
     push = p_t - p_c
     if np.linalg.norm(push) < 1e-6:
         raise ValueError("trash must not lie on the collection point")
@@ -97,7 +105,7 @@ def sweep_path(
     k = np.linspace(0.0, knots[-1], 4001)
     speed = np.linalg.norm(spline(k, 1), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(k))])
-    s = arc[-1] * minimum_jerk(np.linspace(0.0, 1.0, n))
+    s = arc[-1] * minimum_jerk(uu)
     kk = np.interp(s, arc, k)
     xy, tangent = spline(kk), spline(kk, 1)
     rel = np.arctan2(d[0] * tangent[:, 1] - d[1] * tangent[:, 0], tangent @ d)

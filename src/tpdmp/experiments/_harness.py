@@ -79,7 +79,8 @@ from ._runner import BACKENDS, Job, ProgressFn, run_jobs
 
 __all__ = [
     "BACKENDS", "EXPERIMENT_MODULES", "KINDS", "Case", "Column", "Experiment", "ExperimentResult",
-    "Job", "Method", "MethodOutput", "MethodRun", "Note", "Option", "Plan", "ProgressFn", "Table",
+    "Job", "Method", "MethodOutput", "MethodRun", "Note", "OnRecording", "Option", "Plan",
+    "ProgressFn", "Table",
     "as_methods", "available_experiments", "base_methods", "claim_lowest", "diagnostics",
     "error_stats", "fit_and_evaluate", "fit_jobs", "fmt", "get_experiment", "jsonable",
     "method_set", "run_experiment", "run_jobs", "select", "summary_table", "write_json",
@@ -149,6 +150,93 @@ class Method:
 
 
 @lru_cache(maxsize=1)
+class OnRecording:
+    """Fit an estimator on every ``step``-th sample of each demo; generate on the full grid.
+
+    For demonstrations recorded at a coarse period and linearly up-sampled for learning (the
+    paper's striking task: 10 ms up-sampled ten times to 1 ms), the interpolated samples add no
+    information, and an exact GP (GPR1S) costs ``O(N^3)`` in all ``N`` samples: fitted on every
+    ``step``-th sample it sees exactly the recording, with forcing targets from the recorded
+    positions. The last sample of each demo is always kept (so the goal and the duration are
+    the demo's). Generation runs on the full grid (``n_steps`` default: the longest demo's
+    length).
+
+    Parameters
+    ----------
+    estimator : callable
+        Estimator class or factory (e.g. :class:`tpdmp.baselines.GPR1S`).
+    step : int
+        Keep every ``step``-th sample of each demo (and its time stamp); default 10, the
+        striking task's up-sampling factor.
+    **params
+        Constructor parameters of ``estimator``.
+    """
+
+    def __init__(self, estimator: Callable[..., Any], step: int = 10, **params: Any) -> None:
+        self.estimator = estimator
+        self.step = step
+        self.params = params
+
+    @property
+    def learns_goal_(self) -> bool:
+        return bool(getattr(self.model_, "learns_goal_", False))
+
+    @property
+    def starts_(self) -> FloatArray:
+        """The wrapped model's demo starts, shape (n_demos, n_dofs)."""
+        return np.asarray(self.model_.starts_)
+
+    @property
+    def goals_(self) -> FloatArray:
+        """The wrapped model's demo goals, shape (n_demos, n_dofs)."""
+        return np.asarray(self.model_.goals_)
+
+    def get_params(self) -> dict[str, Any]:
+        """The wrapped estimator's parameters, its class and ``step``."""
+        name = getattr(self.estimator, "__name__", repr(self.estimator))
+        return {"estimator": name, "step": self.step, **self.params}
+
+    def fit(self, demos: Any, task_params: Any, times: Any = None, **kwargs: Any) -> OnRecording:
+        """Fit the wrapped estimator on every ``step``-th sample (and the last) of each demo.
+
+        Parameters
+        ----------
+        demos : list of array_like, each shape (n_steps_o, n_dofs)
+        task_params : array_like, shape (n_demos, n_task_dims)
+        times : list of array_like, each shape (n_steps_o,), optional
+        **kwargs
+            Passed to the wrapped estimator's ``fit``.
+
+        Returns
+        -------
+        self
+        """
+        from ..validation import check_int
+
+        k = check_int(self.step, "step")
+
+        def keep(n: int) -> np.ndarray:
+            idx = np.arange(0, n, k)
+            return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
+
+        arrays = [np.asarray(d) for d in demos]
+        self.n_steps_ = max(len(d) for d in arrays)
+        sub = [d[keep(len(d))] for d in arrays]
+        tsub = None if times is None else [np.asarray(t)[keep(len(t))] for t in times]
+        self.model_ = self.estimator(**self.params).fit(sub, task_params, tsub, **kwargs)
+        return self
+
+    def _predict_goal(self, T: FloatArray) -> FloatArray:
+        return self.model_._predict_goal(T)
+
+    def generate(self, task_params: Any, start: Any = None, goal: Any = None,
+                 duration: Any = None, n_steps: Any = None, **kwargs: Any,
+                 ) -> tuple[FloatArray, ...]:
+        """The wrapped model's ``generate`` on the full grid (``n_steps`` default: the demos')."""
+        return self.model_.generate(task_params, start=start, goal=goal, duration=duration,
+                                    n_steps=n_steps or self.n_steps_, **kwargs)
+
+
 def _base_methods() -> tuple[Method, ...]:
     from ..baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
     from ..model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP

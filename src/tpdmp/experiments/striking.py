@@ -23,7 +23,6 @@ Nothing here prints or plots; ``tpdmp bench striking`` renders the tables and fi
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ from ._harness import (
     ExperimentResult,
     Method,
     Note,
+    OnRecording,
     Option,
     Plan,
     Table,
@@ -151,54 +151,6 @@ class TPGMMPredictedEnd:
         goal = self._predict_goal(T[None])[0]
         t, x = self.tpgmm_.generate(T, goal=goal, n_steps=n_steps)[:2]
         return t, x
-
-
-class OnRecording:
-    """Fit an estimator on the 10 ms recording instead of the ten times up-sampled demos.
-
-    For GPR1S, whose exact GP costs O(N^3) in the N = 2 x 1501 up-sampled points (minutes of CPU
-    here for the 14 GPs): the linear interpolation adds no information, so the GP sees every
-    ``step``-th sample (the recorded ones). Generation runs on the full 1 ms grid.
-
-    Parameters
-    ----------
-    estimator : callable
-        Estimator class or factory (e.g. :class:`tpdmp.baselines.GPR1S`).
-    step : int
-        Keep every ``step``-th sample of each demo (and its time stamp).
-    **params
-        Constructor parameters of ``estimator``.
-    """
-
-    def __init__(self, estimator: Callable[..., Any], step: int = SUBSAMPLE, **params: Any) -> None:
-        self.estimator = estimator
-        self.step = step
-        self.params = params
-
-    @property
-    def learns_goal_(self) -> bool:
-        return bool(getattr(self.model_, "learns_goal_", False))
-
-    def get_params(self) -> dict[str, Any]:
-        """The wrapped estimator's parameters, its class and ``step``."""
-        name = getattr(self.estimator, "__name__", repr(self.estimator))
-        return {"estimator": name, "step": self.step, **self.params}
-
-    def fit(self, demos: Any, task_params: Any, times: Any = None, **kwargs: Any) -> OnRecording:
-        """Fit the wrapped estimator on every ``step``-th sample."""
-        k = check_int(self.step, "step")
-        self.n_steps_ = len(demos[0])
-        sub = [np.asarray(d)[::k] for d in demos]
-        tsub = None if times is None else [np.asarray(t)[::k] for t in times]
-        self.model_ = self.estimator(**self.params).fit(sub, task_params, tsub, **kwargs)
-        return self
-
-    def _predict_goal(self, T: FloatArray) -> FloatArray:
-        return self.model_._predict_goal(T)
-
-    def generate(self, task_params: Any, n_steps: Any = None) -> tuple[FloatArray, FloatArray]:
-        """Generate on the up-sampled grid (``n_steps`` default: the demos' length)."""
-        return self.model_.generate(task_params, n_steps=n_steps or self.n_steps_)
 
 
 class DemoBlend:
