@@ -233,16 +233,21 @@ def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_daem_kernel_rejects_a_non_positive_definite_covariance(backend):
+@pytest.mark.parametrize("bad_dof", [0, 1])
+def test_daem_kernel_rejects_a_non_positive_definite_covariance(backend, bad_dof, monkeypatch):
+    from tpdmp import _backend
     from tpdmp import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T)
     model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=1).fit(
         list(X), list(OBSTACLE_T))
+    # one DOF per thread: the error of either block reaches the caller
+    monkeypatch.setattr(_backend, "PARALLEL_MIN_WORK", 0)
+    monkeypatch.setattr(_backend, "_threads", 2)
     data = mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, None)
     mix = model.mixture_
     bad = mix.covariances.copy()
-    bad[0, 1, 2] = -np.eye(bad.shape[-1])
+    bad[bad_dof, 1, 2] = -np.eye(bad.shape[-1])
     mix = mx.Mixture(mix.log_phi, mix.log_pi, mix.means, bad, mix.task_idx)
     kernel = mx._DAEMKernel(mix, data, model.idgmm_, 1.0, backend=backend)
     with pytest.raises(ValueError, match="not positive definite"):
@@ -260,6 +265,68 @@ def test_backend_environment_variable_is_validated():
     env["TPDMP_BACKEND"] = "fortran"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.returncode != 0 and "TPDMP_BACKEND" in out.stderr
+
+
+def joint_demos(n_dofs=3, n_steps=150):
+    """Three demos of an ``n_dofs``-joint reach whose shape depends on a scalar task parameter."""
+    u = np.linspace(0.0, 1.0, n_steps)
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    T = [0.1, 0.2, 0.35]
+    return [np.stack([(0.3 + 0.1 * j + t) * mj + t * np.sin(np.pi * mj * (1 + j))
+                      for j in range(n_dofs)], 1) for t in T], T
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+def test_threaded_em_gives_the_same_bits_as_one_thread(monkeypatch):
+    """DOFs (DAEM) and per-demo GMMs (EM) split over threads: every array equal to the bit."""
+    from tpdmp import _backend
+
+    demos, T = joint_demos()
+    monkeypatch.setattr(_backend, "PARALLEL_MIN_WORK", 0)  # split even this small fit
+    fits = {}
+    before = _backend.get_backend()
+    try:
+        _backend.set_backend("numba")
+        for n in (1, 2, 3):
+            _backend.set_num_threads(n)
+            assert len(_backend.batch_blocks(3, 1.0)) == n
+            fits[n] = TPDMP(n_components=4, n_input_components=6, iters_per_beta=3).fit(
+                demos, T, goal_as_task_param=True)
+    finally:
+        _backend.set_backend(before)
+        _backend.set_num_threads(None)
+    ref = fits[1]
+    for n in (2, 3):
+        m = fits[n]
+        for a, b in ((m.mixture_.covariances, ref.mixture_.covariances),
+                     (m.mixture_.log_phi, ref.mixture_.log_phi),
+                     *zip(m.demo_gmms_, ref.demo_gmms_, strict=True)):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(np.array(m.trace_.log_likelihood),
+                                      np.array(ref.trace_.log_likelihood))
+
+
+def test_thread_settings(monkeypatch):
+    from tpdmp import _backend
+
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="positive integer"):
+            _backend.set_num_threads(bad)
+    monkeypatch.setattr(_backend, "_threads", None)
+    monkeypatch.setenv("TPDMP_NUM_THREADS", "3")
+    assert _backend.get_num_threads() == 3
+    monkeypatch.setenv("TPDMP_NUM_THREADS", "zero")
+    with pytest.raises(ValueError, match="TPDMP_NUM_THREADS"):
+        _backend.get_num_threads()
+    monkeypatch.setattr(_backend, "_threads", 3)
+    for n in (1, 2, 3, 7):
+        blocks = _backend.batch_blocks(n, 1e9)
+        assert len(blocks) == min(3, n)
+        assert [i for b in blocks for i in range(n)[b]] == list(range(n))  # contiguous, in order
+        assert max(b.stop - b.start for b in blocks) - min(b.stop - b.start for b in blocks) <= 1
+    assert _backend.batch_blocks(7, _backend.PARALLEL_MIN_WORK - 1) == [slice(0, 7)]
+    assert _backend.run_blocks(lambda b: list(range(10)[b]), _backend.batch_blocks(10, 1e9)) == [
+        [0, 1, 2], [3, 4, 5, 6], [7, 8, 9]]
 
 
 def test_backend_selection():

@@ -6,7 +6,7 @@ per-demonstration GMMs over (s, T, F), fitted by deterministic-annealing EM with
 """
 
 from . import dmp, gmm, mixture
-from ._backend import get_backend, set_backend
+from ._backend import get_backend, get_num_threads, set_backend, set_num_threads
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP, DMPState
 from .io import DemoFileError, ModelFileError, load, read_demos, save, write_demos
@@ -16,6 +16,7 @@ from .validation import OutOfRangeError
 __all__ = [
     "PAPER_MODEL", "PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "ConvergenceWarning", "DMPState",
     "DemoFileError", "ModelFileError", "OutOfRangeError", "ReproductionWarning", "dmp",
-    "get_backend", "gmm", "load", "mixture", "read_demos", "save", "set_backend", "write_demos",
+    "get_backend", "get_num_threads", "gmm", "load", "mixture", "read_demos", "save",
+    "set_backend", "set_num_threads", "write_demos",
 ]
 __version__ = "0.1.0"

@@ -10,12 +10,23 @@ initial choice (e.g. ``TPDMP_BACKEND=numpy`` to run everything on the fallback).
 EM on the mixture amplifies rounding differences over hundreds of iterations
 (docs/sensitivity.md), so each backend is reproducible bit for bit, but the two may give
 slightly different fitted covariances; the README reports the obstacle errors of both.
+
+Threads: on the compiled backend, an iteration whose work (points x components summed over the
+batch) exceeds :data:`PARALLEL_MIN_WORK` is split into contiguous blocks of batch members (DOFs
+of the DAEM iteration, per-demo GMMs of the GMM EM) run on up to :func:`get_num_threads`
+threads (the kernels release the GIL). Batch members are computed independently by the same
+compiled code, so the results are the same bits for any number of threads (tested).
+:func:`set_num_threads` or the environment variable ``TPDMP_NUM_THREADS`` sets the number
+(default: the CPUs this process may use).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor, wait
 from types import ModuleType
+from typing import Any
 
 _BACKENDS = ("auto", "numpy", "numba")
 #: initial backend: the environment variable ``TPDMP_BACKEND`` if set, else ``"auto"``. An
@@ -69,3 +80,76 @@ def compiled_kernels(name: str | None = None) -> ModuleType | None:
             raise ImportError("the 'numba' backend needs numba: pip install 'tpdmp[fast]'") from None
         return None
     return _daem_numba
+
+
+#: work (points x components over the batch) of one iteration above which it is split over
+#: threads; below it the thread hand-off (~0.1 ms) costs more than it saves
+PARALLEL_MIN_WORK = 200_000
+_threads: int | None = None  # None: TPDMP_NUM_THREADS, else the usable CPUs
+_pool: ThreadPoolExecutor | None = None
+
+
+def _usable_cpus() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)  # pragma: no cover - platform dependent
+
+
+def set_num_threads(n: int | None) -> None:
+    """Number of threads of the compiled EM iterations.
+
+    Parameters
+    ----------
+    n : int or None
+        ``>= 1``; ``None`` restores the default (``TPDMP_NUM_THREADS`` if set, else the number
+        of CPUs this process may use). The results do not depend on it.
+    """
+    global _threads
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+        raise ValueError(f"n must be a positive integer or None, got {n!r}")
+    _threads = n
+
+
+def get_num_threads() -> int:
+    """The number of threads of the compiled EM iterations (see :func:`set_num_threads`).
+
+    Raises ``ValueError`` if the environment variable ``TPDMP_NUM_THREADS`` is not a positive
+    integer (and :func:`set_num_threads` was not called).
+    """
+    if _threads is not None:
+        return _threads
+    env = os.environ.get("TPDMP_NUM_THREADS", "").strip()
+    if not env:
+        return _usable_cpus()
+    if not env.isdigit() or int(env) < 1:
+        raise ValueError(f"the environment variable TPDMP_NUM_THREADS must be a positive "
+                         f"integer, got {env!r}")
+    return int(env)
+
+
+def batch_blocks(n_members: int, work: float) -> list[slice]:
+    """Contiguous blocks of ``n_members`` batch members, one per thread: a single block when
+    ``work`` is below :data:`PARALLEL_MIN_WORK` or one thread is configured."""
+    n = min(get_num_threads(), n_members) if work >= PARALLEL_MIN_WORK else 1
+    if n <= 1:
+        return [slice(0, n_members)]
+    edges = [round(i * n_members / n) for i in range(n + 1)]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+def run_blocks(fn: Callable[[slice], Any], blocks: Sequence[slice]) -> list[Any]:
+    """``[fn(b) for b in blocks]``, the blocks after the first on a thread pool (the caller's
+    thread runs the first); results in block order, the first exception (in block order)
+    propagates."""
+    global _pool
+    if len(blocks) == 1:
+        return [fn(blocks[0])]
+    if _pool is None or _pool._max_workers < len(blocks) - 1:  # type: ignore[attr-defined]
+        _pool = ThreadPoolExecutor(max_workers=len(blocks) - 1, thread_name_prefix="tpdmp")
+    futures = [_pool.submit(fn, b) for b in blocks[1:]]
+    try:
+        first = fn(blocks[0])
+    except BaseException:
+        wait(futures)  # no block still running when the error reaches the caller
+        raise
+    return [first, *(f.result() for f in futures)]

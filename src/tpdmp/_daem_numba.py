@@ -583,7 +583,7 @@ def _daem_member(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, 
     return obj / (F.shape[0] * F.shape[1]), 0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def daem_iteration(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, log_pi,
                    log_phi, covs, beta, eps, n_data, denom, use_idgmm):
     """One DAEM EM iteration for all DOFs; the computation of
@@ -649,9 +649,11 @@ def change_statistic(old_log_phi, new_log_phi, old_covs, new_covs):
 
 @njit(cache=True, error_model="numpy")
 def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
-    """E-step of one GMM: responsibilities into ``resp`` (n, K), zero where below ``e^_SKIP``
-    of a point's largest; ``first[k]``/``last[k]`` the first and last point with a non-zero
-    one. Returns ``sum_i log p(x_i)``.
+    """E-step of one GMM: responsibilities into ``resp`` (K, n), which must be zero on entry
+    (only the non-zero ones, above ``e^_SKIP`` of a point's largest, are written);
+    ``first[k]``/``last[k]`` the first and last point with a non-zero one. Returns
+    ``sum_i log p(x_i)``. With ``D == 2`` the whitened distance is written out (the operations
+    of :func:`_sq_whitened` in the same order) on per-chunk copies of the candidates' constants.
 
     The pairs evaluated are exactly those that can pass the cut: on a chunk of points with
     ``x_0`` in ``[lo, hi]``, ``log N_k(x) + log w_k <= U_k = c_k - (u r_0)^2 / 2`` (``u`` the
@@ -668,7 +670,7 @@ def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
     lp = np.empty(K)
     z = np.empty(D)
     dv = np.empty(D)
-    resp[:] = 0.0
+    P2 = np.empty((6, K))
     first[:] = n
     last[:] = -1
     acc = 0.0
@@ -695,14 +697,32 @@ def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
                 dv[a] = X[i, a] - means[kb, a]
             lam = min(lam, c[kb] - 0.5 * _sq_whitened(L[kb], rdiag[kb], dv, z))
         nc = _candidates(U, lam + _SKIP, K, cand)
-        for i in range(i0, i1):
-            mx = -np.inf
+        if D == 2:
             for j in range(nc):
                 k = cand[j]
-                for a in range(D):
-                    dv[a] = X[i, a] - means[k, a]
-                v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], dv, z)
-                lp[j] = v
+                P2[0, j] = means[k, 0]
+                P2[1, j] = rdiag[k, 0]
+                P2[2, j] = means[k, 1]
+                P2[3, j] = L[k, 1, 0]
+                P2[4, j] = rdiag[k, 1]
+                P2[5, j] = c[k]
+        for i in range(i0, i1):
+            mx = -np.inf
+            if D == 2:  # the (s, F) GMMs
+                x0 = X[i, 0]
+                x1 = X[i, 1]
+                for j in range(nc):
+                    z0 = (x0 - P2[0, j]) * P2[1, j]
+                    z1 = ((x1 - P2[2, j]) - P2[3, j] * z0) * P2[4, j]
+                    lp[j] = P2[5, j] - 0.5 * (z0 * z0 + z1 * z1)
+            else:
+                for j in range(nc):
+                    k = cand[j]
+                    for a in range(D):
+                        dv[a] = X[i, a] - means[k, a]
+                    lp[j] = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], dv, z)
+            for j in range(nc):
+                v = lp[j]
                 if v > mx:
                     mx = v
             se = 0.0
@@ -716,14 +736,14 @@ def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
             for j in range(nc):
                 if lp[j] != 0.0:
                     k = cand[j]
-                    resp[i, k] = lp[j] * inv
+                    resp[k, i] = lp[j] * inv
                     if first[k] == n:
                         first[k] = i
                     last[k] = i
     return acc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     """One EM iteration of :func:`tpdmp.gmm.fit_em` for a batch of full-covariance GMMs.
 
@@ -748,10 +768,11 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     rdiag = np.empty((K, D))
     c = np.empty(K)
     z = np.empty(D)
-    resp = np.empty((n, K))
+    resp = np.zeros((K, n))
     first = np.empty(K, dtype=np.int64)
     last = np.empty(K, dtype=np.int64)
     nk = np.empty(K)
+    msum = np.empty((K, D))
     Sf = np.empty((D, D))
     Lf = np.empty((3, D, D))
     for p in range(P):
@@ -766,8 +787,13 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
         tot = 0.0
         for k in range(K):
             s = 0.0
+            for a in range(D):
+                msum[k, a] = 0.0
             for i in range(first[k], last[k] + 1):  # the other responsibilities are zero
-                s += resp[i, k]
+                r = resp[k, i]
+                s += r
+                for a in range(D):
+                    msum[k, a] += r * X[p, i, a]
             nk[k] = s
             tot += s
         any_dead = False
@@ -781,15 +807,12 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
                 continue
             safe = nk[k] if nk[k] > 1e-300 else 1e-300
             for a in range(D):
-                s = 0.0
-                for i in range(first[k], last[k] + 1):
-                    s += resp[i, k] * X[p, i, a]
-                new_m[p, k, a] = s / safe
+                new_m[p, k, a] = msum[k, a] / safe
             for a in range(D):
                 for b in range(a + 1):
                     Sf[a, b] = 0.0
             for i in range(first[k], last[k] + 1):
-                r = resp[i, k]
+                r = resp[k, i]
                 if r == 0.0:
                     continue
                 for a in range(D):
@@ -805,6 +828,8 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
                     Sf[b, a] = v
             _floor(Sf, Lf, eps)
             new_c[p, k] = Sf
+        for k in range(K):  # zero again for the next member
+            resp[k, first[k]:last[k] + 1] = 0.0
         if any_dead:
             s = 0.0
             for k in range(K):

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import compiled_kernels
+from ._backend import batch_blocks, compiled_kernels, run_blocks
 from ._numerics import chol_logdet, logsumexp
 from .validation import FloatArray, as_finite_array, check_int, check_positive
 
@@ -372,12 +372,16 @@ def _em_iteration_compiled(
     lead = X.shape[:-2]
     n, D = X.shape[-2:]
     K = w.shape[-1]
-    w_new, m_new, c_new, ll, status = kern.gmm_em_iteration(
-        np.ascontiguousarray(X.reshape(-1, n, D), dtype=np.float64),
-        np.ascontiguousarray(w.reshape(-1, K)), np.ascontiguousarray(m.reshape(-1, K, D)),
-        np.ascontiguousarray(c.reshape(-1, K, D, D)), float(eps))
-    if status:
+    args = (np.ascontiguousarray(X.reshape(-1, n, D), dtype=np.float64),
+            np.ascontiguousarray(w.reshape(-1, K)), np.ascontiguousarray(m.reshape(-1, K, D)),
+            np.ascontiguousarray(c.reshape(-1, K, D, D)))
+    P = args[0].shape[0]
+    # blocks of members on threads (the kernel releases the GIL; members are independent)
+    parts = run_blocks(lambda b: kern.gmm_em_iteration(*(a[b] for a in args), float(eps)),
+                       batch_blocks(P, P * n * K))
+    if any(p[4] for p in parts):
         raise ValueError("covariance is not positive definite; raise the eigenvalue floor eps")
+    w_new, m_new, c_new, ll = (np.concatenate([p[i] for p in parts]) for i in range(4))
     return (w_new.reshape(lead + (K,)), m_new.reshape(lead + (K, D)),
             c_new.reshape(lead + (K, D, D)), ll.reshape(lead))
 

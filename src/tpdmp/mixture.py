@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import compiled_kernels
+from ._backend import batch_blocks, compiled_kernels, run_blocks
 from ._numerics import LOG_TINY, chol_logdet, logsumexp
 from .gmm import (
     LOG_2PI,
@@ -497,11 +497,19 @@ class _DAEMKernel:
         MK = M * K
         covs = mix.covariances.reshape(B, MK, D, D)
         if self.compiled is not None:
-            G, mo, im, iv, lpn = self._c_idg
-            new_c, log_phi_c, ll_c, status = self.compiled.daem_iteration(
-                *self._c_data, G, mo, im, iv, lpn, self.log_pi, np.ascontiguousarray(mix.log_phi),
-                np.ascontiguousarray(covs), float(beta), float(eps), float(self.N),
-                float(self.denom), self.idg is not None)
+            *per_dof, lpn = self._c_idg
+            per_dof = [*self._c_data, *per_dof]
+            log_phi, covs = np.ascontiguousarray(mix.log_phi), np.ascontiguousarray(covs)
+
+            def block(b: slice) -> tuple[Any, ...]:  # DOFs b (the kernel releases the GIL)
+                return self.compiled.daem_iteration(  # type: ignore[union-attr]
+                    *(a[b] for a in per_dof), lpn, self.log_pi[b], log_phi[b], covs[b],
+                    float(beta), float(eps), float(self.N), float(self.denom),
+                    self.idg is not None)
+
+            parts = run_blocks(block, batch_blocks(B, B * self.N * MK))
+            status = next((int(p[3]) for p in parts if p[3]), 0)
+            new_c, log_phi_c, ll_c = (np.concatenate([p[i] for p in parts]) for i in range(3))
             if status:
                 what = "mixture covariance" if status == 1 else "IDGMM-convolved covariance"
                 raise ValueError(f"{what} is not positive definite; raise the eigenvalue floor eps")

@@ -53,12 +53,13 @@ class Job:
 
 
 def _indexed(i: int, job: Job, em_backend: str | None = None) -> tuple[int, Any]:
-    """Run a job in a worker, with the EM backend of the submitting process (if given)."""
-    if em_backend is not None:
-        from .. import _backend
+    """Run a job in a worker, with the EM backend of the submitting process (if given) and one
+    EM thread (the workers already share the CPUs)."""
+    from .. import _backend
 
-        if _backend.get_backend() != em_backend:
-            _backend.set_backend(em_backend)
+    if em_backend is not None and _backend.get_backend() != em_backend:
+        _backend.set_backend(em_backend)
+    _backend.set_num_threads(1)
     return i, job()
 
 
