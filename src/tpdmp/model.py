@@ -839,7 +839,8 @@ class TPDMP(BaseTaskDMP):
         -------
         list of GMM, one per DOF, over (s, F) (goal marginalized). With ``prior='linear'`` or
         ``demo_correction`` this is the mixture part only (``F`` is then the residual
-        ``sigma_F GMR_r``, in the forcing term's units); the forcing term adds ``P`` and ``C``.
+        ``sigma_F GMR_r``, in the forcing term's units); the forcing term adds ``P`` and ``C``
+        (and, beyond the demonstrated box, blends with the box's nearest point: ``extrapolation``).
         """
         self._check_fitted()
         T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
