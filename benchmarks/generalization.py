@@ -168,6 +168,9 @@ def run_one(family_name: str, method: str, log: Path | None = None,
             for attr in ("n_components_", "n_input_components_"):  # K, W chosen from the data
                 if hasattr(model, attr):
                     out[attr] = int(np.asarray(getattr(model, attr)).max())
+            if hasattr(model, "extrapolation_weight_"):  # lambda per DOF, chosen from the data
+                out["extrapolation_weight_"] = [round(float(v), 3)
+                                                for v in model.extrapolation_weight_]
         except Exception as exc:  # reported in the table, not fatal
             out["failure"] = f"{type(exc).__name__}: {exc}"
     out["warnings"] = sorted({f"{w.category.__name__}: {str(w.message)[:160]}" for w in caught})
@@ -278,7 +281,10 @@ def _fmt(v: Any, scale: float = 1e3) -> str:
 
 def _kw(r: dict[str, Any]) -> str:
     k, w = r.get("n_components_"), r.get("n_input_components_")
-    return "" if k is None else f"{k}/{w}"
+    lam = r.get("extrapolation_weight_")
+    shown = "" if lam is None or all(v == 1.0 for v in lam) else (
+        f"; λ {'/'.join(f'{v:g}' for v in lam[:3])}{'/…' if len(lam) > 3 else ''}")
+    return "" if k is None else f"{k}/{w}{shown}"
 
 
 def _row(n: str, m: str, r: dict[str, Any], clean: bool) -> str:
@@ -342,7 +348,8 @@ def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
         "*end* = worst |x(tau) - true goal|; *end own* = worst |x(tau) - the model's own goal| "
         "(given, or predicted when goals are learned); *v_end* = worst speed at tau (mm/s or "
         "mrad/s). *fit s* = fit wall time, *cpu s* = CPU time of fit + evaluation (one process)."
-        " `—` = failed.", "",
+        " *K/W; λ* = the components chosen and, when not all 1, the extrapolation weight per"
+        " DOF beyond the demonstrated box (`extrapolation_weight_`). `—` = failed.", "",
     ]
     for half in ("tune", "validate"):
         fams = [n for n in names if get_family(n).half == half]
@@ -350,7 +357,7 @@ def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
             continue
         lines += [f"## Half: {half}", ""]
         heads = ["family", "method", "own", *(["own clean"] if clean else []), "own %", "interp",
-                 "extrap", "end", "end own", "v_end", "fit s", "cpu s", "K/W"]
+                 "extrap", "end", "end own", "v_end", "fit s", "cpu s", "K/W; λ"]
         lines += ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
         lines += [_row(n, m, by[(n, m)], clean) for n in fams for m in meths]
         lines += _check_lines(fams, half, header["checks"])
