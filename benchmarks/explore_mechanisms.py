@@ -51,8 +51,24 @@ def _row(kw):
     return cells
 
 
+class _ReferenceKernel:
+    """The DAEM iteration by the reference ``mx.e_step`` + ``mx.m_step`` (any IDGMM layout),
+    looked up at call time, so that a variant's wrapped step takes effect in ``fit_daem`` (the
+    library's kernel computes the same iteration without calling them)."""
+
+    def __init__(self, mix, X, idg, idgmm_weight, backend=None, chunk_elements=None):
+        self.X, self.idg, self.weight = X, idg, idgmm_weight
+
+    def iterate(self, mix, beta, eps):
+        est = mx.e_step(mix, self.X, beta, self.idg, self.weight)
+        return mx.m_step(mix, self.X, est, self.idg, eps, self.weight), est.log_likelihood
+
+    def change(self, old, new):
+        return mx.change(old, new)
+
+
 def run_variant(name: str) -> None:
-    orig_m, orig_e, orig_b = mx.m_step, mx.e_step, tm.build_idgmm
+    orig_m, orig_e, orig_b, orig_k = mx.m_step, mx.e_step, tm.build_idgmm, mx._DAEMKernel
     if name == "fixed-phi":
         def m_step(mix, X, est, idg, eps, w=1.0):
             new = orig_m(mix, X, est, idg, eps, w)
@@ -90,13 +106,14 @@ def run_variant(name: str) -> None:
         return
     else:
         raise SystemExit(f"unknown variant {name}")
+    mx._DAEMKernel = _ReferenceKernel
     try:
         print(f"\n### {name} (interp / extrap / own-T, mm)\n")
         print("| config | " + " | ".join(FAMILIES) + " |\n|---|" + "---|" * len(FAMILIES))
         for kw in CONFIGS:
             print(f"| {kw or 'defaults'} | " + " | ".join(_row(kw)) + " |", flush=True)
     finally:
-        mx.m_step, mx.e_step, tm.build_idgmm = orig_m, orig_e, orig_b
+        mx.m_step, mx.e_step, tm.build_idgmm, mx._DAEMKernel = orig_m, orig_e, orig_b, orig_k
 
 
 def decompose(configs=(dict(), dict(projection=True))) -> None:

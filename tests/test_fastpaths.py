@@ -8,6 +8,7 @@ eigenvalue floor's Cholesky shortcut against the eigendecomposition.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 
 import numpy as np
@@ -230,6 +231,55 @@ def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend)
         mix = ref
     if eps > 1e-4:
         assert floored > 0  # the floor's eigendecomposition branch was exercised
+
+
+@functools.cache
+def _small_fit(goal):
+    """A small fit on the obstacle demos and its complete data (shared by the tests below)."""
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=2).fit(
+        list(X), list(OBSTACLE_T), goal_as_task_param=goal)
+    goals = model.goals_ if goal else None
+    return model, mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, goals)
+
+
+@pytest.mark.parametrize("goal", [False, True])
+def test_daem_numpy_iteration_in_chunks_equals_one_chunk(goal):
+    """The NumPy DAEM iteration over the complete data in chunks of points (bounded memory)
+    equals the one-chunk iteration and the reference e_step + m_step to rounding."""
+    from tpdmp import mixture as mx
+
+    model, data = _small_fit(goal)
+    mix, idg = model.initial_mixture_, model.idgmm_
+    B, M, K, D = mix.shape
+    whole = mx._DAEMKernel(mix, data, idg, 1.0, backend="numpy")
+    per_point = B * M * K * D
+    chunked = mx._DAEMKernel(mix, data, idg, 1.0, backend="numpy", chunk_elements=7 * per_point)
+    assert whole.chunk >= data.shape[1] and chunked.chunk == 7  # 7 does not divide N
+    for beta in (0.3, 1.0):
+        a, ll_a = whole.iterate(mix, beta, 1e-6)
+        b, ll_b = chunked.iterate(mix, beta, 1e-6)
+        est = mx.e_step(mix, data, beta, idg)
+        ref = mx.m_step(mix, data, est, idg, 1e-6)
+        for got in (a, b):
+            assert rel_err(got.covariances, ref.covariances) < RTOL
+            assert rel_err(got.log_phi, ref.log_phi) < RTOL
+        assert rel_err(b.covariances, a.covariances) < 1e-12
+        assert rel_err(ll_b, ll_a) < 1e-13 and rel_err(ll_a, est.log_likelihood) < RTOL
+        mix = a
+
+
+def test_daem_kernel_rejects_a_non_leading_observed_layout():
+    from tpdmp import mixture as mx
+
+    model, data = _small_fit(False)
+    idg = model.idgmm_
+    task_only = mx.IDGMM(np.zeros(1), idg.means[:, :1, 1:], idg.variances[:, :1, 1:],
+                         idg.obs_idx[1:])
+    with pytest.raises(ValueError, match="leading dims"):
+        mx.fit_daem(model.initial_mixture_, data, task_only, np.array([1.0]), 1e-6)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

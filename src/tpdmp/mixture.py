@@ -270,7 +270,11 @@ def e_step(
     mix: Mixture, X: FloatArray, beta: float, idg: IDGMM | None = None,
     idgmm_weight: float = 1.0,
 ) -> EStep:
-    """DAEM E-step (Sects. 3.1, 4.2) in log space.
+    """DAEM E-step (Sects. 3.1, 4.2) in log space: the reference of the fitted kernel.
+
+    :func:`fit_daem` runs the same iteration with the constant parts precomputed and the data
+    in chunks (``_DAEMKernel``, equal to :func:`e_step` + :func:`m_step` to rounding); this
+    function and :func:`m_step` state the equations literally, for any observed-dim layout.
 
     Parameters
     ----------
@@ -395,6 +399,21 @@ def m_step(
         total = total + d_sum
         phi_num = phi_num + d_sum.reshape(B, M, K).sum(-1)
         denom += idgmm_weight * N
+    return _update(mix, covs, scatter, total, phi_num, eps, N, denom)
+
+
+def _update(
+    mix: Mixture, covs: FloatArray, scatter: FloatArray, total: FloatArray, phi_num: FloatArray,
+    eps: float, N: int, denom: float,
+) -> Mixture:
+    """The M-step's new parameters from its sufficient statistics (shared by :func:`m_step` and
+    the DAEM kernel).
+
+    ``Sigma = floor_eps(scatter / total)`` (a component with ``total < 1e-10 N`` keeps its
+    covariance ``covs``, shape (B, MK, D, D)) and ``phi = phi_num / denom`` renormalized in log
+    space; ``scatter`` (B, MK, D, D), ``total`` (B, MK), ``phi_num`` (B, M).
+    """
+    B, M, K, D = mix.shape
     new = eigen_floor(scatter / np.maximum(total, 1e-300)[..., None, None], eps)
     dead = total < 1e-10 * N
     if np.any(dead):  # a component with no responsibility keeps its covariance
@@ -429,19 +448,34 @@ def _grouped(X: FloatArray, n_groups: int) -> tuple[FloatArray, FloatArray, Floa
             np.ascontiguousarray(Xg[:, :, 0, 1:-1]))
 
 
+#: Elements (B x MK x points x D) of the per-chunk residual temporaries of the NumPy DAEM
+#: iteration: the complete data are processed in chunks of points, so its peak memory is linear
+#: in the number of demonstrations (the (B, MK, N, D) residuals would be quadratic: MK and N
+#: both grow with the demos). Problems below this size run as one chunk.
+DAEM_CHUNK_ELEMENTS = 1 << 22
+
+
 class _DAEMKernel:
     """One DAEM iteration (:func:`e_step` + :func:`m_step`) with the constant parts precomputed.
 
-    The means, ``pi``, the data and the IDGMM never change during DAEM, so the residuals
-    ``x_i - mu_k``, the IDGMM offsets ``mu^obs_w - mu^O_k`` and the matrices
+    This is the one implementation :func:`fit_daem` runs (compiled, or this class's NumPy code);
+    :func:`e_step` and :func:`m_step` are the literal reference it is tested against
+    (``tests/test_fastpaths.py``: equal to rounding). The means, ``pi``, the data and the IDGMM
+    never change during DAEM, so the IDGMM offsets ``mu^obs_w - mu^O_k`` and the matrices
     ``diag(var_w) + delta delta^T`` are formed once; per iteration only ``phi`` and ``Sigma``
-    enter. The observed dims of the IDGMM must be the leading dims (as built by
-    :func:`build_idgmm`), so ``chol(Sigma^OO)`` is the leading block of ``chol(Sigma)``. Results
-    equal the reference functions to rounding (``tests/test_fastpaths.py``).
+    enter. The NumPy code processes the complete data in chunks of points (each point's
+    responsibilities depend on that point alone; the sufficient statistics are sums over
+    points), with at most ``chunk_elements`` (default :data:`DAEM_CHUNK_ELEMENTS`) residuals
+    per chunk; a problem that fits in one chunk keeps its residuals ``x_i - mu_k`` for all
+    iterations. The observed dims of the IDGMM must be the leading dims (as built by
+    :func:`build_idgmm`), so ``chol(Sigma^OO)`` is the leading block of ``chol(Sigma)``.
     """
 
     def __init__(self, mix: Mixture, X: FloatArray, idg: IDGMM | None, idgmm_weight: float,
-                 backend: str | None = None) -> None:
+                 backend: str | None = None, chunk_elements: int | None = None) -> None:
+        if not self.applies(mix, idg):
+            raise ValueError("the IDGMM's observed dims must be the leading dims of the mixture "
+                             "(s, then the task dims), as build_idgmm builds them")
         B, M, K, D = mix.shape
         self.compiled = compiled_kernels(backend)
         self.shape = (B, M, K, D)
@@ -450,9 +484,10 @@ class _DAEMKernel:
         means = mix.means.reshape(B, M * K, D)
         self.idg = idg
         if self.compiled is None:
-            diff = X[:, None, :, :] - means[:, :, None, :]  # (B, MK, N, D)
-            self.diff = diff
-            self.diff_t = np.ascontiguousarray(np.swapaxes(diff, -1, -2))  # (B, MK, D, N)
+            self.X, self.means = X, means
+            budget = DAEM_CHUNK_ELEMENTS if chunk_elements is None else int(chunk_elements)
+            self.chunk = max(1, budget // (B * M * K * D))  # points per chunk
+            self._whole = self._residuals(0, self.N) if self.N <= self.chunk else None
         else:  # the compiled kernel forms the residuals on the fly from the grouped data
             self._c_data = _grouped(X, M) + (np.ascontiguousarray(means),)
         if idg is not None:
@@ -476,6 +511,34 @@ class _DAEMKernel:
             self._c_idg = (np.zeros((B, M * K, 1, Do * Do)), np.zeros((B, M * K, Do)),
                            np.zeros((B, 1, Do)), np.ones((B, 1, Do)), np.zeros(1))
         self.log_pi = np.ascontiguousarray(self.log_pi)
+
+    def _residuals(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:
+        """Residuals ``x_i - mu_k`` of points ``a:b``, (B, MK, n, D) and transposed (B, MK, D, n)."""
+        diff = self.X[:, None, a:b, :] - self.means[:, :, None, :]
+        return diff, np.ascontiguousarray(np.swapaxes(diff, -1, -2))
+
+    @staticmethod
+    def _complete_data_step(
+        diff: FloatArray, diff_t: FloatArray, linv_t: FloatArray, const: FloatArray, beta: float,
+        per_point: FloatArray,
+    ) -> tuple[FloatArray, FloatArray]:
+        """E-step and M-step statistics of one chunk of complete-data points.
+
+        ``z = L^-1 (x - mu)`` by one matmul, ``l = const - |z|^2 / 2``, ``q = softmax_k(beta l)``;
+        writes ``(1/beta) LSE_k(beta l)`` of each point into ``per_point`` (B, n) and returns
+        ``sum_i q`` (B, MK) and ``sum_i q (x_i - mu)(x_i - mu)^T`` (B, MK, D, D).
+        """
+        z = diff @ linv_t  # (B, MK, n, D)
+        ell = const - 0.5 * np.einsum("bknd,bknd->bkn", z, z)  # (B, MK, n)
+        m = np.max(ell, axis=1, keepdims=True)
+        m = np.where(np.isfinite(m), m, 0.0)
+        # exp of log-weights below LOG_TINY is clipped (weights < 1e-304 of the best change
+        # nothing): an exp whose result underflows runs ~8x slower
+        e = np.exp(np.maximum(beta * (ell - m), LOG_TINY))
+        se = np.sum(e, axis=1, keepdims=True)
+        per_point[...] = np.log(se[:, 0]) / beta + m[:, 0]
+        q = e / se  # (B, MK, n)
+        return q.sum(axis=-1), (diff_t * q[:, :, None, :]) @ diff
 
     def change(self, old: Mixture, new: Mixture) -> float:
         """:func:`change` (compiled when the iteration is)."""
@@ -517,22 +580,20 @@ class _DAEMKernel:
                             mix.task_idx), ll_c)
         lw = (mix.log_phi[..., None] + mix.log_pi).reshape(B, MK)
         L = cholesky(covs, "mixture covariance")
-        # E-step, complete data: z = L^-1 (x - mu) for all points by one matmul
-        z = self.diff @ np.swapaxes(inverse_lower(L), -1, -2)  # (B, MK, N, D)
-        logdet = chol_logdet(L)
-        ell = (lw - 0.5 * (logdet + D * LOG_2PI))[..., None] - 0.5 * np.einsum(
-            "bknd,bknd->bkn", z, z)  # (B, MK, N)
-        m = np.max(ell, axis=1, keepdims=True)
-        m = np.where(np.isfinite(m), m, 0.0)
-        # exp of log-weights below LOG_TINY is clipped (weights < 1e-304 of the best change
-        # nothing): an exp whose result underflows runs ~8x slower
-        e = np.exp(np.maximum(beta * (ell - m), LOG_TINY))
-        se = np.sum(e, axis=1, keepdims=True)
-        ll = (np.log(se[:, 0]) / beta + m[:, 0]).mean(axis=-1)
-        q = e / se  # (B, MK, N)
-        # M-step, complete data
-        q_sum = q.sum(axis=-1)
-        scatter = (self.diff_t * q[:, :, None, :]) @ self.diff  # (B, MK, D, D)
+        linv_t = np.swapaxes(inverse_lower(L), -1, -2)
+        const = (lw - 0.5 * (chol_logdet(L) + D * LOG_2PI))[..., None]  # (B, MK, 1)
+        per_point = np.empty((B, self.N))  # (1/beta) LSE_k(beta l_ik) of every point
+        for a in range(0, self.N, self.chunk):
+            b = min(a + self.chunk, self.N)
+            diff, diff_t = self._residuals(a, b) if self._whole is None else self._whole
+            q_sum_c, scatter_c = self._complete_data_step(diff, diff_t, linv_t, const, beta,
+                                                          per_point[:, a:b])
+            if a == 0:
+                q_sum, scatter = q_sum_c, scatter_c
+            else:
+                q_sum += q_sum_c
+                scatter += scatter_c
+        ll = per_point.mean(axis=-1)
         total = q_sum
         phi_num = q_sum.reshape(B, M, K).sum(-1)
         idg = self.idg
@@ -558,14 +619,7 @@ class _DAEMKernel:
             scatter[..., Do:, Do:] += A_uo @ np.swapaxes(Bm, -1, -2) + d_sum[..., None, None] * C
             total = total + d_sum
             phi_num = phi_num + d_sum.reshape(B, M, K).sum(-1)
-        new = eigen_floor(scatter / np.maximum(total, 1e-300)[..., None, None], eps)
-        dead = total < 1e-10 * self.N
-        if np.any(dead):
-            new = np.where(dead[..., None, None], covs, new)
-        log_phi = np.log(np.maximum(phi_num, 1e-300)) - np.log(self.denom)
-        log_phi -= logsumexp(log_phi, axis=-1, keepdims=True)
-        return (Mixture(log_phi, mix.log_pi, mix.means, new.reshape(B, M, K, D, D), mix.task_idx),
-                ll)
+        return _update(mix, covs, scatter, total, phi_num, eps, self.N, self.denom), ll
 
 
 @dataclass
@@ -623,20 +677,15 @@ def fit_daem(
     trace : DAEMTrace
     """
     trace = DAEMTrace()
-    kernel = _DAEMKernel(mix, X, idg, idgmm_weight) if _DAEMKernel.applies(mix, idg) else None
+    kernel = _DAEMKernel(mix, X, idg, idgmm_weight)
     for beta in betas:
         n_it = 0
         delta = np.inf
         cap = iters_per_beta if iters_per_beta is not None else max_iter
         while n_it < cap:
-            if kernel is not None:  # the same iteration with the constant parts precomputed
-                new, ll = kernel.iterate(mix, float(beta), eps)
-            else:
-                est = e_step(mix, X, float(beta), idg, idgmm_weight)
-                new = m_step(mix, X, est, idg, eps, idgmm_weight)
-                ll = est.log_likelihood
+            new, ll = kernel.iterate(mix, float(beta), eps)
             trace.log_likelihood.append(ll)
-            delta = change(mix, new) if kernel is None else kernel.change(mix, new)
+            delta = kernel.change(mix, new)
             mix = new
             n_it += 1
             if iters_per_beta is None and n_it >= min_iter and delta < tol:
