@@ -29,7 +29,7 @@ were recorded at 10 ms and up-sampled ten times (``Family.upsample > 1``: swing_
 striking) it is fitted on the recorded samples only, every 10th
 (:class:`tpdmp.experiments._harness.OnRecording`, as in the striking experiment; the linear
 interpolation adds no information), and generates on the full grid. Both are stated in the
-table header; their effect on GPR1S's errors is measured in ``benchmarks/results/README.md``.
+table header; their effect on GPR1S's errors is measured in ``benchmarks/README.md``.
 The jobs run on the harness runner (loky or Dask), the slow families first.
 
 Usage::
@@ -226,6 +226,16 @@ def load_reusable(path: Path, meths: list[str], fps: dict[str, str | None]
             for r in rows if r.get("method") in meths and _reusable(r, fps)}
 
 
+def previous_costs(path: Path = RESULTS / "generalization.json") -> dict[tuple[str, str], float]:
+    """CPU (else fit wall) time of every (family, method) in the last committed result."""
+    try:
+        rows = json.loads(path.read_text())["results"]
+    except (OSError, ValueError, KeyError):
+        return {}
+    return {(r["family"], r["method"]): float(r.get("cpu_time") or r.get("fit_time") or 0.0)
+            for r in rows}
+
+
 def run_all(names: list[str], meths: list[str], n_jobs: int, done: dict[tuple[str, str], Any],
             log: Path | None, fps: dict[str, str | None], backend: str = "loky",
             ) -> list[dict[str, Any]]:
@@ -236,8 +246,10 @@ def run_all(names: list[str], meths: list[str], n_jobs: int, done: dict[tuple[st
     """
     tasks = [(f, m) for f in names for m in meths]
     todo = [fm for fm in tasks if fm not in done]
-    # the slow families first, so the workers finish together
-    todo.sort(key=lambda fm: -len(get_family(fm[0]).truth_times))
+    # the slow jobs first (by their cost in the last committed result, else the families'
+    # length), so the workers finish together
+    cost = previous_costs()
+    todo.sort(key=lambda fm: (-cost.get(fm, math.inf), -len(get_family(fm[0]).truth_times)))
     if log is not None:
         with log.open("a") as fh:
             for fm in tasks:
@@ -369,6 +381,49 @@ def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
     return "\n".join(lines)
 
 
+def summary(payload: dict[str, Any]) -> str:
+    """One row per family (README / docs table) from a result file's payload (Markdown).
+
+    The default's own / interp / extrap error and its end-point error against the true goal and
+    its own goal, the best baseline's extrapolation, Linear2S's and ``PAPER_PROCEDURE``'s, and
+    the item-3 check, in mm or mrad.
+    """
+    rows: dict[str, dict[str, Any]] = {}
+    for r in payload["results"]:
+        if "failure" not in r:
+            rows.setdefault(r["family"], {})[r["method"]] = r
+    lines = ["| family (half) | default own / interp / extrap | end: true / own goal | "
+             "best baseline extrap | Linear2S extrap | paper procedure extrap | item 3 |",
+             "|---|---|---|---|---|---|---|"]
+    for n, half in payload["families"].items():
+        d, c = rows.get(n, {}).get(DEFAULT, {}), payload["checks"][n]
+        best = rows.get(n, {}).get(c["best"] or "", {})
+        lin = rows.get(n, {}).get("Linear2S", {})
+        pp = rows.get(n, {}).get("GMR1S (paper procedure)", {})
+        noisy = get_family(n).noise_std > 0
+        own = (f"{_fmt(d.get('own_clean'))} (clean)" if noisy and "own_clean" in d
+               else _fmt(d.get("own")))
+        verdict = "pass" if c["pass"] else (
+            f"**FAIL** (ratio {_fmt(c['ratio'], 1)}"
+            + (f"; not below {', '.join(c['not_strictly_below'])}"
+               if c["not_strictly_below"] else "") + ")")
+        lines.append(
+            f"| {n} ({half}) | {own} / {_fmt(d.get('interp'))} / {_fmt(d.get('extrap'))} | "
+            f"{_fmt(d.get('end_pos'))} / {_fmt(d.get('end_goal'))} | "
+            f"{_fmt(best.get('extrap'))} ({c['best']}) | {_fmt(lin.get('extrap'))} | "
+            f"{_fmt(pp.get('extrap'))} | {verdict} |")
+    lines += ["", "Where Linear2S is better than the default (family: metric default / Linear2S):"]
+    for n in payload["families"]:
+        d, lin = rows.get(n, {}).get(DEFAULT, {}), rows.get(n, {}).get("Linear2S", {})
+        worse = [f"{k} {_fmt(d[k])} / {_fmt(lin[k])}" for k in
+                 ("own", "interp", "extrap", "end_pos", "end_goal")
+                 if isinstance(d.get(k), float) and isinstance(lin.get(k), float)
+                 and lin[k] < d[k]]
+        if worse:
+            lines.append(f"- {n}: {', '.join(worse)}")
+    return "\n".join(lines)
+
+
 class LoadSampler:
     """The machine's 1-minute load average, sampled every ``period`` s in a daemon thread."""
 
@@ -432,7 +487,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="with --methods: the table also shows every other method, its rows "
                          "taken unchanged from this earlier result (.json; marked †, with that "
                          "file's commit), e.g. to re-run only the GMR1S rows on a newer commit")
+    ap.add_argument("--summary", metavar="FILE",
+                    help="only print the one-row-per-family table of an earlier result (.json)")
     args = ap.parse_args(argv)
+    if args.summary:
+        print(summary(json.loads(Path(args.summary).read_text())))
+        return 0
     names = list(FAMILY_NAMES) if not args.families else args.families.split(",")
     for n in names:
         get_family(n)  # ValueError on unknown names
