@@ -50,8 +50,8 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
-from tpdmp import PAPER_PROCEDURE, TPDMP, set_backend  # noqa: E402
-from tpdmp._backend import compiled_kernels  # noqa: E402
+from tpdmp import PAPER_PROCEDURE, TPDMP, get_num_threads, set_backend, set_num_threads  # noqa: E402
+from tpdmp._backend import PARALLEL_MIN_WORK, compiled_kernels  # noqa: E402
 from tpdmp.experiments.obstacle import (  # noqa: E402
     OBSTACLE_TASK_VALUES,
     default_methods,
@@ -122,6 +122,7 @@ def machine_facts() -> dict[str, Any]:
     }
     if hasattr(os, "sched_getaffinity"):
         facts["cpus_usable"] = len(os.sched_getaffinity(0))
+    facts["tpdmp_em_threads"] = get_num_threads()
     if hasattr(os, "getloadavg"):
         facts["loadavg_start"] = [round(x, 2) for x in os.getloadavg()]
     for mod in ("sklearn", "gmr", "numba"):
@@ -163,7 +164,8 @@ def print_facts(f: dict[str, Any]) -> None:
                   f"({d.get('architecture')}, {d['num_threads']} thread(s))")
     else:
         print("- BLAS (numpy.show_config):\n\n```\n" + f["blas"] + "```")
-    print(f"- thread env: {f['thread_env']}\n")
+    print(f"- thread env: {f['thread_env']}; tpdmp EM threads (above "
+          f"{PARALLEL_MIN_WORK} pairs per iteration): {f['tpdmp_em_threads']}\n")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -278,6 +280,52 @@ print(json.dumps({{"first": first, "second": second,
 """
 
 
+_FIRST_CALLS_CODE = """
+import json, sys, time
+import numpy as np
+sys.path.insert(0, {bench_dir!r})
+from _workloads import joint_demos
+t0 = time.perf_counter()
+import tpdmp
+t1 = time.perf_counter()
+import tpdmp._daem_numba as dn  # imports numba
+t2 = time.perf_counter()
+z = np.zeros(1)
+dn.change_statistic(z, z, np.ones((1, 1, 1)), np.ones((1, 1, 1)))  # numba's first call
+t3 = time.perf_counter()
+first = {{}}
+def timed(name, f):
+    def g(*a):
+        if name in first:
+            return f(*a)
+        t = time.perf_counter()
+        r = f(*a)
+        first[name] = time.perf_counter() - t
+        return r
+    return g
+for name in ("gmm_em_iteration", "daem_iteration"):
+    setattr(dn, name, timed(name, getattr(dn, name)))
+demos, T = joint_demos(**{setup!r})
+t4 = time.perf_counter()
+tpdmp.TPDMP().fit(demos, T, goal_as_task_param=True)
+t5 = time.perf_counter()
+tpdmp.TPDMP().fit(demos, T, goal_as_task_param=True)
+t6 = time.perf_counter()
+print(json.dumps({{"import_tpdmp": t1 - t0, "import_numba": t2 - t1, "numba_first_call": t3 - t2,
+                   "first_call": first, "first_fit": t5 - t4, "second_fit": t6 - t5}}))
+"""
+
+
+def first_call_costs(setup: dict[str, int]) -> dict[str, Any]:
+    """Where the first fit's extra time goes, in a fresh interpreter: importing numba, numba's
+    first compiled call (its typing and target contexts; the tiny ``change_statistic``), and
+    the first call of each kernel during the first fit (loading it from the cache + one
+    iteration)."""
+    code = _FIRST_CALLS_CODE.format(bench_dir=os.path.dirname(os.path.abspath(__file__)),
+                                    setup=setup)
+    return run_python(code)[0]
+
+
 def fresh_process_fit(setup: dict[str, int], params: dict[str, Any],
                       empty_cache: bool = False) -> dict[str, float]:
     """First and second fit in a fresh interpreter (the first loads the compiled kernels, or
@@ -314,20 +362,20 @@ def peak_memory(setup: dict[str, int], params: dict[str, Any], backend: str) -> 
 
 
 def daem_iteration_time(setup: dict[str, int], params: dict[str, Any], repeat: int = 5,
-                        number: int = 3) -> dict[str, Any]:
-    """Seconds per DAEM iteration (compiled kernel) at beta = 0.5 from a briefly fitted mixture,
-    and per (point, component) pair."""
+                        number: int = 3, beta: float = 0.5) -> dict[str, Any]:
+    """Seconds per DAEM iteration (compiled kernel) at ``beta`` from a briefly fitted mixture,
+    and CPU nanoseconds per (point, component) pair (all pairs, evaluated or skipped)."""
     from tpdmp import mixture as mx
 
     demos, T = joint_demos(**setup)
     m = TPDMP(**{**params, "iters_per_beta": 1}).fit(demos, T, goal_as_task_param=True)
     X = mx.complete_data(m.s_, m.task_params_, m.forcing_targets_, m.goals_)
     kernel = mx._DAEMKernel(m.mixture_, X, m.idgmm_, 1.0)
-    t = timeit(lambda: kernel.iterate(m.mixture_, 0.5, float(m.eps)), repeat=repeat,
+    t = timeit(lambda: kernel.iterate(m.mixture_, beta, float(m.eps)), repeat=repeat,
                number=number)
     B, M, K, _ = m.mixture_.shape
     pairs = B * X.shape[1] * M * K
-    return {**t, "pairs": pairs, "ns_per_pair": t["median_s"] / pairs * 1e9}
+    return {**t, "pairs": pairs, "ns_per_pair": t["cpu_median_s"] / pairs * 1e9}
 
 
 def fitted_exponent(x: list[float], y: list[float]) -> float:
@@ -335,6 +383,12 @@ def fitted_exponent(x: list[float], y: list[float]) -> float:
     return float(np.polyfit(np.log(x), np.log(y), 1)[0])
 
 
+#: the paper's model (no prior, no standardization): the kernel alone
+SCALING_PARAMS: dict[str, Any] = {**PAPER_MODEL, "n_components": 6, "n_input_components": 15}
+#: per-pair cost over task dims where the pair loop dominates (many points per component), at
+#: a temperature where no pair is skipped (beta = 0.01: the cut is 8000 nats below the best)
+SCALING_LARGE_N = {"n_demos": 4, "n_steps": 2000}
+BETA_ALL_PAIRS = 0.01
 SCALING = {
     "n_demos": [2, 4, 8, 16],
     "n_dofs": [1, 3, 7],
@@ -345,25 +399,49 @@ SCALING = {
 
 
 def scaling_table(quick: bool) -> list[dict[str, Any]]:
-    """DAEM iteration time over one factor at a time (base: the robot-sized case, K = 6)."""
+    """DAEM iteration time over one factor at a time (base: the robot-sized case, K = 6; one
+    thread, CPU time, so that the per-pair cost is the kernel's)."""
     rows = []
+    set_num_threads(1)
     for factor, values in SCALING.items():
         times, per_pair = [], []
         for v in values:
             setup = dict(ROBOT)
-            # the paper's model (no prior, no standardization): the kernel alone
-            params: dict[str, Any] = {**PAPER_MODEL, "n_components": 6, "n_input_components": 15}
+            params = dict(SCALING_PARAMS)
             if factor == "n_components":
                 params["n_components"] = v
             else:
                 setup[factor] = v
             r = daem_iteration_time(setup, params, repeat=3 if quick else 5)
-            times.append(r["median_s"])
+            times.append(r["cpu_median_s"])
             per_pair.append(r["ns_per_pair"])
-            print(f"  scaling {factor}={v}: {fmt_time(r['median_s'])} per DAEM iteration "
+            print(f"  scaling {factor}={v}: {fmt_time(r['cpu_median_s'])} CPU per DAEM iteration "
                   f"({r['ns_per_pair']:.2f} ns/pair)", file=sys.stderr, flush=True)
         rows.append({"factor": factor, "values": values, "seconds": times,
                      "ns_per_pair": per_pair, "exponent": fitted_exponent(values, times)})
+    set_num_threads(None)
+    return rows
+
+
+def task_dim_pair_cost(quick: bool) -> list[dict[str, Any]]:
+    """Marginal cost per (point, component) pair and fixed cost per iteration over task dims:
+    the DAEM iteration (one thread, CPU) at 4 demos x 1000 and x 2000 samples at a temperature
+    where no pair is skipped (:data:`BETA_ALL_PAIRS`); the slope over the pair count is the
+    pair loop's cost, the intercept the per-component work (factorizations, eigenvalue floor,
+    IDGMM terms, which grow with the dims)."""
+    rows = []
+    set_num_threads(1)
+    for n_task in SCALING["n_task"]:
+        r = [daem_iteration_time({**ROBOT, **SCALING_LARGE_N, "n_task": n_task, "n_steps": n},
+                                 SCALING_PARAMS, repeat=3 if quick else 5, beta=BETA_ALL_PAIRS)
+             for n in (SCALING_LARGE_N["n_steps"] // 2, SCALING_LARGE_N["n_steps"])]
+        slope = (r[1]["cpu_median_s"] - r[0]["cpu_median_s"]) / (r[1]["pairs"] - r[0]["pairs"])
+        fixed = r[1]["cpu_median_s"] - slope * r[1]["pairs"]
+        rows.append({"n_task": n_task, "ns_per_pair": slope * 1e9, "fixed_s": fixed,
+                     "seconds": [x["cpu_median_s"] for x in r], "pairs": [x["pairs"] for x in r]})
+        print(f"  task dims {n_task}: {slope * 1e9:.2f} ns per pair + {fmt_time(fixed)} per "
+              "iteration", file=sys.stderr, flush=True)
+    set_num_threads(None)
     return rows
 
 
@@ -443,7 +521,11 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
          ROBOT, PAPER_MODEL, None),
         ("strike", "7. fit 7 DOFs, 2 demos x 1500, K = W = 60, goals, TPDMP(K, W)", STRIKE,
          STRIKE_PARAMS, TARGET_STRIKE_FIT),
+        ("strike_1", "7b. same on one thread (tpdmp.set_num_threads(1))", STRIKE,
+         STRIKE_PARAMS, None),
     ):
+        if key.endswith("_1"):
+            set_num_threads(1)
         demos, T = joint_demos(**setup)
         with warnings.catch_warnings():  # the paper's model misses the demos (ReproductionWarning)
             warnings.simplefilter("ignore")
@@ -452,8 +534,10 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
                    repeat=1 if key == "robot_paper" else rep, warmup=0)
         n_iter = int(sum(m.trace_.n_iter))
         add(label, t, target, f"K={int(m.n_components_)}, W={int(m.n_input_components_)}, "
-            f"{n_iter} DAEM EM iterations; CPU time {fmt_time(t['cpu_median_s'])} (the machine "
-            "is shared: wall time includes waiting for a core)", em_iterations=n_iter)
+            f"{n_iter} DAEM EM iterations, {get_num_threads()} EM thread(s); CPU time "
+            f"{fmt_time(t['cpu_median_s'])} (the machine is shared: wall time includes waiting "
+            "for a core)", em_iterations=n_iter, em_threads=get_num_threads())
+        set_num_threads(None)
     # 8. peak memory, 16 demos x 7 DOFs x 1000 samples, K = 20, 2 task dims (one iteration
     #    per temperature: the iterations reuse the same buffers)
     mem = []
@@ -494,6 +578,16 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
             f"first {fmt_time(r['first'])}, second {fmt_time(r['second'])} (the first loads "
             "the compiled kernels from numba's cache)", value=f"{ratio:.2f}x",
             target_text="<= 2x", meets=ratio <= TARGET_FIRST_FIT_RATIO, **r)
+    fc = first_call_costs(ROBOT)
+    extra["first_calls"] = fc
+    add("10c. where the first fit's extra time goes (fresh process, robot-sized)", None, None,
+        f"import numba {fmt_time(fc['import_numba'])}, numba's first compiled call "
+        f"{fmt_time(fc['numba_first_call'])}, then first calls "
+        + ", ".join(f"{k} {fmt_time(v)}" for k, v in fc["first_call"].items())
+        + f"; first fit {fmt_time(fc['first_fit'])} after these, second "
+        f"{fmt_time(fc['second_fit'])}",
+        value=fmt_time(fc["import_numba"] + fc["numba_first_call"]
+                       + sum(fc["first_call"].values())), **fc)
     r = fresh_process_fit(ROBOT, {}, empty_cache=True)
     add("10b. first fit with an empty numba cache (a fresh install), robot-sized", None, None,
         f"first {fmt_time(r['first'])} (compiles the kernels, then caches them), second "
@@ -519,12 +613,21 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
     # 12. scaling and per-pair cost over task dims
     scal = scaling_table(quick)
     extra["scaling"] = scal
-    task = next(r for r in scal if r["factor"] == "n_task")
-    per_pair = task["ns_per_pair"]
+    per_pair = next(r for r in scal if r["factor"] == "n_task")["ns_per_pair"]
     spread = max(per_pair) / min(per_pair)
-    add("12. DAEM iteration cost per (point, component) pair, task dims 1, 2, 3, 5", None, None,
-        " / ".join(f"{v:.2f}" for v in per_pair) + " ns (K = 6, goals)",
+    add("12. DAEM iteration cost per (point, component) pair, task dims 1, 2, 3, 5 (all pairs "
+        "counted, 4 demos x 500, beta = 0.5)", None, None, " / ".join(f"{v:.2f}" for v in per_pair)
+        + " ns (7 DOFs, K = 6, goals, one thread; includes the per-component work)",
         value=f"{spread:.2f}x spread", target_text="same", meets=spread <= 1.3)
+    marg = task_dim_pair_cost(quick)
+    extra["task_dim_pair_cost"] = marg
+    per_pair = [r["ns_per_pair"] for r in marg]
+    spread = max(per_pair) / min(per_pair)
+    add("12b. marginal cost per pair, task dims 1, 2, 3, 5 (4 demos x 1000 -> 2000, beta = 0.01: "
+        "no pair skipped)", None, None, " / ".join(f"{v:.2f}" for v in per_pair)
+        + " ns per pair; fixed " + " / ".join(fmt_time(r["fixed_s"]) for r in marg)
+        + " per iteration (per-component work)", value=f"{spread:.2f}x spread",
+        target_text="same", meets=spread <= 1.3)
     return extra
 
 
@@ -692,15 +795,24 @@ def extra_tables(res: dict[str, Any]) -> list[tuple[str, str]]:
     """Markdown tables of the scaling, GMR-size and memory measurements (if run)."""
     out = []
     if res.get("scaling"):
-        lines = ["| factor | values | s per DAEM iteration | ns per pair | fitted exponent |",
+        lines = ["| factor | values | CPU per DAEM iteration | ns per pair | fitted exponent |",
                  "|---|---|---|---|---:|"]
         for r in res["scaling"]:
             lines.append(f"| {r['factor']} | {', '.join(map(str, r['values']))} | "
                          f"{', '.join(fmt_time(t) for t in r['seconds'])} | "
                          f"{', '.join(f'{v:.2f}' for v in r['ns_per_pair'])} | "
                          f"{r['exponent']:.2f} |")
-        out.append(("Scaling of one DAEM iteration (base: 7 DOFs, 4 demos x 500, 2 task dims, "
-                    "goals, K = 6, W = 15; one factor varied at a time)", "\n".join(lines)))
+        out.append(("Scaling of one DAEM iteration (one thread, CPU time; base: 7 DOFs, 4 demos "
+                    "x 500, 2 task dims, goals, K = 6, W = 15; one factor varied at a time)",
+                    "\n".join(lines)))
+    if res.get("task_dim_pair_cost"):
+        lines = ["| task dims | CPU per iteration, 4 x 1000 / 4 x 2000 | marginal ns per pair | "
+                 "fixed per iteration |", "|---:|---|---:|---:|"]
+        for r in res["task_dim_pair_cost"]:
+            lines.append(f"| {r['n_task']} | {' / '.join(fmt_time(t) for t in r['seconds'])} | "
+                         f"{r['ns_per_pair']:.2f} | {fmt_time(r['fixed_s'])} |")
+        out.append(("DAEM iteration over task dims where every pair is evaluated (7 DOFs, K = 6, "
+                    "W = 15, goals, beta = 0.01, one thread)", "\n".join(lines)))
     if res.get("gmr_sizes"):
         lines = ["| queries | tpdmp | gmr | ratio | tpdmp peak | gmr peak |",
                  "|---:|---:|---:|---:|---:|---:|"]
