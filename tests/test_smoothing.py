@@ -79,8 +79,8 @@ def slide1_fits():
 @pytest.mark.parametrize("cls", ["TPDMP", "Linear2S"])
 def test_noisy_demos_reproduced_near_the_noise_free_ones(slide1_fits, cls):
     """The default reproduces the noise-free demos within max(1 mm, 0.5 % range) (Linear2S is
-    limited by its own fit, not the noise), both end at rest, and without the smoothing
-    neither holds (1 mm noise, 3 demos)."""
+    limited by its own fit, not the noise), both end at rest and extrapolate better than
+    without the smoothing (1 mm noise, 3 demos)."""
     fam = get_family("slide1")
     s = summarize(evaluate(slide1_fits[cls, "auto"], fam), fam)
     raw = summarize(evaluate(slide1_fits[cls, None], fam), fam)
@@ -90,7 +90,10 @@ def test_noisy_demos_reproduced_near_the_noise_free_ones(slide1_fits, cls):
         # against the recording the error is about the largest noise sample, a few sigma
         assert s["own"] < 6 * fam.noise_std
     assert raw["own_clean"] > max(5 * s["own_clean"], 2 * tol)
-    assert s["end_vel"] < 0.01 * float(fam.dof_ranges[0]) / fam.duration < raw["end_vel"]
+    slow = 0.01 * float(fam.dof_ranges[0]) / fam.duration
+    assert s["end_vel"] < slow
+    if cls == "Linear2S":  # (TPDMP's terminal correction stops it at tau even without smoothing)
+        assert raw["end_vel"] > slow
     assert s["extrap"] < raw["extrap"]
 
 

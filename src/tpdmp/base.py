@@ -150,6 +150,9 @@ class BaseTaskDMP:
 
     #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
     learns_goal_: bool = False
+    #: add the terminal correction (:func:`tpdmp.dmp.terminal_coefficients`) in ``generate``
+    #: and ``step``; a constructor parameter of :class:`tpdmp.TPDMP`, off for the baselines
+    terminal_correction: bool = False
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Every ``fit`` a subclass defines is made :func:`transactional` automatically."""
@@ -423,7 +426,7 @@ class BaseTaskDMP:
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
         dt, t = self._time_grid(tau, n, t_end)
-        n = t.shape[0]
+        n_tau, n = n, t.shape[0]
         T = self._task_sequence(task_params, t)
         s = dmp.phase(t, tau, self.alpha_s)
         Ti = T[:-1]
@@ -443,12 +446,68 @@ class BaseTaskDMP:
         check_finite_result(F0, "the forcing term for these task parameters")
         check_finite_result(F1, "the forcing term for these task parameters")
         check_finite_result(goal_arr, "the predicted goal for these task parameters")
+        x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
+        if self.terminal_correction:
+            phi = dmp.terminal_basis(s, self.alpha_s, dmp.terminal_span(n_tau))
+            if fixed:
+                a = dmp.terminal_coefficients(x[n_tau - 1], xd[n_tau - 1], goal_arr, n_tau, tau,
+                                              self.k, self.d_, self.alpha_s, self.gating)
+                F0, F1 = F0 + phi[:-1] @ a, F1 + phi[1:] @ a
+            else:
+                dF0, dF1 = self._terminal_varying(phi, Ti, x0, g, tau, n_tau)
+                F0, F1 = F0 + dF0, F1 + dF1
+            x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
+        return (t, x, xd) if return_velocities else (t, x)
+
+    def _rollout(
+        self, F0: FloatArray, F1: FloatArray, x0: FloatArray, goal: FloatArray, tau: float,
+        dt: float,
+    ) -> tuple[FloatArray, FloatArray]:
+        """:func:`tpdmp.dmp.rollout` with this model's constants, checked for finite results."""
         with np.errstate(over="ignore", invalid="ignore"):  # reported just below instead
-            x, xd = dmp.rollout(F0, F1, x0, goal_arr, tau, dt, self.k, self.d_, self.alpha_s,
+            x, xd = dmp.rollout(F0, F1, x0, goal, tau, dt, self.k, self.d_, self.alpha_s,
                                 gating=self.gating)
         check_finite_result(x, "the generated trajectory")
         check_finite_result(xd, "the generated velocities")
-        return (t, x, xd) if return_velocities else (t, x)
+        return x, xd
+
+    def _terminal_coeffs(
+        self, T: FloatArray, x0: FloatArray, goal: FloatArray, tau: float, n: int,
+    ) -> FloatArray:
+        """Terminal-correction weights (2, n_dofs) of the motion with the task parameters ``T``
+        (D_T,) held fixed, from ``x0`` to ``goal``, ``n`` samples over ``tau``."""
+        dt, t = dmp.check_times_grid(tau, n)
+        F = self._predict_forcing(dmp.phase(t, tau, self.alpha_s),
+                                  np.broadcast_to(T, (n, self.n_task_dims_)))
+        check_finite_result(F, "the forcing term for these task parameters")
+        x, xd = self._rollout(F[:-1], F[1:], x0, goal, tau, dt)
+        return dmp.terminal_coefficients(x[-1], xd[-1], goal, n, tau, self.k, self.d_,
+                                         self.alpha_s, self.gating)
+
+    def _terminal_goal(self, T: FloatArray, g: FloatArray | None) -> FloatArray:
+        if g is not None:
+            return g
+        return self._predict_goal(T[None])[0] if self.learns_goal_ else self.goal_
+
+    def _terminal_varying(
+        self, phi: FloatArray, Ti: FloatArray, x0: FloatArray, g: FloatArray | None,
+        tau: float, n_tau: int,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Terminal correction (two arrays (n - 1, n_dofs)) for task parameters per interval:
+        on interval ``j`` the weights of the motion with ``Ti[j]`` held fixed (as :meth:`step`)."""
+        dF0 = np.zeros((Ti.shape[0], self.n_dofs_))
+        dF1 = np.zeros_like(dF0)
+        active = np.flatnonzero(np.any(phi[:-1] != 0, axis=1) | np.any(phi[1:] != 0, axis=1))
+        if active.size == 0:
+            return dF0, dF1
+        uniq, inv = np.unique(Ti[active], axis=0, return_inverse=True)
+        inv = np.asarray(inv).reshape(-1)
+        for u, Tu in enumerate(uniq):
+            a = self._terminal_coeffs(Tu, x0, self._terminal_goal(Tu, g), tau, n_tau)
+            rows = active[inv == u]
+            dF0[rows] = phi[rows] @ a
+            dF1[rows] = phi[rows + 1] @ a
+        return dF0, dF1
 
     def reproduction_errors(self) -> FloatArray:
         """How far the model is from its own demonstrations at their own task parameters.
@@ -549,6 +608,8 @@ class BaseTaskDMP:
         s1 = s0 * disc.decay
         F = self._step_forcing(s0, s1, T)
         goal = state.goal if state.fixed_goal else self._predict_goal(T[None])[0]
+        if self.terminal_correction:
+            F = F + self._step_terminal(state, T, goal, s0, s1)
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,
                              self.gating)
         if not all(map(math.isfinite, x.tolist() + xd.tolist())):
@@ -556,6 +617,28 @@ class BaseTaskDMP:
                                   "state are too extreme for this model")
         return DMPState(state.index + 1, state.t + state.dt, s1, x, xd, state.start, goal,
                         state.duration, state.dt, state.fixed_goal)
+
+    def _step_terminal(
+        self, state: DMPState, T: FloatArray, goal: FloatArray, s0: float, s1: float,
+    ) -> FloatArray | float:
+        """Terminal correction (2, n_dofs) of one control period; its weights are those of the
+        motion with ``T`` held fixed (cached per task value, start, goal and time grid)."""
+        n = int(round(state.duration / state.dt)) + 1
+        span = dmp.terminal_span(n)
+        w = [(-math.log(max(s, _TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
+        if all(v <= 0.0 for v in w) or all(v >= 1.0 for v in w):
+            return 0.0
+        key = (T.tobytes(), state.start.tobytes(), goal.tobytes(), state.duration, state.dt)
+        cache = getattr(self, "_terminal_cache", None)
+        if cache is None or cache[0] != key:
+            cache = self._terminal_cache = (
+                key, self._terminal_coeffs(T, state.start, goal, state.duration, n))
+        phi = dmp.terminal_basis(np.array([s0, s1]), self.alpha_s, span)
+        return phi @ cache[1]
+
+
+#: smallest positive float (the phase is clamped there before its logarithm)
+_TINY = float(np.finfo(float).tiny)
 
 
 def demo_reproduction_errors(model: Any) -> FloatArray:

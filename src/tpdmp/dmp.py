@@ -514,6 +514,103 @@ def step(
     return xn, vn, s1
 
 
+# ----------------------------------------------------------------------------------------------
+# Terminal correction: reach the goal at rest at t = tau (not in the paper)
+# ----------------------------------------------------------------------------------------------
+
+#: The terminal correction acts on this last fraction of the duration (on the obstacle task and
+#: the tuning families 0.1 costs nothing measurable elsewhere in the motion; 0.3 added up to
+#: 0.3 mrad to exact own-demo reproductions, docs/sensitivity.md).
+TERMINAL_SPAN = 0.1
+
+
+def terminal_span(n: int) -> float:
+    """Fraction of the duration the terminal correction acts on for ``n`` samples over ``tau``:
+    :data:`TERMINAL_SPAN`, widened to at least five sample intervals on coarse grids."""
+    return min(1.0, max(TERMINAL_SPAN, 5.0 / max(n - 1, 1)))
+
+
+def terminal_basis(s: FloatArray, alpha_s: float, span: float | None = None) -> FloatArray:
+    r"""Two late-phase forcing shapes of the terminal correction, shape (n, 2).
+
+    With ``u = -ln(s) / alpha_s`` (the time ``t / tau`` of phase ``s``) and ``w = (u - 1 +
+    span) / span``, the shapes are ``16 w^2 (1 - w)^2`` and ``16 w^2 (1 - w)^2 (2 w - 1)`` on
+    ``0 < w < 1`` and zero elsewhere: they vanish, with their slope, before the last ``span`` of
+    the motion and at ``t = tau`` (nothing changes after it).
+
+    Parameters
+    ----------
+    s : ndarray, shape (n,)
+    alpha_s : float
+    span : float, optional
+        Default :data:`TERMINAL_SPAN`.
+
+    Returns
+    -------
+    phi : ndarray, shape (n, 2)
+    """
+    span = TERMINAL_SPAN if span is None else span
+    with np.errstate(divide="ignore"):
+        u = -np.log(np.maximum(np.asarray(s, dtype=float), np.finfo(float).tiny)) / alpha_s
+    w = (u - 1.0 + span) / span
+    b = np.where((w > 0.0) & (w < 1.0), 16.0 * w**2 * (1.0 - w) ** 2, 0.0)
+    return np.stack([b, b * (2.0 * w - 1.0)], axis=-1)
+
+
+@lru_cache(maxsize=64)
+def _terminal_response(
+    n: int, tau: float, k: float, d: float, alpha_s: float, span: float, gating: bool,
+) -> FloatArray:
+    t = np.linspace(0.0, tau, n)
+    phi = terminal_basis(phase(t, tau, alpha_s), alpha_s, span)
+    zero = np.zeros(2)
+    x, xd = rollout(phi[:-1], phi[1:], zero, zero, tau, float(t[1] - t[0]), k, d, alpha_s,
+                    gating=gating)
+    R = np.stack([x[-1], xd[-1]])  # rows (x, xd) at tau, columns the two shapes
+    if not np.linalg.cond(R) < 1e8:  # too few samples in the span to resolve the shapes
+        R = np.zeros((2, 2))
+    R.flags.writeable = False
+    return R
+
+
+def terminal_coefficients(
+    x_end: FloatArray, xd_end: FloatArray, goal: FloatArray, n: int, tau: float,
+    k: float = K_DEFAULT, d: float | None = None, alpha_s: float = ALPHA_S_DEFAULT,
+    gating: bool = False,
+) -> FloatArray:
+    r"""Weights of :func:`terminal_basis` that bring a rollout to its goal at rest at ``tau``.
+
+    The rollout is linear in the forcing term, so adding ``Phi(s) a`` to the forcing term
+    changes the state at ``t = tau`` by ``R a`` (shapes over :func:`terminal_span` ``(n)``;
+    ``R``, 2 x 2, the end position and velocity of
+    the two shapes rolled out from rest, the same for every DOF). ``a = -R^-1 (x(tau) - g,
+    xdot(tau))`` makes the corrected rollout end exactly at ``g`` with zero velocity (to
+    rounding) on the same grid. On a grid too coarse to resolve the shapes in the span (``R``
+    numerically singular, e.g. a handful of samples) the weights are zero: no correction.
+
+    Parameters
+    ----------
+    x_end, xd_end, goal : ndarray, shape (n_dofs,)
+        Position and velocity of the uncorrected rollout at ``t = tau``, and its goal.
+    n : int
+        Samples from 0 to ``tau`` of the rollout grid.
+    tau, k, d, alpha_s, gating :
+        As in :func:`rollout`.
+
+    Returns
+    -------
+    a : ndarray, shape (2, n_dofs)
+    """
+    if d is None:
+        d = critical_damping(k)
+    R = _terminal_response(int(n), float(tau), float(k), float(d), float(alpha_s),
+                           terminal_span(n), bool(gating))
+    e = np.stack([np.asarray(x_end, dtype=float) - goal, np.asarray(xd_end, dtype=float)])
+    if not R.any():
+        return np.zeros_like(e)
+    return np.linalg.solve(R, -e)
+
+
 def rollout_loop(
     F0: FloatArray, F1: FloatArray, start: FloatArray, goal: FloatArray, tau: float, dt: float,
     k: float = K_DEFAULT, d: float | None = None, alpha_s: float = ALPHA_S_DEFAULT,
@@ -665,6 +762,7 @@ __all__ = [
     "ALPHA_S_DEFAULT",
     "K_DEFAULT",
     "NOISE_THRESHOLD",
+    "TERMINAL_SPAN",
     "Discretization",
     "as_finite_array",
     "critical_damping",
@@ -683,4 +781,7 @@ __all__ = [
     "rollout_loop",
     "smooth_demos",
     "step",
+    "terminal_basis",
+    "terminal_coefficients",
+    "terminal_span",
 ]

@@ -313,9 +313,10 @@ def _check_params(cls: type, params: Any) -> dict[str, Any]:
     if not isinstance(params, dict):
         raise ValueError("params must be a mapping")
     defaults = cls().get_params()
-    if "smoothing" in defaults and "smoothing" not in params:
-        # written before the smoothing parameter existed: the saved demos were not smoothed
-        params = {**params, "smoothing": None}
+    # written before these parameters existed: demos not smoothed, no terminal correction
+    for name, before in (("smoothing", None), ("terminal_correction", False)):
+        if name in defaults and name not in params:
+            params = {**params, name: before}
     if set(params) != set(defaults):
         raise ValueError(f"the hyper-parameters {sorted(params)} are not {cls.__name__}'s "
                          f"{sorted(defaults)} (saved by another tpdmp version?)")

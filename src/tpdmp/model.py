@@ -87,6 +87,7 @@ PAPER_MODEL: dict[str, Any] = {
     "standardize": False,
     "smoothing": None,
     "extrapolation": 1.0,
+    "terminal_correction": False,
 }
 
 #: Keyword arguments of :class:`TPDMP` that follow the paper's procedure with the constants of
@@ -226,6 +227,14 @@ class TPDMP(BaseTaskDMP):
         Smoothing of noisy demonstrations before the forcing targets, shared by every
         estimator (:class:`tpdmp.base.BaseTaskDMP`, :func:`tpdmp.dmp.smooth_demos`; not in the
         paper, default ``'auto'``: only where sensor noise is detected).
+    terminal_correction : bool
+        Make every generated motion end exactly at its goal at rest at ``t = tau`` (default,
+        not in the paper): for fixed task parameters the rollout is linear in the forcing
+        term, so two late-phase shapes (:func:`tpdmp.dmp.terminal_basis`, the last 10 % of
+        the motion) are added with the weights that cancel the end position and velocity error
+        (:func:`tpdmp.dmp.terminal_coefficients`). With task parameters that change, each
+        sample uses the weights of its own task value held fixed (:meth:`step` caches them per
+        value). ``False`` is the paper's rollout.
     random_state : int
         Seed (k-means only; everything else is deterministic).
 
@@ -280,9 +289,11 @@ class TPDMP(BaseTaskDMP):
         d: float | None = None,
         gating: bool = False,
         smoothing: str | None = "auto",
+        terminal_correction: bool = True,
         random_state: int = 0,
     ) -> None:
         super().__init__(alpha_s=alpha_s, k=k, d=d, gating=gating, smoothing=smoothing)
+        self.terminal_correction = terminal_correction
         self.n_components = n_components
         self.n_input_components = n_input_components
         self.betas = betas

@@ -1,0 +1,120 @@
+"""The motion reaches its goal at rest at t = tau (issue 7, item 5): the terminal correction of
+the default TPDMP, exact for fixed task parameters, also online (``step``)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from tpdmp import PAPER_MODEL, TPDMP, dmp
+from tpdmp.baselines import Linear2S
+from tpdmp.datasets.families import get_family
+
+
+def _fit(name: str, **kw):
+    fam = get_family(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fam, TPDMP(**kw).fit(fam.demos, fam.task, fam.times,
+                                    goal_as_task_param=fam.goal_as_task_param)
+
+
+@pytest.fixture(scope="module")
+def wave4():
+    return _fit("wave4")  # 4 demos, unequal durations, ends 0.66 % off without the correction
+
+
+@pytest.fixture(scope="module")
+def swing_up():
+    return _fit("swing_up")  # goal quadratic in T learned from 2 demos: mispredicted outside
+
+
+def _ends(model, fam, correction):
+    model.set_params(terminal_correction=correction)
+    try:
+        out = []
+        for T, truth in zip(fam.eval_task, fam.truth, strict=True):
+            goal = None if fam.goal_as_task_param else truth[-1]
+            g = model.predict_goal(T) if fam.goal_as_task_param else truth[-1]
+            _, x, xd = model.generate(T, start=truth[0], goal=goal, return_velocities=True)
+            out.append((x, xd, g, truth))
+        return out
+    finally:
+        model.set_params(terminal_correction=True)
+
+
+def test_goal_reached_exactly_at_rest_also_in_extrapolation(wave4):
+    fam, m = wave4
+    r = fam.dof_ranges
+    for x, xd, g, _ in _ends(m, fam, True):
+        np.testing.assert_array_less(np.abs(x[-1] - g), 1e-9 * r)
+        np.testing.assert_array_less(np.abs(xd[-1]), 1e-9 * r / fam.duration)
+    # without the correction the end misses the 0.1 % target outside the demonstrated range
+    worst = max(float(np.max(np.abs(x[-1] - g) / r)) for x, _, g, _ in _ends(m, fam, False))
+    assert worst > 1e-3
+
+
+def test_correction_acts_only_on_the_last_span_and_keeps_the_motion(wave4):
+    fam, m = wave4
+    on, off = _ends(m, fam, True), _ends(m, fam, False)
+    n = m.n_steps_
+    first = int(np.floor((1.0 - dmp.terminal_span(n)) * (n - 1)))  # before the shapes start
+    for (x1, _, _, truth), (x0, _, _, _) in zip(on, off, strict=True):
+        assert np.array_equal(x1[:first], x0[:first])
+        dev1, dev0 = np.abs(x1 - truth).max(), np.abs(x0 - truth).max()
+        assert dev1 <= dev0 + 1e-3 * float(fam.dof_ranges.max())
+
+
+def test_learned_goal_reached_and_the_true_goal_missed_by_the_goal_prediction(swing_up):
+    """With goals learned the motion ends at the model's goal; against the true goal the end
+    error is then exactly the goal prediction's (goal quadratic in T, two demos)."""
+    fam, m = swing_up
+    r = fam.dof_ranges
+    miss = []
+    for x, xd, g, truth in _ends(m, fam, True):
+        np.testing.assert_array_less(np.abs(x[-1] - g), 1e-9 * r)
+        np.testing.assert_array_less(np.abs(xd[-1]), 1e-9 * r / fam.duration)
+        np.testing.assert_allclose(np.abs(x[-1] - truth[-1]), np.abs(g - truth[-1]),
+                                   rtol=0, atol=1e-9 * float(r.max()))
+        miss.append(float(np.max(np.abs(g - truth[-1]) / r)))
+    assert max(miss) > 1e-3  # the true goal is missed, by the prediction alone
+
+
+def test_step_equals_generate_with_task_parameters_changing_in_the_last_span(wave4):
+    fam, m = wave4
+    n = m.n_steps_
+    T = np.full((n, 1), float(fam.task.mean()))
+    T[int(0.95 * n):] = float(fam.task.max()) + 0.3  # inside the terminal span, extrapolated
+    _, x, xd = m.generate(T, return_velocities=True)
+    st = m.initial_state()
+    xs, xds = [st.x], [st.xd]
+    for j in range(n - 1):
+        st = m.step(st, T[j])
+        xs.append(st.x)
+        xds.append(st.xd)
+    tol = 1e-12 * float(fam.dof_ranges.max())
+    np.testing.assert_allclose(np.array(xs), x, rtol=0, atol=tol)
+    np.testing.assert_allclose(np.array(xds), xd, rtol=0, atol=tol / fam.duration * 100)
+    _, x_fixed = m.generate(T[-1])  # the last value held fixed: its weights, another motion
+    assert np.abs(x_fixed[-1] - x[-1]).max() > 1e-6
+
+
+@pytest.mark.parametrize("n_steps", [4, 12, 40])
+def test_coarse_grids_reach_the_goal_or_stay_uncorrected(wave4, n_steps):
+    fam, m = wave4
+    T = [float(fam.task.max()) + 0.3]
+    _, x, xd = m.generate(T, n_steps=n_steps, return_velocities=True)
+    st = m.initial_state(n_steps=n_steps)
+    for _ in range(n_steps - 1):
+        st = m.step(st, T)
+    np.testing.assert_allclose(st.x, x[-1], rtol=0, atol=1e-12)
+    if n_steps >= 12:  # the span widens to five intervals; on fewer samples no correction
+        np.testing.assert_array_less(np.abs(x[-1] - m.goal_), 1e-9 * fam.dof_ranges)
+
+
+def test_paper_model_and_baselines_have_no_terminal_correction():
+    assert PAPER_MODEL["terminal_correction"] is False
+    assert "terminal_correction" not in Linear2S().get_params()
+    assert Linear2S.terminal_correction is False and TPDMP().terminal_correction is True
