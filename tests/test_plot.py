@@ -203,10 +203,16 @@ def test_uncertainty_equals_monte_carlo_sampling_of_the_forcing_term(models, cor
     x0 = np.tile(m.start_, n_mc)
     g = np.tile(m.goal_, n_mc)
     dt = float(t[1] - t[0])
-    xs, _ = dmp.rollout(Fs[:-1], Fs[1:], x0, g, m.duration_, dt, m.k, m.d_, m.alpha_s)
-    xs = xs.reshape(n, n_mc, B)
+    xs, xds = dmp.rollout(Fs[:-1], Fs[1:], x0, g, m.duration_, dt, m.k, m.d_, m.alpha_s)
+    assert m.terminal_correction  # each sample corrected as generate does (fixed T)
+    a = dmp.terminal_coefficients(xs[-1], xds[-1], g, n, m.duration_, m.k, m.d_, m.alpha_s)
+    phi = dmp.terminal_basis(s, m.alpha_s, dmp.terminal_span(n))
+    px, _ = dmp.rollout(phi[:-1], phi[1:], np.zeros(2), np.zeros(2), m.duration_, dt, m.k,
+                        m.d_, m.alpha_s)
+    xs = (xs + px @ a).reshape(n, n_mc, B)
     emp = xs.std(axis=1, ddof=1)
     assert np.all(sd[0] == 0)
+    np.testing.assert_allclose(sd[-1], 0.0, atol=1e-12 * sd.max())  # the end is fixed
     big = sd > 0.05 * sd.max()
     # sample SD of n_mc normal draws: relative standard error 1 / sqrt(2 (n_mc - 1)) ~ 1.1 %
     rel = np.abs(emp[big] / sd[big] - 1.0)

@@ -30,6 +30,9 @@ choice is needed (parameter ``correlation``):
     position standard deviation is ``|J sd_b|``; it does not depend on the sampling and is the
     *upper* bound (Cauchy-Schwarz) of every correlation structure with these marginals.
 
+With the terminal correction of the default model (:func:`tpdmp.dmp.terminal_coefficients`,
+also linear in ``F``) ``J`` includes it, and the end of the motion has no variance.
+
 DOFs are independent (one mixture per DOF). Goal and start are held fixed (for models that learn
 the goal, at its GMR mean ``E[g | T]``); their uncertainty is not included. The bands are only as
 good as the forcing variance: with the library's default :class:`tpdmp.TPDMP` it is the variance
@@ -52,7 +55,7 @@ CORRELATIONS = ("independent", "full")
 
 def forcing_response(
     n_steps: int, tau: float, dt: float, k: float = dmp.K_DEFAULT, d: float | None = None,
-    alpha_s: float = dmp.ALPHA_S_DEFAULT, gating: bool = False,
+    alpha_s: float = dmp.ALPHA_S_DEFAULT, gating: bool = False, terminal: bool = False,
 ) -> FloatArray:
     """Response matrix ``J`` of the positions to the forcing samples (one DOF).
 
@@ -71,17 +74,27 @@ def forcing_response(
         DMP constants (``d`` defaults to critical damping).
     gating : bool
         Include the ``(1 - s**10)`` gating (paper Sect. 6.2.2).
+    terminal : bool
+        Include the terminal correction (:func:`tpdmp.dmp.terminal_coefficients`, linear in
+        ``F`` too): the end position and velocity then do not depend on ``F`` (``J[-1] = 0``).
 
     Returns
     -------
     J : ndarray, shape (n_steps, n_steps)
         ``J[t, i] = d x_t / d F_i``; lower triangular (``x_t`` depends only on ``F_0 .. F_t``,
-        with ``J[0] = 0``).
+        with ``J[0] = 0``) without the terminal correction.
     """
     n = check_int(n_steps, "n_steps", minimum=2)
     eye = np.eye(n)
     zero = np.zeros(n)
-    x, _ = dmp.rollout(eye[:-1], eye[1:], zero, zero, tau, dt, k, d, alpha_s, gating=gating)
+    x, xd = dmp.rollout(eye[:-1], eye[1:], zero, zero, tau, dt, k, d, alpha_s, gating=gating)
+    if terminal:
+        s = dmp.phase(np.arange(n, dtype=np.float64) * dt, tau, alpha_s)
+        phi = dmp.terminal_basis(s, alpha_s, dmp.terminal_span(n))
+        px, _ = dmp.rollout(phi[:-1], phi[1:], np.zeros(2), np.zeros(2), tau, dt, k, d, alpha_s,
+                            gating=gating)
+        x = x + px @ dmp.terminal_coefficients(x[-1], xd[-1], zero, n, tau, k, d, alpha_s,
+                                               gating)
     return x
 
 
@@ -130,7 +143,7 @@ def trajectory_uncertainty(
     except ValueError as exc:
         raise ValueError(f"{type(model).__name__} gives no forcing-term variance: {exc}") from exc
     J = forcing_response(t.shape[0], tau, float(t[1] - t[0]), model.k, model.d_,
-                         model.alpha_s, model.gating)
+                         model.alpha_s, model.gating, bool(model.terminal_correction))
     var = np.maximum(np.asarray(var, dtype=float), 0.0)
     if correlation == "independent":
         sd = np.sqrt((J * J) @ var)
