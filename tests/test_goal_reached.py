@@ -23,7 +23,12 @@ def _fit(name: str, **kw):
 
 @pytest.fixture(scope="module")
 def wave4():
-    return _fit("wave4")  # 4 demos, unequal durations, ends 0.66 % off without the correction
+    return _fit("wave4")  # 4 demos, unequal durations
+
+
+@pytest.fixture(scope="module")
+def joint7_2d():
+    return _fit("joint7_2d")  # 7 DOFs, 2-D grid: ends 0.59 % off without the correction
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +50,8 @@ def _ends(model, fam, correction):
         model.set_params(terminal_correction=True)
 
 
-def test_goal_reached_exactly_at_rest_also_in_extrapolation(wave4):
-    fam, m = wave4
+def test_goal_reached_exactly_at_rest_also_in_extrapolation(joint7_2d):
+    fam, m = joint7_2d
     r = fam.dof_ranges
     for x, xd, g, _ in _ends(m, fam, True):
         np.testing.assert_array_less(np.abs(x[-1] - g), 1e-9 * r)
@@ -56,8 +61,8 @@ def test_goal_reached_exactly_at_rest_also_in_extrapolation(wave4):
     assert worst > 1e-3
 
 
-def test_correction_acts_only_on_the_last_span_and_keeps_the_motion(wave4):
-    fam, m = wave4
+def test_correction_acts_only_on_the_last_span_and_keeps_the_motion(joint7_2d):
+    fam, m = joint7_2d
     on, off = _ends(m, fam, True), _ends(m, fam, False)
     n = m.n_steps_
     first = int(np.floor((1.0 - dmp.terminal_span(n)) * (n - 1)))  # before the shapes start
