@@ -633,8 +633,11 @@ class BaseTaskDMP:
         if cache is None or cache[0] != key:
             cache = self._terminal_cache = (
                 key, self._terminal_coeffs(T, state.start, goal, state.duration, n))
-        phi = dmp.terminal_basis(np.array([s0, s1]), self.alpha_s, span)
-        return phi @ cache[1]
+        phi = []  # dmp.terminal_basis at (s0, s1), in Python floats (two points)
+        for v in w:
+            b = 16.0 * v * v * (1.0 - v) ** 2 if 0.0 < v < 1.0 else 0.0
+            phi.append([b, b * (2.0 * v - 1.0)])
+        return np.array(phi) @ cache[1]
 
 
 #: smallest positive float (the phase is clamped there before its logarithm)
