@@ -182,8 +182,10 @@ def run_one(family_name: str, method: str, log: Path | None = None,
 
 #: code a result depends on besides TPDMP itself; a stored row is reused only if these match
 FINGERPRINT_PATHS = ("src/tpdmp/baselines", "src/tpdmp/base.py", "src/tpdmp/dmp.py",
-                     "src/tpdmp/gmm.py", "src/tpdmp/validation.py",
-                     "src/tpdmp/datasets/families.py")
+                     "src/tpdmp/gmm.py", "src/tpdmp/validation.py", "src/tpdmp/_numerics.py",
+                     "src/tpdmp/_backend.py", "src/tpdmp/_daem_numba.py", "src/tpdmp/datasets",
+                     "src/tpdmp/sim", "src/tpdmp/experiments/_harness.py",
+                     "benchmarks/generalization.py")
 
 
 def fingerprint(paths: tuple[str, ...] = FINGERPRINT_PATHS) -> str | None:
@@ -344,7 +346,8 @@ def markdown(results: list[dict[str, Any]], names: list[str], meths: list[str],
         f"- commit: `{header['commit']}`; wall time {header['wall_time']:.0f} s with "
         f"{header['jobs']} jobs on {header['machine']}",
         *([f"- rows marked * were reused from {', '.join(header['reused'])} (same code "
-           "fingerprint of the baselines, DMP core and families)"] if header["reused"] else []),
+           "fingerprint of the baselines, DMP core, kernels, families and this script)"]
+          if header["reused"] else []),
         *([f"- rows marked † were not re-run: taken from {header['merged']}"]
           if header.get("merged") else []),
         f"- GPR1S (cost of the exact GP): ML-II hyper-parameters on {GPR1S_POINTS} evenly "
