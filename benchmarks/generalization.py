@@ -427,6 +427,16 @@ def summary(payload: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+MARK_START, MARK_END = "<!-- generalization-summary:start -->", "<!-- generalization-summary:end -->"
+
+
+def update_table(doc: Path, table: str) -> None:
+    """Replace the text between :data:`MARK_START` and :data:`MARK_END` in ``doc`` by ``table``."""
+    text = doc.read_text()
+    i, j = text.index(MARK_START) + len(MARK_START), text.index(MARK_END)
+    doc.write_text(text[:i] + "\n" + table + "\n" + text[j:])
+
+
 class LoadSampler:
     """The machine's 1-minute load average, sampled every ``period`` s in a daemon thread."""
 
@@ -492,9 +502,15 @@ def main(argv: list[str] | None = None) -> int:
                          "file's commit), e.g. to re-run only the GMR1S rows on a newer commit")
     ap.add_argument("--summary", metavar="FILE",
                     help="only print the one-row-per-family table of an earlier result (.json)")
+    ap.add_argument("--update", nargs="+", metavar="DOC",
+                    help="with --summary: replace the table between the markers "
+                         f"{MARK_START!r} and {MARK_END!r} in these files")
     args = ap.parse_args(argv)
     if args.summary:
-        print(summary(json.loads(Path(args.summary).read_text())))
+        text = summary(json.loads(Path(args.summary).read_text()))
+        print(text)
+        for doc in args.update or []:
+            update_table(Path(doc), text.split("\n\n")[0])
         return 0
     names = list(FAMILY_NAMES) if not args.families else args.families.split(",")
     for n in names:
