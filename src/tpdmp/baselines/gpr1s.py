@@ -70,7 +70,13 @@ class GPR1S(BaseTaskDMP):
     nu : float
         Matern smoothness, one of 0.5, 1.5, 2.5, inf (ours: 1.5).
     max_fit_points : int
-        Maximum number of points for the hyper-parameter fit.
+        Maximum number of points for the hyper-parameter fit. The sweeping experiment and the
+        generalization benchmark (``benchmarks/generalization.py``) use 400; the obstacle
+        experiment's 600 points fit in the default. For demos recorded coarsely and up-sampled
+        for learning (the striking task), the striking experiment and the benchmark fit GPR1S
+        on the recorded samples only (:class:`tpdmp.experiments._harness.OnRecording`): the
+        exact GP costs ``O(N^3)`` in all ``N`` samples, and interpolated samples add no
+        information.
     n_restarts : int
         Optimizer restarts (default 1: each ML-II evaluation costs O(n^3) for up to 1000
         points; on the obstacle task 0 and 5 restarts reached the same optimum).
