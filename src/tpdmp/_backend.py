@@ -144,7 +144,7 @@ def run_blocks(fn: Callable[[slice], Any], blocks: Sequence[slice]) -> list[Any]
     global _pool
     if len(blocks) == 1:
         return [fn(blocks[0])]
-    if _pool is None or _pool._max_workers < len(blocks) - 1:  # type: ignore[attr-defined]
+    if _pool is None or _pool._max_workers < len(blocks) - 1:
         _pool = ThreadPoolExecutor(max_workers=len(blocks) - 1, thread_name_prefix="tpdmp")
     futures = [_pool.submit(fn, b) for b in blocks[1:]]
     try:
