@@ -487,6 +487,53 @@ def test_daem_kernel_equals_e_step_m_step_for_more_task_dims(n_task, backend):
         mix = ref
 
 
+def two_task_dim_fit():
+    """A small fit with two task dims (three observed IDGMM dims) and its complete data."""
+    from tpdmp import mixture as mx
+
+    t, X = obstacle_demos("prop", (0.09, 0.12, 0.16), n_steps=80)
+    T = np.column_stack([[0.09, 0.12, 0.16], [0.3, -0.5, 0.1]])
+    model = TPDMP(n_components=3, n_input_components=4, iters_per_beta=2).fit(list(X), T)
+    return model, mx.complete_data(model.s_, model.task_params_, model.forcing_targets_, None)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_daem_kernel_with_an_idgmm_whose_task_rows_differ(backend):
+    """The compiled IDGMM E-step shares one factorization per component when the IDGMM's
+    components differ only in s; an IDGMM whose task stats differ per component takes the
+    general path, and both equal e_step + m_step."""
+    from tpdmp import mixture as mx
+
+    model, data = two_task_dim_fit()
+    idg = model.idgmm_
+    W = idg.log_pi.shape[0]
+    bumped = mx.IDGMM(idg.log_pi, idg.means + np.linspace(0.0, 0.05, W)[None, :, None],
+                      idg.variances * np.linspace(1.0, 2.0, W)[None, :, None], idg.obs_idx)
+    mix = model.mixture_
+    for g in (idg, bumped):
+        kernel = mx._DAEMKernel(mix, data, g, 1.0, backend=backend)
+        est = mx.e_step(mix, data, 0.5, g)
+        ref = mx.m_step(mix, data, est, g, 1e-6)
+        new, ll = kernel.iterate(mix, 0.5, 1e-6)
+        assert rel_err(new.covariances, ref.covariances) < RTOL
+        assert rel_err(new.log_phi, ref.log_phi) < RTOL
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("dim", [0, 1])  # s (the per-w entry) or a task dim (the shared block)
+def test_daem_kernel_rejects_a_non_positive_definite_idgmm_covariance(backend, dim):
+    from tpdmp import mixture as mx
+
+    model, data = two_task_dim_fit()
+    idg = model.idgmm_
+    var = idg.variances.copy()
+    var[..., dim] = -10.0  # the same for every w: the shared factorization's path
+    bad = mx.IDGMM(idg.log_pi, idg.means, var, idg.obs_idx)
+    kernel = mx._DAEMKernel(model.mixture_, data, bad, 1.0, backend=backend)
+    with pytest.raises(ValueError, match="IDGMM-convolved covariance is not positive definite"):
+        kernel.iterate(model.mixture_, 0.5, 1e-6)
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_daem_kernel_on_data_without_demo_structure(backend):
     """Points whose task dims are not constant per demo (any X): still the reference iteration."""

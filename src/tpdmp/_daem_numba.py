@@ -388,13 +388,109 @@ def _moment_scatter(mom, mids, mean, scatter):
 
 
 @njit(cache=True, error_model="numpy")
+def _task_rows_constant(idg_means, idg_vars):
+    """Whether every IDGMM component has the same mean and variance on the dims after ``s``
+    (as :func:`tpdmp.mixture.build_idgmm` makes them: the task sample statistics)."""
+    for w in range(1, idg_means.shape[0]):
+        for i in range(1, idg_means.shape[1]):
+            if idg_means[w, i] != idg_means[0, i] or idg_vars[w, i] != idg_vars[0, i]:
+                return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _idgmm_log_terms_shared(covs, lw, means_obs, idg_means, idg_vars, ellc):
+    """``ellc[w, k] = log N(mu_w; mu_k^O, Sigma_w + Sigma_k^OO) + lw[k]`` when the IDGMM
+    components differ only in ``s`` (dim 0), with one factorization per component.
+
+    Ordered (task dims, s), the convolved covariance ``[[A, c], [c^T, S_ss + v_w]]`` has the
+    task block ``A = Sigma^TT + diag(v^T)`` and the cross terms ``c`` common to all ``w``: with
+    ``A = L_t L_t^T``, ``l = L_t^-1 c`` and ``z_t = L_t^-1 (mu^T - mu_k^T)``, the last
+    Cholesky entry is ``r_w = sqrt(S_ss + v_w - |l|^2)`` and the whitened ``s`` residual
+    ``(mu_w^s - mu_k^s - l.z_t) / r_w``, so the quadratic form is ``|z_t|^2 + z_s^2`` and the
+    log-determinant ``log det A + 2 log r_w`` (both do not depend on the order of the dims).
+    Returns False if a convolved covariance is not positive definite.
+    """
+    MK = covs.shape[0]
+    W, Do = idg_means.shape[0], idg_means.shape[1]
+    f = Do - 1
+    A = np.empty((f, f))
+    Lt = np.empty((f, f))
+    lv = np.empty(f)
+    zt = np.empty(f)
+    for k in range(MK):
+        for i in range(f):
+            for j in range(f):
+                A[i, j] = covs[k, 1 + i, 1 + j]
+            A[i, i] += idg_vars[0, 1 + i]
+        if not _chol(A, Lt):
+            return False
+        qt = 0.0
+        ll = 0.0
+        lz = 0.0
+        logdet = 0.0
+        for i in range(f):
+            a = covs[k, 1 + i, 0]
+            b = idg_means[0, 1 + i] - means_obs[k, 1 + i]
+            for j in range(i):
+                a -= Lt[i, j] * lv[j]
+                b -= Lt[i, j] * zt[j]
+            lv[i] = a / Lt[i, i]
+            zt[i] = b / Lt[i, i]
+            qt += zt[i] * zt[i]
+            ll += lv[i] * lv[i]
+            lz += lv[i] * zt[i]
+            logdet += 2.0 * math.log(Lt[i, i])
+        for w in range(W):
+            r2 = covs[k, 0, 0] + idg_vars[w, 0] - ll
+            if not r2 > 0.0:
+                return False
+            zs = (idg_means[w, 0] - means_obs[k, 0] - lz) / math.sqrt(r2)
+            ellc[w, k] = -0.5 * (qt + zs * zs + logdet + math.log(r2) + Do * _LOG_2PI) + lw[k]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _shared_sd(d, mean_obs, idg_means, idg_vars, Sd):
+    """``S_d = sum_w d_w (diag(v_w) + delta_w delta_w^T)`` into ``Sd`` (Do, Do) when the IDGMM
+    components differ only in ``s``: with ``delta_w = (e_w, c)`` (``c`` the same for all ``w``)
+    it needs three sums over ``w``: ``sum d``, ``sum d e`` and ``sum d (v^s_w + e^2)``. Returns
+    ``sum d``."""
+    Do = Sd.shape[0]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    for w in range(d.shape[0]):
+        e = idg_means[w, 0] - mean_obs[0]
+        s0 += d[w]
+        s1 += d[w] * e
+        s2 += d[w] * (idg_vars[w, 0] + e * e)
+    Sd[0, 0] = s2
+    for i in range(1, Do):
+        ci = idg_means[0, i] - mean_obs[i]
+        Sd[i, 0] = Sd[0, i] = ci * s1
+        for j in range(1, i + 1):
+            v = s0 * ci * (idg_means[0, j] - mean_obs[j])
+            if i == j:
+                v += s0 * idg_vars[0, i]
+            Sd[i, j] = Sd[j, i] = v
+    return s0
+
+
+@njit(cache=True, error_model="numpy")
 def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta,  # noqa: C901
                    scatter, total):
     """Incomplete-data E-step and the corrected A blocks of one DOF (docs/method.rst §4.4).
 
     Adds ``sum_w A_w`` to the lower triangle of ``scatter`` (MK, D, D) and ``sum_w d_w`` to
     ``total`` (MK,); ``L`` are the Cholesky factors of ``covs`` (the observed dims lead).
-    Returns False if an IDGMM-convolved covariance is not positive definite.
+    Returns False if an IDGMM-convolved covariance is not positive definite. With three or more
+    observed dims whose IDGMM components differ only in ``s`` (:func:`tpdmp.mixture.build_idgmm`
+    with two task dims, or one and an observed goal) the log-densities take one factorization
+    per component (:func:`_idgmm_log_terms_shared`) and ``S_d`` three sums over ``w``
+    (:func:`_shared_sd`, not the (MK, W, Do*Do) matrices ``G``); with ``s`` and one task dim
+    (the paper's setting) both keep the general computation, so those fits are unchanged to
+    the bit.
     """
     MK, D = covs.shape[0], covs.shape[1]
     W, Do = idg_means.shape[0], idg_means.shape[1]
@@ -410,24 +506,29 @@ def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta
     Sd = np.empty((Do, Do))
     Auo = np.empty((Du, Do))
     # E-step, incomplete data: log N(mu_w; mu_k^O, Sigma_w + Sigma_k^OO) + log weight
-    for k in range(MK):
-        for w in range(W):
-            for i in range(Do):
-                for j in range(Do):
-                    Sc[i, j] = covs[k, i, j]
-                Sc[i, i] += idg_vars[w, i]
-            if not _chol(Sc, Lc):
-                return False
-            q = 0.0
-            logdet = 0.0
-            for i in range(Do):
-                s = idg_means[w, i] - means_obs[k, i]
-                for j in range(i):
-                    s -= Lc[i, j] * zc[j]
-                zc[i] = s / Lc[i, i]
-                q += zc[i] * zc[i]
-                logdet += 2.0 * math.log(Lc[i, i])
-            ellc[w, k] = -0.5 * (q + logdet + Do * _LOG_2PI) + lw[k]
+    shared = Do >= 3 and _task_rows_constant(idg_means, idg_vars)
+    if shared:
+        if not _idgmm_log_terms_shared(covs, lw, means_obs, idg_means, idg_vars, ellc):
+            return False
+    else:
+        for k in range(MK):
+            for w in range(W):
+                for i in range(Do):
+                    for j in range(Do):
+                        Sc[i, j] = covs[k, i, j]
+                    Sc[i, i] += idg_vars[w, i]
+                if not _chol(Sc, Lc):
+                    return False
+                q = 0.0
+                logdet = 0.0
+                for i in range(Do):
+                    s = idg_means[w, i] - means_obs[k, i]
+                    for j in range(i):
+                        s -= Lc[i, j] * zc[j]
+                    zc[i] = s / Lc[i, i]
+                    q += zc[i] * zc[i]
+                    logdet += 2.0 * math.log(Lc[i, i])
+                ellc[w, k] = -0.5 * (q + logdet + Do * _LOG_2PI) + lw[k]
     for w in range(W):
         mx = -np.inf
         for k in range(MK):
@@ -447,16 +548,19 @@ def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta
             ellc[w, k] = e[k] * scale  # now d_{w,k}
     for k in range(MK):
         # S_d = sum_w d_w G_w, d_sum = sum_w d_w
-        dsum = 0.0
-        for i in range(Do):
-            for j in range(Do):
-                Sd[i, j] = 0.0
-        for w in range(W):
-            dw = ellc[w, k]
-            dsum += dw
+        if shared:
+            dsum = _shared_sd(ellc[:, k], means_obs[k], idg_means, idg_vars, Sd)
+        else:
+            dsum = 0.0
             for i in range(Do):
                 for j in range(Do):
-                    Sd[i, j] += dw * G[k, w, i * Do + j]
+                    Sd[i, j] = 0.0
+            for w in range(W):
+                dw = ellc[w, k]
+                dsum += dw
+                for i in range(Do):
+                    for j in range(Do):
+                        Sd[i, j] += dw * G[k, w, i * Do + j]
         # Bm = S_uo S_oo^-1 with chol(S_oo) the leading block of L[k]
         for u in range(Du):
             for i in range(Do):  # forward: L y = S_ou[:, u]
