@@ -519,8 +519,8 @@ def step(
 # ----------------------------------------------------------------------------------------------
 
 #: The terminal correction acts on this last fraction of the duration (on the obstacle task and
-#: the tuning families 0.1 costs nothing measurable elsewhere in the motion; 0.3 added up to
-#: 0.3 mrad to exact own-demo reproductions, docs/sensitivity.md).
+#: the families 0.1 costs nothing measurable elsewhere in the motion; 0.3 added up to 0.4 mrad
+#: to exact own-demo reproductions, docs/sensitivity.md §5b).
 TERMINAL_SPAN = 0.1
 
 
