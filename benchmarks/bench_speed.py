@@ -710,6 +710,14 @@ def run(quick: bool, do_profile: bool, robot: bool = True, basic: bool = True) -
         f"per step, median over loops of {len(tasks)} steps")
     if do_profile:
         profiles.append(profile(loop, "500 x step(state, T_j)", 2))
+    # 3b. the same on the library's default model (prior + mixture + demo correction) ----------
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        default = TPDMP().fit(*synthetic_3d_demos())
+    t = timeit(step_loop(default, tasks), repeat=max(5, 11 // r), warmup=2)
+    t_step = {k: (v / len(tasks) if k.endswith("_s") else v) for k, v in t.items()}
+    add("3b. step, T changing every step, TPDMP() defaults", t_step, TARGET_STEP,
+        f"same demos and loop, K={int(default.n_components_)} per demo")
 
     # 4. GMR predict vs the gmr package ----------------------------------------------------------
     try:

@@ -637,3 +637,56 @@ def test_chunked_direct_gmr_equals_one_chunk(model, monkeypatch):
     monkeypatch.setattr(gmm, "GMR_CHUNK_ELEMENTS", 1)  # 256-row chunks
     parts = model._forcing_direct(s, T)
     assert parts.shape == whole.shape and rel_err(parts, whole) < 1e-13
+
+
+# ----------------------------------------------------------------------------------------------
+# the default model's step: the three-part forcing term in Python floats
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("D_T", [1, 2])
+def test_partition_point_equals_partition_of_unity(D_T):
+    """The scalar partition of unity of ``step`` equals the array one: inside, at the demos
+    (also duplicated ones), between them and beyond the ends."""
+    from tpdmp import _prior
+
+    rng = np.random.default_rng(5)
+    Zd = rng.normal(size=(5, D_T))
+    Zd[3] = Zd[1]  # two demos with the same task parameters share their weight
+    nodes = _prior.partition_nodes(Zd)
+    lists = (nodes[0].tolist(), nodes[1].tolist(), nodes[2].tolist())
+    Zq = np.vstack([rng.uniform(-3.0, 3.0, (200, D_T)), Zd, Zd + 1e-13])
+    ref = _prior.partition_of_unity(Zd, Zq, nodes)
+    got = np.array([_prior.partition_point(z, lists) for z in Zq.tolist()])
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)
+    shared = np.eye(5)
+    shared[[1, 3]] = [0.0, 0.5, 0.0, 0.5, 0.0]
+    np.testing.assert_array_equal(got[200:205], shared)
+
+
+@functools.cache
+def _default_fit(kind):
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    T = np.asarray(OBSTACLE_T, dtype=float)[:, None]
+    if kind == "2d":  # a second task dim: inverse-distance partition of unity
+        X = np.concatenate([X, X[:1] * 1.05])
+        T = np.column_stack([np.append(T[:, 0], T[0, 0]), [0.0, 1.0, 0.5]])
+    return TPDMP(reproduction_tol=1.0).fit(list(X), T, goal_as_task_param=kind == "goal")
+
+
+@pytest.mark.parametrize("kind", ["1d", "2d", "goal"])
+def test_default_step_forcing_equals_predict_forcing(kind):
+    """``step``'s forcing term of the default model (prior + mixture + demo correction, blended
+    beyond the demonstrated box) equals the array path, inside, at the demos and outside."""
+    model = _default_fit(kind)
+    lo, hi = model.task_params_.min(axis=0), model.task_params_.max(axis=0)
+    rng = np.random.default_rng(1)
+    tasks = [*model.task_params_, *rng.uniform(lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo),
+                                               (12, lo.shape[0]))]
+    for T in tasks:
+        for s0 in (1.0, 0.7, 0.2, 0.011, 1e-4):
+            for ratio in (0.999, 0.97, 0.5):  # adjacent table rows, and a long period
+                s1 = s0 * ratio
+                got = model._step_forcing(s0, s1, np.asarray(T, dtype=float))
+                ref = model._predict_forcing(np.array([s0, s1]), np.vstack([T, T]))
+                assert rel_err(got, ref) < 1e-12, (T, s0, ratio)

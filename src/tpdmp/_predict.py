@@ -172,6 +172,12 @@ def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray) -> FloatArray:
 
 
 def gmr_quadratic(f: DirectFactors, s: Any, T: Any) -> FloatArray | None:
+    """:func:`gmr_quadratic_list` as an array, shape (n, B), or None."""
+    F = gmr_quadratic_list(f, s, T)
+    return None if F is None else np.array(F)
+
+
+def gmr_quadratic_list(f: DirectFactors, s: Any, T: Any) -> list[list[float]] | None:
     """Direct GMR ``E[F | s, T]`` as one matmul of quadratic features (a few query points).
 
     ``log h_k - c_max`` and the regression means of every component come out of one product
@@ -193,7 +199,7 @@ def gmr_quadratic(f: DirectFactors, s: Any, T: Any) -> FloatArray | None:
 
     Returns
     -------
-    F : ndarray, shape (n, B), or None (see above)
+    F : list of n lists of B floats, or None (see above)
     """
     xr = f.x_ref_list
     rows = []
@@ -215,7 +221,8 @@ def gmr_quadratic(f: DirectFactors, s: Any, T: Any) -> FloatArray | None:
     num, den = rl[0::2], rl[1::2]
     if min(den) < QUAD_MIN_SUM:
         return None
-    return np.array([a / b for a, b in zip(num, den, strict=True)]).reshape(n, B)
+    F = [a / b for a, b in zip(num, den, strict=True)]
+    return [F[i : i + B] for i in range(0, n * B, B)]
 
 
 def fixed_task_factors(cond: ConditionalTerms) -> FixedTaskFactors:

@@ -26,8 +26,12 @@ samples are linear in ``j`` (:func:`phase_index`, :func:`lerp_rows`).
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
+
 import numpy as np
 
+from ._numerics import TINY
 from .validation import FloatArray
 
 
@@ -140,6 +144,52 @@ def partition_of_unity(
     return wu[:, group] / count[group]
 
 
+def partition_point(
+    z: list[float], nodes: tuple[list[list[float]], list[int], list[int]]
+) -> list[float]:
+    """:func:`partition_of_unity` for one query, in Python floats (the ``step`` hot path).
+
+    The same operations in the same order (1-D: ``np.interp``'s ``slope (x - x_j) + y_j`` on
+    each hat function), so the weights equal those of :func:`partition_of_unity` to rounding
+    (tests/test_fastpaths.py).
+
+    Parameters
+    ----------
+    z : list of float, length D_T
+        Standardized query task parameters.
+    nodes : tuple of lists
+        :func:`partition_nodes` of the demos as Python lists (``uniq``, ``group``, ``count``).
+
+    Returns
+    -------
+    w : list of float, length n_demos
+    """
+    uniq, group, count = nodes
+    U = len(uniq)
+    wu = [0.0] * U
+    if U == 1:
+        wu[0] = 1.0
+    elif len(z) == 1:
+        x = z[0]
+        if x <= uniq[0][0]:
+            wu[0] = 1.0
+        elif x >= uniq[-1][0]:
+            wu[-1] = 1.0
+        else:
+            j = bisect_right(uniq, [x]) - 1  # uniq[j] <= x < uniq[j + 1]
+            lo = uniq[j][0]
+            dx = uniq[j + 1][0] - lo
+            wu[j] = (-1.0 / dx) * (x - lo) + 1.0
+            wu[j + 1] = (1.0 / dx) * (x - lo) + 0.0
+    else:
+        d2 = [sum((a - b) * (a - b) for a, b in zip(z, u, strict=True)) for u in uniq]
+        hits = [float(d <= 1e-24) for d in d2]
+        inv = hits if any(hits) else [1.0 / d for d in d2]
+        total = sum(inv)
+        wu = [v / total for v in inv]
+    return [wu[g] / count[g] for g in group]
+
+
 def phase_index(s: FloatArray, alpha_s: float, n_steps: int) -> tuple[np.ndarray, FloatArray]:
     """Lower grid index and fraction of each phase value on the uniform-in-time sample grid.
 
@@ -158,7 +208,7 @@ def phase_index(s: FloatArray, alpha_s: float, n_steps: int) -> tuple[np.ndarray
     frac : ndarray, shape (q,)
     """
     with np.errstate(divide="ignore"):
-        j = -np.log(np.maximum(s, np.finfo(float).tiny)) * ((n_steps - 1) / alpha_s)
+        j = -np.log(np.maximum(s, TINY)) * ((n_steps - 1) / alpha_s)
     j = np.clip(j, 0.0, n_steps - 1.0)
     i0 = np.minimum(j.astype(int), n_steps - 2)
     return i0, j - i0
@@ -259,3 +309,40 @@ def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,
     ok = np.abs(diff).max(axis=(0, 1), initial=0.0) > atol
     lam = np.clip(np.where(ok, num / np.where(ok, den, 1.0), fallback), 0.0, 1.0)
     return np.where(lam > 1.0 - SNAP, 1.0, np.where(lam < SNAP, 0.0, lam))
+
+
+def phase_rows(phases: tuple[float, ...], alpha_s: float, n_steps: int) -> tuple[list[int], list[float]]:
+    """:func:`phase_index` of a few phases in Python floats (the ``step`` hot path).
+
+    Returns
+    -------
+    rows : list of int
+        ``i0, i0 + 1`` of every phase, in order.
+    fracs : list of float
+        The fraction of every phase.
+    """
+    last = n_steps - 1
+    rate = last / alpha_s
+    rows, fracs = [], []
+    for s in phases:
+        j = min(max(-math.log(max(s, TINY)) * rate, 0.0), float(last))
+        i0 = min(int(j), last - 1)
+        rows += [i0, i0 + 1]
+        fracs.append(j - i0)
+    return rows, fracs
+
+
+def lerp_pair(table: FloatArray, coef: FloatArray, rows: list[int], fracs: list[float]
+              ) -> list[list[float]]:
+    """Table ``(n_steps, P, B)`` contracted with ``coef`` (P,) and interpolated at two phases
+    (:func:`phase_rows`), as 2 lists of B floats: the rows of :func:`lerp_rows` of
+    ``coef . table`` for the few values ``step`` needs (only the rows it reads; a slice when
+    they are adjacent, the usual control period)."""
+    i0, j0 = rows[0], rows[2]
+    if 0 <= j0 - i0 <= 1:
+        tab = (coef @ table[i0 : j0 + 2]).tolist()
+        tab = [tab[0], tab[1], tab[j0 - i0], tab[j0 - i0 + 1]]
+    else:
+        tab = (coef @ table[rows]).tolist()
+    return [[a * (1.0 - f) + b * f for a, b in zip(tab[2 * i], tab[2 * i + 1], strict=True)]
+            for i, f in enumerate(fracs)]

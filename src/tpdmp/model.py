@@ -16,7 +16,6 @@ Options that are *not in the paper* are off unless stated and documented on the 
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -24,7 +23,6 @@ from typing import Any
 import numpy as np
 
 from . import _predict, _prior, dmp
-from ._numerics import TINY
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
@@ -610,6 +608,10 @@ class TPDMP(BaseTaskDMP):
         self._demo_z = self._standardized(self.task_params_)
         self._demo_nodes = _prior.partition_nodes(self._demo_z)
         self._box_z = (self._demo_z.min(axis=0), self._demo_z.max(axis=0))
+        uniq, group, count = self._demo_nodes
+        self._step_consts = (self.task_center_.tolist(), self.task_scale_.tolist(),
+                             self._box_z[0].tolist(), self._box_z[1].tolist(),
+                             (uniq.tolist(), group.tolist(), count.tolist()))
         self._set_extrapolation()
         self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
         D_T = self.n_task_dims_
@@ -703,46 +705,51 @@ class TPDMP(BaseTaskDMP):
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
         """Forcing term (2, n_dofs) of one control period (the ``step`` hot path).
 
-        The same numbers as :meth:`_predict_forcing` (same operations, in Python floats for the
-        few values involved): the mixture part by :meth:`_forcing_quadratic`, prior and demo
-        correction from the four table rows the period reads (coefficients cached per task value);
-        beyond the demonstrated box also at the nearest point of the box, then blended.
+        The numbers of :meth:`_predict_forcing` to rounding, computed in Python floats for the
+        few values involved (tests/test_fastpaths.py): the mixture part by
+        :func:`tpdmp._predict.gmr_quadratic_list`, the prior and the demo correction from the four
+        table rows the period reads, contracted with ``(1, z, w(z))``
+        (:func:`tpdmp._prior.partition_point`; cached per task value); beyond the demonstrated
+        box also at the nearest point of the box, then blended.
         """
-        key = tuple(T.tolist())
+        key = T.tolist()
         cached_key, points = self._step_cache
-        if cached_key != key:  # per task value: standardized T (and its box point), coefficients
-            Z = (T - self.task_center_) / self.task_scale_
-            out = self._outside(Z[None])
-            zs = [Z] if out is None else [Z, out[1][0]]
-            outer = self.prior == "linear" or self.demo_correction  # else the table is zero
-            points = [(z.tolist(), self._outer_coeffs(z[None])[0] if outer else None) for z in zs]
+        if cached_key != key:
+            points = self._step_points(key)
             self._step_cache = (key, points)
-        last = self.n_steps_ - 1
-        rate = last / self.alpha_s
-        rows, fracs = [], []
-        for s in (s0, s1):
-            j = min(max(-math.log(max(s, TINY)) * rate, 0.0), float(last))
-            i0 = min(int(j), last - 1)
-            rows += [i0, i0 + 1]
-            fracs.append(j - i0)
-        F = [self._step_at(s0, s1, Zl, coef, rows, fracs) for Zl, coef in points]
+        rows, fracs = _prior.phase_rows((s0, s1), self.alpha_s, self.n_steps_)
+        F = [self._step_at(s0, s1, z, coef, rows, fracs) for z, coef in points]
         return F[0] if len(F) == 1 else self._blend(F[0], F[1])
+
+    def _step_points(self, Tl: list[float]) -> list[tuple[list[float], FloatArray | None]]:
+        """``(z, (1, z, w(z)))`` of a task value and, beyond the demonstrated box, of its nearest
+        point of the box (as :meth:`_outside`), in Python floats; no coefficients when the
+        tables are zero (no prior and no demo correction)."""
+        center, scale, lo, hi, nodes = self._step_consts
+        z = [(t - c) / d for t, c, d in zip(Tl, center, scale, strict=True)]
+        zs = [z]
+        if not self._extrap_identity:
+            zc = [min(max(v, a), b) for v, a, b in zip(z, lo, hi, strict=True)]
+            if zc != z:
+                zs.append(zc)
+        if not (self.prior == "linear" or self.demo_correction):
+            return [(v, None) for v in zs]
+        M = self.n_demos_
+        return [(v, np.array([1.0, *v, *(_prior.partition_point(v, nodes) if self.demo_correction
+                                         else [0.0] * M)])) for v in zs]
 
     def _step_at(self, s0: float, s1: float, Zl: list[float], coef: FloatArray | None,
                  rows: list[int], fracs: list[float]) -> FloatArray:
         """:meth:`_step_forcing` of the three-part model at one standardized task value."""
-        mix = self._forcing_quadratic((s0, s1), (Zl, Zl)).tolist()
+        mix = _predict.gmr_quadratic_list(self._direct_f, (s0, s1), (Zl, Zl))
+        if mix is None:  # far from every component: the exact per-query shift
+            mix = self._forcing_direct(np.array([s0, s1]), np.array([Zl, Zl])).tolist()
         scale = self._forcing_scale_list
         if coef is None:
             return np.array([[m * c for m, c in zip(row, scale, strict=True)] for row in mix])
-        # only the four table rows this period reads, contracted with the coefficients
-        tab = (coef @ self.forcing_table_[rows]).tolist()
-        out = []
-        for i, (row, f) in enumerate(zip(mix, fracs, strict=True)):
-            lo, hi = tab[2 * i], tab[2 * i + 1]
-            out.append([m * c + (a * (1.0 - f) + b * f)
-                        for m, c, a, b in zip(row, scale, lo, hi, strict=True)])
-        return np.array(out)
+        tab = _prior.lerp_pair(self.forcing_table_, coef, rows, fracs)
+        return np.array([[m * c + t for m, c, t in zip(row, scale, trow, strict=True)]
+                         for row, trow in zip(mix, tab, strict=True)])
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
