@@ -232,7 +232,8 @@ class TPDMP(BaseTaskDMP):
         the motion) are added with the weights that cancel the end position and velocity error
         (:func:`tpdmp.dmp.terminal_coefficients`). With task parameters that change, each
         sample uses the weights of its own task value held fixed (:meth:`step` caches them per
-        value). ``False`` is the paper's rollout.
+        value; a value first seen in the last 10 % of the motion costs one fixed-task rollout).
+        ``False`` is the paper's rollout.
     random_state : int
         Seed (k-means only; everything else is deterministic).
 
