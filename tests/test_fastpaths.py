@@ -356,6 +356,32 @@ def test_threaded_em_gives_the_same_bits_as_one_thread(monkeypatch):
                                       np.array(ref.trace_.log_likelihood))
 
 
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+def test_threaded_fit_in_a_forked_child():
+    """A process forked after a threaded fit fits on threads too (a new pool; no hang)."""
+    import multiprocessing as mp
+
+    from tpdmp import _backend
+
+    demos, T = joint_demos(n_steps=60)
+    old = _backend.PARALLEL_MIN_WORK
+    _backend.PARALLEL_MIN_WORK = 0
+    try:
+        _backend.set_num_threads(2)
+        ref = TPDMP(n_components=3, n_input_components=4, iters_per_beta=1).fit(demos, T)
+        with mp.get_context("fork").Pool(1) as pool:
+            child = pool.apply_async(_fit_covariances, (demos, T)).get(timeout=120)
+    finally:
+        _backend.PARALLEL_MIN_WORK = old
+        _backend.set_num_threads(None)
+    np.testing.assert_array_equal(child, ref.mixture_.covariances)
+
+
+def _fit_covariances(demos, T):
+    return TPDMP(n_components=3, n_input_components=4, iters_per_beta=1).fit(
+        demos, T).mixture_.covariances
+
+
 def test_thread_settings(monkeypatch):
     from tpdmp import _backend
 
