@@ -362,14 +362,19 @@ def peak_memory(setup: dict[str, int], params: dict[str, Any], backend: str) -> 
 
 
 def daem_iteration_time(setup: dict[str, int], params: dict[str, Any], repeat: int = 5,
-                        number: int = 3, beta: float = 0.5) -> dict[str, Any]:
+                        number: int = 3, beta: float = 0.5, copies: int = 1) -> dict[str, Any]:
     """Seconds per DAEM iteration (compiled kernel) at ``beta`` from a briefly fitted mixture,
-    and CPU nanoseconds per (point, component) pair (all pairs, evaluated or skipped)."""
+    and CPU nanoseconds per (point, component) pair (all pairs, evaluated or skipped). With
+    ``copies > 1`` every demo's points are repeated that many times (same mixture: the
+    per-component work stays, the pair work grows)."""
     from tpdmp import mixture as mx
 
     demos, T = joint_demos(**setup)
     m = TPDMP(**{**params, "iters_per_beta": 1}).fit(demos, T, goal_as_task_param=True)
     X = mx.complete_data(m.s_, m.task_params_, m.forcing_targets_, m.goals_)
+    B, N, D = X.shape
+    M = m.mixture_.shape[1]
+    X = np.tile(X.reshape(B, M, N // M, D), (1, 1, copies, 1)).reshape(B, copies * N, D)
     kernel = mx._DAEMKernel(m.mixture_, X, m.idgmm_, 1.0)
     t = timeit(lambda: kernel.iterate(m.mixture_, beta, float(m.eps)), repeat=repeat,
                number=number)
@@ -387,7 +392,7 @@ def fitted_exponent(x: list[float], y: list[float]) -> float:
 SCALING_PARAMS: dict[str, Any] = {**PAPER_MODEL, "n_components": 6, "n_input_components": 15}
 #: per-pair cost over task dims where the pair loop dominates (many points per component), at
 #: a temperature where no pair is skipped (beta = 0.01: the cut is 8000 nats below the best)
-SCALING_LARGE_N = {"n_demos": 4, "n_steps": 2000}
+SCALING_LARGE_N = {"n_demos": 4, "n_steps": 1000}
 BETA_ALL_PAIRS = 0.01
 SCALING = {
     "n_demos": [2, 4, 8, 16],
@@ -425,16 +430,17 @@ def scaling_table(quick: bool) -> list[dict[str, Any]]:
 
 def task_dim_pair_cost(quick: bool) -> list[dict[str, Any]]:
     """Marginal cost per (point, component) pair and fixed cost per iteration over task dims:
-    the DAEM iteration (one thread, CPU) at 4 demos x 1000 and x 2000 samples at a temperature
-    where no pair is skipped (:data:`BETA_ALL_PAIRS`); the slope over the pair count is the
-    pair loop's cost, the intercept the per-component work (factorizations, eigenvalue floor,
-    IDGMM terms, which grow with the dims)."""
+    the DAEM iteration (one thread, CPU) of a mixture fitted to 4 demos x 1000 samples, on its
+    data and on the data repeated twice (same mixture), at a temperature where no pair is
+    skipped (:data:`BETA_ALL_PAIRS`); the slope over the pair count is the pair loop's cost,
+    the intercept the per-component work (factorizations, eigenvalue floor, IDGMM terms, which
+    grow with the dims)."""
     rows = []
     set_num_threads(1)
     for n_task in SCALING["n_task"]:
-        r = [daem_iteration_time({**ROBOT, **SCALING_LARGE_N, "n_task": n_task, "n_steps": n},
-                                 SCALING_PARAMS, repeat=3 if quick else 5, beta=BETA_ALL_PAIRS)
-             for n in (SCALING_LARGE_N["n_steps"] // 2, SCALING_LARGE_N["n_steps"])]
+        r = [daem_iteration_time({**ROBOT, **SCALING_LARGE_N, "n_task": n_task}, SCALING_PARAMS,
+                                 repeat=3 if quick else 5, beta=BETA_ALL_PAIRS, copies=c)
+             for c in (1, 2)]
         slope = (r[1]["cpu_median_s"] - r[0]["cpu_median_s"]) / (r[1]["pairs"] - r[0]["pairs"])
         fixed = r[1]["cpu_median_s"] - slope * r[1]["pairs"]
         rows.append({"n_task": n_task, "ns_per_pair": slope * 1e9, "fixed_s": fixed,
@@ -550,10 +556,12 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
               f"{r['base_mib']:.0f})", file=sys.stderr, flush=True)
     extra["memory"] = mem
     top = mem[-1]
+    growth = [r["peak_mib"] - r["base_mib"] for r in mem]
+    grows = (f"exponent in n_demos {fitted_exponent([r['n_demos'] for r in mem], growth):.2f} "
+             "(of the growth)" if min(growth) > 0 else "the fit adds nothing measurable")
     add("8. peak RSS of a fit: 16 demos x 7 DOFs x 1000, K = 20, 2 task dims", None,
-        None, f"process before the fit: {top['base_mib']:.0f} MiB; exponent in n_demos "
-        f"{fitted_exponent([r['n_demos'] for r in mem], [r['peak_mib'] - r['base_mib'] for r in mem]):.2f}"
-        " (of the growth)", value=f"{top['peak_mib']:.0f} MiB", target_text="<= 400 MiB",
+        None, f"process before the fit: {top['base_mib']:.0f} MiB; {grows}",
+        value=f"{top['peak_mib']:.0f} MiB", target_text="<= 400 MiB",
         meets=top["peak_mib"] <= TARGET_PEAK_MIB, peak_mib=top["peak_mib"])
     # 9. import time
     it = import_times(3 if quick else 7)
@@ -623,8 +631,8 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
     extra["task_dim_pair_cost"] = marg
     per_pair = [r["ns_per_pair"] for r in marg]
     spread = max(per_pair) / min(per_pair)
-    add("12b. marginal cost per pair, task dims 1, 2, 3, 5 (4 demos x 1000 -> 2000, beta = 0.01: "
-        "no pair skipped)", None, None, " / ".join(f"{v:.2f}" for v in per_pair)
+    add("12b. marginal cost per pair, task dims 1, 2, 3, 5 (4 demos x 1000, points x 1 -> x 2, "
+        "beta = 0.01: no pair skipped)", None, None, " / ".join(f"{v:.2f}" for v in per_pair)
         + " ns per pair; fixed " + " / ".join(fmt_time(r["fixed_s"]) for r in marg)
         + " per iteration (per-component work)", value=f"{spread:.2f}x spread",
         target_text="same", meets=spread <= 1.3)
@@ -814,13 +822,14 @@ def extra_tables(res: dict[str, Any]) -> list[tuple[str, str]]:
                     "x 500, 2 task dims, goals, K = 6, W = 15; one factor varied at a time)",
                     "\n".join(lines)))
     if res.get("task_dim_pair_cost"):
-        lines = ["| task dims | CPU per iteration, 4 x 1000 / 4 x 2000 | marginal ns per pair | "
+        lines = ["| task dims | CPU per iteration, points x 1 / x 2 | marginal ns per pair | "
                  "fixed per iteration |", "|---:|---|---:|---:|"]
         for r in res["task_dim_pair_cost"]:
             lines.append(f"| {r['n_task']} | {' / '.join(fmt_time(t) for t in r['seconds'])} | "
                          f"{r['ns_per_pair']:.2f} | {fmt_time(r['fixed_s'])} |")
-        out.append(("DAEM iteration over task dims where every pair is evaluated (7 DOFs, K = 6, "
-                    "W = 15, goals, beta = 0.01, one thread)", "\n".join(lines)))
+        out.append(("DAEM iteration over task dims where every pair is evaluated (7 DOFs, 4 demos "
+                    "x 1000, K = 6, W = 15, goals, beta = 0.01, one thread; the same mixture on "
+                    "its points and on them repeated twice)", "\n".join(lines)))
     if res.get("gmr_sizes"):
         lines = ["| queries | tpdmp | gmr | ratio | tpdmp peak | gmr peak |",
                  "|---:|---:|---:|---:|---:|---:|"]
