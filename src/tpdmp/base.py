@@ -623,11 +623,17 @@ class BaseTaskDMP:
     ) -> FloatArray | float:
         """Terminal correction (2, n_dofs) of one control period; its weights are those of the
         motion with ``T`` held fixed (cached per task value, start, goal and time grid)."""
-        n = int(round(state.duration / state.dt)) + 1
-        span = dmp.terminal_span(n)
-        w = [(-math.log(max(s, _TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
-        if all(v <= 0.0 for v in w) or all(v >= 1.0 for v in w):
+        win = getattr(self, "_terminal_window", None)  # phases where the shapes live, per grid
+        if win is None or win[0] != (state.duration, state.dt, self.alpha_s):
+            n = int(round(state.duration / state.dt)) + 1
+            span = dmp.terminal_span(n)
+            win = self._terminal_window = ((state.duration, state.dt, self.alpha_s), n, span,
+                                           math.exp(-self.alpha_s * (1.0 - span)),
+                                           math.exp(-self.alpha_s))
+        _, n, span, s_on, s_off = win
+        if s1 >= s_on or s0 <= s_off:  # the period lies before or after the shapes
             return 0.0
+        w = [(-math.log(max(s, _TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
         key = (T.tobytes(), state.start.tobytes(), goal.tobytes(), state.duration, state.dt)
         cache = getattr(self, "_terminal_cache", None)
         if cache is None or cache[0] != key:
