@@ -106,6 +106,24 @@ def test_step_equals_generate_with_task_parameters_changing_in_the_last_span(wav
     assert np.abs(x_fixed[-1] - x[-1]).max() > 1e-6
 
 
+def test_motion_rests_at_its_goal_after_tau_also_online(joint7_2d):
+    fam, m = joint7_2d
+    T, truth = fam.eval_task[0], fam.truth[0]  # extrapolation in both task dims
+    t, x = m.generate(T, start=truth[0], goal=truth[-1], t_end=1.5 * m.duration_)
+    after = t >= m.duration_ * (1 - 1e-12)
+    np.testing.assert_array_less(np.abs(x[after] - truth[-1]).max(axis=0), 1e-9 * fam.dof_ranges)
+    st = m.initial_state(start=truth[0], goal=truth[-1])
+    for _ in range(len(t) - 1):
+        st = m.step(st, T)
+    np.testing.assert_allclose(st.x, x[-1], rtol=0, atol=1e-12)
+    m.set_params(terminal_correction=False)
+    try:  # without: it leaves the goal after tau (the forcing term is still on)
+        _, x0 = m.generate(T, start=truth[0], goal=truth[-1], t_end=1.5 * m.duration_)
+    finally:
+        m.set_params(terminal_correction=True)
+    assert np.max(np.abs(x0[after] - truth[-1]) / fam.dof_ranges) > 1e-3
+
+
 @pytest.mark.parametrize("n_steps", [4, 12, 40])
 def test_coarse_grids_reach_the_goal_or_stay_uncorrected(wave4, n_steps):
     fam, m = wave4

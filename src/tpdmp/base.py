@@ -415,7 +415,8 @@ class BaseTaskDMP:
         t_end : float, optional
             End time of the rollout, ``>= duration`` (default ``duration``). Samples past the
             duration continue at the same spacing; there ``s k F -> 0`` and the system settles at
-            the goal (the returned arrays then have more than ``n_steps`` rows).
+            the goal (with the terminal correction it rests there from ``t = duration`` on; the
+            returned arrays then have more than ``n_steps`` rows).
 
         Returns
         -------
@@ -456,6 +457,11 @@ class BaseTaskDMP:
             else:
                 dF0, dF1 = self._terminal_varying(phi, Ti, x0, g, tau, n_tau)
                 F0, F1 = F0 + dF0, F1 + dF1
+            if n > n_tau:  # after tau the forcing is g - x0: the motion rests at its goal
+                rest = np.broadcast_to(goal_arr - x0, F0.shape)[n_tau - 1 :]
+                F0, F1 = F0.copy(), F1.copy()
+                F0[n_tau - 1 :] = rest
+                F1[n_tau - 1 :] = rest
             x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
         return (t, x, xd) if return_velocities else (t, x)
 
@@ -609,7 +615,7 @@ class BaseTaskDMP:
         F = self._step_forcing(s0, s1, T)
         goal = state.goal if state.fixed_goal else self._predict_goal(T[None])[0]
         if self.terminal_correction:
-            F = F + self._step_terminal(state, T, goal, s0, s1)
+            F = self._step_terminal(state, T, goal, s0, s1, F)
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,
                              self.gating)
         if not all(map(math.isfinite, x.tolist() + xd.tolist())):
@@ -620,9 +626,11 @@ class BaseTaskDMP:
 
     def _step_terminal(
         self, state: DMPState, T: FloatArray, goal: FloatArray, s0: float, s1: float,
-    ) -> FloatArray | float:
-        """Terminal correction (2, n_dofs) of one control period; its weights are those of the
-        motion with ``T`` held fixed (cached per task value, start, goal and time grid)."""
+        F: FloatArray,
+    ) -> FloatArray:
+        """Forcing term ``F`` (2, n_dofs) of one control period with the terminal correction:
+        its weights are those of the motion with ``T`` held fixed (cached per task value, start,
+        goal and time grid); from ``t = tau`` on, ``g - x0`` (the motion rests at its goal)."""
         win = getattr(self, "_terminal_window", None)  # phases where the shapes live, per grid
         if win is None or win[0] != (state.duration, state.dt, self.alpha_s):
             n = int(round(state.duration / state.dt)) + 1
@@ -631,8 +639,10 @@ class BaseTaskDMP:
                                            math.exp(-self.alpha_s * (1.0 - span)),
                                            math.exp(-self.alpha_s))
         _, n, span, s_on, s_off = win
+        if state.index >= n - 1:
+            return np.broadcast_to(goal - state.start, F.shape)
         if s1 >= s_on or s0 <= s_off:  # the period lies before or after the shapes
-            return 0.0
+            return F
         w = [(-math.log(max(s, _TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
         key = (T.tobytes(), state.start.tobytes(), goal.tobytes(), state.duration, state.dt)
         cache = getattr(self, "_terminal_cache", None)
@@ -643,7 +653,7 @@ class BaseTaskDMP:
         for v in w:
             b = 16.0 * v * v * (1.0 - v) ** 2 if 0.0 < v < 1.0 else 0.0
             phi.append([b, b * (2.0 * v - 1.0)])
-        return np.array(phi) @ cache[1]
+        return F + np.array(phi) @ cache[1]
 
 
 #: smallest positive float (the phase is clamped there before its logarithm)

@@ -233,7 +233,8 @@ class TPDMP(BaseTaskDMP):
         (:func:`tpdmp.dmp.terminal_coefficients`). With task parameters that change, each
         sample uses the weights of its own task value held fixed (:meth:`step` caches them per
         value; a value first seen in the last 10 % of the motion costs one fixed-task rollout).
-        ``False`` is the paper's rollout.
+        After ``tau`` (``t_end``) the forcing term is ``g - x0``, so the motion rests at its
+        goal. ``False`` is the paper's rollout.
     random_state : int
         Seed (k-means only; everything else is deterministic).
 
