@@ -17,6 +17,11 @@ from .validation import FloatArray
 LOG_TINY = -700.0
 #: Smallest positive normal float (a phase is clamped there before its logarithm).
 TINY = float(np.finfo(float).tiny)
+#: Positive floor of a responsibility sum or a weight before a division or a logarithm.
+FLOOR = 1e-300
+#: A mixture component whose responsibilities sum to less than ``DEAD * n`` (n points) has lost
+#: its data: EM keeps its mean and covariance (GMM EM, DAEM, TP-GMM).
+DEAD = 1e-10
 
 
 def logsumexp(a: FloatArray, axis: int | tuple[int, ...] = -1, keepdims: bool = False) -> FloatArray:

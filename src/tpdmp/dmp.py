@@ -33,10 +33,21 @@ from scipy.linalg import expm
 
 from .validation import FloatArray, as_finite_array, check_positive
 
+# DMP constants, all in one place (docs/method.rst §1.3; the paper states none). Every DMP
+# estimator defaults to ALPHA_S_DEFAULT, K_DEFAULT and critical damping d = 2 sqrt(k) (the
+# baselines, tpdmp.PAPER_PROCEDURE); tpdmp.TPDMP overrides k explicitly with K_STIFF, and
+# tpdmp.PAPER_MODEL sets the sensitivity sweep's alpha_s = 3, k = 100.
+
 #: alpha_s = ln(100): s(tau) = 0.01 (docs/method.rst §1.3).
 ALPHA_S_DEFAULT = float(np.log(100.0))
 #: spring constant k (docs/method.rst §1.3); the damping default is critical, d = 2 sqrt(k).
 K_DEFAULT = 156.25
+#: The stiff spring of the library's default GMR1S (:class:`tpdmp.TPDMP`, its explicit override
+#: of K_DEFAULT): it follows a task parameter changed during the motion closely and, with the
+#: linear prior and the demo correction, costs nothing in fixed-T accuracy; the baselines keep
+#: K_DEFAULT, whose fixed-T extrapolation a stiffer spring makes worse (README, Table 3; docs
+#: sensitivity.md §5).
+K_STIFF = 1000.0
 
 
 def critical_damping(k: float) -> float:
@@ -761,6 +772,7 @@ def check_times_grid(duration: float, n_steps: int) -> tuple[float, FloatArray]:
 __all__ = [
     "ALPHA_S_DEFAULT",
     "K_DEFAULT",
+    "K_STIFF",
     "NOISE_THRESHOLD",
     "TERMINAL_SPAN",
     "Discretization",

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ._backend import batch_blocks, compiled_kernels, run_blocks
-from ._numerics import chol_logdet, logsumexp
+from ._numerics import DEAD, FLOOR, chol_logdet, logsumexp
 from .validation import FloatArray, as_finite_array, check_int, check_positive
 
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -156,7 +156,7 @@ def log_gaussian(X: FloatArray, means: FloatArray, chol: FloatArray) -> FloatArr
 def _moments(X: FloatArray, resp: FloatArray, eps: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Weighted means, covariances and weights (M-step). X (..., n, D), resp (..., n, K)."""
     nk = resp.sum(axis=-2)  # (..., K)
-    safe = np.maximum(nk, 1e-300)
+    safe = np.maximum(nk, FLOOR)
     means = np.einsum("...nk,...nd->...kd", resp, X) / safe[..., None]
     diff = X[..., :, None, :] - means[..., None, :, :]
     covs = np.einsum("...nk,...nkd,...nke->...kde", resp, diff, diff) / safe[..., None, None]
@@ -353,16 +353,42 @@ def _em_iteration(
     """One EM iteration: the updated (weights, means, covariances) and the mean log-likelihood
     *before* the update. A component with ``n_k < 1e-10 n`` keeps its mean and covariance."""
     log_resp, ll = e_step(X, w, m, c)
-    resp = np.exp(log_resp)
+    return (*m_step(X, np.exp(log_resp), eps, m, c), ll)
+
+
+def m_step(
+    X: FloatArray, resp: FloatArray, eps: float, means: FloatArray, covs: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """M-step of a full-covariance GMM: weights, means and floored covariances.
+
+    A component whose responsibilities sum to less than ``DEAD * n`` (``tpdmp._numerics``) keeps
+    its mean and covariance and a weight of at least ``FLOOR``. Used by :func:`fit_em` and by
+    the TP-GMM EM (per frame, with shared responsibilities).
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., n, D)
+    resp : ndarray, shape (..., n, K)
+        Responsibilities (rows sum to 1).
+    eps : float
+        Eigenvalue floor of the new covariances.
+    means : ndarray, shape (..., K, D)
+    covs : ndarray, shape (..., K, D, D)
+        The current parameters (kept for dead components).
+
+    Returns
+    -------
+    weights (..., K), means (..., K, D), covariances (..., K, D, D)
+    """
     nk = resp.sum(axis=-2)
     w_new, m_new, c_new = _moments(X, resp, eps)
-    dead = nk < 1e-10 * X.shape[-2]  # keep a component that lost all its data
+    dead = nk < DEAD * X.shape[-2]  # keep a component that lost all its data
     if np.any(dead):
-        m_new = np.where(dead[..., None], m, m_new)
-        c_new = np.where(dead[..., None, None], c, c_new)
-        w_new = np.maximum(w_new, 1e-300)
+        m_new = np.where(dead[..., None], means, m_new)
+        c_new = np.where(dead[..., None, None], covs, c_new)
+        w_new = np.maximum(w_new, FLOOR)
         w_new /= w_new.sum(axis=-1, keepdims=True)
-    return w_new, m_new, c_new, ll
+    return w_new, m_new, c_new
 
 
 def _em_iteration_compiled(

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from ._backend import batch_blocks, compiled_kernels, run_blocks
-from ._numerics import LOG_TINY, chol_logdet, logsumexp
+from ._numerics import DEAD, FLOOR, LOG_TINY, chol_logdet, logsumexp
 from .gmm import (
     LOG_2PI,
     chol_solve,
@@ -414,11 +414,11 @@ def _update(
     space; ``scatter`` (B, MK, D, D), ``total`` (B, MK), ``phi_num`` (B, M).
     """
     B, M, K, D = mix.shape
-    new = eigen_floor(scatter / np.maximum(total, 1e-300)[..., None, None], eps)
-    dead = total < 1e-10 * N
+    new = eigen_floor(scatter / np.maximum(total, FLOOR)[..., None, None], eps)
+    dead = total < DEAD * N
     if np.any(dead):  # a component with no responsibility keeps its covariance
         new = np.where(dead[..., None, None], covs, new)
-    log_phi = np.log(np.maximum(phi_num, 1e-300)) - np.log(denom)
+    log_phi = np.log(np.maximum(phi_num, FLOOR)) - np.log(denom)
     log_phi -= logsumexp(log_phi, axis=-1, keepdims=True)  # exact normalization
     return Mixture(log_phi, mix.log_pi, mix.means, new.reshape(B, M, K, D, D), mix.task_idx)
 

@@ -52,12 +52,10 @@ from .validation import (
 
 PAPER_BETAS = tuple(np.round(np.linspace(0.1, 1.0, 10), 10).tolist())
 
-#: DMP constants of the library default. alpha_s = ln 100 is the baselines' (s(tau) = 0.01); the
-#: stiff spring k = 1000 (d = 2 sqrt(k), critical) follows a task parameter changed during the
-#: motion within 1 mm on the obstacle task (Table 3) and costs nothing in fixed-T accuracy on the
-#: tuning families with the linear prior and the demo correction (docs/sensitivity.md §5).
+#: DMP constants of the library default: the shared alpha_s = ln 100 and the explicit override
+#: k = :data:`tpdmp.dmp.K_STIFF` = 1000 (d = 2 sqrt(k), critical); see :mod:`tpdmp.dmp`.
 ALPHA_S = dmp.ALPHA_S_DEFAULT
-K_SPRING = 1000.0
+K_SPRING = dmp.K_STIFF
 #: Per-temperature tolerance of the EM stopping rule (when ``iters_per_beta=None``).
 TOL = 1e-3
 

@@ -559,6 +559,9 @@ def fit_tpgmm_em(
 ) -> tuple[FloatArray, FloatArray, FloatArray, list[float]]:
     """EM of a TP-GMM (shared ``pi``, per-frame ``mu``/``Sigma``) in log space (§6.5).
 
+    The E-step multiplies the frames' likelihoods; the M-step is the GMM one
+    (:func:`tpdmp.gmm.m_step`) in every frame with the shared responsibilities.
+
     Parameters
     ----------
     Xf : ndarray, shape (P, N, D)
@@ -577,7 +580,7 @@ def fit_tpgmm_em(
     weights (K,), means (P, K, D), covariances (P, K, D, D), log_likelihood trace (list)
     """
     w, mu, S = init_time_bins(Xf, t, n_components, eps)
-    N = Xf.shape[1]
+    P = Xf.shape[0]
     trace: list[float] = []
     for it in range(max_iter):
         lj = tpgmm_log_joint(Xf, w, mu, S)
@@ -585,16 +588,7 @@ def fit_tpgmm_em(
         trace.append(float(norm.mean()))
         if it >= min_iter and trace[-1] - trace[-2] < tol:
             break
-        resp = np.exp(lj - norm)  # (N, K)
-        nk = resp.sum(axis=0)
-        alive = nk > 1e-10 * N
-        safe = np.maximum(nk, 1e-300)
-        mu_new = np.einsum("nk,pnd->pkd", resp, Xf) / safe[:, None]
-        diff = Xf[:, :, None, :] - mu_new[:, None, :, :]  # (P, N, K, D)
-        S_new = np.einsum("nk,pnkd,pnke->pkde", resp, diff, diff) / safe[:, None, None]
-        S_new = gmm.eigen_floor(S_new, eps)
-        mu = np.where(alive[None, :, None], mu_new, mu)
-        S = np.where(alive[None, :, None, None], S_new, S)
-        w = np.maximum(nk / N, 1e-300)
-        w = w / w.sum()
+        resp = np.exp(lj - norm)  # (N, K), shared by the frames
+        w_p, mu, S = gmm.m_step(Xf, np.broadcast_to(resp, (P,) + resp.shape), eps, mu, S)
+        w = w_p[0]
     return w, mu, S, trace
