@@ -339,7 +339,7 @@ def test_threaded_em_gives_the_same_bits_as_one_thread(monkeypatch):
         _backend.set_backend("numba")
         for n in (1, 2, 3):
             _backend.set_num_threads(n)
-            assert len(_backend.batch_blocks(3, 1.0)) == n
+            assert len(_backend.batch_blocks(3, 1.0)) == (1 if n == 1 else 3)
             fits[n] = TPDMP(n_components=4, n_input_components=6, iters_per_beta=3).fit(
                 demos, T, goal_as_task_param=True)
     finally:
@@ -395,14 +395,22 @@ def test_thread_settings(monkeypatch):
     with pytest.raises(ValueError, match="TPDMP_NUM_THREADS"):
         _backend.get_num_threads()
     monkeypatch.setattr(_backend, "_threads", 3)
-    for n in (1, 2, 3, 7):
+    for n in (1, 2, 3, 7, 14):
         blocks = _backend.batch_blocks(n, 1e9)
-        assert len(blocks) == min(3, n)
+        assert len(blocks) == min(6, n)  # two per thread
         assert [i for b in blocks for i in range(n)[b]] == list(range(n))  # contiguous, in order
         assert max(b.stop - b.start for b in blocks) - min(b.stop - b.start for b in blocks) <= 1
     assert _backend.batch_blocks(7, _backend.PARALLEL_MIN_WORK - 1) == [slice(0, 7)]
     assert _backend.run_blocks(lambda b: list(range(10)[b]), _backend.batch_blocks(10, 1e9)) == [
-        [0, 1, 2], [3, 4, 5, 6], [7, 8, 9]]
+        [0, 1], [2], [3, 4], [5, 6], [7], [8, 9]]
+
+    def fail_on(b):
+        if b.start in (2, 5):
+            raise ValueError(f"block {b.start}")
+        return b.start
+
+    with pytest.raises(ValueError, match="block 2"):  # the first failing block's error
+        _backend.run_blocks(fail_on, _backend.batch_blocks(10, 1e9))
 
 
 def test_backend_selection():

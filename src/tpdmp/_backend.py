@@ -138,28 +138,43 @@ def get_num_threads() -> int:
 
 
 def batch_blocks(n_members: int, work: float) -> list[slice]:
-    """Contiguous blocks of ``n_members`` batch members, one per thread: a single block when
-    ``work`` is below :data:`PARALLEL_MIN_WORK` or one thread is configured."""
-    n = min(get_num_threads(), n_members) if work >= PARALLEL_MIN_WORK else 1
-    if n <= 1:
+    """Contiguous blocks of ``n_members`` batch members for :func:`run_blocks`: two per thread
+    (so that a thread that gets less CPU takes fewer), a single block when ``work`` is below
+    :data:`PARALLEL_MIN_WORK` or one thread is configured."""
+    threads = min(get_num_threads(), n_members) if work >= PARALLEL_MIN_WORK else 1
+    if threads <= 1:
         return [slice(0, n_members)]
+    n = min(n_members, 2 * threads)
     edges = [round(i * n_members / n) for i in range(n + 1)]
     return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def run_blocks(fn: Callable[[slice], Any], blocks: Sequence[slice]) -> list[Any]:
-    """``[fn(b) for b in blocks]``, the blocks after the first on a thread pool (the caller's
-    thread runs the first); results in block order, the first exception (in block order)
-    propagates."""
+    """``[fn(b) for b in blocks]`` on up to :func:`get_num_threads` threads (the caller's and a
+    pool's), each taking the next block not yet taken; results in block order. If blocks
+    raise, the exception of the first of them (in block order) propagates, after every block
+    has finished."""
     global _pool
-    if len(blocks) == 1:
-        return [fn(blocks[0])]
-    if _pool is None or _pool._max_workers < len(blocks) - 1:
-        _pool = ThreadPoolExecutor(max_workers=len(blocks) - 1, thread_name_prefix="tpdmp")
-    futures = [_pool.submit(fn, b) for b in blocks[1:]]
-    try:
-        first = fn(blocks[0])
-    except BaseException:
-        wait(futures)  # no block still running when the error reaches the caller
-        raise
-    return [first, *(f.result() for f in futures)]
+    workers = min(get_num_threads(), len(blocks))
+    if workers <= 1:
+        return [fn(b) for b in blocks]
+    if _pool is None or _pool._max_workers < workers - 1:
+        _pool = ThreadPoolExecutor(max_workers=workers - 1, thread_name_prefix="tpdmp")
+    results: list[Any] = [None] * len(blocks)
+    errors: list[BaseException | None] = [None] * len(blocks)
+    todo = iter(range(len(blocks)))  # next() on it is atomic: each block is taken once
+
+    def work() -> None:
+        for i in todo:
+            try:
+                results[i] = fn(blocks[i])
+            except BaseException as exc:  # noqa: BLE001 - re-raised below, in block order
+                errors[i] = exc
+
+    futures = [_pool.submit(work) for _ in range(workers - 1)]
+    work()
+    wait(futures)
+    for exc in errors:
+        if exc is not None:
+            raise exc
+    return results
