@@ -702,10 +702,18 @@ def test_partition_point_equals_partition_of_unity(D_T):
 def _default_fit(kind):
     t, X = obstacle_demos("shape", OBSTACLE_T)
     T = np.asarray(OBSTACLE_T, dtype=float)[:, None]
-    if kind == "2d":  # a second task dim: inverse-distance partition of unity
+    if kind.startswith("2d"):  # a second task dim: inverse-distance partition of unity
         X = np.concatenate([X, X[:1] * 1.05])
         T = np.column_stack([np.append(T[:, 0], T[0, 0]), [0.0, 1.0, 0.5]])
-    return TPDMP(reproduction_tol=1.0).fit(list(X), T, goal_as_task_param=kind == "goal")
+    return TPDMP(reproduction_tol=1.0).fit(list(X), T, goal_as_task_param=kind.endswith("goal"))
+
+
+def _query_tasks(model, seed):
+    """The demos' task parameters and 12 random ones up to 50 % beyond the demonstrated box."""
+    lo, hi = model.task_params_.min(axis=0), model.task_params_.max(axis=0)
+    rng = np.random.default_rng(seed)
+    return [*model.task_params_,
+            *rng.uniform(lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo), (12, lo.shape[0]))]
 
 
 @pytest.mark.parametrize("kind", ["1d", "2d", "goal"])
@@ -713,14 +721,21 @@ def test_default_step_forcing_equals_predict_forcing(kind):
     """``step``'s forcing term of the default model (prior + mixture + demo correction, blended
     beyond the demonstrated box) equals the array path, inside, at the demos and outside."""
     model = _default_fit(kind)
-    lo, hi = model.task_params_.min(axis=0), model.task_params_.max(axis=0)
-    rng = np.random.default_rng(1)
-    tasks = [*model.task_params_, *rng.uniform(lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo),
-                                               (12, lo.shape[0]))]
-    for T in tasks:
+    for T in _query_tasks(model, 1):
         for s0 in (1.0, 0.7, 0.2, 0.011, 1e-4):
             for ratio in (0.999, 0.97, 0.5):  # adjacent table rows, and a long period
                 s1 = s0 * ratio
                 got = model._step_forcing(s0, s1, np.asarray(T, dtype=float))
                 ref = model._predict_forcing(np.array([s0, s1]), np.vstack([T, T]))
                 assert rel_err(got, ref) < 1e-12, (T, s0, ratio)
+
+
+@pytest.mark.parametrize("kind", ["goal", "2dgoal"])
+def test_default_step_goal_equals_predict_goal(kind):
+    """``step``'s goal of a model that learns goals equals the array path (inside, at the demos,
+    outside the demonstrated box)."""
+    model = _default_fit(kind)
+    for T in _query_tasks(model, 2):
+        model._step_forcing(0.5, 0.49, T)
+        got = model._step_goal(T)
+        assert rel_err(got, model._predict_goal(T[None])[0]) < 1e-12, T

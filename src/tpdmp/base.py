@@ -317,6 +317,10 @@ class BaseTaskDMP:
         """Forcing term (2, n_dofs) at the phases ``s0, s1`` of one control period, ``T`` (D_T,)."""
         return self._predict_forcing(np.array([s0, s1]), np.vstack([T, T]))
 
+    def _step_goal(self, T: FloatArray) -> FloatArray:
+        """Goal (n_dofs,) of one control period for ``T`` (D_T,), after :meth:`_step_forcing`."""
+        return self._predict_goal(T[None])[0]
+
     def _task_matrix(self, task_params: Any, n: int, name: str = "task_params") -> FloatArray:
         arr = as_finite_array(task_params, name, ndim=(0, 1, 2))
         if arr.ndim < 2:
@@ -613,7 +617,7 @@ class BaseTaskDMP:
         s0 = state.s
         s1 = s0 * disc.decay
         F = self._step_forcing(s0, s1, T)
-        goal = state.goal if state.fixed_goal else self._predict_goal(T[None])[0]
+        goal = state.goal if state.fixed_goal else self._step_goal(T)
         if self.terminal_correction:
             F = self._step_terminal(state, T, goal, s0, s1, F)
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,

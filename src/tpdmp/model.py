@@ -561,6 +561,7 @@ class TPDMP(BaseTaskDMP):
         lam = np.asarray(self.extrapolation_weight_, dtype=float)
         self._lam_one = lam == 1.0
         self._extrap_identity = bool(np.all(self._lam_one))
+        self._step_blend = (lam.tolist(), self._lam_one.tolist())
         self._step_cache = (None, None)
 
     def _outside(self, Z: FloatArray) -> tuple[np.ndarray, FloatArray] | None:
@@ -625,6 +626,8 @@ class TPDMP(BaseTaskDMP):
         # goal GMR g | T (Sect. 6.2.2): s and F marginalized
         self._goal_terms = (conditional_terms(w, mu, S, self._t_idx, self._g_idx)
                             if self.learns_goal_ else None)
+        self._goal_f = (_predict.direct_factors(self._goal_terms) if self._goal_terms is not None
+                        else None)
         # conditional GMM p(s, [g], F | T) (Sect. 4.3): the parts that do not depend on T
         self._fixed_f = _predict.fixed_task_factors(
             conditional_terms(w, mu, S, self._t_idx, [0] + self._g_idx + [self._f_idx]))
@@ -720,6 +723,28 @@ class TPDMP(BaseTaskDMP):
         rows, fracs = _prior.phase_rows((s0, s1), self.alpha_s, self.n_steps_)
         F = [self._step_at(s0, s1, z, coef, rows, fracs) for z, coef in points]
         return F[0] if len(F) == 1 else self._blend(F[0], F[1])
+
+    def _step_goal(self, T: FloatArray) -> FloatArray:
+        """Goal (n_dofs,) of one control period (the ``step`` hot path): :meth:`_predict_goal` to
+        rounding (tests/test_fastpaths.py), at the points :meth:`_step_forcing` cached for ``T``,
+        the mixture part by :func:`tpdmp._predict.gmr_quadratic_list` over the task dims."""
+        if self._goal_f is None:
+            return self._predict_goal(T[None])[0]
+        key = T.tolist()
+        if self._step_cache[0] != key:
+            self._step_cache = (key, self._step_points(key))
+        scale = self.goal_scale_.tolist()
+        g = []
+        for z, coef in self._step_cache[1]:
+            mix = _predict.gmr_quadratic_list(self._goal_f, [z[0]], [z[1:]])
+            mix_b = (self._goal_mixture(np.array([z]))[0].tolist() if mix is None else mix[0])
+            tab = ([0.0] * len(scale) if coef is None else (coef @ self.goal_table_).tolist())
+            g.append([t + m * c for t, m, c in zip(tab, mix_b, scale, strict=True)])
+        if len(g) == 1:
+            return np.array(g[0])
+        lam, one = self._step_blend
+        return np.array([v if o else vc + w * (v - vc)
+                         for v, vc, w, o in zip(g[0], g[1], lam, one, strict=True)])
 
     def _step_points(self, Tl: list[float]) -> list[tuple[list[float], FloatArray | None]]:
         """``(z, (1, z, w(z)))`` of a task value and, beyond the demonstrated box, of its nearest
