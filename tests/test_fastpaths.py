@@ -705,7 +705,9 @@ def _default_fit(kind):
     if kind.startswith("2d"):  # a second task dim: inverse-distance partition of unity
         X = np.concatenate([X, X[:1] * 1.05])
         T = np.column_stack([np.append(T[:, 0], T[0, 0]), [0.0, 1.0, 0.5]])
-    return TPDMP(reproduction_tol=1.0).fit(list(X), T, goal_as_task_param=kind.endswith("goal"))
+    lam = 0.5 if kind.startswith("blend") else "auto"  # 0.5: blended beyond the box
+    return TPDMP(reproduction_tol=1.0, extrapolation=lam).fit(
+        list(X), T, goal_as_task_param=kind.endswith("goal"))
 
 
 def _query_tasks(model, seed):
@@ -716,7 +718,7 @@ def _query_tasks(model, seed):
             *rng.uniform(lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo), (12, lo.shape[0]))]
 
 
-@pytest.mark.parametrize("kind", ["1d", "2d", "goal"])
+@pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal"])
 def test_default_step_forcing_equals_predict_forcing(kind):
     """``step``'s forcing term of the default model (prior + mixture + demo correction, blended
     beyond the demonstrated box) equals the array path, inside, at the demos and outside."""
@@ -730,7 +732,7 @@ def test_default_step_forcing_equals_predict_forcing(kind):
                 assert rel_err(got, ref) < 1e-12, (T, s0, ratio)
 
 
-@pytest.mark.parametrize("kind", ["goal", "2dgoal"])
+@pytest.mark.parametrize("kind", ["goal", "2dgoal", "blendgoal"])
 def test_default_step_goal_equals_predict_goal(kind):
     """``step``'s goal of a model that learns goals equals the array path (inside, at the demos,
     outside the demonstrated box)."""

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _predict, _prior, dmp
+from . import _predict, _prior, _step, dmp
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
@@ -706,75 +706,33 @@ class TPDMP(BaseTaskDMP):
         return F
 
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
-        """Forcing term (2, n_dofs) of one control period (the ``step`` hot path).
-
-        The numbers of :meth:`_predict_forcing` to rounding, computed in Python floats for the
-        few values involved (tests/test_fastpaths.py): the mixture part by
-        :func:`tpdmp._predict.gmr_quadratic_list`, the prior and the demo correction from the four
-        table rows the period reads, contracted with ``(1, z, w(z))``
-        (:func:`tpdmp._prior.partition_point`; cached per task value); beyond the demonstrated
-        box also at the nearest point of the box, then blended.
-        """
-        key = T.tolist()
-        cached_key, points = self._step_cache
-        if cached_key != key:
-            points = self._step_points(key)
-            self._step_cache = (key, points)
+        """Forcing term (2, n_dofs) of one control period (the ``step`` hot path): the numbers of
+        :meth:`_predict_forcing` to rounding, in Python floats (:mod:`tpdmp._step`; the points
+        and coefficients cached per task value), blended beyond the demonstrated box."""
         rows, fracs = _prior.phase_rows((s0, s1), self.alpha_s, self.n_steps_)
-        F = [self._step_at(s0, s1, z, coef, rows, fracs) for z, coef in points]
-        return F[0] if len(F) == 1 else self._blend(F[0], F[1])
+        F = [_step.forcing_at(self._direct_f, self.forcing_table_, self._forcing_scale_list,
+                              (s0, s1), z, coef, rows, fracs) for z, coef in self._step_points(T)]
+        return np.array(F[0] if len(F) == 1 else _step.blend(F[0], F[1], *self._step_blend))
 
     def _step_goal(self, T: FloatArray) -> FloatArray:
-        """Goal (n_dofs,) of one control period (the ``step`` hot path): :meth:`_predict_goal` to
-        rounding (tests/test_fastpaths.py), at the points :meth:`_step_forcing` cached for ``T``,
-        the mixture part by :func:`tpdmp._predict.gmr_quadratic_list` over the task dims."""
+        """Goal (n_dofs,) of one control period: :meth:`_predict_goal` to rounding, in Python
+        floats (:func:`tpdmp._step.goal_at`)."""
         if self._goal_f is None:
             return self._predict_goal(T[None])[0]
+        scale = self.goal_scale_.tolist()
+        g = [_step.goal_at(self._goal_f, self.goal_table_, scale, z, coef)
+             for z, coef in self._step_points(T)]
+        return np.array(g[0] if len(g) == 1 else _step.blend(g[0], g[1], *self._step_blend))
+
+    def _step_points(self, T: FloatArray) -> _step.Points:
+        """:func:`tpdmp._step.points` of ``T`` (D_T,), cached for the last task value."""
         key = T.tolist()
         if self._step_cache[0] != key:
-            self._step_cache = (key, self._step_points(key))
-        scale = self.goal_scale_.tolist()
-        g = []
-        for z, coef in self._step_cache[1]:
-            mix = _predict.gmr_quadratic_list(self._goal_f, [z[0]], [z[1:]])
-            mix_b = (self._goal_mixture(np.array([z]))[0].tolist() if mix is None else mix[0])
-            tab = ([0.0] * len(scale) if coef is None else (coef @ self.goal_table_).tolist())
-            g.append([t + m * c for t, m, c in zip(tab, mix_b, scale, strict=True)])
-        if len(g) == 1:
-            return np.array(g[0])
-        lam, one = self._step_blend
-        return np.array([v if o else vc + w * (v - vc)
-                         for v, vc, w, o in zip(g[0], g[1], lam, one, strict=True)])
-
-    def _step_points(self, Tl: list[float]) -> list[tuple[list[float], FloatArray | None]]:
-        """``(z, (1, z, w(z)))`` of a task value and, beyond the demonstrated box, of its nearest
-        point of the box (as :meth:`_outside`), in Python floats; no coefficients when the
-        tables are zero (no prior and no demo correction)."""
-        center, scale, lo, hi, nodes = self._step_consts
-        z = [(t - c) / d for t, c, d in zip(Tl, center, scale, strict=True)]
-        zs = [z]
-        if not self._extrap_identity:
-            zc = [min(max(v, a), b) for v, a, b in zip(z, lo, hi, strict=True)]
-            if zc != z:
-                zs.append(zc)
-        if not (self.prior == "linear" or self.demo_correction):
-            return [(v, None) for v in zs]
-        M = self.n_demos_
-        return [(v, np.array([1.0, *v, *(_prior.partition_point(v, nodes) if self.demo_correction
-                                         else [0.0] * M)])) for v in zs]
-
-    def _step_at(self, s0: float, s1: float, Zl: list[float], coef: FloatArray | None,
-                 rows: list[int], fracs: list[float]) -> FloatArray:
-        """:meth:`_step_forcing` of the three-part model at one standardized task value."""
-        mix = _predict.gmr_quadratic_list(self._direct_f, (s0, s1), (Zl, Zl))
-        if mix is None:  # far from every component: the exact per-query shift
-            mix = self._forcing_direct(np.array([s0, s1]), np.array([Zl, Zl])).tolist()
-        scale = self._forcing_scale_list
-        if coef is None:
-            return np.array([[m * c for m, c in zip(row, scale, strict=True)] for row in mix])
-        tab = _prior.lerp_pair(self.forcing_table_, coef, rows, fracs)
-        return np.array([[m * c + t for m, c, t in zip(row, scale, trow, strict=True)]
-                         for row, trow in zip(mix, tab, strict=True)])
+            self._step_cache = (key, _step.points(
+                key, self._step_consts, not self._extrap_identity,
+                self.prior == "linear" or self.demo_correction, self.demo_correction,
+                self.n_demos_))
+        return self._step_cache[1]
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
