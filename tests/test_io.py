@@ -183,6 +183,9 @@ def _tampered(members, tmp_path, **changes):
 
 
 @pytest.mark.parametrize("change", [
+    {"meta_fitted__noise_std_": [-1.0, 0.0]},
+    {"meta_fitted__noise_std_": [0.0]},
+    {"meta_fitted__smoothed_dofs_": [1, 0]},
     {"meta_params__k": -5.0},
     {"meta_params__projection": "yes"},
     {"meta_params__n_components": 3.0},

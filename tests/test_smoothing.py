@@ -103,6 +103,10 @@ def test_smoothed_model_saves_and_loads_to_the_same_motion(slide1_fits, tmp_path
     m.save(tmp_path / "m.npz")
     m2 = load(tmp_path / "m.npz")
     np.testing.assert_allclose(m2.generate([0.35])[1], m.generate([0.35])[1], rtol=0, atol=1e-12)
+    # what fit found about the recordings survives the file
+    np.testing.assert_array_equal(m2.noise_std_, m.noise_std_)
+    np.testing.assert_array_equal(m2.smoothed_dofs_, m.smoothed_dofs_)
+    assert m2.smoothed_dofs_.dtype == bool
 
 
 def test_smoothing_changes_nothing_without_noise():

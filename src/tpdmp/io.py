@@ -65,6 +65,8 @@ _ESTIMATORS = {
 }
 _DATA = ("positions_", "task_params_", "goals_")
 _FITTED = ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_", "duration_")
+#: what ``fit`` found about the recordings (``smoothing``), per DOF; absent in older files
+_PREPROCESSED = ("noise_std_", "smoothed_dofs_")
 #: mixture fields that are index arrays (derived from the sizes, never read from the file)
 _INDEX_FIELDS = ("task_idx", "obs_idx")
 
@@ -165,6 +167,7 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
     model._check_fitted()
     arrays: dict[str, np.ndarray] = {k: np.asarray(getattr(model, k), dtype=float) for k in _DATA}
     fitted: dict[str, Any] = {k: _jsonable(getattr(model, k)) for k in _FITTED}
+    fitted.update({k: _jsonable(getattr(model, k)) for k in _PREPROCESSED if hasattr(model, k)})
     meta: dict[str, Any] = {"format": FORMAT, "version": VERSION, "class": name,
                             "params": _params_for_file(model), "fitted": fitted}
     if name in ("GPR1S", "GPR2S"):  # restored on load instead of re-running the optimizer
@@ -340,7 +343,7 @@ def _check_params(cls: type, params: Any) -> dict[str, Any]:
 def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
     if not isinstance(fitted, dict):
         raise ValueError("fitted must be a mapping")
-    known = set(_FITTED) | {"goal_as_task_param_"}
+    known = set(_FITTED) | {"goal_as_task_param_"} | set(_PREPROCESSED)
     if not set(fitted) <= known or not set(_FITTED) <= set(fitted):
         raise ValueError(f"fitted keys {sorted(fitted)} are not {sorted(known)}")
     for k in ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_"):
@@ -353,7 +356,20 @@ def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
     g = fitted.get("goal_as_task_param_", False)
     if not isinstance(g, bool):
         raise ValueError(f"goal_as_task_param_ must be a boolean, got {g!r}")
+    _check_preprocessed(fitted)
     return fitted
+
+
+def _check_preprocessed(fitted: dict[str, Any]) -> None:
+    """``noise_std_`` (finite, >= 0) and ``smoothed_dofs_`` (booleans), one per DOF, if present."""
+    B = fitted["n_dofs_"]
+    sigma = fitted.get("noise_std_", [0.0] * B)
+    if not (isinstance(sigma, list) and len(sigma) == B
+            and all(_is_number(v) and v >= 0 for v in sigma)):
+        raise ValueError(f"noise_std_ must be {B} finite numbers >= 0")
+    done = fitted.get("smoothed_dofs_", [False] * B)
+    if not (isinstance(done, list) and len(done) == B and all(isinstance(v, bool) for v in done)):
+        raise ValueError(f"smoothed_dofs_ must be {B} booleans")
 
 
 def _component_counts(zf: zipfile.ZipFile, fitted: dict[str, Any]) -> tuple[int, int]:
@@ -507,6 +523,10 @@ def _load(zf: zipfile.ZipFile) -> Any:
                 len(model.hyperparameters_) != len(meta["gp_hyperparameters"]):
             raise ValueError("the number of GP hyper-parameter sets does not match the model")
     model._check_fit_result()
+    if "noise_std_" in fitted:
+        model.noise_std_ = np.array(fitted["noise_std_"], dtype=float)
+    if "smoothed_dofs_" in fitted:
+        model.smoothed_dofs_ = np.array(fitted["smoothed_dofs_"], dtype=bool)
     _restore_dof_names(model, meta)
     return model
 
