@@ -215,6 +215,19 @@ def gmr_models(model: TPDMP) -> list[Any]:
             for b in range(w.shape[0])]
 
 
+def check_against_gmr(model: TPDMP, gmms: list[Any], s: np.ndarray, Tq: np.ndarray,
+                      label: str) -> tuple[np.ndarray, float]:
+    """Check that ``model.predict_forcing(s, Tq)`` equals the ``gmr`` package's GMR to 1e-8
+    (relative); returns gmr's input ``X = [s, T]`` (for the timing) and the largest error."""
+    X = np.column_stack([s, Tq[:, 0]])
+    ours = model.predict_forcing(s, Tq)
+    theirs = np.column_stack([g.predict([0, 1], X)[:, 0] for g in gmms])
+    err = float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs))))
+    if not err <= 1e-8:
+        raise AssertionError(f"tpdmp and gmr disagree ({label}): max rel. error {err:.3g}")
+    return X, err
+
+
 # ------------------------------------------------------------------------------------------------
 # robot-sized workloads (issue 8)
 TARGET_ROBOT_FIT = 1.0
@@ -456,23 +469,14 @@ def gmr_sizes(quick: bool) -> list[dict[str, Any]]:
     ``predict_forcing`` vs one ``gmr.GMM.predict`` per DOF; time and traced peak memory."""
     import tracemalloc
 
-    from gmr import GMM
-
     model = fit_synthetic()
-    w, mu, S = model.mixture_.flat()
-    gmms = [GMM(n_components=w.shape[1], priors=w[b], means=mu[b], covariances=S[b])
-            for b in range(w.shape[0])]
+    gmms = gmr_models(model)
     rng = np.random.default_rng(0)
     out = []
     for n in (100, 1_000, 10_000, 100_000):
         s = np.exp(-model.alpha_s * rng.uniform(0.0, 1.0, n))
         Tq = rng.uniform(0.10, 0.30, (n, 1))
-        X = np.column_stack([s, Tq[:, 0]])
-        ours = model.predict_forcing(s, Tq)
-        theirs = np.column_stack([g.predict([0, 1], X)[:, 0] for g in gmms])
-        err = float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs))))
-        if not err <= 1e-8:
-            raise AssertionError(f"tpdmp and gmr disagree at n={n}: {err:.3g}")
+        X, err = check_against_gmr(model, gmms, s, Tq, f"n={n}")
         rep = 3 if n >= 10_000 or quick else 7
         t_ours = timeit(lambda s=s, Tq=Tq: model.predict_forcing(s, Tq), repeat=rep,
                         number=1 if n >= 10_000 else 10)
@@ -741,12 +745,7 @@ def run(quick: bool, do_profile: bool, robot: bool = True, basic: bool = True) -
             "fixed T": np.full((N_QUERY, 1), T_query),
         }
         for case, Tq in cases.items():
-            X = np.column_stack([s, Tq[:, 0]])
-            ours = model.predict_forcing(s, Tq)
-            theirs = np.column_stack([g.predict([0, 1], X)[:, 0] for g in gmms])
-            err = float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs))))
-            if not err <= 1e-8:
-                raise AssertionError(f"tpdmp and gmr disagree ({case}): max rel. error {err:.3g}")
+            X, err = check_against_gmr(model, gmms, s, Tq, case)
             t_ours = timeit(lambda s=s, Tq=Tq: model.predict_forcing(s, Tq),
                             repeat=max(5, 15 // r), number=20, warmup=5)
             t_gmr1 = timeit(lambda X=X: gmms[0].predict([0, 1], X), repeat=max(5, 11 // r),
