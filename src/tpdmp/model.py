@@ -22,7 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from . import _predict, _prior, _step, dmp
+from . import _components, _predict, _prior, _step, dmp
+from ._components import K_BUDGET as K_BUDGET  # re-exported: documented constants
+from ._components import K_LADDER as K_LADDER
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
@@ -58,12 +60,6 @@ ALPHA_S = dmp.ALPHA_S_DEFAULT
 K_SPRING = dmp.K_STIFF
 #: Per-temperature tolerance of the EM stopping rule (when ``iters_per_beta=None``).
 TOL = 1e-3
-
-#: Candidate numbers of components per demonstration for ``n_components='auto'``.
-K_LADDER = (2, 3, 4, 6, 8, 12, 16, 24, 32)
-#: ``'auto'`` tries at most this many components over all demos (``K <= budget / n_demos``):
-#: the DAEM cost grows with ``M K``.
-K_BUDGET = 48
 
 #: Keyword arguments of :class:`TPDMP` for the paper's model (Sect. 3-4: the mixture of GMMs alone,
 #: fitted in the demonstrations' units with the absolute eigenvalue floor ``eps``) with the paper's
@@ -439,7 +435,7 @@ class TPDMP(BaseTaskDMP):
         # 2. per-demo GMMs over (s, F), all demos and DOFs in one batched EM
         demo = self._per_demo_gmms(s, Rz, eps)
         K = demo.means.shape[-2]
-        W = (min(n, max(10, int(np.ceil(2.5 * K)))) if self.n_input_components == "auto"
+        W = (_components.input_components(K, n) if self.n_input_components == "auto"
              else int(self.n_input_components))
         self.n_components_, self.n_input_components_ = np.array(K), np.array(W)
         if callback is not None:
@@ -481,32 +477,16 @@ class TPDMP(BaseTaskDMP):
 
     def _per_demo_gmms(self, s: FloatArray, Rz: FloatArray, eps: float) -> Any:
         """Per-demo GMMs over (s, residual); with ``'auto'`` the smallest K of the ladder whose
-        GMMs, rolled out alone, reproduce every demo's residual within ``reproduction_tol``."""
-        B, M, n = self.n_dofs_, self.n_demos_, self.n_steps_
-        Xsf = np.empty((B, M, n, 2))
-        Xsf[..., 0] = s
-        Xsf[..., 1] = np.moveaxis(Rz, 2, 0)
+        GMMs, rolled out alone, reproduce every demo's residual within ``reproduction_tol``
+        (:mod:`tpdmp._components`)."""
+        X = _components.demo_samples(s, Rz)
+        em: dict[str, Any] = {"init": self.init, "tol": self.gmm_tol,
+                              "max_iter": self.gmm_max_iter, "random_state": self.random_state}
         if self.n_components != "auto":
-            return fit_em(Xsf, int(self.n_components), eps, self.init, self.gmm_tol,
-                          max_iter=self.gmm_max_iter, random_state=self.random_state)
-        k_max = max(K_LADDER[0], K_BUDGET // M)
-        ladder = [K for K in K_LADDER if K <= min(n // 4, k_max)] or [min(K_LADDER[0], n)]
-        limit = self.reproduction_tol * self._dof_ranges()
-        best, best_err = None, np.inf
-        for K in ladder:
-            fit = fit_em(Xsf, K, eps, self.init, self.gmm_tol, max_iter=self.gmm_max_iter,
-                         random_state=self.random_state)
-            terms = conditional_terms(fit.weights, fit.means, fit.covariances, [0], [1])
-            Fg = gmr(terms, np.broadcast_to(s[:, None], (B, M, n, 1)), return_cov=False)[0]
-            dF = ((Fg[..., 0] - Xsf[..., 1]) * self.forcing_scale_[:, None, None])  # (B, M, n)
-            x = self._deviation(dF.reshape(B * M, n).T)
-            worst = float(np.max(np.abs(x).max(axis=0).reshape(B, M) / limit[:, None]))
-            if worst < best_err:
-                best, best_err = fit, worst
-            if worst <= 1.0:
-                break
-        assert best is not None
-        return best
+            return fit_em(X, int(self.n_components), eps, **em)
+        return _components.smallest_sufficient_gmms(
+            s, X, eps, em, self.forcing_scale_, self.reproduction_tol * self._dof_ranges(),
+            self._deviation)
 
     def _fit_correction(self, Z: FloatArray) -> None:
         """``C_o = F_o - [P + sigma_F GMR_r](s_t, T_o)`` (and the goal's) into the tables."""
