@@ -430,6 +430,17 @@ def test_backend_selection():
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+def test_compiled_kernels_use_the_constants_of_numerics():
+    """numba freezes ``_numerics``' constants into its on-disk cache, which only edits of
+    ``_daem_numba.py`` invalidate: a stale cache shows here."""
+    from tpdmp import _numerics
+    from tpdmp._daem_numba import compiled_constants
+
+    assert compiled_constants() == (_numerics.LOG_TINY, _numerics.FLOOR, _numerics.DEAD), (
+        "stale numba cache: delete src/tpdmp/__pycache__/_daem_numba.*.nb[ci]")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 @pytest.mark.parametrize("eps", [1e-6, 0.05])  # 0.05: the floor binds
 @pytest.mark.parametrize("D", [1, 2, 3])
 def test_compiled_gmm_em_iteration_equals_numpy(D, eps):

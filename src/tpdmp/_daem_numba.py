@@ -20,11 +20,22 @@ import math
 import numpy as np
 from numba import njit
 
-_LOG_TINY = -700.0
+# numba freezes these module globals into the compiled code as constants, and its on-disk cache
+# is invalidated by edits of this file only: after changing one of them in _numerics, delete
+# the cached kernels (__pycache__/_daem_numba.*.nb[ci]); tests/test_fastpaths.py checks
+# compiled_constants() against _numerics.
+from ._numerics import DEAD, FLOOR, LOG_TINY
+
 _SKIP = -80.0
 #: points per chunk of the E-step's candidate bound (see :func:`_complete_moments`)
 _CHUNK = 32
 _LOG_2PI = math.log(2.0 * math.pi)
+
+
+@njit(cache=True)
+def compiled_constants():
+    """``(LOG_TINY, FLOOR, DEAD)`` as compiled into (and cached with) the kernels."""
+    return LOG_TINY, FLOOR, DEAD
 
 
 @njit(cache=True, error_model="numpy")
@@ -541,7 +552,7 @@ def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta
         se = 0.0
         for k in range(MK):
             v = ellc[w, k] - mx
-            e[k] = math.exp(v if v > _LOG_TINY else _LOG_TINY)
+            e[k] = math.exp(v if v > LOG_TINY else LOG_TINY)
             se += e[k]
         scale = math.exp(log_piN[w]) / se
         for k in range(MK):
@@ -613,10 +624,10 @@ def _m_step(covs, scatter, total, K, eps, n_data, denom, new, new_log_phi):
     Sf = np.empty((D, D))
     Lf = np.empty((3, D, D))
     for k in range(MK):
-        if total[k] < 1e-10 * n_data:  # no responsibility: keep the covariance
+        if total[k] < DEAD * n_data:  # no responsibility: keep the covariance
             new[k] = covs[k]
             continue
-        t = total[k] if total[k] > 1e-300 else 1e-300
+        t = total[k] if total[k] > FLOOR else FLOOR
         for i in range(D):
             for j in range(i + 1):
                 v = scatter[k, i, j] / t
@@ -629,7 +640,7 @@ def _m_step(covs, scatter, total, K, eps, n_data, denom, new, new_log_phi):
         s = 0.0
         for k in range(m * K, (m + 1) * K):
             s += total[k]
-        v = math.log(s if s > 1e-300 else 1e-300) - math.log(denom)
+        v = math.log(s if s > FLOOR else FLOOR) - math.log(denom)
         new_log_phi[m] = v
         if v > mx:
             mx = v
@@ -859,8 +870,8 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     -------
     new_weights (P, K), new_means (P, K, D), new_covs (P, K, D, D), ll (P,) the mean
     log-likelihood *before* the update (as :func:`tpdmp.gmm.e_step`), status (0 ok, 1 a
-    covariance is not positive definite). A component with ``n_k < 1e-10 n`` keeps its mean and
-    covariance and its weight is floored at 1e-300 (as in ``fit_em``).
+    covariance is not positive definite). A component with ``n_k < DEAD n`` keeps its mean and
+    covariance and its weight is floored at ``FLOOR`` (``tpdmp._numerics``, as in ``fit_em``).
     """
     P, n, D = X.shape
     K = weights.shape[1]
@@ -902,14 +913,14 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
             tot += s
         any_dead = False
         for k in range(K):
-            dead = nk[k] < 1e-10 * n
+            dead = nk[k] < DEAD * n
             any_dead = any_dead or dead
             new_w[p, k] = nk[k] / tot
             if dead:
                 new_m[p, k] = means[p, k]
                 new_c[p, k] = covs[p, k]
                 continue
-            safe = nk[k] if nk[k] > 1e-300 else 1e-300
+            safe = nk[k] if nk[k] > FLOOR else FLOOR
             for a in range(D):
                 new_m[p, k, a] = msum[k, a] / safe
             for a in range(D):
@@ -937,8 +948,8 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
         if any_dead:
             s = 0.0
             for k in range(K):
-                if new_w[p, k] < 1e-300:
-                    new_w[p, k] = 1e-300
+                if new_w[p, k] < FLOOR:
+                    new_w[p, k] = FLOOR
                 s += new_w[p, k]
             for k in range(K):
                 new_w[p, k] /= s

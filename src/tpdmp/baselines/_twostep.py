@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from .. import dmp
+from .._numerics import FLOOR
 from ..base import BaseTaskDMP
 from ..validation import FloatArray, as_finite_array, check_finite_result, check_int
 
@@ -67,7 +68,7 @@ def fit_demo_weights(
         W = dmp.fit_rbf_weights(Phi, Fm, ridge)  # (n_basis, M * n_dofs)
     else:
         psi = np.exp(-widths * (s[:, None] - centers) ** 2)  # (n, n_basis)
-        W = (psi.T @ Fm) / np.maximum(psi.sum(axis=0), 1e-300)[:, None]
+        W = (psi.T @ Fm) / np.maximum(psi.sum(axis=0), FLOOR)[:, None]
     return np.moveaxis(W.reshape(-1, M, n_dofs), 0, -1)
 
 
