@@ -221,7 +221,8 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
     def demos() -> None:
         pass
 
-    @demos.command("obstacle", help="The obstacle demos of the paper's Sect. 6.1 (two bumps of "
+    @demos.command("obstacle", short_help="The obstacle demos of the paper (Sect. 6.1).",
+                   help="The obstacle demos of the paper's Sect. 6.1 (two bumps of "
                    "heights 0.0903 and 0.1598) as .npz, or .csv if OUT ends in .csv.")
     @click.argument("out", type=click.Path(dir_okay=False))
     @click.option("--family", type=click.Choice(["bump", "shape"]), default="bump",
