@@ -33,12 +33,28 @@ def scene():
     return build_scene(tool_xml=TOOL, world_xml=BOX)
 
 
-def test_forward_kinematics_regression(scene):
-    # published iiwa 14 kinematics: link 7's origin for this posture (base at the origin)
-    q = [0.3, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]
-    d = scene.new_data(q)
-    np.testing.assert_allclose(d.xpos[scene.body_id("lbr_iiwa_link_7")], [0.6176, 0.1911, 0.6122],
-                               atol=1e-4)
+def _iiwa14_link7(q):
+    """Link 7's frame from the iiwa 14 datasheet geometry, independent of the MJCF: joint axes
+    z, y, z, -y, z, y, z, offsets along the local z of 0.1575, 0.2025, 0.2045, 0.2155, 0.1845,
+    0.2155, 0.081 m (0.36 / 0.42 / 0.40 m between the shoulder, elbow and wrist)."""
+    from scipy.spatial.transform import Rotation
+
+    p, R = np.zeros(3), np.eye(3)
+    for off, axis, sign, qi in zip((0.1575, 0.2025, 0.2045, 0.2155, 0.1845, 0.2155, 0.081),
+                                   "zyzyzyz", (1, 1, 1, -1, 1, 1, 1), q, strict=True):
+        p = p + R[:, 2] * off
+        R = R @ Rotation.from_euler(axis, sign * qi).as_matrix()
+    return p, R
+
+
+def test_forward_kinematics_equals_the_datasheet_chain(scene):
+    rng = np.random.default_rng(5)
+    for q in [np.array([0.3, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]), *rng.uniform(-1.5, 1.5, (4, 7))]:
+        d = scene.new_data(q)
+        p, R = _iiwa14_link7(q)
+        body = scene.body_id("lbr_iiwa_link_7")
+        np.testing.assert_allclose(d.xpos[body], p, atol=1e-12)
+        np.testing.assert_allclose(d.xmat[body].reshape(3, 3), R, atol=1e-12)
     pos, rot = scene.site_pose(q, "flange")
     np.testing.assert_allclose(pos, d.xpos[scene.body_id("lbr_iiwa_link_7")] + 0.045 * rot[:, 2],
                                atol=1e-12)
