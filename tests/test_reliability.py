@@ -313,3 +313,19 @@ def test_given_goals_are_used_consistently(demos):
             np.testing.assert_allclose(x, ref, atol=2e-4)
     with pytest.raises(ValueError, match="goals must have shape"):
         Linear2S().fit(demos, T_DEMO, goals=[[0.0], [1.0]])
+
+
+@pytest.mark.parametrize("name", list(FACTORIES))
+def test_complex_input_is_a_named_error_not_a_dropped_imaginary_part(name, fitted, demos):
+    """numpy casts complex to float with only a warning (imaginary part lost): refused instead."""
+    est = copy.deepcopy(fitted[name])
+    before = _state(est)
+    with pytest.raises(ValueError, match=r"demos\[0\] must be real numbers"):
+        est.fit([d + 1e-3j for d in demos], T_DEMO)
+    with pytest.raises(ValueError, match=r"demos\[1\] must be real numbers"):
+        est.fit([demos[0], list(demos[1] + 1e-3j)], T_DEMO)
+    with pytest.raises(ValueError, match="task_params"):
+        est.fit(demos, T_DEMO + 1e-3j)
+    with pytest.raises(ValueError, match="task_params"):
+        est.generate(np.array([0.12 + 1e-3j]))
+    _assert_same_state(before, _state(est))

@@ -111,9 +111,13 @@ def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = 
     array : ndarray of float64
     """
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        complex_ = raw.dtype.kind == "c"  # casting would drop the imaginary part
+        arr = raw.astype(float, copy=False) if not complex_ else raw
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a numeric array ({exc})") from None
+    if complex_:
+        raise ValueError(f"{name} must be real numbers, got complex values")
     if ndim is not None:
         allowed = (ndim,) if isinstance(ndim, int) else ndim
         if arr.ndim not in allowed:
