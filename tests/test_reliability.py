@@ -329,3 +329,13 @@ def test_complex_input_is_a_named_error_not_a_dropped_imaginary_part(name, fitte
     with pytest.raises(ValueError, match="task_params"):
         est.generate(np.array([0.12 + 1e-3j]))
     _assert_same_state(before, _state(est))
+
+
+def test_missing_input_is_named_not_reported_as_nan(fitted, demos):
+    """np.asarray(None, dtype=float) is NaN: the error names the missing argument instead."""
+    with pytest.raises(ValueError, match=r"task_params is missing"):
+        TPDMP().fit(demos, None)
+    with pytest.raises(ValueError, match=r"demos\[1\] is missing"):
+        Linear2S().fit([demos[0], None], T_DEMO)
+    with pytest.raises(ValueError, match=r"task_params is missing"):
+        fitted["Linear2S"].generate(None)

@@ -110,6 +110,8 @@ def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = 
     -------
     array : ndarray of float64
     """
+    if value is None:  # np.asarray(None, dtype=float) is NaN: name the real problem
+        raise ValueError(f"{name} is missing (got None)")
     try:
         raw = np.asarray(value)
         complex_ = raw.dtype.kind == "c"  # casting would drop the imaginary part
