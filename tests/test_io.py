@@ -128,6 +128,21 @@ def test_save_writes_exactly_the_given_name(small_model, tmp_path):
     assert _same_model(small_model, tpdmp.load(tmp_path / "model"))
 
 
+
+def test_bad_paths_are_clear_errors_and_leave_no_temporary_file(small_model, tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"directory '.*nope' does not exist"):
+        small_model.save(tmp_path / "nope" / "m.npz")
+    with pytest.raises(IsADirectoryError, match="it is a directory"):
+        small_model.save(tmp_path)
+    for bad in (None, 3):
+        with pytest.raises(ValueError, match="path must be a file name"):
+            small_model.save(bad)
+        with pytest.raises(ValueError, match="path must be a file name"):
+            tpdmp.load(bad)
+        with pytest.raises(ValueError, match="path must be a file name"):
+            read_demos(bad)
+    assert os.listdir(tmp_path) == []
+
 # -- load: only known members, budgets before reading, validation, one named error --------------
 def test_unknown_members_are_never_read(model_bytes, small_model, tmp_path):
     path = tmp_path / "m.npz"

@@ -92,6 +92,14 @@ def estimator_class(name: str) -> Any:
 
 # ------------------------------------------------------------------------------------------------
 # atomic writing
+def _fspath(path: Any, name: str) -> str:
+    """``os.fspath(path)`` for a str or path-like, else a ``ValueError`` naming the argument."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ValueError(f"{name} must be a file name (str or os.PathLike), got "
+                         f"{type(path).__name__}")
+    return os.fspath(path)
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
     """Write a file through ``write(fh)`` into a temporary file next to ``path``, then rename.
 
@@ -105,8 +113,13 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     write : callable
         Receives the open binary file.
     """
-    target = os.fspath(path)
+    target = _fspath(path, "path")
     directory = os.path.dirname(os.path.abspath(target))
+    if os.path.isdir(target):
+        raise IsADirectoryError(f"cannot write {target!r}: it is a directory")
+    if not os.path.isdir(directory):
+        raise FileNotFoundError(f"cannot write {target!r}: directory {directory!r} does not "
+                                "exist")
     mode = os.stat(target).st_mode & 0o777 if os.path.isfile(target) else 0o644
     fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(target) + ".",
                                suffix=".tmp")
@@ -254,7 +267,7 @@ def _read_member(
 def _read_zip(path: str | os.PathLike[str], what: str, error: type[ValueError],
               reader: Callable[[zipfile.ZipFile], Any]) -> Any:
     """Open ``path`` as a zip and run ``reader``; every failure becomes ``error``."""
-    p = os.fspath(path)
+    p = _fspath(path, "path")
     try:
         with open(p, "rb") as fh:
             head = fh.read(6)
@@ -790,7 +803,7 @@ def read_demos(path: str | os.PathLike[str]) -> DemoSet:
     DemoFileError
         (a ``ValueError``) naming the file and what is wrong.
     """
-    p = os.fspath(path)
+    p = _fspath(path, "path")
     try:
         with open(p, "rb") as fh:
             head = fh.read(4)
@@ -842,7 +855,7 @@ def write_demos(
                             None if task_params is None else np.asarray(task_params, float),
                             None if times is None else list(times), goals,
                             list(dof_names) if dof_names else []))
-    fmt = format or ("csv" if os.fspath(path).lower().endswith(".csv") else "npz")
+    fmt = format or ("csv" if _fspath(path, "path").lower().endswith(".csv") else "npz")
     if fmt not in ("npz", "csv"):
         raise ValueError(f"format must be 'npz' or 'csv', got {format!r}")
     reserved = [n for n in ds.dof_names
