@@ -257,9 +257,9 @@ def run_python(code: str, repeat: int = 1, env: dict[str, str] | None = None) ->
     return out
 
 
-def import_times(repeat: int) -> dict[str, float]:
+def import_times(repeat: int, env: dict[str, str] | None = None) -> dict[str, float]:
     """Median wall time of ``import numpy, scipy.linalg`` and of ``import tpdmp`` (fresh
-    interpreters, alternating)."""
+    interpreters, alternating; ``env`` added to the environment)."""
     base = ("import time, json; t0 = time.perf_counter(); import numpy, scipy.linalg; "
             "print(json.dumps({'t': time.perf_counter() - t0}))")
     ours = ("import time, json; t0 = time.perf_counter(); import tpdmp; "
@@ -268,12 +268,25 @@ def import_times(repeat: int) -> dict[str, float]:
     a, b = [], []
     signal = False
     for _ in range(repeat):
-        a.append(run_python(base)[0]["t"])
-        r = run_python(ours)[0]
+        a.append(run_python(base, env=env)[0]["t"])
+        r = run_python(ours, env=env)[0]
         b.append(r["t"])
         signal = signal or r["signal"]
     return {"numpy_scipy": statistics.median(a), "tpdmp": statistics.median(b),
             "scipy_signal_loaded": signal}
+
+
+def import_times_cached(repeat: int) -> dict[str, float]:
+    """:func:`import_times` with every module's bytecode cached (as after ``pip install``): in a
+    fresh ``PYTHONPYCACHEPREFIX`` written by one warm-up import. The plain measurement compiles
+    tpdmp's sources at every import when Python may not write bytecode
+    (``PYTHONDONTWRITEBYTECODE``, editable install)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as prefix:
+        env = {"PYTHONPYCACHEPREFIX": prefix, "PYTHONDONTWRITEBYTECODE": ""}
+        run_python("import json, numpy, scipy.linalg, tpdmp; print(json.dumps({}))", env=env)
+        return import_times(repeat, env)
 
 
 _FIT_CODE = """
@@ -570,10 +583,14 @@ def run_robot_targets(add: Callable[..., None], quick: bool) -> dict[str, Any]:
     # 9. import time
     it = import_times(3 if quick else 7)
     ratio = it["tpdmp"] / it["numpy_scipy"]
+    cached = import_times_cached(3 if quick else 7)
+    c_ratio = cached["tpdmp"] / cached["numpy_scipy"]
     add("9. import tpdmp vs import numpy, scipy.linalg (fresh interpreters)", None, None,
-        f"{fmt_time(it['tpdmp'])} vs {fmt_time(it['numpy_scipy'])}; scipy.signal loaded: "
-        f"{it['scipy_signal_loaded']}", value=f"{ratio:.2f}x", target_text="<= 1.3x",
-        meets=ratio <= TARGET_IMPORT_RATIO, **it)
+        f"{fmt_time(it['tpdmp'])} vs {fmt_time(it['numpy_scipy'])}; with all bytecode cached "
+        f"{c_ratio:.2f}x ({fmt_time(cached['tpdmp'])} vs {fmt_time(cached['numpy_scipy'])}); "
+        f"scipy.signal loaded: {it['scipy_signal_loaded']}", value=f"{ratio:.2f}x",
+        target_text="<= 1.3x", meets=ratio <= TARGET_IMPORT_RATIO, **it,
+        cached_numpy_scipy=cached["numpy_scipy"], cached_tpdmp=cached["tpdmp"])
     # 10. first fit in a fresh process vs the second
     for label, setup in (("obstacle", None), ("robot-sized", ROBOT)):
         if setup is None:

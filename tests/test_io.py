@@ -350,3 +350,21 @@ def test_legacy_npz_layout_is_read(tmp_path):
     np.savez(p, demos=np.zeros((2, 5, 3)), task_params=np.array([[0.1], [0.2]]))
     ds = read_demos(p)
     assert len(ds.demos) == 2 and ds.demos[0].shape == (5, 3)
+
+
+def test_import_tpdmp_loads_io_only_when_used():
+    """``import tpdmp`` does not import :mod:`tpdmp.io` (nor the thread pool); its public names
+    are there on first use, in ``dir`` and for ``from tpdmp import *``."""
+    import subprocess
+    import sys
+
+    code = ("import sys, tpdmp; lazy = ['tpdmp.io', 'concurrent.futures.thread']; "
+            "print([m in sys.modules for m in lazy]); "
+            "print(all(n in dir(tpdmp) for n in tpdmp.__all__)); "
+            "print(tpdmp.load is sys.modules['tpdmp.io'].load); ns = {}; "
+            "exec('from tpdmp import *', ns); print(sorted(set(tpdmp.__all__) - set(ns)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[:4] == ["[False, False]", "True", "True", "[]"]
+    assert tpdmp.save is tpdmp.io.save and tpdmp.ModelFileError is ModelFileError
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        tpdmp.nope  # noqa: B018

@@ -5,13 +5,20 @@ GMMs", Intelligent Service Robotics 11:61-78 (2018): DMPs whose forcing terms ar
 per-demonstration GMMs over (s, T, F), fitted by deterministic-annealing EM with incomplete data.
 """
 
+from typing import TYPE_CHECKING, Any
+
 from . import dmp, gmm, mixture
 from ._backend import get_backend, get_num_threads, set_backend, set_num_threads
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP, DMPState
-from .io import DemoFileError, ModelFileError, load, read_demos, save, write_demos
 from .model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
 from .validation import OutOfRangeError
+
+if TYPE_CHECKING:
+    from .io import DemoFileError, ModelFileError, load, read_demos, save, write_demos
+
+#: public names of :mod:`tpdmp.io`, imported on first use (``import tpdmp`` does not need them)
+_FROM_IO = ("DemoFileError", "ModelFileError", "load", "read_demos", "save", "write_demos")
 
 __all__ = [
     "PAPER_MODEL", "PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "ConvergenceWarning", "DMPState",
@@ -20,3 +27,17 @@ __all__ = [
     "set_backend", "set_num_threads", "write_demos",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    if name in _FROM_IO:
+        from . import io
+
+        value = getattr(io, name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_FROM_IO))

@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor, wait
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # imported by run_blocks when threads are used
+    from concurrent.futures import ThreadPoolExecutor
 
 _BACKENDS = ("auto", "numpy", "numba")
 #: initial backend: the environment variable ``TPDMP_BACKEND`` if set, else ``"auto"``. An
@@ -158,6 +160,8 @@ def run_blocks(fn: Callable[[slice], Any], blocks: Sequence[slice]) -> list[Any]
     workers = min(get_num_threads(), len(blocks))
     if workers <= 1:
         return [fn(b) for b in blocks]
+    from concurrent.futures import ThreadPoolExecutor, wait
+
     if _pool is None or _pool._max_workers < workers - 1:
         _pool = ThreadPoolExecutor(max_workers=workers - 1, thread_name_prefix="tpdmp")
     results: list[Any] = [None] * len(blocks)
