@@ -339,3 +339,29 @@ def test_missing_input_is_named_not_reported_as_nan(fitted, demos):
         Linear2S().fit([demos[0], None], T_DEMO)
     with pytest.raises(ValueError, match=r"task_params is missing"):
         fitted["Linear2S"].generate(None)
+
+
+@pytest.mark.parametrize("name", [n for n in FACTORIES if n != "TPGMM"])
+def test_flags_must_be_bools_not_truthy_strings(name, fitted, demos):
+    """``gating='no'`` is truthy: it would silently switch the gating on."""
+    est = copy.deepcopy(fitted[name])
+    before = _state(est)
+    for flag, value in (("gating", "no"), ("gating", 1)):
+        est.set_params(**{flag: value})
+        with pytest.raises(ValueError, match=f"{flag} must be True or False, got {value!r}"):
+            est.fit(demos, T_DEMO)
+        est.set_params(**{flag: False})
+    _assert_same_state(before, _state(est))
+
+
+def test_tpdmp_flags_goal_as_task_param_and_callback_are_checked(fitted, demos):
+    est = copy.deepcopy(fitted["TPDMP"])
+    before = _state(est)
+    for flag in ("terminal_correction", "standardize", "demo_correction", "incomplete_data"):
+        with pytest.raises(ValueError, match=f"{flag} must be True or False"):
+            copy.deepcopy(est).set_params(**{flag: "yes"}).fit(demos, T_DEMO)
+    with pytest.raises(ValueError, match="goal_as_task_param must be True or False, got 'no'"):
+        est.fit(demos, T_DEMO, goal_as_task_param="no")
+    with pytest.raises(ValueError, match="callback must be callable"):
+        est.fit(demos, T_DEMO, callback=3)
+    _assert_same_state(before, _state(est))

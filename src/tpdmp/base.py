@@ -29,6 +29,7 @@ from .validation import (
     as_finite_array,
     check_demos,
     check_finite_result,
+    check_flags,
     check_int,
     check_max_abs,
     check_positive,
@@ -191,6 +192,7 @@ class BaseTaskDMP:
 
     # -- fitting ----------------------------------------------------------------------------------
     def _check_dmp_constants(self) -> None:
+        check_flags(self)
         check_positive(self.alpha_s, "alpha_s")
         check_positive(self.k, "k")
         if self.d is not None:

@@ -46,6 +46,7 @@ from .mixture import (
 )
 from .validation import (
     FloatArray,
+    check_bool,
     check_finite_result,
     check_int,
     check_positive,
@@ -397,6 +398,9 @@ class TPDMP(BaseTaskDMP):
         ConvergenceWarning
             EM at the last temperature (``beta = 1``) stopped at ``max_iter``.
         """
+        check_bool(goal_as_task_param, "goal_as_task_param")
+        if callback is not None and not callable(callback):
+            raise ValueError(f"callback must be callable or None, got {type(callback).__name__}")
         self._preprocess(demos, task_params, times, goals)
         self.goal_as_task_param_ = bool(goal_as_task_param)
         self._validate_params()

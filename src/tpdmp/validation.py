@@ -152,6 +152,26 @@ def check_sequence(value: Any, name: str) -> Sequence[Any]:
     return value
 
 
+def check_bool(value: Any, name: str) -> bool:
+    """Return ``value`` as a bool if it is one (``bool`` or ``numpy.bool_``), else ``ValueError``.
+
+    A string such as ``'no'`` is truthy: accepting it would silently switch an option on.
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def check_flags(estimator: Any) -> None:
+    """``ValueError`` naming the first constructor parameter with a bool default that is not a
+    bool (see :func:`check_bool`)."""
+    import inspect
+
+    for p in inspect.signature(type(estimator).__init__).parameters.values():
+        if isinstance(p.default, bool):
+            check_bool(getattr(estimator, p.name), p.name)
+
+
 def check_int(value: Any, name: str, minimum: int = 1) -> int:
     """Return ``value`` as an int >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
