@@ -241,3 +241,20 @@ def test_bad_backend_variable_is_reported_when_a_fit_needs_it(workdir, tmp_path,
     monkeypatch.setattr(tpdmp._backend, "_backend", "nmba")
     r = run("fit", str(workdir / "demos.csv"), "-o", str(tmp_path / "m.npz"))
     assert r.exit_code == 1 and "TPDMP_BACKEND" in r.stderr and "'nmba'" in r.stderr
+
+
+def test_param_flags_in_json_or_python_spelling_are_bools(workdir, tmp_path):
+    """``-p gating=False`` was the truthy string 'False' (gating switched on)."""
+    from tpdmp._cli_user import parse_param
+
+    for raw, value in (("false", False), ("False", False), ("true", True), ("True", True),
+                       ("None", None), ("null", None), ("[0.5,1]", [0.5, 1]), ("time", "time")):
+        assert parse_param(f"x={raw}") == ("x", value)
+    out = tmp_path / "m.npz"
+    r = run("fit", str(workdir / "demos.csv"), "-o", str(out), "-m", "linear2s", "-p",
+            "gating=False", "--json")
+    assert r.exit_code == 0, r.output
+    assert tpdmp.load(out).gating is False
+    r = run("fit", str(workdir / "demos.csv"), "-o", str(out), "--force", "-m", "linear2s",
+            "-p", "gating=no")
+    assert r.exit_code == 1 and "gating must be True or False, got 'no'" in r.stderr

@@ -49,14 +49,15 @@ def parse_numbers(text: str, what: str) -> np.ndarray:
 
 
 def parse_param(text: str) -> tuple[str, Any]:
-    """``'name=value'`` with value as JSON (numbers, true/false, null, lists) or a string."""
+    """``'name=value'`` with value as JSON (numbers, true/false, null, lists), Python's
+    ``True`` / ``False`` / ``None``, or else a string."""
     name, sep, raw = text.partition("=")
     if not sep or not name.strip():
         raise CLIError(f"--param must look like NAME=VALUE, got {text!r}")
     try:
         value = json.loads(raw)
     except json.JSONDecodeError:
-        value = raw
+        value = {"True": True, "False": False, "None": None}.get(raw.strip(), raw)
     return name.strip().replace("-", "_"), value
 
 
