@@ -345,6 +345,25 @@ def test_fit_floors_degenerate_data():
 # ----------------------------------------------------------------------------------------------
 
 
+def test_gmr_far_inputs_are_finite_or_a_named_error_and_an_empty_output_is_refused():
+    """Far queries follow the widest component's line (finite); beyond MAX_ABS_VALUE the squared
+    distances would overflow to NaN, so they are refused, as is a query with no output left."""
+    from tpdmp.validation import MAX_ABS_VALUE
+
+    rng = np.random.default_rng(0)
+    g = gmm.GMM.fit(rng.normal(size=(60, 2)), 2)
+    for x in (1e6, 1e30, MAX_ABS_VALUE):
+        mean, cov = g.predict([0], [[x], [-x]], return_cov=True)
+        assert np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))
+    with pytest.raises(ValueError, match="X_in has values beyond"):
+        g.predict([0], [[1e155]])
+    with pytest.raises(ValueError, match="x_in has values beyond"):
+        g.condition([0], [1e155])
+    for call in (lambda: g.predict([0, 1], np.zeros((3, 2))), lambda: g.condition([1, 0], [0, 0])):
+        with pytest.raises(ValueError, match="in_idx must leave at least one"):
+            call()
+
+
 def test_gmr_single_gaussian_is_linear_regression():
     rng = np.random.default_rng(6)
     D = 5

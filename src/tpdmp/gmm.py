@@ -26,7 +26,7 @@ import numpy as np
 
 from ._backend import batch_blocks, compiled_kernels, run_blocks
 from ._numerics import DEAD, FLOOR, chol_logdet, logsumexp
-from .validation import FloatArray, as_finite_array, check_int, check_positive
+from .validation import FloatArray, as_finite_array, check_int, check_max_abs, check_positive
 
 LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -601,16 +601,19 @@ class GMM:
         lp = log_gaussian(Xa, self.means, self._chol) + np.log(self.weights)
         return logsumexp(lp, axis=-1)
 
-    def _check_idx(self, idx: Sequence[int], name: str) -> list[int]:
+    def _check_idx(self, idx: Sequence[int], name: str, leave_output: bool = False) -> list[int]:
         out = [int(i) for i in np.atleast_1d(idx)]
         if len(set(out)) != len(out) or any(i < 0 or i >= self.n_features for i in out):
             raise ValueError(f"{name} must be distinct feature indices in [0, {self.n_features})")
+        if leave_output and len(out) == self.n_features:
+            raise ValueError(f"{name} must leave at least one of the {self.n_features} features "
+                             "as output, got all of them")
         return out
 
     def condition(self, in_idx: Sequence[int], x_in: Any) -> GMM:
         """The conditional GMM over the other features given ``x[in_idx] = x_in``."""
-        idx = self._check_idx(in_idx, "in_idx")
-        xv = as_finite_array(x_in, "x_in", ndim=1)
+        idx = self._check_idx(in_idx, "in_idx", leave_output=True)
+        xv = check_max_abs(as_finite_array(x_in, "x_in", ndim=1), "x_in")
         if xv.shape != (len(idx),):
             raise ValueError(f"x_in must have shape ({len(idx)},), got {xv.shape}")
         return GMM(*condition(self.weights, self.means, self.covariances, idx, xv))
@@ -628,7 +631,10 @@ class GMM:
         Parameters
         ----------
         in_idx : sequence of int
+            Distinct input features; at least one feature must remain as output.
         X_in : array_like, shape (n, len(in_idx))
+            Finite, at most :data:`tpdmp.validation.MAX_ABS_VALUE` in magnitude (larger
+            inputs would overflow the squared distances to NaN).
         return_cov : bool
 
         Returns
@@ -636,8 +642,8 @@ class GMM:
         mean : ndarray, shape (n, n_out)
         cov : ndarray, shape (n, n_out, n_out), if ``return_cov``
         """
-        idx = self._check_idx(in_idx, "in_idx")
-        Xa = as_finite_array(X_in, "X_in", ndim=(1, 2))
+        idx = self._check_idx(in_idx, "in_idx", leave_output=True)
+        Xa = check_max_abs(as_finite_array(X_in, "X_in", ndim=(1, 2)), "X_in")
         if Xa.ndim == 1:
             Xa = Xa[:, None]
         if Xa.shape[1] != len(idx):
