@@ -486,3 +486,21 @@ def test_check_times_grid():
         dmp.check_times_grid(0.0, 5)
     with pytest.raises(ValueError, match="n_steps"):
         dmp.check_times_grid(1.0, 1)
+
+
+def test_building_blocks_name_a_bad_constant_instead_of_dividing_by_zero():
+    F = np.zeros((4, 2))
+    for kw, match in (({"dt": 0.0}, "dt must be > 0"), ({"tau": -1.0}, "tau must be > 0"),
+                      ({"k": 0.0}, "k must be > 0"), ({"alpha_s": np.nan}, "alpha_s must be > 0"),
+                      ({"d": -1.0}, "d must be >= 0")):
+        args = {"tau": 1.0, "dt": 0.25, "k": 100.0, "d": None, "alpha_s": 3.0, **kw}
+        with pytest.raises(ValueError, match=match):
+            dmp.rollout(F, F, np.zeros(2), np.ones(2), **args)
+    with pytest.raises(ValueError, match="tau must be > 0"):
+        dmp.phase([0.1], 0.0)
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        dmp.derivatives(np.zeros((5, 2)), 0.0)
+    with pytest.raises(ValueError, match="k must be >= 0"):
+        dmp.critical_damping(-1.0)
+    with pytest.raises(ValueError, match=r"positions must have shape \(\.\.\., n_steps, n_dofs\)"):
+        dmp.noise_std(np.zeros(30))

@@ -52,6 +52,8 @@ K_STIFF = 1000.0
 
 def critical_damping(k: float) -> float:
     """Damping ``d = 2 sqrt(k)`` that makes the unit-mass system critically damped."""
+    if not k >= 0:
+        raise ValueError(f"k must be >= 0, got {k!r}")
     return 2.0 * float(np.sqrt(k))
 
 
@@ -71,6 +73,8 @@ def phase(t: FloatArray | float, tau: float, alpha_s: float = ALPHA_S_DEFAULT) -
     -------
     s : ndarray, shape like ``t``
     """
+    if not tau > 0:
+        raise ValueError(f"tau must be > 0, got {tau!r}")
     return np.exp(-alpha_s * np.asarray(t, dtype=float) / tau)
 
 
@@ -152,6 +156,8 @@ def noise_std(positions: FloatArray) -> FloatArray:
     sigma : ndarray, shape (..., n_dofs)
     """
     x = np.asarray(positions, dtype=float)
+    if x.ndim < 2:
+        raise ValueError(f"positions must have shape (..., n_steps, n_dofs), got {x.shape}")
     if x.shape[-2] < 5:
         return np.zeros(x.shape[:-2] + x.shape[-1:])
     d4 = np.diff(x, n=4, axis=-2)
@@ -236,6 +242,8 @@ def derivatives(positions: FloatArray, dt: float) -> tuple[FloatArray, FloatArra
     -------
     velocities, accelerations : ndarray, shape like ``positions``
     """
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt!r}")
     xd = np.gradient(positions, dt, axis=-2, edge_order=2)
     xdd = np.gradient(xd, dt, axis=-2, edge_order=2)
     return xd, xdd
@@ -317,6 +325,11 @@ class Discretization:
 
 @lru_cache(maxsize=64)
 def _discretize_cached(h: float, tau: float, k: float, d: float, alpha_s: float) -> Discretization:
+    for name, value in (("dt", h), ("tau", tau), ("k", k), ("alpha_s", alpha_s)):
+        if not (value > 0 and np.isfinite(value)):  # checked once per cached key
+            raise ValueError(f"{name} must be > 0 and finite, got {value!r}")
+    if not (d >= 0 and np.isfinite(d)):
+        raise ValueError(f"d must be >= 0 and finite, got {d!r}")
     # Augmented state (x, v, s, p, 1) with p = s * (t - t_j) / h; three Van Loan exponentials,
     # one per input coupling, because the coupling columns interact through p.
     base = np.zeros((5, 5))
