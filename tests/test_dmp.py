@@ -504,3 +504,21 @@ def test_building_blocks_name_a_bad_constant_instead_of_dividing_by_zero():
         dmp.critical_damping(-1.0)
     with pytest.raises(ValueError, match=r"positions must have shape \(\.\.\., n_steps, n_dofs\)"):
         dmp.noise_std(np.zeros(30))
+
+
+@pytest.mark.parametrize("n", [2, 3, 57])
+@pytest.mark.parametrize("gating", [False, True])
+def test_end_response_equals_the_last_sample_of_the_rollout(n, gating):
+    """The end state as a linear map of start, goal and forcing term (no rollout) equals the
+    rollout's last sample (the rollout loop of exact steps is the reference)."""
+    rng = np.random.default_rng(n)
+    tau, k = 1.3, 1000.0
+    d = dmp.critical_damping(k)
+    F = rng.normal(size=(n, 3))
+    x0, g = rng.normal(size=3), rng.normal(size=3)
+    dt = float(np.linspace(0.0, tau, n)[1])
+    x, xd = dmp.rollout_loop(F[:-1], F[1:], x0, g, tau, dt, k, d, ALPHA, gating=gating)
+    r = dmp.end_response(n, tau, k, d, ALPHA, gating)
+    e = r.end_state(r.forcing_gain.T @ F, x0, g)
+    np.testing.assert_allclose(e[0], x[-1], rtol=0, atol=1e-14 * (1 + np.abs(x).max()))
+    np.testing.assert_allclose(e[1], xd[-1], rtol=0, atol=1e-14 * (1 + np.abs(xd).max()))

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from tpdmp import PAPER_MODEL, TPDMP, dmp
+from tpdmp import PAPER_MODEL, TPDMP, _predict, dmp
 from tpdmp.baselines import Linear2S
 from tpdmp.datasets.families import get_family
 
@@ -141,3 +141,74 @@ def test_paper_model_and_baselines_have_no_terminal_correction():
     assert PAPER_MODEL["terminal_correction"] is False
     assert "terminal_correction" not in Linear2S().get_params()
     assert Linear2S.terminal_correction is False and TPDMP().terminal_correction is True
+
+
+def _two_rollouts(m, T, start=None, goal=None, t_end=None):
+    """Reference for fixed task parameters (the implementation before it was one rollout): roll
+    out, weights from the end state, roll out again with the shapes added (and ``g - x0`` after
+    tau)."""
+    x0 = m.start_ if start is None else np.asarray(start, float)
+    g = goal if goal is not None else (m.predict_goal(T) if m.learns_goal_ else m.goal_)
+    n, tau = m.n_steps_, m.duration_
+    dt, t = dmp.check_times_grid(tau, n)
+    if t_end is not None:
+        t = np.concatenate([t, tau + dt * np.arange(1, int(np.ceil((t_end - tau) / dt - 1e-9)) + 1)])
+    s = dmp.phase(t, tau, m.alpha_s)
+    F = m.predict_forcing(s, np.broadcast_to(T, (len(t), len(T))))
+    roll = lambda F0, F1: dmp.rollout(F0, F1, x0, g, tau, dt, m.k, m.d_, m.alpha_s,  # noqa: E731
+                                      gating=m.gating)
+    x, xd = roll(F[:-1], F[1:])
+    a = dmp.terminal_coefficients(x[n - 1], xd[n - 1], g, n, tau, m.k, m.d_, m.alpha_s, m.gating)
+    phi = dmp.terminal_basis(s, m.alpha_s, dmp.terminal_span(n))
+    F0, F1 = F[:-1] + phi[:-1] @ a, F[1:] + phi[1:] @ a
+    F0[n - 1 :] = F1[n - 1 :] = g - x0
+    return (t, *roll(F0, F1)), a
+
+
+def _weights_reference(m, T, goal, n):
+    """Terminal weights of the motion with T held fixed by the forcing term on the grid and a
+    rollout (the implementation before the end-state response)."""
+    dt, t = dmp.check_times_grid(m.duration_, n)
+    F = m.predict_forcing(dmp.phase(t, m.duration_, m.alpha_s), np.broadcast_to(T, (n, len(T))))
+    x, xd = dmp.rollout(F[:-1], F[1:], m.start_, goal, m.duration_, dt, m.k, m.d_, m.alpha_s,
+                        gating=m.gating)
+    return dmp.terminal_coefficients(x[-1], xd[-1], goal, n, m.duration_, m.k, m.d_, m.alpha_s,
+                                     m.gating)
+
+
+@pytest.mark.parametrize("name", ["joint7_2d", "wave4", "swing_up"])
+def test_generate_with_one_rollout_equals_the_two_rollout_reference(name, request):
+    fam, m = request.getfixturevalue(name)
+    r = float(fam.dof_ranges.max())
+    for T, t_end in [(fam.eval_task[0], None), (fam.task.mean(axis=0), 1.4 * m.duration_)]:
+        (t_ref, x_ref, xd_ref), _ = _two_rollouts(m, T, t_end=t_end)
+        t, x, xd = m.generate(T, t_end=t_end, return_velocities=True)
+        np.testing.assert_array_equal(t, t_ref)
+        np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-12 * r)
+        np.testing.assert_allclose(xd, xd_ref, rtol=0, atol=1e-12 * r / fam.duration * 100)
+
+
+@pytest.mark.parametrize("name", ["joint7_2d", "wave4", "swing_up"])
+def test_terminal_weights_without_rollout_equal_the_rollout_reference(name, request):
+    """step's weights for a new task value come from the end-state response (mixture on the
+    grid by the quadratic GMR, prior and demo correction by their cached table responses),
+    blended beyond the box; the effect on the end state equals the rollout reference to
+    rounding, also where the quadratic GMR declines (far outside: the array path)."""
+    fam, m = request.getfixturevalue(name)
+    r = float(fam.dof_ranges.max())
+    lo, hi = fam.task.min(axis=0), fam.task.max(axis=0)
+    tasks = [fam.task.mean(axis=0), *fam.eval_task[:2], hi + 0.5 * (hi - lo), lo - 30 * (hi - lo)]
+    declined = False
+    for n in (m.n_steps_, 12):
+        R = dmp._terminal_response(n, m.duration_, m.k, m.d_, m.alpha_s, m.gating)
+        _, t = dmp.check_times_grid(m.duration_, n)
+        grid = _predict.phase_grid(m._direct_f, dmp.phase(t, m.duration_, m.alpha_s), np.ones((n, 1)))
+        for T in tasks:
+            g = m.predict_goal(T) if m.learns_goal_ else m.goal_
+            a = m._terminal_coeffs(np.asarray(T, float), m.start_, g, m.duration_, n)
+            a_ref = _weights_reference(m, T, g, n)
+            np.testing.assert_allclose(R @ a, R @ a_ref, rtol=0, atol=1e-13 * r)
+            declined |= _predict.gmr_quadratic_sum(m._direct_f, grid,
+                                                   m._standardized(T).tolist()) is None
+    if name == "wave4":
+        assert declined  # the fallback was exercised

@@ -225,6 +225,78 @@ def gmr_quadratic_list(f: DirectFactors, s: Any, T: Any) -> list[list[float]] | 
     return [F[i : i + B] for i in range(0, n * B, B)]
 
 
+@dataclass(frozen=True)
+class PhaseGrid:
+    """A phase grid and per-sample weights for :func:`gmr_quadratic_sum` (from
+    :func:`phase_grid`): ``powers`` (3, n) are ``(1, a, a^2)`` with ``a = s - x_ref[0]``,
+    ``stacked`` (2 n, R) the weights over ``a`` times the weights."""
+
+    powers: FloatArray
+    stacked: FloatArray
+
+
+def phase_grid(f: DirectFactors, s: FloatArray, weights: FloatArray) -> PhaseGrid:
+    """:class:`PhaseGrid` of the phases ``s`` (n,) and weights (n, R) (once per grid)."""
+    a = np.asarray(s, dtype=float) - f.x_ref_list[0]
+    weights = np.asarray(weights, dtype=float)
+    return PhaseGrid(np.stack([np.ones_like(a), a, a * a]),
+                     np.concatenate([weights, a[:, None] * weights]))
+
+
+def gmr_quadratic_sum(f: DirectFactors, grid: PhaseGrid, z: list[float]) -> FloatArray | None:
+    """Weighted sum ``sum_i weights_i E[F | s_i, z]`` of the direct GMR over a phase grid at one
+    task value, shape (B, R) (the quadratic form of :func:`gmr_quadratic_list`, collected in
+    powers of the phase; no array of the GMR on the grid).
+
+    For fixed ``z`` the features ``phi(x')`` are ``(1, a, a^2)`` (``a = s - x_ref[0]``) times a
+    3 x n_feat matrix of the task part, so the log-weights ``phi(x') Q = (1, a, a^2) (M(z) Q)``
+    (shifted by ``c_max`` as there) come from one (B K, 3) x (3, n) product; the regression
+    means are linear in ``a``, so one product per DOF gives each sample's weighted mean in two
+    parts and its weight sum, and one more the sum over the grid. Returns None, as
+    :func:`gmr_quadratic_list`, if some weight sum is below :data:`QUAD_MIN_SUM` (the caller
+    recomputes with the exact per-query shift); above it every weight the clip of
+    :func:`gmr_quadratic_list` would change is below ``e^-48`` of the largest of its sample,
+    so there is no clip here.
+
+    Parameters
+    ----------
+    f : DirectFactors
+    grid : PhaseGrid
+        :func:`phase_grid` of the phases and weights.
+    z : list of float, length D_T
+        Standardized task value.
+
+    Returns
+    -------
+    S : ndarray, shape (B, R), or None
+    """
+    b = [t - r for t, r in zip(z, f.x_ref_list[1:], strict=True)]
+    D = len(b)
+    M = np.zeros((3, f.Q.shape[0]))  # feature -> coefficient of (1, a, a^2)
+    M[0, 0] = 1.0
+    M[1, 1] = 1.0
+    M[0, 2 : 2 + D] = b
+    for col, (i, j) in enumerate(f.pairs, start=2 + D):
+        if i == 0:
+            M[2 if j == 0 else 1, col] = 1.0 if j == 0 else b[j - 1]
+        else:
+            M[0, col] = b[i - 1] * b[j - 1]
+    Qz = (M @ f.Q).T  # (3 B K, 3)
+    B, K = f.n_dofs, f.floor.shape[0]
+    cut = B * K
+    with np.errstate(under="ignore"):
+        h = np.exp(Qz[:cut] @ grid.powers)  # (B K, n): log h_k - c_max <= 0
+    # per DOF, (mean at a = 0, slope in a, one) of each component: (B, 3, n)
+    W = np.ones((B, 3, K))
+    W[:, :2] = np.swapaxes(Qz[cut:, :2].reshape(B, K, 2, 2)[:, :, 0], 1, 2)
+    r = W @ h.reshape(B, K, -1)
+    den = r[:, 2]
+    if not float(den.min()) >= QUAD_MIN_SUM:  # (also NaN: overflow of extreme task values)
+        return None
+    parts = r[:, :2] * (1.0 / den)[:, None]  # the two parts of E[F | s_i, z]
+    return parts.reshape(B, -1) @ grid.stacked
+
+
 def fixed_task_factors(cond: ConditionalTerms) -> FixedTaskFactors:
     """Factors of the conditional GMM ``p(s, [g], F | T)`` (inputs: the task dims; outputs
     ``(s, [g], F)``, ``s`` first and ``F`` last) and of its 1-D GMR of ``F`` on ``s``.

@@ -453,23 +453,48 @@ class BaseTaskDMP:
         check_finite_result(F0, "the forcing term for these task parameters")
         check_finite_result(F1, "the forcing term for these task parameters")
         check_finite_result(goal_arr, "the predicted goal for these task parameters")
-        x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
-        if self.terminal_correction:
+        if self.terminal_correction and fixed:
+            x, xd = self._terminal_fixed(F0, F1, x0, goal_arr, tau, dt, n_tau)
+        elif self.terminal_correction:  # each interval the weights of its own T held fixed
             phi = dmp.terminal_basis(s, self.alpha_s, dmp.terminal_span(n_tau))
-            if fixed:
-                a = dmp.terminal_coefficients(x[n_tau - 1], xd[n_tau - 1], goal_arr, n_tau, tau,
-                                              self.k, self.d_, self.alpha_s, self.gating)
-                F0, F1 = F0 + phi[:-1] @ a, F1 + phi[1:] @ a
-            else:
-                dF0, dF1 = self._terminal_varying(phi, Ti, x0, g, tau, n_tau)
-                F0, F1 = F0 + dF0, F1 + dF1
+            dF0, dF1 = self._terminal_varying(phi, Ti, x0, g, tau, n_tau)
+            F0, F1 = F0 + dF0, F1 + dF1
             if n > n_tau:  # after tau the forcing is g - x0: the motion rests at its goal
                 rest = np.broadcast_to(goal_arr - x0, F0.shape)[n_tau - 1 :]
-                F0, F1 = F0.copy(), F1.copy()
                 F0[n_tau - 1 :] = rest
                 F1[n_tau - 1 :] = rest
             x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
+        else:
+            x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
         return (t, x, xd) if return_velocities else (t, x)
+
+    def _terminal_fixed(
+        self, F0: FloatArray, F1: FloatArray, x0: FloatArray, goal: FloatArray, tau: float,
+        dt: float, n_tau: int,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Rollout with the terminal correction for fixed task parameters, with one rollout:
+        the uncorrected one to ``tau`` plus the shapes' responses from rest
+        (:func:`tpdmp.dmp.terminal_trajectories`) times their weights (the rollout is linear in
+        the forcing term); after ``tau`` (``F0`` longer than ``n_tau - 1`` intervals) the forcing
+        is ``g - x0`` and the motion continues from its corrected state at ``tau``."""
+        m = n_tau - 1
+        x, xd = self._rollout(F0[:m], F1[:m], x0, goal, tau, dt)
+        a = dmp.terminal_coefficients(x[-1], xd[-1], goal, n_tau, tau, self.k, self.d_,
+                                      self.alpha_s, self.gating)
+        X, Xd = dmp.terminal_trajectories(n_tau, tau, self.k, self.d_, self.alpha_s, self.gating)
+        x, xd = x + X @ a, xd + Xd @ a
+        if F0.shape[0] > m:  # c = k (F - (g - x)) = 0 from here on: the spring alone
+            rest = np.broadcast_to(goal - x[-1], F0[m:].shape)
+            with np.errstate(over="ignore", invalid="ignore"):
+                xa, xda = dmp.rollout(rest, rest, x[-1], goal, tau, dt, self.k, self.d_,
+                                      self.alpha_s, v0=tau * xd[-1],
+                                      s_init=dmp.discretize(dt, tau, self.k, self.d_,
+                                                            self.alpha_s).decay ** m,
+                                      gating=self.gating)
+            x, xd = np.concatenate([x, xa[1:]]), np.concatenate([xd, xda[1:]])
+        check_finite_result(x, "the generated trajectory")
+        check_finite_result(xd, "the generated velocities")
+        return x, xd
 
     def _rollout(
         self, F0: FloatArray, F1: FloatArray, x0: FloatArray, goal: FloatArray, tau: float,
@@ -487,14 +512,22 @@ class BaseTaskDMP:
         self, T: FloatArray, x0: FloatArray, goal: FloatArray, tau: float, n: int,
     ) -> FloatArray:
         """Terminal-correction weights (2, n_dofs) of the motion with the task parameters ``T``
-        (D_T,) held fixed, from ``x0`` to ``goal``, ``n`` samples over ``tau``."""
-        dt, t = dmp.check_times_grid(tau, n)
+        (D_T,) held fixed, from ``x0`` to ``goal``, ``n`` samples over ``tau``: its end state by
+        linearity (:func:`tpdmp.dmp.end_response`, no rollout)."""
+        resp = dmp.end_response(n, tau, self.k, self.d_, self.alpha_s, self.gating)
+        e = resp.end_state(self._forcing_end(T, tau, n, resp.forcing_gain), x0, goal)
+        check_finite_result(e, "the forcing term for these task parameters")
+        return dmp.terminal_coefficients(e[0], e[1], goal, n, tau, self.k, self.d_,
+                                         self.alpha_s, self.gating)
+
+    def _forcing_end(self, T: FloatArray, tau: float, n: int, gain: FloatArray) -> FloatArray:
+        """``gain^T F`` (2, n_dofs) of the forcing term ``F`` (n, n_dofs) with ``T`` (D_T,) held
+        fixed on ``n`` samples over ``tau`` (``gain`` (n, 2): :class:`tpdmp.dmp.EndResponse`)."""
+        _, t = dmp.check_times_grid(tau, n)
         F = self._predict_forcing(dmp.phase(t, tau, self.alpha_s),
                                   np.broadcast_to(T, (n, self.n_task_dims_)))
         check_finite_result(F, "the forcing term for these task parameters")
-        x, xd = self._rollout(F[:-1], F[1:], x0, goal, tau, dt)
-        return dmp.terminal_coefficients(x[-1], xd[-1], goal, n, tau, self.k, self.d_,
-                                         self.alpha_s, self.gating)
+        return gain.T @ F
 
     def _terminal_goal(self, T: FloatArray, g: FloatArray | None) -> FloatArray:
         if g is not None:
@@ -655,10 +688,8 @@ class BaseTaskDMP:
         if cache is None or cache[0] != key:
             cache = self._terminal_cache = (
                 key, self._terminal_coeffs(T, state.start, goal, state.duration, n))
-        phi = []  # dmp.terminal_basis at (s0, s1), in Python floats (two points)
-        for v in w:
-            b = 16.0 * v * v * (1.0 - v) ** 2 if 0.0 < v < 1.0 else 0.0
-            phi.append([b, b * (2.0 * v - 1.0)])
+        # dmp.terminal_basis at (s0, s1), in Python floats (two points)
+        phi = [dmp.terminal_shapes(v) if 0.0 < v < 1.0 else (0.0, 0.0) for v in w]
         return F + np.array(phi) @ cache[1]
 
 

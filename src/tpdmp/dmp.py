@@ -554,13 +554,30 @@ def terminal_span(n: int) -> float:
     return min(1.0, max(TERMINAL_SPAN, 5.0 / max(n - 1, 1)))
 
 
+def terminal_shapes(w: FloatArray | float) -> tuple[FloatArray | float, FloatArray | float]:
+    """The two shapes of the terminal correction at window coordinates ``w`` in ``(0, 1)``:
+    ``16 w^2 (1 - w)^2`` and ``16 w^2 (1 - w)^2 (2 w - 1)`` (the one definition, for arrays in
+    :func:`terminal_basis` and for Python floats in ``step``; the same arithmetic either way).
+
+    Parameters
+    ----------
+    w : float or ndarray, shape (n,)
+
+    Returns
+    -------
+    phi_1, phi_2 : float or ndarray, shape like ``w``
+    """
+    b = 16.0 * w * w * (1.0 - w) ** 2
+    return b, b * (2.0 * w - 1.0)
+
+
 def terminal_basis(s: FloatArray, alpha_s: float, span: float | None = None) -> FloatArray:
     r"""Two late-phase forcing shapes of the terminal correction, shape (n, 2).
 
     With ``u = -ln(s) / alpha_s`` (the time ``t / tau`` of phase ``s``) and ``w = (u - 1 +
-    span) / span``, the shapes are ``16 w^2 (1 - w)^2`` and ``16 w^2 (1 - w)^2 (2 w - 1)`` on
-    ``0 < w < 1`` and zero elsewhere: they vanish, with their slope, before the last ``span`` of
-    the motion and at ``t = tau`` (nothing changes after it).
+    span) / span``, the shapes are :func:`terminal_shapes` ``(w)`` on ``0 < w < 1`` and zero
+    elsewhere: they vanish, with their slope, before the last ``span`` of the motion and at
+    ``t = tau`` (nothing changes after it).
 
     Parameters
     ----------
@@ -577,19 +594,46 @@ def terminal_basis(s: FloatArray, alpha_s: float, span: float | None = None) -> 
     with np.errstate(divide="ignore"):
         u = -np.log(np.maximum(np.asarray(s, dtype=float), np.finfo(float).tiny)) / alpha_s
     w = (u - 1.0 + span) / span
-    b = np.where((w > 0.0) & (w < 1.0), 16.0 * w**2 * (1.0 - w) ** 2, 0.0)
-    return np.stack([b, b * (2.0 * w - 1.0)], axis=-1)
+    inside = (w > 0.0) & (w < 1.0)
+    return np.where(inside[..., None], np.stack(terminal_shapes(w), axis=-1), 0.0)
+
+
+@lru_cache(maxsize=64)
+def terminal_trajectories(
+    n: int, tau: float, k: float, d: float, alpha_s: float, gating: bool = False,
+) -> tuple[FloatArray, FloatArray]:
+    """Positions and velocities of the two :func:`terminal_basis` shapes rolled out from rest
+    (zero start and goal) on ``n`` samples over ``tau`` (cached, read-only).
+
+    A rollout is linear in its forcing term, so adding ``Phi(s) a`` (``a`` (2, n_dofs)) to the
+    forcing term adds ``X a`` and ``Xd a`` to its positions and velocities.
+
+    Parameters
+    ----------
+    n : int
+        Samples from 0 to ``tau``.
+    tau, k, d, alpha_s, gating :
+        As in :func:`rollout`.
+
+    Returns
+    -------
+    X, Xd : ndarray, shape (n, 2)
+    """
+    t = np.linspace(0.0, tau, n)
+    phi = terminal_basis(phase(t, tau, alpha_s), alpha_s, terminal_span(n))
+    zero = np.zeros(2)
+    x, xd = rollout(phi[:-1], phi[1:], zero, zero, tau, float(t[1] - t[0]), k, d, alpha_s,
+                    gating=gating)
+    x.flags.writeable = False
+    xd.flags.writeable = False
+    return x, xd
 
 
 @lru_cache(maxsize=64)
 def _terminal_response(
-    n: int, tau: float, k: float, d: float, alpha_s: float, span: float, gating: bool,
+    n: int, tau: float, k: float, d: float, alpha_s: float, gating: bool,
 ) -> FloatArray:
-    t = np.linspace(0.0, tau, n)
-    phi = terminal_basis(phase(t, tau, alpha_s), alpha_s, span)
-    zero = np.zeros(2)
-    x, xd = rollout(phi[:-1], phi[1:], zero, zero, tau, float(t[1] - t[0]), k, d, alpha_s,
-                    gating=gating)
+    x, xd = terminal_trajectories(n, tau, k, d, alpha_s, gating)
     R = np.stack([x[-1], xd[-1]])  # rows (x, xd) at tau, columns the two shapes
     if not np.linalg.cond(R) < 1e8:  # too few samples in the span to resolve the shapes
         R = np.zeros((2, 2))
@@ -627,12 +671,113 @@ def terminal_coefficients(
     """
     if d is None:
         d = critical_damping(k)
-    R = _terminal_response(int(n), float(tau), float(k), float(d), float(alpha_s),
-                           terminal_span(n), bool(gating))
-    e = np.stack([np.asarray(x_end, dtype=float) - goal, np.asarray(xd_end, dtype=float)])
+    lu = _terminal_lu(int(n), float(tau), float(k), float(d), float(alpha_s), bool(gating))
+    b0 = np.asarray(goal, dtype=float) - np.asarray(x_end, dtype=float)  # -e: R a = -e
+    b1 = -np.asarray(xd_end, dtype=float)
+    if lu is None:
+        return np.zeros((2, b0.shape[-1]))
+    swap, l21, u11, u12, u22 = lu
+    if swap:
+        b0, b1 = b1, b0
+    a = np.empty((2,) + b0.shape)  # forward and back substitution, in place
+    np.subtract(b1, np.multiply(b0, l21, out=a[1]), out=a[1])
+    a[1] /= u22
+    np.subtract(b0, np.multiply(a[1], u12, out=a[0]), out=a[0])
+    a[0] /= u11
+    return a
+
+
+@lru_cache(maxsize=64)
+def _terminal_lu(n: int, tau: float, k: float, d: float, alpha_s: float,
+                 gating: bool) -> tuple[bool, float, float, float, float] | None:
+    """LU factors with partial pivoting of :func:`_terminal_response` (None if it is zero):
+    row swap, ``l21``, ``u11``, ``u12``, ``u22`` as Python floats (the 2 x 2 solve of
+    :func:`terminal_coefficients` without a LAPACK call per task value)."""
+    R = _terminal_response(n, tau, k, d, alpha_s, gating)
     if not R.any():
-        return np.zeros_like(e)
-    return np.linalg.solve(R, -e)
+        return None
+    (r00, r01), (r10, r11) = R.tolist()
+    swap = abs(r10) > abs(r00)
+    if swap:
+        (r00, r01), (r10, r11) = (r10, r11), (r00, r01)
+    l21 = r10 / r00
+    return swap, l21, r00, r01, r11 - l21 * r01
+
+
+@dataclass(frozen=True)
+class EndResponse:
+    """State at ``t = tau`` of a rollout (:func:`rollout`, from rest) as a linear function of
+    its inputs, the same for every DOF (from :func:`end_response`)::
+
+        (x(tau), xdot(tau)) = start_gain x0 + goal_gain g + forcing_gain^T F
+
+    with ``F`` (n, n_dofs) the forcing term at the ``n`` samples (first-order hold:
+    ``F0 = F[:-1]``, ``F1 = F[1:]``). Arrays are read-only.
+    """
+
+    forcing_gain: FloatArray  # (n, 2)
+    start_gain: FloatArray  # (2,)
+    goal_gain: FloatArray  # (2,)
+
+    def end_state(self, forcing_end: FloatArray, start: FloatArray, goal: FloatArray) -> FloatArray:
+        """End position and velocity (2, n_dofs) from ``forcing_end = forcing_gain^T F``."""
+        return (self.start_gain[:, None] * start + self.goal_gain[:, None] * goal) + forcing_end
+
+
+@lru_cache(maxsize=16)
+def _end_response(n: int, tau: float, k: float, d: float, alpha_s: float,
+                  gating: bool) -> EndResponse:
+    # z_m = E^m z_0 + sum_j E^(m-1-j) u_j (m = n - 1 intervals) with u_j of :func:`_inputs`:
+    #   u_j = k g e_goal - s_j k (g - x0) e_s + s_j k (F0_j (e_s - e_p) + F1_j e_p);
+    # the powers E^l w of the five vectors w below by one scan.
+    dt = float(np.linspace(0.0, tau, n)[1])  # the spacing of check_times_grid / rollout's grid
+    disc = discretize(dt, tau, k, d, alpha_s)
+    m = n - 1
+    s = disc.decay ** np.arange(n)
+    c = np.zeros((m + 1, 5, 2))
+    c[0] = np.stack([disc.e_s - disc.e_p, disc.e_p, disc.e_s, disc.e_goal, np.array([1.0, 0.0])])
+    P = linear_scan(disc.E, c)  # P[l, i] = E^l w_i
+    back = P[m - 1 :: -1]  # E^(m-1-j) w, j = 0 .. m-1
+    ks = k * s[:-1, None]
+    g0 = 1.0 - s[:-1, None] ** 10 if gating else 1.0
+    g1 = 1.0 - s[1:, None] ** 10 if gating else 1.0
+    H = np.zeros((n, 2))
+    H[:-1] += ks * g0 * back[:, 0]
+    H[1:] += ks * g1 * back[:, 1]
+    goal = k * back[:, 3].sum(axis=0) - (ks * back[:, 2]).sum(axis=0)
+    start = P[m, 4] + (ks * back[:, 2]).sum(axis=0)
+    scale = np.array([1.0, 1.0 / tau])  # v = tau xdot
+    out = [H * scale, start * scale, goal * scale]
+    for a in out:
+        a.flags.writeable = False
+    return EndResponse(*out)
+
+
+def end_response(
+    n: int, tau: float, k: float = K_DEFAULT, d: float | None = None,
+    alpha_s: float = ALPHA_S_DEFAULT, gating: bool = False,
+) -> EndResponse:
+    """The end state of a rollout on ``n`` samples over ``tau`` as a linear map (cached).
+
+    By linearity of the recurrence (``z_{j+1} = E z_j + u_j``, :func:`rollout`) the state at
+    ``tau`` is ``sum_j E^(m-1-j) u_j`` plus the start's free response; the gains come out of
+    one scan of the powers of ``E`` (no rollout per forcing term). Equals the last sample of
+    :func:`rollout` (``v0 = 0``, ``s_init = 1``) to rounding.
+
+    Parameters
+    ----------
+    n : int
+        Samples from 0 to ``tau`` (>= 2).
+    tau, k, d, alpha_s, gating :
+        As in :func:`rollout`.
+
+    Returns
+    -------
+    EndResponse
+    """
+    if d is None:
+        d = critical_damping(k)
+    return _end_response(int(n), float(tau), float(k), float(d), float(alpha_s), bool(gating))
 
 
 def rollout_loop(
@@ -789,10 +934,12 @@ __all__ = [
     "NOISE_THRESHOLD",
     "TERMINAL_SPAN",
     "Discretization",
+    "EndResponse",
     "as_finite_array",
     "critical_damping",
     "derivatives",
     "discretize",
+    "end_response",
     "fit_rbf_weights",
     "forcing_targets",
     "gate",
@@ -808,5 +955,7 @@ __all__ = [
     "step",
     "terminal_basis",
     "terminal_coefficients",
+    "terminal_shapes",
     "terminal_span",
+    "terminal_trajectories",
 ]

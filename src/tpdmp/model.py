@@ -227,7 +227,8 @@ class TPDMP(BaseTaskDMP):
         the motion) are added with the weights that cancel the end position and velocity error
         (:func:`tpdmp.dmp.terminal_coefficients`). With task parameters that change, each
         sample uses the weights of its own task value held fixed (:meth:`step` caches them per
-        value; a value first seen in the last 10 % of the motion costs one fixed-task rollout).
+        value; a value first seen in the last 10 % of the motion costs one sum of the mixture's
+        GMR over the time grid, no rollout: docs/method.rst §11.1).
         After ``tau`` (``t_end``) the forcing term is ``g - x0``, so the motion rests at its
         goal. ``False`` is the paper's rollout.
     random_state : int
@@ -717,6 +718,40 @@ class TPDMP(BaseTaskDMP):
                 self.prior == "linear" or self.demo_correction, self.demo_correction,
                 self.n_demos_))
         return self._step_cache[1]
+
+    def _forcing_end(self, T: FloatArray, tau: float, n: int, gain: FloatArray) -> FloatArray:
+        """``gain^T F`` (2, n_dofs) of the forcing term with ``T`` held fixed on ``n`` samples
+        over ``tau`` (the terminal correction's end state), without ``F`` on the grid: the
+        mixture by :func:`tpdmp._predict.gmr_quadratic_sum`, the prior and demo correction
+        linear in their table coefficients (``gain^T`` of each table column, cached per grid);
+        blended beyond the demonstrated box as :meth:`_predict_forcing`."""
+        grid = self._end_grid(tau, n, gain)
+        ends = []
+        for z, coef in self._step_points(T):
+            mix = _predict.gmr_quadratic_sum(self._direct_f, grid[1], z)
+            if mix is None:  # far from every component: the exact per-query shift
+                return super()._forcing_end(T, tau, n, gain)
+            end = mix.T * self.forcing_scale_
+            ends.append(end if coef is None else end + (coef @ grid[2]).reshape(end.shape))
+        return ends[0] if len(ends) == 1 else self._blend(ends[0], ends[1])
+
+    def _end_grid(self, tau: float, n: int, gain: FloatArray) -> tuple[Any, ...]:
+        """``(gain, its phase grid (tpdmp._predict.PhaseGrid), gain^T of the lerped table
+        columns (P, 2 n_dofs), table, direct factors)`` of one grid, cached for the last grid
+        and fit."""
+        cache = getattr(self, "_end_grid_cache", None)
+        tab = self.forcing_table_
+        if cache is None or cache[0] is not gain or cache[3] is not tab or cache[4] is not (
+                self._direct_f):
+            _, t = dmp.check_times_grid(tau, n)
+            s = dmp.phase(t, tau, self.alpha_s)
+            i0, frac = _prior.phase_index(s, self.alpha_s, self.n_steps_)
+            ends = np.stack([gain.T @ _prior.lerp_rows(tab[:, p], i0, frac)
+                             for p in range(tab.shape[1])])
+            cache = self._end_grid_cache = (
+                gain, _predict.phase_grid(self._direct_f, s, gain),
+                ends.reshape(tab.shape[1], -1), tab, self._direct_f)
+        return cache
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
