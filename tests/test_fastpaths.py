@@ -436,7 +436,8 @@ def test_compiled_kernels_use_the_constants_of_numerics():
     from tpdmp import _numerics
     from tpdmp._daem_numba import compiled_constants
 
-    assert compiled_constants() == (_numerics.LOG_TINY, _numerics.FLOOR, _numerics.DEAD), (
+    assert compiled_constants() == (_numerics.LOG_TINY, _numerics.FLOOR, _numerics.DEAD,
+                                    _numerics.LOG_2PI), (
         "stale numba cache: delete src/tpdmp/__pycache__/_daem_numba.*.nb[ci]")
 
 

@@ -24,18 +24,17 @@ from numba import njit
 # is invalidated by edits of this file only: after changing one of them in _numerics, delete
 # the cached kernels (__pycache__/_daem_numba.*.nb[ci]); tests/test_fastpaths.py checks
 # compiled_constants() against _numerics.
-from ._numerics import DEAD, FLOOR, LOG_TINY
+from ._numerics import DEAD, FLOOR, LOG_2PI, LOG_TINY
 
 _SKIP = -80.0
 #: points per chunk of the E-step's candidate bound (see :func:`_complete_moments`)
 _CHUNK = 32
-_LOG_2PI = math.log(2.0 * math.pi)
 
 
 @njit(cache=True)
 def compiled_constants():
-    """``(LOG_TINY, FLOOR, DEAD)`` as compiled into (and cached with) the kernels."""
-    return LOG_TINY, FLOOR, DEAD
+    """``(LOG_TINY, FLOOR, DEAD, LOG_2PI)`` as compiled into (and cached with) the kernels."""
+    return LOG_TINY, FLOOR, DEAD, LOG_2PI
 
 
 @njit(cache=True, error_model="numpy")
@@ -457,7 +456,7 @@ def _idgmm_log_terms_shared(covs, lw, means_obs, idg_means, idg_vars, ellc):
             if not r2 > 0.0:
                 return False
             zs = (idg_means[w, 0] - means_obs[k, 0] - lz) / math.sqrt(r2)
-            ellc[w, k] = -0.5 * (qt + zs * zs + logdet + math.log(r2) + Do * _LOG_2PI) + lw[k]
+            ellc[w, k] = -0.5 * (qt + zs * zs + logdet + math.log(r2) + Do * LOG_2PI) + lw[k]
     return True
 
 
@@ -539,7 +538,7 @@ def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta
                     zc[i] = s / Lc[i, i]
                     q += zc[i] * zc[i]
                     logdet += 2.0 * math.log(Lc[i, i])
-                ellc[w, k] = -0.5 * (q + logdet + Do * _LOG_2PI) + lw[k]
+                ellc[w, k] = -0.5 * (q + logdet + Do * LOG_2PI) + lw[k]
     for w in range(W):
         mx = -np.inf
         for k in range(MK):
@@ -679,7 +678,7 @@ def _daem_member(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, 
         if math.isnan(logdet):
             return 0.0, 1
         lw[k] = log_phi[k // K] + log_pi[k]
-        ck = lw[k] - 0.5 * (logdet + D * _LOG_2PI)
+        ck = lw[k] - 0.5 * (logdet + D * LOG_2PI)
         Ak[k], alk[k] = _pair_terms(L[k], rdiag[k], means[k], mids, av, bv, H[:, k], Gm[:, k],
                                     Cc[:, k], ck)
         ms[k] = means[k, 0]
@@ -896,7 +895,7 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
             if math.isnan(logdet):
                 return new_w, new_m, new_c, ll, 1
             w = weights[p, k]
-            c[k] = (math.log(w) if w > 0.0 else -np.inf) - 0.5 * (logdet + D * _LOG_2PI)
+            c[k] = (math.log(w) if w > 0.0 else -np.inf) - 0.5 * (logdet + D * LOG_2PI)
         acc = _gmm_e_step(X[p], c, means[p], L, rdiag, resp, first, last)
         ll[p] = acc / n
         tot = 0.0

@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .validation import FloatArray
@@ -15,6 +17,8 @@ from .validation import FloatArray
 #: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
 #: result beyond rounding.
 LOG_TINY = -700.0
+#: ``log(2 pi)`` of the Gaussian log-densities.
+LOG_2PI = math.log(2.0 * math.pi)
 #: Smallest positive normal float (a phase is clamped there before its logarithm).
 TINY = float(np.finfo(float).tiny)
 #: Positive floor of a responsibility sum or a weight before a division or a logarithm.

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ._numerics import LOG_TINY, chol_logdet, logsumexp
-from .gmm import GMR_CHUNK_ELEMENTS, LOG_2PI, ConditionalTerms, inverse_lower
+from ._numerics import LOG_2PI, LOG_TINY, TINY, chol_logdet, logsumexp
+from .gmm import GMR_CHUNK_ELEMENTS, ConditionalTerms, inverse_lower
 from .validation import FloatArray
 
 #: A component is skipped on a chunk of query points only if its log-weight there is provably at
@@ -446,7 +446,7 @@ def gmr_1d_mean(
     upper = cc - 0.5 * (z_near * z_near)
     a = slope[:, None, :]
     R = np.maximum(np.abs(mu_F[:, None, :] + a * (lo - mu)), np.abs(mu_F[:, None, :] + a * (hi - mu)))
-    A = max(float(np.max(np.abs(mu_F))), np.finfo(float).tiny)
+    A = max(float(np.max(np.abs(mu_F))), TINY)
     keep = upper - lower >= -(SKIP_MARGIN + np.log(K) + np.log1p(R / A))
     W = int(keep.sum(axis=-1).max())
     idx = np.argsort(~keep, axis=-1, kind="stable")[..., :W]  # kept components first (B, C, W)

@@ -25,11 +25,8 @@ from typing import Any
 import numpy as np
 
 from ._backend import batch_blocks, compiled_kernels, run_blocks
-from ._numerics import DEAD, FLOOR, chol_logdet, logsumexp
+from ._numerics import DEAD, FLOOR, LOG_2PI, chol_logdet, logsumexp
 from .validation import FloatArray, as_finite_array, check_int, check_max_abs, check_positive
-
-LOG_2PI = float(np.log(2.0 * np.pi))
-
 
 # ----------------------------------------------------------------------------------------------
 # Linear algebra kernels

@@ -44,9 +44,8 @@ from typing import Any
 import numpy as np
 
 from ._backend import batch_blocks, compiled_kernels, run_blocks
-from ._numerics import DEAD, FLOOR, LOG_TINY, chol_logdet, logsumexp
+from ._numerics import DEAD, FLOOR, LOG_2PI, LOG_TINY, chol_logdet, logsumexp
 from .gmm import (
-    LOG_2PI,
     chol_solve,
     cholesky,
     eigen_floor,
