@@ -12,7 +12,8 @@ Prints the machine facts and a Markdown table of measured times next to their ta
 2. ``model.generate([T], n_steps=500)`` for a synthetic 3-DOF, 4-demo task with K = 40;
    target <= 2 ms.
 3. 500 online ``model.step(state, T_j)`` calls with ``T`` changing every step (same model);
-   target <= 30 us per step.
+   target <= 30 us per step. 3b / 3c: the same loop on ``TPDMP()`` (defaults) with and without
+   its terminal correction.
 4. GMR prediction on 500 query points: tpdmp's ``predict_forcing`` against the ``gmr`` package
    built from the same fitted mixture (outputs checked to agree to 1e-8 before timing).
 5. Fit and generate time of every baseline on the obstacle setup.
@@ -746,7 +747,13 @@ def run(quick: bool, do_profile: bool, robot: bool = True, basic: bool = True) -
     t = timeit(step_loop(default, tasks), repeat=max(5, 11 // r), warmup=2)
     t_step = {k: (v / len(tasks) if k.endswith("_s") else v) for k, v in t.items()}
     add("3b. step, T changing every step, TPDMP() defaults", t_step, TARGET_STEP,
-        f"same demos and loop, K={int(default.n_components_)} per demo")
+        f"same demos and loop, K={int(default.n_components_)} per demo; terminal correction on "
+        "(a new T in the last 10 % costs one sum of the mixture's GMR over the grid)")
+    default.set_params(terminal_correction=False)
+    t = timeit(step_loop(default, tasks), repeat=max(5, 11 // r), warmup=2)
+    t_step = {k: (v / len(tasks) if k.endswith("_s") else v) for k, v in t.items()}
+    add("3c. step, same, TPDMP(terminal_correction=False)", t_step, TARGET_STEP,
+        "the same fitted model without the terminal correction")
 
     # 4. GMR predict vs the gmr package ----------------------------------------------------------
     try:

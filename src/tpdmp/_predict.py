@@ -254,9 +254,9 @@ def gmr_quadratic_sum(f: DirectFactors, grid: PhaseGrid, z: list[float]) -> Floa
     means are linear in ``a``, so one product per DOF gives each sample's weighted mean in two
     parts and its weight sum, and one more the sum over the grid. Returns None, as
     :func:`gmr_quadratic_list`, if some weight sum is below :data:`QUAD_MIN_SUM` (the caller
-    recomputes with the exact per-query shift); above it every weight the clip of
-    :func:`gmr_quadratic_list` would change is below ``e^-48`` of the largest of its sample,
-    so there is no clip here.
+    recomputes with the exact per-query shift); above it the weights that the clip at
+    ``LOG_TINY`` of :func:`gmr_quadratic_list` would change (each below ``e^-700``) sum to less
+    than ``K e^-50`` of their sample's weight sum, so there is no clip here.
 
     Parameters
     ----------
@@ -284,16 +284,15 @@ def gmr_quadratic_sum(f: DirectFactors, grid: PhaseGrid, z: list[float]) -> Floa
     Qz = (M @ f.Q).T  # (3 B K, 3)
     B, K = f.n_dofs, f.floor.shape[0]
     cut = B * K
-    with np.errstate(under="ignore"):
-        h = np.exp(Qz[:cut] @ grid.powers)  # (B K, n): log h_k - c_max <= 0
+    h = np.exp(Qz[:cut] @ grid.powers)  # (B K, n): log h_k - c_max <= 0
     # per DOF, (mean at a = 0, slope in a, one) of each component: (B, 3, n)
     W = np.ones((B, 3, K))
     W[:, :2] = np.swapaxes(Qz[cut:, :2].reshape(B, K, 2, 2)[:, :, 0], 1, 2)
     r = W @ h.reshape(B, K, -1)
-    den = r[:, 2]
+    den = r[:, 2:]
     if not float(den.min()) >= QUAD_MIN_SUM:  # (also NaN: overflow of extreme task values)
         return None
-    parts = r[:, :2] * (1.0 / den)[:, None]  # the two parts of E[F | s_i, z]
+    parts = np.divide(r[:, :2], den)  # the two parts of E[F | s_i, z]
     return parts.reshape(B, -1) @ grid.stacked
 
 
