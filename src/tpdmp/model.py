@@ -16,6 +16,7 @@ Options that are *not in the paper* are off unless stated and documented on the 
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -729,8 +730,8 @@ class TPDMP(BaseTaskDMP):
         ends = []
         for z, coef in self._step_points(T):
             mix = _predict.gmr_quadratic_sum(self._direct_f, grid[1], z)
-            if mix is None:  # far from every component: the exact per-query shift
-                return super()._forcing_end(T, tau, n, gain)
+            if mix is None or not math.isfinite(float(mix.sum())):  # far from every component
+                return super()._forcing_end(T, tau, n, gain)  # (the exact per-query shift)
             end = mix.T * self.forcing_scale_
             ends.append(end if coef is None else end + (coef @ grid[2]).reshape(end.shape))
         return ends[0] if len(ends) == 1 else self._blend(ends[0], ends[1])
