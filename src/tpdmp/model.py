@@ -453,8 +453,7 @@ class TPDMP(BaseTaskDMP):
         # 4. IDGMM: one s-GMM shared by all DOFs
         idg = None
         if self.incomplete_data:
-            sg = fit_em(s[:, None], W, eps, self.init, self.gmm_tol,
-                        max_iter=self.gmm_max_iter, random_state=self.random_state)
+            sg = fit_em(s[:, None], W, eps, **self._em_options())
             idg = build_idgmm(sg.weights, sg.means[:, 0], sg.covariances[:, 0, 0],
                               Z, B, goals if self.goal_in_idgmm else None)
         mix, trace = fit_daem(init, X, idg, betas, eps, self.tol, self.min_iter, self.max_iter,
@@ -481,13 +480,17 @@ class TPDMP(BaseTaskDMP):
                 "was stopped (docs/sensitivity.md §3): raise max_iter or set iters_per_beta",
                 ConvergenceWarning, stacklevel=3)
 
+    def _em_options(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`tpdmp.gmm.fit_em` for the per-demo GMMs and the IDGMM."""
+        return {"init": self.init, "tol": self.gmm_tol, "max_iter": self.gmm_max_iter,
+                "random_state": self.random_state}
+
     def _per_demo_gmms(self, s: FloatArray, Rz: FloatArray, eps: float) -> Any:
         """Per-demo GMMs over (s, residual); with ``'auto'`` the smallest K of the ladder whose
         GMMs, rolled out alone, reproduce every demo's residual within ``reproduction_tol``
         (:mod:`tpdmp._components`)."""
         X = _components.demo_samples(s, Rz)
-        em: dict[str, Any] = {"init": self.init, "tol": self.gmm_tol,
-                              "max_iter": self.gmm_max_iter, "random_state": self.random_state}
+        em = self._em_options()
         if self.n_components != "auto":
             return fit_em(X, int(self.n_components), eps, **em)
         return _components.smallest_sufficient_gmms(
