@@ -359,12 +359,12 @@ def test_import_tpdmp_loads_io_only_when_used():
     import sys
 
     code = ("import sys, tpdmp; lazy = ['tpdmp.io', 'concurrent.futures.thread']; "
-            "print([m in sys.modules for m in lazy]); "
+            "print([m in sys.modules for m in lazy]); print(tpdmp.io.VERSION >= 1); "
             "print(all(n in dir(tpdmp) for n in tpdmp.__all__)); "
             "print(tpdmp.load is sys.modules['tpdmp.io'].load); ns = {}; "
             "exec('from tpdmp import *', ns); print(sorted(set(tpdmp.__all__) - set(ns)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split("\n")[:4] == ["[False, False]", "True", "True", "[]"]
+    assert out.stdout.split("\n")[:5] == ["[False, False]", "True", "True", "True", "[]"]
     assert tpdmp.save is tpdmp.io.save and tpdmp.ModelFileError is ModelFileError
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         tpdmp.nope  # noqa: B018

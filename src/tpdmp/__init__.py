@@ -17,7 +17,8 @@ from .validation import OutOfRangeError
 if TYPE_CHECKING:
     from .io import DemoFileError, ModelFileError, load, read_demos, save, write_demos
 
-#: public names of :mod:`tpdmp.io`, imported on first use (``import tpdmp`` does not need them)
+#: public names of :mod:`tpdmp.io`, imported on first use (``import tpdmp`` does not need them),
+#: like ``tpdmp.io`` itself
 _FROM_IO = ("DemoFileError", "ModelFileError", "load", "read_demos", "save", "write_demos")
 
 __all__ = [
@@ -30,14 +31,15 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str) -> Any:
-    if name in _FROM_IO:
-        from . import io
+    if name in _FROM_IO or name == "io":
+        import importlib  # not ``from . import io``: its hasattr(tpdmp, 'io') would recurse
 
-        value = getattr(io, name)
+        io = importlib.import_module(".io", __name__)  # also sets the attribute tpdmp.io
+        value = io if name == "io" else getattr(io, name)
         globals()[name] = value  # later lookups skip this function
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_FROM_IO))
+    return sorted(set(globals()) | set(_FROM_IO) | {"io"})
