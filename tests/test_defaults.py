@@ -6,6 +6,7 @@ Own demos back within the family's tolerance, the same model in any units, the g
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -83,6 +84,24 @@ def test_reproduction_warning_names_the_error_and_what_to_try():
     rel = m.reproduction_errors_ / fam.dof_ranges
     assert rel.max() > m.reproduction_tol  # it fired because the paper's model misses (~20 %)
 
+
+
+def test_reproduction_warning_measures_what_the_terminal_correction_costs():
+    """Demos that end moving, on a coarse grid: forcing the motion to rest at its goal misses
+    them; the warning says so with the error measured without the correction."""
+    u = np.linspace(0.0, 1.0, 20)[:, None]
+    demos = [np.hstack([0.5 * u**2, T * np.sin(np.pi * u)]) for T in (0.1, 0.15)]
+    with pytest.warns(tpdmp.ReproductionWarning) as rec:
+        m = TPDMP().fit(demos, [[0.1], [0.15]])
+    msg = str(rec[0].message)
+    o, b = (int(x) for x in re.search(r"demo (\d+) .* in DOF (\d+)", msg).groups())
+    plain = TPDMP(terminal_correction=False).fit(demos, [[0.1], [0.15]])
+    without = plain.reproduction_errors()[o, b]
+    assert f"Without the terminal correction (which brings every motion to rest at its goal at " \
+           f"t = tau) the error is {without:.3g}" in msg
+    assert without < 0.1 * m.reproduction_errors_[o, b]
+    assert "demo_correction=True" not in msg and "prior='linear'" not in msg  # already set
+    assert m.terminal_correction is True
 
 def test_convergence_warning_only_when_the_last_temperature_hits_its_cap():
     fam = get_family("via3d")

@@ -581,10 +581,29 @@ class TPDMP(BaseTaskDMP):
             warnings.warn(
                 f"demo {o} is reproduced at its own task parameters with error {errs[o, b]:.3g} "
                 f"in DOF {b} ({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
-                f"{100 * self.reproduction_tol:g} %). Try demo_correction=True (the default), "
-                "prior='linear', more components (n_components='auto' or larger), or check the "
-                "demos and task parameters for inconsistencies", ReproductionWarning,
-                stacklevel=3)
+                f"{100 * self.reproduction_tol:g} %). {self._reproduction_hint(errs[o, b], o, b)}",
+                ReproductionWarning, stacklevel=3)
+
+    def _reproduction_hint(self, err: float, o: int, b: int) -> str:
+        """What to try, for the options that are not already set (measured for the terminal
+        correction: the same reproduction without it)."""
+        tries = [opt for opt, on in (("demo_correction=True", self.demo_correction),
+                                     ("prior='linear'", self.prior == "linear")) if not on]
+        tries.append("more components (n_components='auto' or larger)")
+        hint = ""
+        if self.terminal_correction:
+            self.terminal_correction = False
+            try:
+                without = float(self.reproduction_errors()[o, b])
+            finally:
+                self.terminal_correction = True
+            if without < 0.5 * err:
+                hint = (f"Without the terminal correction (which brings every motion to rest at "
+                        f"its goal at t = tau) the error is {without:.3g}: the demos end moving "
+                        f"or are sampled coarsely ({self.n_steps_} samples); try "
+                        "terminal_correction=False or finer or at-rest demonstrations. ")
+        return (hint + f"Try {', '.join(tries)}, or check the demos and task parameters for "
+                "inconsistencies")
 
     # ------------------------------------------------------------------------------------------
     def _set_mixture(self, mix: Mixture) -> None:
