@@ -324,11 +324,14 @@ def test_bad_csv_files_give_named_errors(text, match, tmp_path):
         read_demos(path)
 
 
-def test_bad_npz_demo_files_give_named_errors(tmp_path):
+def test_bad_npz_demo_files_give_named_errors(tmp_path, model_bytes):
     p = tmp_path / "d.npz"
     np.savez(p, demo_0=np.zeros((5, 2)), demo_1=np.ones((5, 2)), task_param=np.zeros(2))
     with pytest.raises(DemoFileError, match="unknown member.*task_param"):
         read_demos(p)
+    (tmp_path / "model.npz").write_bytes(model_bytes)
+    with pytest.raises(DemoFileError, match="a tpdmp model file, not a demo file"):
+        read_demos(tmp_path / "model.npz")
     np.savez(p, demo_0=np.zeros((5, 2)), demo_2=np.ones((5, 2)))
     with pytest.raises(DemoFileError, match="consecutive"):
         read_demos(p)

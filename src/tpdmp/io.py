@@ -670,6 +670,8 @@ def _read_demo_npz(zf: zipfile.ZipFile) -> DemoSet:
         raise DemoFileError("demos must be stored as demo_0, demo_1, ... (consecutive)")
     time_keys = {f"time_{i}" for i in range(n_demos)}
     unknown = set(names) - expected - time_keys - set(_NPZ_KEYS) - {"demos"}
+    if "__meta__" in unknown:
+        raise DemoFileError("a tpdmp model file, not a demo file (load it with tpdmp.load)")
     if unknown:
         raise DemoFileError(f"unknown member(s) {sorted(unknown)}; the layout is demo_0, "
                             "demo_1, ..., optional time_0, ..., task_params, goals, dof_names")
