@@ -214,6 +214,9 @@ def _tampered(members, tmp_path, **changes):
     {"mix.log_phi": np.zeros((2, 2))},  # not normalized
     {"mix.covariances": None},  # replaced below by a non-positive-definite one
     {"task_params_": np.array([[0.1], [0.1]])},
+    {"fit.extrapolation_weight_": np.array([1.5, 1.0])},
+    {"fit.task_scale_": np.array([-1.0])},
+    {"fit.forcing_scale_": np.array([1.0, 0.0])},
 ], ids=lambda c: next(iter(c)))
 def test_load_validates_every_value_it_sets(change, model_bytes, tmp_path):
     members = _members(model_bytes)
