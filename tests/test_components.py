@@ -53,3 +53,22 @@ def test_smallest_sufficient_falls_back_to_the_closest_fit():
     assert misfit[-1] < misfit[0]  # more components fit the ripple better
     fit = comp.smallest_sufficient_gmms(s, X, 1e-6, EM, one, np.full(1, 1e-30), lambda d: d)
     assert fit.means.shape[-2] == ks[int(np.argmin(misfit))]
+
+
+def test_smallest_sufficient_is_the_first_k_whose_misfit_is_within_the_limit():
+    """Against the ladder computed K by K: the first K with misfit <= limit, for every limit that
+    selects a different rung (a limit of 1e9 would accept any K)."""
+    s, _, X = _ripple()
+    one = np.ones(1)
+    ks = comp.k_candidates(2, 40)
+    misfit = np.array([comp.rollout_misfit(fit_em(X, K, 1e-6, **EM), s, X, one, one,
+                                           lambda d: d) for K in ks])
+    chosen = set()
+    # each rung that fits better than every smaller one is the answer for a limit just above it
+    firsts = [i for i in range(len(ks)) if misfit[i] < misfit[:i].min(initial=np.inf)]
+    for limit in 1.01 * misfit[firsts]:
+        expect = ks[int(np.argmax(misfit <= limit))]
+        fit = comp.smallest_sufficient_gmms(s, X, 1e-6, EM, one, np.full(1, limit), lambda d: d)
+        assert fit.means.shape[-2] == expect
+        chosen.add(expect)
+    assert len(chosen) >= 3  # the limits did select different rungs

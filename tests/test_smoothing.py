@@ -28,6 +28,19 @@ def test_noise_estimate_recovers_white_noise_and_is_tiny_without():
     assert np.all(dmp.noise_std(x) < 1e-3 * dmp.NOISE_THRESHOLD * np.ptp(x, axis=0))
 
 
+def test_auto_smooths_exactly_the_dofs_whose_noise_exceeds_the_threshold():
+    """Noise at 3x NOISE_THRESHOLD of the range is smoothed, at 0.3x it is left alone (the
+    estimate is within 15 %, test above), per DOF."""
+    x = _smooth_signal(401)
+    span = np.ptp(x, axis=0)
+    sigma = np.array([3.0, 0.3]) * dmp.NOISE_THRESHOLD * span
+    rng = np.random.default_rng(1)
+    X = np.stack([x + rng.normal(size=x.shape) * sigma for _ in range(2)])
+    Y, est, applied = dmp.smooth_demos(X, 1.0 / 400)
+    assert applied.tolist() == [True, False]
+    assert np.array_equal(Y[..., 1], X[..., 1]) and not np.array_equal(Y[..., 0], X[..., 0])
+    np.testing.assert_allclose(est, sigma, rtol=0.15)
+
 @pytest.mark.parametrize("name", [n for n in FAMILY_NAMES if get_family(n).noise_std == 0])
 def test_noise_free_recordings_are_used_unchanged(name):
     """Resampled (unequal durations) and linearly up-sampled demos included: bit for bit."""
