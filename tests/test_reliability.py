@@ -199,6 +199,19 @@ def test_extreme_task_values_raise_the_named_error(name, T, fitted):
             est.predict_forcing([0.5], [T])
 
 
+@pytest.mark.parametrize("name", ["TPDMP", "Linear2S"])
+def test_the_documented_limit_is_1e9_demonstrated_ranges(name, fitted):
+    """README: task values more than 1e9 demonstrated ranges away raise OutOfRangeError."""
+    est = fitted[name]
+    lo, hi = T_DEMO.min(), T_DEMO.max()
+    for far, ok in ((0.99e9, True), (1.01e9, False)):
+        for T in (hi + far * (hi - lo), lo - far * (hi - lo)):
+            if ok:
+                assert np.all(np.isfinite(est.generate([T])[1]))
+            else:
+                with pytest.raises(OutOfRangeError, match="1e\\+09 demonstrated ranges"):
+                    est.generate([T])
+
 @pytest.mark.parametrize("name", list(FACTORIES))
 def test_far_but_accepted_task_values_give_finite_numbers(name, fitted):
     """Up to the edge of the accepted range (MAX_EXTRAPOLATION demonstrated ranges) every
