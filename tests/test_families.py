@@ -203,6 +203,25 @@ def test_metrics_zero_for_the_truth_and_equal_to_an_offset(name):
     assert s["own_ok"] == 0.0 or 0.002 <= f.own_tolerance.max()
 
 
+def test_summary_reductions_follow_their_definitions():
+    """Distinct values per demo, task and DOF (an offset is the same under max and mean): own
+    and end are the worst, interp / extrap the mean over tasks of the worst DOF."""
+    f = get_family("via3d")
+    rng = np.random.default_rng(0)
+    n_eval = len(f.eval_task)
+    e = {k: rng.uniform(0.0, 1e-3, (n_eval, f.n_dofs))
+         for k in ("eval_max", "eval_mean", "end_pos", "end_goal", "end_vel")}
+    e["own"] = e["own_clean"] = rng.uniform(0.0, 1e-3, (f.n_demos, f.n_dofs))
+    s = summarize(e, f)
+    for key in ("own", "own_clean", "end_pos", "end_goal", "end_vel"):
+        assert s[key] == e[key].max()
+    assert s["own_rel"] == (e["own"] / f.dof_ranges).max()
+    for kind, mask in (("interp", f.interp), ("extrap", f.extrap)):
+        assert s[kind] == pytest.approx(np.mean([row.max() for row in e["eval_max"][mask]]))
+        assert s[f"{kind}_worst"] == e["eval_max"][mask].max()
+        assert s[f"{kind}_mean"] == pytest.approx(e["eval_mean"][mask].mean())
+    assert s["own_ok"] == float(np.all(e["own"] <= f.own_tolerance))
+
 def test_robot_families_are_the_experiments_demos_and_tasks():
     from tpdmp.datasets import sweeping as sw
 
