@@ -578,11 +578,11 @@ class TPDMP(BaseTaskDMP):
         rel = errs / self._dof_ranges()
         o, b = np.unravel_index(int(np.argmax(rel)), rel.shape)
         if rel[o, b] > self.reproduction_tol:
+            hint = self._reproduction_hint(float(errs[o, b]), int(o), int(b))
             warnings.warn(
                 f"demo {o} is reproduced at its own task parameters with error {errs[o, b]:.3g} "
                 f"in DOF {b} ({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
-                f"{100 * self.reproduction_tol:g} %). {self._reproduction_hint(errs[o, b], o, b)}",
-                ReproductionWarning, stacklevel=3)
+                f"{100 * self.reproduction_tol:g} %). {hint}", ReproductionWarning, stacklevel=3)
 
     def _reproduction_hint(self, err: float, o: int, b: int) -> str:
         """What to try, for the options that are not already set (measured for the terminal
