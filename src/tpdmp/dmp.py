@@ -669,17 +669,39 @@ def terminal_coefficients(
     -------
     a : ndarray, shape (2, n_dofs)
     """
+    b0 = np.asarray(goal, dtype=float) - np.asarray(x_end, dtype=float)  # -e: R a = -e
+    a = terminal_solve(b0, -np.asarray(xd_end, dtype=float), n, tau, k, d, alpha_s, gating)
+    return np.zeros((2, b0.shape[-1])) if a is None else a
+
+
+def terminal_solve(
+    b0: FloatArray, b1: FloatArray, n: int, tau: float, k: float = K_DEFAULT,
+    d: float | None = None, alpha_s: float = ALPHA_S_DEFAULT, gating: bool = False,
+) -> FloatArray | None:
+    """``R^-1 (b0, b1)`` for the 2 x 2 end response ``R`` of :func:`terminal_coefficients`
+    (partial-pivoting LU factors cached per grid, forward and back substitution), or None
+    where ``R`` is numerically singular (no correction).
+
+    Parameters
+    ----------
+    b0, b1 : ndarray, shape (m,)
+        The position and velocity rows of the right-hand side.
+    n, tau, k, d, alpha_s, gating :
+        As in :func:`terminal_coefficients`.
+
+    Returns
+    -------
+    a : ndarray, shape (2, m), or None
+    """
     if d is None:
         d = critical_damping(k)
     lu = _terminal_lu(int(n), float(tau), float(k), float(d), float(alpha_s), bool(gating))
-    b0 = np.asarray(goal, dtype=float) - np.asarray(x_end, dtype=float)  # -e: R a = -e
-    b1 = -np.asarray(xd_end, dtype=float)
     if lu is None:
-        return np.zeros((2, b0.shape[-1]))
+        return None
     swap, l21, u11, u12, u22 = lu
     if swap:
         b0, b1 = b1, b0
-    a = np.empty((2,) + b0.shape)  # forward and back substitution, in place
+    a = np.empty((2,) + np.shape(b0))
     np.subtract(b1, np.multiply(b0, l21, out=a[1]), out=a[1])
     a[1] /= u22
     np.subtract(b0, np.multiply(a[1], u12, out=a[0]), out=a[0])
@@ -956,6 +978,7 @@ __all__ = [
     "terminal_basis",
     "terminal_coefficients",
     "terminal_shapes",
+    "terminal_solve",
     "terminal_span",
     "terminal_trajectories",
 ]

@@ -742,39 +742,66 @@ class TPDMP(BaseTaskDMP):
                 self.n_demos_))
         return self._step_cache[1]
 
-    def _forcing_end(self, T: FloatArray, tau: float, n: int, gain: FloatArray) -> FloatArray:
-        """``gain^T F`` (2, n_dofs) of the forcing term with ``T`` held fixed on ``n`` samples
-        over ``tau`` (the terminal correction's end state), without ``F`` on the grid: the
-        mixture by :func:`tpdmp._predict.gmr_quadratic_sum`, the prior and demo correction
-        linear in their table coefficients (``gain^T`` of each table column, cached per grid);
-        blended beyond the demonstrated box as :meth:`_predict_forcing`."""
-        grid = self._end_grid(tau, n, gain)
-        ends = []
-        for z, coef in self._step_points(T):
-            mix = _predict.gmr_quadratic_sum(self._direct_f, grid[1], z)
-            if mix is None or not math.isfinite(float(mix.sum())):  # far from every component
-                return super()._forcing_end(T, tau, n, gain)  # (the exact per-query shift)
-            end = mix.T * self.forcing_scale_
-            ends.append(end if coef is None else end + (coef @ grid[2]).reshape(end.shape))
-        return ends[0] if len(ends) == 1 else self._blend(ends[0], ends[1])
+    def _terminal_coeffs(
+        self, T: FloatArray, x0: FloatArray, goal: FloatArray, tau: float, n: int,
+    ) -> FloatArray:
+        """Terminal-correction weights (2, n_dofs) of the motion with ``T`` (D_T,) held fixed
+        (:meth:`BaseTaskDMP._terminal_coeffs`) without the forcing term on the grid.
 
-    def _end_grid(self, tau: float, n: int, gain: FloatArray) -> tuple[Any, ...]:
-        """``(gain, its phase grid (tpdmp._predict.PhaseGrid), gain^T of the lerped table
-        columns (P, 2 n_dofs), table, direct factors)`` of one grid, cached for the last grid
-        and fit."""
-        cache = getattr(self, "_end_grid_cache", None)
+        ``a = -R^-1 e`` is linear in the end state ``e`` (:func:`tpdmp.dmp.end_response`),
+        which is linear in the start, the goal, the table coefficients of the prior and demo
+        correction, and the grid sum of the mixture's GMR; ``-R^-1`` times each gain is cached
+        per grid (:meth:`_terminal_maps`), so per task value only the weighted sum of the
+        mixture's GMR over the grid is computed (:func:`tpdmp._predict.gmr_quadratic_sum`),
+        blended beyond the demonstrated box as :meth:`_predict_forcing`. Where that sum
+        declines (far from every component), the array path.
+        """
+        maps = self._terminal_maps(tau, n)
+        if maps is None:  # the grid cannot resolve the shapes: no correction
+            return np.zeros((2, self.n_dofs_))
+        parts = []
+        for z, coef in self._step_points(T):
+            mix = _predict.gmr_quadratic_sum(self._direct_f, maps[1], z)
+            if mix is None or not math.isfinite(float(mix.sum())):  # far from every component
+                return super()._terminal_coeffs(T, x0, goal, tau, n)  # (exact per-query shift)
+            a = mix.T * self.forcing_scale_
+            parts.append(a if coef is None else a + (coef @ maps[2]).reshape(a.shape))
+        a = parts[0] if len(parts) == 1 else self._blend(parts[0], parts[1])
+        return a + maps[3][:, :1] * x0 + maps[3][:, 1:] * goal
+
+    def _terminal_maps(self, tau: float, n: int) -> tuple[Any, ...] | None:
+        """``(gains, phase grid, table map (P, 2 n_dofs), affine map (2, 2), table, direct
+        factors)`` of the terminal weights on one grid: ``-R^-1`` times the end-state gains of
+        the forcing samples (:class:`tpdmp._predict.PhaseGrid`), of the lerped table columns,
+        and of (start, goal) (with the ``-g`` of ``e = (x(tau) - g, xdot(tau))``); None where
+        ``R`` is singular. Cached for the last grid and fit."""
+        resp = dmp.end_response(n, tau, self.k, self.d_, self.alpha_s, self.gating)
+        cache = getattr(self, "_terminal_maps_cache", None)
         tab = self.forcing_table_
-        if cache is None or cache[0] is not gain or cache[3] is not tab or cache[4] is not (
+        if cache is None or cache[0] is not resp or cache[4] is not tab or cache[5] is not (
                 self._direct_f):
-            _, t = dmp.check_times_grid(tau, n)
-            s = dmp.phase(t, tau, self.alpha_s)
-            i0, frac = _prior.phase_index(s, self.alpha_s, self.n_steps_)
-            ends = np.stack([gain.T @ _prior.lerp_rows(tab[:, p], i0, frac)
-                             for p in range(tab.shape[1])])
-            cache = self._end_grid_cache = (
-                gain, _predict.phase_grid(self._direct_f, s, gain),
-                ends.reshape(tab.shape[1], -1), tab, self._direct_f)
-        return cache
+            cache = self._terminal_maps_cache = (resp, *self._terminal_maps_of(resp, tau, n),
+                                                 tab, self._direct_f)
+        return None if cache[1] is None else cache[:4]
+
+    def _terminal_maps_of(self, resp: dmp.EndResponse, tau: float, n: int) -> tuple[Any, ...]:
+        def neg_solve(b: FloatArray) -> FloatArray | None:  # -R^-1 b, b (2, m)
+            a = dmp.terminal_solve(b[0], b[1], n, tau, self.k, self.d_, self.alpha_s,
+                                   self.gating)
+            return None if a is None else -a
+
+        gain = neg_solve(resp.forcing_gain.T)
+        if gain is None:
+            return None, None, None
+        _, t = dmp.check_times_grid(tau, n)
+        s = dmp.phase(t, tau, self.alpha_s)
+        i0, frac = _prior.phase_index(s, self.alpha_s, self.n_steps_)
+        tab = self.forcing_table_
+        table = np.stack([gain @ _prior.lerp_rows(tab[:, p], i0, frac)
+                          for p in range(tab.shape[1])])
+        affine = neg_solve(np.stack([resp.start_gain, resp.goal_gain - [1.0, 0.0]], axis=1))
+        return (_predict.phase_grid(self._direct_f, s, gain.T), table.reshape(tab.shape[1], -1),
+                affine)
 
     # ------------------------------------------------------------------------------------------
     def predict_forcing(
