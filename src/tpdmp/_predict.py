@@ -284,7 +284,8 @@ def gmr_quadratic_sum(f: DirectFactors, grid: PhaseGrid, z: list[float]) -> Floa
     Qz = (M @ f.Q).T  # (3 B K, 3)
     B, K = f.n_dofs, f.floor.shape[0]
     cut = B * K
-    h = np.exp(Qz[:cut] @ grid.powers)  # (B K, n): log h_k - c_max <= 0
+    h = Qz[:cut] @ grid.powers  # (B K, n): log h_k - c_max <= 0
+    np.exp(h, out=h)
     # per DOF, (mean at a = 0, slope in a, one) of each component: (B, 3, n)
     W = np.ones((B, 3, K))
     W[:, :2] = np.swapaxes(Qz[cut:, :2].reshape(B, K, 2, 2)[:, :, 0], 1, 2)

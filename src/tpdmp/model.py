@@ -770,17 +770,18 @@ class TPDMP(BaseTaskDMP):
         return a + maps[3][:, :1] * x0 + maps[3][:, 1:] * goal
 
     def _terminal_maps(self, tau: float, n: int) -> tuple[Any, ...] | None:
-        """``(gains, phase grid, table map (P, 2 n_dofs), affine map (2, 2), table, direct
-        factors)`` of the terminal weights on one grid: ``-R^-1`` times the end-state gains of
+        """``(grid key, phase grid, table map (P, 2 n_dofs), affine map (2, 2))`` of the
+        terminal weights on one grid: ``-R^-1`` times the end-state gains of
         the forcing samples (:class:`tpdmp._predict.PhaseGrid`), of the lerped table columns,
         and of (start, goal) (with the ``-g`` of ``e = (x(tau) - g, xdot(tau))``); None where
         ``R`` is singular. Cached for the last grid and fit."""
-        resp = dmp.end_response(n, tau, self.k, self.d_, self.alpha_s, self.gating)
+        key = (tau, n, self.k, self.d, self.alpha_s, self.gating)
         cache = getattr(self, "_terminal_maps_cache", None)
         tab = self.forcing_table_
-        if cache is None or cache[0] is not resp or cache[4] is not tab or cache[5] is not (
+        if cache is None or cache[0] != key or cache[4] is not tab or cache[5] is not (
                 self._direct_f):
-            cache = self._terminal_maps_cache = (resp, *self._terminal_maps_of(resp, tau, n),
+            resp = dmp.end_response(n, tau, self.k, self.d_, self.alpha_s, self.gating)
+            cache = self._terminal_maps_cache = (key, *self._terminal_maps_of(resp, tau, n),
                                                  tab, self._direct_f)
         return None if cache[1] is None else cache[:4]
 
