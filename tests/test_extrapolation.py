@@ -53,6 +53,43 @@ def half(demos):
 
 
 # -- the pure functions -------------------------------------------------------------------------
+def test_blend_one_rule_for_arrays_and_floats():
+    rng = np.random.default_rng(3)
+    V, Vc = rng.normal(size=(2, 5, 3))
+    lam = np.array([0.25, 1.0, 0.0])
+    out = _prior.blend(V, Vc, lam, lam == 1.0)
+    np.testing.assert_array_equal(out[:, 1], V[:, 1])  # lambda = 1: exactly the own value
+    np.testing.assert_array_equal(out[:, 2], Vc[:, 2])  # lambda = 0: the box point's value
+    np.testing.assert_allclose(out[:, 0], 0.75 * Vc[:, 0] + 0.25 * V[:, 0], rtol=1e-14)
+    # the step path's Python floats (nested and flat lists) give the same bits
+    assert _prior.blend(V.tolist(), Vc.tolist(), lam.tolist(), (lam == 1).tolist()) == out.tolist()
+    assert _prior.blend(V[0].tolist(), Vc[0].tolist(), lam.tolist(),
+                        (lam == 1).tolist()) == out[0].tolist()
+
+
+def test_extrapolated_evaluates_box_points_of_outside_rows_only():
+    Z = np.array([[0.5, 0.0], [2.0, 0.0], [-1.0, 3.0], [1.0, 1.0]])
+    box = (np.zeros(2), np.ones(2))
+    calls = []
+
+    def at(rows, Zr):  # a value (r, 2) that identifies the point it was evaluated at
+        calls.append((rows, Zr.copy()))
+        return (Zr @ np.array([[1.0, 2.0], [10.0, 20.0]]),)
+
+    lam = np.array([0.5, 0.0])
+    (out,) = _prior.extrapolated(at, Z, box, lam, lam == 1.0)
+    assert len(calls) == 2 and isinstance(calls[0][0], slice)
+    np.testing.assert_array_equal(calls[1][0], [1, 2])
+    np.testing.assert_array_equal(calls[1][1], [[1.0, 0.0], [0.0, 1.0]])  # nearest box points
+    own, held_ = at(slice(None), Z)[0], at(None, np.clip(Z, 0.0, 1.0))[0]
+    np.testing.assert_array_equal(out[[0, 3]], own[[0, 3]])  # inside: unchanged
+    np.testing.assert_allclose(out[1:3, 0], 0.5 * (own[1:3, 0] + held_[1:3, 0]), rtol=1e-14)
+    np.testing.assert_array_equal(out[1:3, 1], held_[1:3, 1])
+    calls.clear()
+    _prior.extrapolated(at, Z, box, np.ones(2), np.ones(2, bool))  # every lambda = 1
+    assert len(calls) == 1
+
+
 def test_shrink_factor_is_the_least_squares_blend():
     rng = np.random.default_rng(0)
     x_held, x_trend = rng.normal(size=(2, 3, 50, 4))

@@ -17,7 +17,7 @@ class)::
 Beyond the demonstrated box the model is blended per DOF between its own extrapolation and its
 value at the nearest point of the box, ``F^(z_c) + lambda_b [F^(z) - F^(z_c)]``, with
 ``lambda_b`` chosen by leave-one-demo-out (:func:`leave_one_out_extrapolation`,
-:func:`shrink_factor`).
+:func:`shrink_factor`); one rule (:func:`blend`, :func:`extrapolated`) for everything blended.
 
 Functions of the phase are stored on the common sample grid ``s_t = exp(-alpha_s t / tau)``,
 ``t = j tau / (n - 1)``, which is uniform in ``j = -(n - 1) ln(s) / alpha_s``; values between
@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -309,6 +311,73 @@ def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,
     ok = np.abs(diff).max(axis=(0, 1), initial=0.0) > atol
     lam = np.clip(np.where(ok, num / np.where(ok, den, 1.0), fallback), 0.0, 1.0)
     return np.where(lam > 1.0 - SNAP, 1.0, np.where(lam < SNAP, 0.0, lam))
+
+
+def blend(V: Any, Vc: Any, lam: Any, one: Any) -> Any:
+    r"""The blend beyond the demonstrated box, ``Vc + lambda_b (V - Vc)`` per DOF ``b``.
+
+    The one implementation of the rule for every value the default model blends (forcing term,
+    its variance, learned goal, terminal weights; arrays, and Python floats on the ``step`` hot
+    path, with the same operations in the same order).
+
+    Parameters
+    ----------
+    V : ndarray, shape (..., B), or list of B floats, or list of such lists
+        The model's own value at ``z`` (its extrapolation).
+    Vc : same type and shape as ``V``
+        The value at ``z_c``, the point of the box nearest to ``z``.
+    lam : ndarray or list of float, shape (B,)
+        Weights ``lambda_b`` in ``[0, 1]``.
+    one : ndarray or list of bool, shape (B,)
+        ``lambda_b == 1``: there the result is exactly ``V``.
+
+    Returns
+    -------
+    ndarray or list, as ``V``
+    """
+    if type(V) is list:
+        if V and type(V[0]) is list:
+            return [blend(v, vc, lam, one) for v, vc in zip(V, Vc, strict=True)]
+        return [v if o else vc + w * (v - vc) for v, vc, w, o in zip(V, Vc, lam, one, strict=True)]
+    return np.where(one, V, Vc + lam * (V - Vc))
+
+
+def extrapolated(
+    at: Callable[[Any, FloatArray], tuple[FloatArray, ...]], Z: FloatArray,
+    box: tuple[FloatArray, FloatArray], lam: FloatArray, one: FloatArray,
+) -> tuple[FloatArray, ...]:
+    r"""Values of the model at ``Z``, blended (:func:`blend`) beyond the demonstrated box.
+
+    ``at(rows, Z_rows)`` evaluates the model; it is called once at every row of ``Z``
+    (``rows = slice(None)``) and, when some rows lie outside the box and not every
+    ``lambda_b = 1``, once more at those rows' nearest points of the box ``z_c = clip(z, lo,
+    hi)`` (``rows`` their indices). Inside the box nothing changes.
+
+    Parameters
+    ----------
+    at : callable
+        ``at(rows, Z_rows (r, D_T)) -> tuple of ndarray, each shape (r, B)``.
+    Z : ndarray, shape (n, D_T)
+        Standardized task parameters.
+    box : tuple of ndarray, each shape (D_T,)
+        Lower and upper corner of the demonstrated box (standardized).
+    lam, one : ndarray, shape (B,)
+        As in :func:`blend`.
+
+    Returns
+    -------
+    tuple of ndarray, each shape (n, B)
+        ``at(slice(None), Z)``, its rows outside the box blended (in place).
+    """
+    values = at(slice(None), Z)
+    if np.all(one):
+        return values
+    Zc = np.clip(Z, box[0], box[1])
+    rows = np.flatnonzero(np.any(Zc != Z, axis=1))
+    if rows.size:
+        for V, Vc in zip(values, at(rows, Zc[rows]), strict=True):
+            V[rows] = blend(V[rows], Vc, lam, one)
+    return values
 
 
 def phase_rows(phases: tuple[float, ...], alpha_s: float, n_steps: int) -> tuple[list[int], list[float]]:

@@ -72,10 +72,3 @@ def goal_at(goal: _predict.DirectFactors, table: FloatArray, scale: list[float],
     tab = [0.0] * len(scale) if coef is None else (coef @ table).tolist()
     return [t + m * c for t, m, c in zip(tab, g, scale, strict=True)]
 
-
-def blend(V: list[Any], Vc: list[Any], lam: list[float], one: list[bool]) -> list[Any]:
-    """``Vc + lambda (V - Vc)`` per DOF (the last level of the nested lists), exactly ``V`` where
-    ``lambda = 1`` (as ``TPDMP._blend``)."""
-    if V and isinstance(V[0], list):
-        return [blend(v, vc, lam, one) for v, vc in zip(V, Vc, strict=True)]
-    return [v if o else vc + w * (v - vc) for v, vc, w, o in zip(V, Vc, lam, one, strict=True)]

@@ -553,18 +553,16 @@ class TPDMP(BaseTaskDMP):
         self._step_blend = (lam.tolist(), self._lam_one.tolist())
         self._step_cache = (None, None)
 
-    def _outside(self, Z: FloatArray) -> tuple[np.ndarray, FloatArray] | None:
-        """Rows of ``Z`` (n, D_T) outside the demonstrated box and their nearest points of the box,
-        or None when there are none or the blend is the identity (every ``lambda = 1``)."""
-        if self._extrap_identity:
-            return None
-        Zc = np.clip(Z, self._box_z[0], self._box_z[1])
-        rows = np.flatnonzero(np.any(Zc != Z, axis=1))
-        return (rows, Zc[rows]) if rows.size else None
+    def _extrapolated(self, at: Callable[[Any, FloatArray], tuple[FloatArray, ...]],
+                      T: FloatArray) -> tuple[FloatArray, ...]:
+        """``at(rows, Z)`` at the standardized rows of ``T`` (n, D_T), blended beyond the
+        demonstrated box (:func:`tpdmp._prior.extrapolated`)."""
+        return _prior.extrapolated(at, self._standardized(T), self._box_z,
+                                   self.extrapolation_weight_, self._lam_one)
 
     def _blend(self, V: FloatArray, Vc: FloatArray) -> FloatArray:
-        """``Vc + lambda (V - Vc)`` per DOF (last axis); exactly ``V`` where ``lambda = 1``."""
-        return np.where(self._lam_one, V, Vc + self.extrapolation_weight_ * (V - Vc))
+        """:func:`tpdmp._prior.blend` with this model's weights (values (..., n_dofs))."""
+        return _prior.blend(V, Vc, self.extrapolation_weight_, self._lam_one)
 
     def _dof_ranges(self) -> FloatArray:
         """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
@@ -684,13 +682,7 @@ class TPDMP(BaseTaskDMP):
         return self._mixture_forcing(s, Z) * self.forcing_scale_ + self._outer_forcing(s, Z)
 
     def _predict_forcing(self, s: FloatArray, T: FloatArray) -> FloatArray:
-        Z = self._standardized(T)
-        F = self._forcing_at(s, Z)
-        out = self._outside(Z)
-        if out is not None:
-            rows, Zc = out
-            F[rows] = self._blend(F[rows], self._forcing_at(s[rows], Zc))
-        return F
+        return self._extrapolated(lambda rows, Z: (self._forcing_at(s[rows], Z),), T)[0]
 
     def _forcing_fixed(
         self, s: FloatArray, T: FloatArray, return_cov: bool
@@ -720,7 +712,7 @@ class TPDMP(BaseTaskDMP):
         rows, fracs = _prior.phase_rows((s0, s1), self.alpha_s, self.n_steps_)
         F = [_step.forcing_at(self._direct_f, self.forcing_table_, self._forcing_scale_list,
                               (s0, s1), z, coef, rows, fracs) for z, coef in self._step_points(T)]
-        return np.array(F[0] if len(F) == 1 else _step.blend(F[0], F[1], *self._step_blend))
+        return np.array(F[0] if len(F) == 1 else _prior.blend(F[0], F[1], *self._step_blend))
 
     def _step_goal(self, T: FloatArray) -> FloatArray:
         """Goal (n_dofs,) of one control period: :meth:`_predict_goal` to rounding, in Python
@@ -730,7 +722,7 @@ class TPDMP(BaseTaskDMP):
         scale = self.goal_scale_.tolist()
         g = [_step.goal_at(self._goal_f, self.goal_table_, scale, z, coef)
              for z, coef in self._step_points(T)]
-        return np.array(g[0] if len(g) == 1 else _step.blend(g[0], g[1], *self._step_blend))
+        return np.array(g[0] if len(g) == 1 else _prior.blend(g[0], g[1], *self._step_blend))
 
     def _step_points(self, T: FloatArray) -> _step.Points:
         """:func:`tpdmp._step.points` of ``T`` (D_T,), cached for the last task value."""
@@ -827,14 +819,8 @@ class TPDMP(BaseTaskDMP):
         what = "the predicted forcing term"
         if not return_cov:
             return check_finite_result(self._predict_forcing(sv, T), what)
-        Z = self._standardized(T)
-        mean, var = self._forcing_and_variance(sv, Z)
-        out = self._outside(Z)
-        if out is not None:  # the variance is blended like the mean
-            rows, Zc = out
-            mean_c, var_c = self._forcing_and_variance(sv[rows], Zc)
-            mean[rows] = self._blend(mean[rows], mean_c)
-            var[rows] = self._blend(var[rows], var_c)
+        # the variance is blended like the mean
+        mean, var = self._extrapolated(lambda rows, Z: self._forcing_and_variance(sv[rows], Z), T)
         return check_finite_result(mean, what), check_finite_result(var, what)
 
     def _forcing_and_variance(self, s: FloatArray, Z: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -874,13 +860,7 @@ class TPDMP(BaseTaskDMP):
 
     def _predict_goal(self, T: FloatArray) -> FloatArray:
         """Predicted goal per DOF for every row of T (n, D_T) (Sect. 6.2.2, with the additions)."""
-        Z = self._standardized(T)
-        g = self._goal_at(Z)
-        out = self._outside(Z)
-        if out is not None:
-            rows, Zc = out
-            g[rows] = self._blend(g[rows], self._goal_at(Zc))
-        return g
+        return self._extrapolated(lambda rows, Z: (self._goal_at(Z),), T)[0]
 
     def predict_goal(self, task_params: Any) -> FloatArray:
         """Goal ``E[g | T]`` of each DOF when goals were learned as task variables (Sect. 6.2.2).
