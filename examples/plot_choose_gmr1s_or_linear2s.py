@@ -21,21 +21,17 @@ demonstrations, and the held-out ones at the ends of the range test extrapolatio
 """
 
 # %%
-import warnings
 from functools import partial
 
 import numpy as np
 
-from tpdmp import TPDMP, ConvergenceWarning, plot
+from tpdmp import TPDMP, plot
 from tpdmp.baselines import Linear2S
 from tpdmp.datasets.families import evaluate, get_family, summarize
 
-# K = 6 (the paper's) instead of the default 'auto' search keeps this example fast; 30 basis
-# functions instead of 10 keep Linear2S's own representation error below the differences shown.
-METHODS = {"GMR1S": partial(TPDMP, n_components=6), "Linear2S": partial(Linear2S, n_basis=30)}
-# The fits on two or three demos stop at the iteration cap at beta = 1 and say so with a
-# ConvergenceWarning; here we only compare errors, so we silence it.
-warnings.simplefilter("ignore", ConvergenceWarning)
+# GMR1S with the library defaults (K and W chosen from the data); 30 basis functions instead of
+# 10 keep Linear2S's own representation error below the differences shown.
+METHODS = {"GMR1S": partial(TPDMP), "Linear2S": partial(Linear2S, n_basis=30)}
 
 
 def leave_one_out(demos, task, times):

@@ -19,10 +19,11 @@ demos = obstacle_demos("bump", heights.ravel())  # two (200, 2) arrays: x and y 
 fig = plot.plot_demonstrations(demos, heights, dof_names=["x (m)", "y (m)"])
 
 # %%
-# Fit GMR1S with the library defaults (K = 6 components per demo, W = 15 IDGMM components,
-# deterministic annealing over beta = 0.1 ... 1.0) and check how well it reproduces its own
-# demonstrations before trusting it elsewhere.
+# Fit GMR1S with the library defaults (the components per demo K and of the IDGMM W chosen
+# from the data, deterministic annealing over ten temperatures up to beta = 1) and check how
+# well it reproduces its own demonstrations before trusting it elsewhere.
 model = TPDMP().fit(demos, heights)
+print("K, W chosen:", int(model.n_components_), int(model.n_input_components_))
 print("reproduction error per demo and DOF (m):\n", model.reproduction_errors())
 fig = plot.plot_reproductions(model, dof_names=["x (m)", "y (m)"])
 
@@ -40,7 +41,8 @@ fig = plot.plot_generated(model, new, dof_names=["x (m)", "y (m)"])
 # variance of the mixture on the residual of a linear prior (method page §11.1): tiny, and the
 # same at every height. The paper's model (``PAPER_MODEL``) has the variance of the whole mixture;
 # ``'full'`` (the whole forcing curve off by the same number of standard deviations) is the upper
-# bound, ``'independent'`` steps the lower one.
+# bound, ``'independent'`` steps the lower one. Fitting the paper's model warns
+# (``ReproductionWarning``) that it misses its own demonstrations by more than 10 % of the height.
 from tpdmp import PAPER_MODEL  # noqa: E402
 from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
 
