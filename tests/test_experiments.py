@@ -287,6 +287,19 @@ def test_loky_and_dask_equal_sequential_and_progress_is_reported():
     assert {c[2] for c in calls} == {f"shape: {m}" for m in CHEAP}
 
 
+def test_an_unreachable_dask_scheduler_is_a_clear_error_not_an_internal_one():
+    import dask
+    from click.testing import CliRunner
+
+    from tpdmp.cli import build_cli
+
+    with dask.config.set({"distributed.comm.timeouts.connect": "0.2s"}):
+        r = CliRunner().invoke(build_cli(), ["bench", "obstacle", "--backend", "dask",
+                                             "--scheduler", "tcp://127.0.0.1:1", "--method",
+                                             "LWR2S", "--no-plots"])
+    assert r.exit_code == 1, r.output
+    assert "cannot connect to the Dask scheduler at 'tcp://127.0.0.1:1'" in r.output
+
 def test_identical_estimators_are_fitted_once_and_failures_are_reported():
     def broken():
         raise RuntimeError("boom")

@@ -140,7 +140,7 @@ def _run_bench(click: Any, Console: Any, exp: Any, kw: dict[str, Any]) -> None:
         try:
             result = run_experiment(exp, methods, kw, n_jobs=jobs, backend=backend,
                                     scheduler=scheduler, progress=progress)
-        except ValueError as exc:
+        except (ValueError, OSError) as exc:  # bad input; an unreachable scheduler
             raise click.ClickException(str(exc)) from None
     t_fit = time.perf_counter() - t0
     print_tables(console, result.tables)

@@ -96,7 +96,12 @@ def _dask(jobs: Sequence[Job], n_jobs: int, scheduler: Any, em: str) -> Iterator
                 "`if __name__ == '__main__':`, or pass scheduler=ADDRESS") from exc
         owned.append(cluster)
         scheduler = cluster
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    except OSError as exc:
+        for obj in owned:
+            obj.close()
+        raise OSError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
     if client is not scheduler:
         owned.insert(0, client)
     try:
