@@ -8,10 +8,12 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .validation import FloatArray
+if TYPE_CHECKING:  # annotations only: tpdmp.validation imports this module
+    from .validation import FloatArray
 
 #: Log-weights (relative to the largest, 0) are clipped here before ``exp``: ``exp`` of a value
 #: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
@@ -19,9 +21,11 @@ from .validation import FloatArray
 LOG_TINY = -700.0
 #: ``log(2 pi)`` of the Gaussian log-densities.
 LOG_2PI = math.log(2.0 * math.pi)
-#: Smallest positive normal float (a phase is clamped there before its logarithm).
+#: Smallest positive normal float (a phase is clamped there before its logarithm; the floor of
+#: a task range's width).
 TINY = float(np.finfo(float).tiny)
-#: Positive floor of a responsibility sum or a weight before a division or a logarithm.
+#: Positive floor of a responsibility sum, a weight or a magnitude before a division, a
+#: logarithm or a relative threshold.
 FLOOR = 1e-300
 #: A mixture component whose responsibilities sum to less than ``DEAD * n`` (n points) has lost
 #: its data: EM keeps its mean and covariance (GMM EM, DAEM, TP-GMM).

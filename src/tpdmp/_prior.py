@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ._numerics import TINY
+from ._numerics import FLOOR, TINY
 from .validation import FloatArray
 
 
@@ -42,7 +42,7 @@ def spread(values: FloatArray, fallback: FloatArray | None = None) -> FloatArray
     ``fallback`` (default 1), shape (d,)."""
     sd = values.std(axis=0)
     alt = np.ones(values.shape[1]) if fallback is None else fallback
-    return np.where(sd > 1e-12 * np.maximum(np.abs(values).max(axis=0), 1e-300), sd, alt)
+    return np.where(sd > 1e-12 * np.maximum(np.abs(values).max(axis=0), FLOOR), sd, alt)
 
 
 def standardizer(values: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -22,6 +22,7 @@ from typing import Any, NamedTuple, TypeVar
 import numpy as np
 
 from . import dmp
+from ._numerics import TINY
 from .validation import (
     MAX_SAMPLES,
     FloatArray,
@@ -682,7 +683,7 @@ class BaseTaskDMP:
             return np.broadcast_to(goal - state.start, F.shape)
         if s1 >= s_on or s0 <= s_off:  # the period lies before or after the shapes
             return F
-        w = [(-math.log(max(s, _TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
+        w = [(-math.log(max(s, TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
         key = (T.tobytes(), state.start.tobytes(), goal.tobytes(), state.duration, state.dt)
         cache = getattr(self, "_terminal_cache", None)
         if cache is None or cache[0] != key:
@@ -691,10 +692,6 @@ class BaseTaskDMP:
         # dmp.terminal_basis at (s0, s1), in Python floats (two points)
         phi = [dmp.terminal_shapes(v) if 0.0 < v < 1.0 else (0.0, 0.0) for v in w]
         return F + np.array(phi) @ cache[1]
-
-
-#: smallest positive float (the phase is clamped there before its logarithm)
-_TINY = float(np.finfo(float).tiny)
 
 
 def demo_reproduction_errors(model: Any) -> FloatArray:

@@ -31,6 +31,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
+from ._numerics import TINY
 from .validation import FloatArray, as_finite_array, check_positive
 
 # DMP constants, all in one place (docs/method.rst §1.3; the paper states none). Every DMP
@@ -592,7 +593,7 @@ def terminal_basis(s: FloatArray, alpha_s: float, span: float | None = None) -> 
     """
     span = TERMINAL_SPAN if span is None else span
     with np.errstate(divide="ignore"):
-        u = -np.log(np.maximum(np.asarray(s, dtype=float), np.finfo(float).tiny)) / alpha_s
+        u = -np.log(np.maximum(np.asarray(s, dtype=float), TINY)) / alpha_s
     w = (u - 1.0 + span) / span
     inside = (w > 0.0) & (w < 1.0)
     return np.where(inside[..., None], np.stack(terminal_shapes(w), axis=-1), 0.0)

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._numerics import TINY
+
 FloatArray = NDArray[np.float64]
 
 #: Largest magnitude accepted for demonstrated positions, time stamps, task parameters and goals.
@@ -68,7 +70,7 @@ def task_bounds(task_params: FloatArray) -> tuple[FloatArray, FloatArray]:
     lo, hi : ndarray, shape (n_task_dims,)
     """
     lo, hi = task_params.min(axis=0), task_params.max(axis=0)
-    centre, span = 0.5 * (lo + hi), np.maximum(hi - lo, np.finfo(float).tiny)
+    centre, span = 0.5 * (lo + hi), np.maximum(hi - lo, TINY)
     return centre - MAX_EXTRAPOLATION * span, centre + MAX_EXTRAPOLATION * span
 
 
