@@ -184,3 +184,18 @@ def test_gallery_examples_import_what_exists():
                 missing += [f"{path.name}: {node.module}.{a.name}" for a in node.names
                             if not hasattr(module, a.name)]
     assert not missing, missing
+
+
+def test_readme_quickstart_runs_and_prints_what_it_says(tmp_path, monkeypatch, capsys):
+    """The README's quickstart block, as a user copies it: it runs, the motion for the height
+    0.22 peaks at ~0.22 (within 1 mm) and the demos are reproduced within 1 mm."""
+    readme = (API.parents[1] / "README.md").read_text()
+    section = readme.split("## Quickstart", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)  # it saves obstacle.npz in the working directory
+    ns: dict = {}
+    exec(compile(code, "README.md quickstart", "exec"), ns)  # noqa: S102 - our own README
+    first = capsys.readouterr().out.splitlines()[0]
+    assert abs(float(first) - 0.22) < 1e-3
+    assert ns["model"].reproduction_errors().max() < 1e-3
+    assert (tmp_path / "obstacle.npz").exists() and ns["F"].shape == ns["var"].shape == (50, 2)
