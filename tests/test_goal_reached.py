@@ -212,3 +212,26 @@ def test_terminal_weights_without_rollout_equal_the_rollout_reference(name, requ
                                                    m._standardized(T).tolist()) is None
     if name == "wave4":
         assert declined  # the fallback was exercised
+
+
+def test_step_weights_follow_a_refit_and_new_dmp_constants():
+    """The step's cached weights belong to one fit and one set of DMP constants: after a refit
+    (same task value, start and goal) or set_params(k=...) step still equals generate (it kept
+    the old weights before: 4e-7 / 1e-3 off)."""
+    fam, m = _fit("wave4")
+    T, x0, g = [float(fam.task.max()) + 0.3], fam.demos[0][0], fam.demos[0][-1]
+    r = float(fam.dof_ranges.max())
+
+    def step_end():
+        st = m.initial_state(start=x0, goal=g)
+        for _ in range(m.n_steps_ - 1):
+            st = m.step(st, T)
+        return st.x
+
+    np.testing.assert_allclose(step_end(), m.generate(T, start=x0, goal=g)[1][-1], atol=1e-12 * r)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m.fit([d * 1.5 for d in fam.demos], fam.task, fam.times)
+    np.testing.assert_allclose(step_end(), m.generate(T, start=x0, goal=g)[1][-1], atol=1e-12 * r)
+    m.set_params(k=500.0)
+    np.testing.assert_allclose(step_end(), m.generate(T, start=x0, goal=g)[1][-1], atol=1e-12 * r)

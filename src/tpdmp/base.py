@@ -670,7 +670,8 @@ class BaseTaskDMP:
     ) -> FloatArray:
         """Forcing term ``F`` (2, n_dofs) of one control period with the terminal correction:
         its weights are those of the motion with ``T`` held fixed (cached per task value, start,
-        goal and time grid); from ``t = tau`` on, ``g - x0`` (the motion rests at its goal)."""
+        goal, time grid, DMP constants and fit); from ``t = tau`` on, ``g - x0`` (the motion
+        rests at its goal)."""
         win = getattr(self, "_terminal_window", None)  # phases where the shapes live, per grid
         if win is None or win[0] != (state.duration, state.dt, self.alpha_s):
             n = int(round(state.duration / state.dt)) + 1
@@ -684,14 +685,17 @@ class BaseTaskDMP:
         if s1 >= s_on or s0 <= s_off:  # the period lies before or after the shapes
             return F
         w = [(-math.log(max(s, TINY)) / self.alpha_s - 1.0 + span) / span for s in (s0, s1)]
-        key = (T.tobytes(), state.start.tobytes(), goal.tobytes(), state.duration, state.dt)
+        # the weights depend on the fit (new arrays at every fit) and the DMP constants too
+        key = (T.tobytes(), state.start.tobytes(), goal.tobytes(), state.duration, state.dt,
+               self.k, self.d, self.alpha_s, self.gating)
+        fitted = getattr(self, "positions_", None)
         cache = getattr(self, "_terminal_cache", None)
-        if cache is None or cache[0] != key:
+        if cache is None or cache[0] != key or cache[1] is not fitted:
             cache = self._terminal_cache = (
-                key, self._terminal_coeffs(T, state.start, goal, state.duration, n))
+                key, fitted, self._terminal_coeffs(T, state.start, goal, state.duration, n))
         # dmp.terminal_basis at (s0, s1), in Python floats (two points)
         phi = [dmp.terminal_shapes(v) if 0.0 < v < 1.0 else (0.0, 0.0) for v in w]
-        return F + np.array(phi) @ cache[1]
+        return F + np.array(phi) @ cache[2]
 
 
 def demo_reproduction_errors(model: Any) -> FloatArray:
