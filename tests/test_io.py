@@ -295,6 +295,14 @@ def test_write_then_read_demos_round_trips_exactly(ext, tmp_path):
     np.testing.assert_array_equal(ds.goals, goals)
 
 
+def test_write_demos_refuses_what_read_demos_would_refuse(tmp_path):
+    demos = [np.zeros((5, 2)), np.ones((5, 2))]
+    for ext in ("csv", "npz"):
+        with pytest.raises(ValueError, match="dof_names must be distinct"):
+            write_demos(tmp_path / f"d.{ext}", demos, [[0.1], [0.2]], dof_names=["x", "x"])
+    assert os.listdir(tmp_path) == []
+
+
 def test_read_a_hand_written_csv(tmp_path):
     path = tmp_path / "demos.csv"
     path.write_text("# two demos, 2 DOFs, one task parameter\n"

@@ -649,6 +649,8 @@ def _validated(ds: DemoSet) -> DemoSet:
     names = list(ds.dof_names) if ds.dof_names else [f"x{j}" for j in range(n_dofs)]
     if len(names) != n_dofs:
         raise ValueError(f"dof_names must have {n_dofs} entries, got {len(names)}")
+    if len(set(names)) != len(names):  # a CSV with them could not be read back
+        raise ValueError(f"dof_names must be distinct, got {names}")
     return DemoSet(demos, tp, times, goals, names)
 
 
