@@ -258,3 +258,14 @@ def test_param_flags_in_json_or_python_spelling_are_bools(workdir, tmp_path):
     r = run("fit", str(workdir / "demos.csv"), "-o", str(out), "--force", "-m", "linear2s",
             "-p", "gating=no")
     assert r.exit_code == 1 and "gating must be True or False, got 'no'" in r.stderr
+
+
+def test_generate_refuses_dof_names_that_make_duplicate_columns(fitted, tmp_path):
+    out = tmp_path / "m.csv"
+    for names, extra in (("a,a,b", []), ("t,y,z", []), ("a,v_a,b", ["--velocities"])):
+        r = run("generate", str(fitted), "--task", "0.2", "--dof-names", names, "-o", str(out),
+                *extra)
+        assert r.exit_code == 1 and "duplicate columns" in r.stderr, (names, r.output)
+    assert not out.exists()
+    r = run("generate", str(fitted), "--task", "0.2", "--dof-names", "a,b,c", "--velocities")
+    assert r.exit_code == 0 and r.stdout.splitlines()[0] == "t,a,b,c,v_a,v_b,v_c"

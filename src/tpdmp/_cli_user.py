@@ -355,6 +355,10 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
             if len(names) != res[1].shape[1]:
                 raise CLIError(f"--dof-names needs {res[1].shape[1]} names, got {len(names)}")
             header = ["t", *names] + ([f"v_{n}" for n in names] if velocities else [])
+            dup = sorted({h for h in header if header.count(h) > 1})
+            if dup:
+                raise CLIError(f"--dof-names gives the CSV duplicate columns {dup} (the time "
+                               "column is 't', velocities 'v_NAME')")
             write_csv(out, header, np.column_stack(res))
             if out is not None:
                 note(f"{res[0].size} samples -> {out}")
