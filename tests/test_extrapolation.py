@@ -90,6 +90,41 @@ def test_extrapolated_evaluates_box_points_of_outside_rows_only():
     assert len(calls) == 1
 
 
+def test_fit_prior_leaves_no_residual_on_linear_data():
+    rng = np.random.default_rng(5)
+    T = np.array([[1.0, 5.0], [2.0, 4.0], [4.0, 9.0], [3.0, 6.0]])
+    a, b = rng.normal(size=(30, 2)), rng.normal(size=(2, 30, 2))  # F_o = a + T_o b
+    F = a + np.einsum("md,dnb->mnb", T, b)
+    goals = np.array([0.2, -1.0]) + T @ np.array([[1.0, 0.5], [-2.0, 0.1]])
+    p = _prior.fit_prior(T, F, goals, linear=True, standardize=True)
+    np.testing.assert_allclose(p.Z.mean(axis=0), 0.0, atol=1e-14)
+    np.testing.assert_allclose(p.Z.std(axis=0), 1.0, rtol=1e-14)
+    np.testing.assert_allclose(p.forcing_scale, F.reshape(-1, 2).std(axis=0), rtol=1e-14)
+    np.testing.assert_allclose(p.residual, 0.0, atol=1e-12)
+    np.testing.assert_allclose(p.goal_residual, 0.0, atol=1e-12)
+    # the slopes in z units: b times the task parameters' spread
+    np.testing.assert_allclose(p.coef[1:], b * T.std(axis=0)[:, None, None], rtol=1e-10)
+    raw = _prior.fit_prior(T, F, None, linear=False, standardize=False)
+    np.testing.assert_array_equal(raw.Z, T)
+    np.testing.assert_array_equal(raw.residual, F)
+    assert raw.goal_residual is None and not raw.coef.any()
+
+
+def test_extrapolation_weights_keep_a_linear_trend_and_hold_a_saturation():
+    T = np.array([[0.0], [1.0], [2.0], [3.0]])
+    u = np.linspace(0.0, 1.0, 25)[:, None]
+    F = np.stack([np.hstack([u * t, np.sin(3 * u) * np.clip(t, 1.0, 2.0)]) for t in T[:, 0]])
+
+    def deviation(dF, dg):  # a linear map of the errors, as the DMP rollout
+        return np.cumsum(dF, axis=0) + dg
+
+    lam = _prior.extrapolation_weights(T, F, None, deviation, np.full(2, 1e-12))
+    np.testing.assert_array_equal(lam, [1.0, 0.0])
+    # two demos: nobody outside the others' box with a trend -> the model's own extrapolation
+    np.testing.assert_array_equal(
+        _prior.extrapolation_weights(T[:2], F[:2], None, deviation, np.full(2, 1e-12)), [1, 1])
+
+
 def test_shrink_factor_is_the_least_squares_blend():
     rng = np.random.default_rng(0)
     x_held, x_trend = rng.normal(size=(2, 3, 50, 4))

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -57,6 +57,68 @@ def standardizer(values: FloatArray) -> tuple[FloatArray, FloatArray]:
     center, scale : ndarray, shape (d,)
     """
     return values.mean(axis=0), spread(values)
+
+
+class Prior(NamedTuple):
+    """Standardization and linear prior of a fit (:func:`fit_prior`); shapes for ``M`` demos,
+    ``n`` samples, ``B`` DOFs, ``D_T`` task dims."""
+
+    #: centre and scale of the task parameters, shape (D_T,) each
+    center: FloatArray
+    scale: FloatArray
+    #: the demos' standardized task parameters, shape (M, D_T)
+    Z: FloatArray
+    #: coefficients of ``P(s_t, z) = [1, z] coef[:, t]``, shape (1 + D_T, n, B)
+    coef: FloatArray
+    #: spread ``sigma_F`` of the forcing term per DOF, shape (B,)
+    forcing_scale: FloatArray
+    #: standardized residual ``(F_o - P(., z_o)) / sigma_F``, shape (M, n, B)
+    residual: FloatArray
+    #: the goal's prior coefficients (1 + D_T, B) and spread ``sigma_g`` (B,)
+    goal_coef: FloatArray
+    goal_scale: FloatArray
+    #: standardized goal residual, shape (M, B); None without goals
+    goal_residual: FloatArray | None
+
+
+def fit_prior(T: FloatArray, F: FloatArray, goals: FloatArray | None, linear: bool,
+              standardize: bool) -> Prior:
+    r"""Standardize the task parameters and fit the linear prior at matched phase.
+
+    ``z = (T - c_T) / sigma_T`` (:func:`standardizer`; ``c_T = 0, sigma_T = 1`` without
+    ``standardize``), ``P(s_t, z) = a_t + B_t z`` by least squares over the demos at every sample
+    ``t`` (:func:`fit_linear`; zero without ``linear``), the residual divided by the forcing
+    term's spread ``sigma_F`` per DOF (:func:`spread`; 1 without ``standardize``); goals learned
+    as task variables likewise (their spread falls back to ``sigma_F``).
+
+    Parameters
+    ----------
+    T : ndarray, shape (M, D_T)
+        Task parameters of the demos.
+    F : ndarray, shape (M, n, B)
+        Forcing targets on the sample grid.
+    goals : ndarray, shape (M, B), optional
+        Goals learned as task variables.
+    linear, standardize : bool
+
+    Returns
+    -------
+    Prior
+    """
+    M, n, B = F.shape
+    D_T = T.shape[1]
+    center, scale = standardizer(T) if standardize else (np.zeros(D_T), np.ones(D_T))
+    Z = (T - center) / scale
+    coef = fit_linear(Z, F) if linear else np.zeros((1 + D_T, n, B))
+    R = F - np.einsum("mp,pnb->mnb", design(Z), coef)
+    f_scale = spread(F.reshape(M * n, B)) if standardize else np.ones(B)
+    g_coef, g_scale, g_res = np.zeros((1 + D_T, B)), np.ones(B), None
+    if goals is not None:
+        g_coef = fit_linear(Z, goals) if linear else g_coef
+        if standardize:
+            g_scale = spread(goals, fallback=f_scale)
+        g_res = (goals - design(Z) @ g_coef) / g_scale
+    return Prior(center, scale, Z, coef, f_scale, R / f_scale, g_coef, g_scale, g_res)
 
 
 def fit_linear(Z: FloatArray, Y: FloatArray) -> FloatArray:
@@ -281,6 +343,48 @@ def leave_one_out_extrapolation(
     if not used:
         return used, np.zeros((0, 1 + n, B)), np.zeros((0, 1 + n, B))
     return used, np.array(e_trend), np.array(e_held)
+
+
+def extrapolation_weights(
+    Z: FloatArray, F: FloatArray, goals: FloatArray | None,
+    deviation: Callable[[FloatArray, FloatArray], FloatArray], atol: FloatArray,
+) -> FloatArray:
+    r"""Per-DOF ``lambda`` of the blend beyond the box (``extrapolation='auto'``).
+
+    The errors of both rules on the held-out demos (:func:`leave_one_out_extrapolation`) are
+    rolled out through the DMP (``deviation``: the DMP is linear in the forcing term and the
+    goal) and blended by least squares (:func:`shrink_factor`); 1 for every DOF when no demo
+    lies outside the others' box with a linear trend of the others.
+
+    Parameters
+    ----------
+    Z : ndarray, shape (M, D_T)
+        Standardized task parameters of the demos.
+    F : ndarray, shape (M, n, B)
+        Forcing targets on the sample grid.
+    goals : ndarray, shape (M, B), optional
+        Goals learned as task variables.
+    deviation : callable
+        ``deviation(dF (n, C), dg (C,)) -> (n, C)``: the rollout's deviation caused by forcing-
+        term deviations on the sample grid and goal deviations, ``C`` columns at once.
+    atol : ndarray, shape (B,)
+        :func:`shrink_factor`'s rounding threshold (trajectory units).
+
+    Returns
+    -------
+    lam : ndarray, shape (B,)
+    """
+    B = F.shape[2]
+    used, e_trend, e_held = leave_one_out_extrapolation(Z, F, goals)
+    if not used:
+        return np.ones(B)
+    k, n = len(used), F.shape[1]
+
+    def roll(e: FloatArray) -> FloatArray:  # (k, 1 + n, B) -> (k, n, B)
+        x = deviation(np.moveaxis(e[:, 1:], 1, 0).reshape(n, k * B), e[:, 0].reshape(k * B))
+        return np.moveaxis(x.reshape(n, k, B), 0, 1)
+
+    return shrink_factor(roll(e_trend), roll(e_held), atol)
 
 
 def shrink_factor(x_trend: FloatArray, x_held: FloatArray, atol: FloatArray,

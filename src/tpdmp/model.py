@@ -418,26 +418,15 @@ class TPDMP(BaseTaskDMP):
         eps = float(self.eps)
         eps_task = float(self.eps if self.eps_task is None else self.eps_task)
         B, M, n = self.n_dofs_, self.n_demos_, self.n_steps_
-        s, F, T = self.s_, self.forcing_targets_, self.task_params_
-        learn_goal = self.goal_as_task_param_
+        s = self.s_
         # standardized task parameters, linear prior at matched phase, scaled residual
-        self.task_center_, self.task_scale_ = (
-            _prior.standardizer(T) if self.standardize else (np.zeros(T.shape[1]),
-                                                             np.ones(T.shape[1])))
-        Z = (T - self.task_center_) / self.task_scale_
-        linear = self.prior == "linear"
-        coef = _prior.fit_linear(Z, F) if linear else np.zeros((1 + Z.shape[1], n, B))
-        R = F - np.einsum("mp,pnb->mnb", _prior.design(Z), coef)
-        self.forcing_scale_ = _prior.spread(F.reshape(M * n, B)) if self.standardize else np.ones(B)
-        Rz = R / self.forcing_scale_
-        goals = None
-        gcoef = np.zeros((1 + Z.shape[1], B))
-        self.goal_scale_ = np.ones(B)
-        if learn_goal:
-            gcoef = _prior.fit_linear(Z, self.goals_) if linear else gcoef
-            if self.standardize:
-                self.goal_scale_ = _prior.spread(self.goals_, fallback=self.forcing_scale_)
-            goals = (self.goals_ - _prior.design(Z) @ gcoef) / self.goal_scale_
+        prior = _prior.fit_prior(self.task_params_, self.forcing_targets_,
+                                 self.goals_ if self.goal_as_task_param_ else None,
+                                 self.prior == "linear", self.standardize)
+        self.task_center_, self.task_scale_ = prior.center, prior.scale
+        self.forcing_scale_, self.goal_scale_ = prior.forcing_scale, prior.goal_scale
+        Z, coef, Rz, gcoef, goals = (prior.Z, prior.coef, prior.residual, prior.goal_coef,
+                                     prior.goal_residual)
         # 2. per-demo GMMs over (s, F), all demos and DOFs in one batched EM
         demo = self._per_demo_gmms(s, Rz, eps)
         K = demo.means.shape[-2]
@@ -524,24 +513,13 @@ class TPDMP(BaseTaskDMP):
 
     def _fit_extrapolation(self, Z: FloatArray) -> None:
         """``extrapolation_weight_``: the parameter, or with ``'auto'`` the leave-one-demo-out
-        blend of :func:`tpdmp._prior.shrink_factor` (1 where there is no evidence)."""
-        B = self.n_dofs_
-        lam = np.ones(B)
+        blend of :func:`tpdmp._prior.extrapolation_weights` (1 where there is no evidence)."""
         if self.extrapolation != "auto":
-            lam = np.full(B, float(self.extrapolation))
+            lam = np.full(self.n_dofs_, float(self.extrapolation))
         else:
-            goals = self.goals_ if self.learns_goal_ else None
-            used, e_trend, e_held = _prior.leave_one_out_extrapolation(
-                Z, self.forcing_targets_, goals)
-            if used:
-                k, n = len(used), self.n_steps_
-
-                def roll(e: FloatArray) -> FloatArray:  # (k, 1 + n, B) -> (k, n, B)
-                    x = self._deviation(np.moveaxis(e[:, 1:], 1, 0).reshape(n, k * B),
-                                        e[:, 0].reshape(k * B))
-                    return np.moveaxis(x.reshape(n, k, B), 0, 1)
-
-                lam = _prior.shrink_factor(roll(e_trend), roll(e_held), 1e-9 * self._dof_ranges())
+            lam = _prior.extrapolation_weights(
+                Z, self.forcing_targets_, self.goals_ if self.learns_goal_ else None,
+                self._deviation, 1e-9 * self._dof_ranges())
         self.extrapolation_weight_ = lam
         self._set_extrapolation()
 
