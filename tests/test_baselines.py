@@ -302,6 +302,24 @@ def test_step_with_fixed_T_equals_generate(models, name, T):
     np.testing.assert_allclose(np.array(xs), x, atol=1e-10)
 
 
+@pytest.mark.parametrize("name", ["LWR2S", "GPR2S", "GPR1S", "Linear2S", "TPGMM"])
+def test_past_the_duration_step_equals_generate_with_t_end_and_holds(models, name):
+    """TP-GMM's time-driven GMR used to extrapolate in time after the duration (0.85 m off the
+    goal after 5 s of steps); every method now continues as ``generate(t_end=...)``."""
+    model = models[name]
+    t, x = model.generate([0.2], t_end=3 * model.duration_)
+    assert len(t) == 3 * (N_STEPS - 1) + 1
+    state = model.initial_state(task_params=[0.2]) if name == "TPGMM" else model.initial_state()
+    xs = [state.x]
+    for _ in range(len(t) - 1):
+        state = model.step(state, [0.2])
+        xs.append(state.x)
+    np.testing.assert_allclose(np.array(xs), x, atol=1e-10)
+    after = x[N_STEPS - 1:]
+    assert np.abs(after - after[-1]).max() < 0.02 * np.ptp(x, axis=0).max()  # settled
+    if name == "TPGMM":  # it holds the end of the demonstrated time
+        np.testing.assert_array_equal(after, np.broadcast_to(x[N_STEPS - 1], after.shape))
+
 @pytest.mark.parametrize("name", ["LWR2S", "GPR2S", "TPGMM"])
 def test_step_with_switching_T_equals_generate(models, name):
     # §7.2: the height is multiplied by 1.5 after one third of the motion

@@ -14,9 +14,8 @@ import numpy as np
 
 from .. import dmp, gmm
 from .._numerics import logsumexp
-from ..base import check_state, demo_reproduction_errors, set_params, transactional
+from ..base import BaseTaskDMP, check_state, demo_reproduction_errors, set_params, transactional
 from ..validation import (
-    MAX_SAMPLES,
     FloatArray,
     as_finite_array,
     check_demos,
@@ -407,7 +406,7 @@ class TPGMM:
 
     def generate(
         self, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
-        n_steps: Any = None, return_velocities: bool = False,
+        n_steps: Any = None, return_velocities: bool = False, t_end: Any = None,
     ) -> tuple[FloatArray, ...]:
         """Reproduce for new task parameters by time-driven GMR.
 
@@ -427,6 +426,10 @@ class TPGMM:
         return_velocities : bool
             Also return backward-difference velocities (zero at the first sample, as
             :meth:`step`).
+        t_end : float, optional
+            End time, ``>= duration`` (default ``duration``), as for the DMP estimators: samples
+            past the duration continue at the same spacing and hold the GMR output at the end of
+            the demonstrated time (its regression is not extrapolated in time).
 
         Returns
         -------
@@ -436,12 +439,11 @@ class TPGMM:
         """
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
-        if n > MAX_SAMPLES:
-            raise ValueError(f"n_steps ({n}) exceeds the limit of {MAX_SAMPLES} samples")
-        dt, t = dmp.check_times_grid(tau, n)
+        dt, t = BaseTaskDMP._time_grid(tau, n, t_end)
+        n = t.shape[0]
         T = self._task_sequence(task_params, t)
         Tq = np.vstack([T[:1], T[:-1]])  # sample j uses the value of interval j - 1
-        t_model = t * (self.duration_ / tau)
+        t_model = np.minimum(t, tau) * (self.duration_ / tau)
         x = np.empty((n, self.n_dofs_))
         uniq, inv = np.unique(Tq, axis=0, return_inverse=True)
         inv = np.asarray(inv).reshape(-1)
@@ -484,7 +486,8 @@ class TPGMM:
         return TPGMMState(0, 0.0, x, np.zeros(self.n_dofs_), x0.copy(), g.copy(), tau, dt)
 
     def step(self, state: TPGMMState, task_params: Any) -> TPGMMState:
-        """Advance one control period: ``x_{j+1} = E[x | t_{j+1}]`` for the current frames.
+        """Advance one control period: ``x_{j+1} = E[x | t_{j+1}]`` for the current frames
+        (after the duration ``E[x | tau]``: the output holds, as in :meth:`generate`).
 
         Parameters
         ----------
@@ -500,7 +503,7 @@ class TPGMM:
         T = self._in_range(check_query_task(task_params, self.n_task_dims_))
         t1 = (state.index + 1) * state.dt
         x = self._gmr(self._terms(T, state.start, state.goal),
-                      np.array([t1 * self.duration_ / state.duration]))[0]
+                      np.array([min(t1, state.duration) * self.duration_ / state.duration]))[0]
         check_finite_result(x, "the state after this step")
         return state._replace(index=state.index + 1, t=t1, x=x, xd=(x - state.x) / state.dt)
 
