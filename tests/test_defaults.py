@@ -87,9 +87,10 @@ def test_reproduction_warning_names_the_error_and_what_to_try():
 
 
 def test_reproduction_warning_measures_what_the_terminal_correction_costs():
-    """Demos that end moving, on a coarse grid: forcing the motion to rest at its goal misses
-    them; the warning says so with the error measured without the correction."""
-    u = np.linspace(0.0, 1.0, 20)[:, None]
+    """Demos that end moving, on a coarse grid (30 samples: below 26 the correction is skipped,
+    dmp.TERMINAL_MAX_GAIN; it was 20 before that rule): forcing the motion to rest at its goal
+    misses them; the warning says so with the error measured without the correction."""
+    u = np.linspace(0.0, 1.0, 30)[:, None]
     demos = [np.hstack([0.5 * u**2, T * np.sin(np.pi * u)]) for T in (0.1, 0.15)]
     with pytest.warns(tpdmp.ReproductionWarning) as rec:
         m = TPDMP().fit(demos, [[0.1], [0.15]])

@@ -124,7 +124,7 @@ def test_motion_rests_at_its_goal_after_tau_also_online(joint7_2d):
     assert np.max(np.abs(x0[after] - truth[-1]) / fam.dof_ranges) > 1e-3
 
 
-@pytest.mark.parametrize("n_steps", [4, 12, 40])
+@pytest.mark.parametrize("n_steps", [4, 12, 20, 26, 40])
 def test_coarse_grids_reach_the_goal_or_stay_uncorrected(wave4, n_steps):
     fam, m = wave4
     T = [float(fam.task.max()) + 0.3]
@@ -133,8 +133,21 @@ def test_coarse_grids_reach_the_goal_or_stay_uncorrected(wave4, n_steps):
     for _ in range(n_steps - 1):
         st = m.step(st, T)
     np.testing.assert_allclose(st.x, x[-1], rtol=0, atol=1e-12)
-    if n_steps >= 12:  # the span widens to five intervals; on fewer samples no correction
+    # the span widens to five intervals; the shapes' largest position change per unit end error
+    # (1.0 on fine grids) exceeds TERMINAL_MAX_GAIN below 26 samples at k = 1000: no correction
+    X, Xd = dmp.terminal_trajectories(n_steps, m.duration_, m.k, m.d_, m.alpha_s, m.gating)
+    R = np.stack([X[-1], Xd[-1]])
+    gain = np.abs(X @ np.linalg.solve(R, [1.0, 0.0])).max() if np.linalg.cond(R) < 1e8 else np.inf
+    assert (gain <= dmp.TERMINAL_MAX_GAIN) == (n_steps >= 26)
+    if n_steps >= 26:
         np.testing.assert_array_less(np.abs(x[-1] - m.goal_), 1e-9 * fam.dof_ranges)
+    else:
+        m.set_params(terminal_correction=False)
+        try:
+            _, x_off = m.generate(T, n_steps=n_steps)
+        finally:
+            m.set_params(terminal_correction=True)
+        np.testing.assert_array_equal(x, x_off)
 
 
 def test_paper_model_and_baselines_have_no_terminal_correction():

@@ -380,13 +380,10 @@ def test_tpdmp_flags_goal_as_task_param_and_callback_are_checked(fitted, demos):
     _assert_same_state(before, _state(est))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known defect (review notes, 2026-12-16): on coarse grids the terminal correction amplifies "
-    "the end error it removes: own-demo error 9.4 mm with it vs 1.6 mm without at 20 samples, "
-    "0.9 m vs 6 mm at 10; generate(n_steps=6) of the obstacle model deviates 743 mm from the "
-    "fine-grid motion (38 mm without). terminal_span widens the window to 5 intervals and the "
-    "stiff spring tracks the late shapes, so R is tiny next to their excursion."))
 def test_terminal_correction_does_not_make_coarse_grids_worse():
+    """On coarse grids the correction would amplify the end error it removes (own-demo error
+    9.4 mm with it vs 1.6 mm without at 20 samples, review notes 2026-12-16): there it is
+    skipped (dmp.TERMINAL_MAX_GAIN)."""
     u = np.linspace(0.0, 1.0, 20)[:, None]
     mj = 10 * u**3 - 15 * u**4 + 6 * u**5
     demos = [np.hstack([0.5 * mj, T * np.sin(np.pi * mj)]) for T in (0.1, 0.15)]

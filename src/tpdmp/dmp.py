@@ -630,13 +630,23 @@ def terminal_trajectories(
     return x, xd
 
 
+#: The terminal correction is skipped on grids where it would move the motion by more than this
+#: many times the end position error it removes (coarse grids for a stiff spring: the shapes,
+#: tracked closely, barely move the end state, so their weights and excursions grow; on fine
+#: grids the factor is 1.0, see :func:`terminal_coefficients`).
+TERMINAL_MAX_GAIN = 2.0
+
+
 @lru_cache(maxsize=64)
 def _terminal_response(
     n: int, tau: float, k: float, d: float, alpha_s: float, gating: bool,
 ) -> FloatArray:
     x, xd = terminal_trajectories(n, tau, k, d, alpha_s, gating)
     R = np.stack([x[-1], xd[-1]])  # rows (x, xd) at tau, columns the two shapes
-    if not np.linalg.cond(R) < 1e8:  # too few samples in the span to resolve the shapes
+    usable = bool(np.linalg.cond(R) < 1e8)  # else too few samples in the span for the shapes
+    if usable:  # position change per unit end position error: x (R^-1)[:, 0]
+        usable = float(np.abs(x @ np.linalg.solve(R, [1.0, 0.0])).max()) <= TERMINAL_MAX_GAIN
+    if not usable:
         R = np.zeros((2, 2))
     R.flags.writeable = False
     return R
@@ -654,8 +664,11 @@ def terminal_coefficients(
     ``R``, 2 x 2, the end position and velocity of
     the two shapes rolled out from rest, the same for every DOF). ``a = -R^-1 (x(tau) - g,
     xdot(tau))`` makes the corrected rollout end exactly at ``g`` with zero velocity (to
-    rounding) on the same grid. On a grid too coarse to resolve the shapes in the span (``R``
-    numerically singular, e.g. a handful of samples) the weights are zero: no correction.
+    rounding) on the same grid. The weights are zero (no correction) on a grid too coarse to
+    resolve the shapes in the span (``R`` numerically singular, e.g. a handful of samples) and
+    where the correction would move the motion by more than :data:`TERMINAL_MAX_GAIN` times
+    the end position error it removes (``max_t |X(t) R^-1 e_1|``, :func:`terminal_trajectories`;
+    1.0 on fine grids, above 2 below 26 samples at ``k = 1000``: 5.9 at 20, 163 at 10).
 
     Parameters
     ----------
@@ -955,6 +968,7 @@ __all__ = [
     "K_DEFAULT",
     "K_STIFF",
     "NOISE_THRESHOLD",
+    "TERMINAL_MAX_GAIN",
     "TERMINAL_SPAN",
     "Discretization",
     "EndResponse",
