@@ -358,12 +358,8 @@ def extrapolation_weights(
 
     Parameters
     ----------
-    Z : ndarray, shape (M, D_T)
-        Standardized task parameters of the demos.
-    F : ndarray, shape (M, n, B)
-        Forcing targets on the sample grid.
-    goals : ndarray, shape (M, B), optional
-        Goals learned as task variables.
+    Z, F, goals : ndarray, shapes (M, D_T), (M, n, B), (M, B) or None
+        As in :func:`leave_one_out_extrapolation`.
     deviation : callable
         ``deviation(dF (n, C), dg (C,)) -> (n, C)``: the rollout's deviation caused by forcing-
         term deviations on the sample grid and goal deviations, ``C`` columns at once.
