@@ -184,7 +184,19 @@ class BaseTaskDMP:
         return {n: getattr(self, n) for n in names}
 
     def set_params(self, **params: Any) -> BaseTaskDMP:
-        """Set constructor parameters; unknown names raise ``ValueError``."""
+        """Set constructor parameters; unknown names raise ``ValueError``.
+
+        Values are checked by the next :meth:`fit` (as in scikit-learn).
+
+        Parameters
+        ----------
+        **params
+            ``name=value`` for constructor parameters (see :meth:`get_params`).
+
+        Returns
+        -------
+        self
+        """
         return set_params(self, params)
 
     @property
@@ -572,7 +584,13 @@ class BaseTaskDMP:
         return demo_reproduction_errors(self)
 
     def save(self, path: Any) -> None:
-        """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`)."""
+        """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`).
+
+        Parameters
+        ----------
+        path : str or path-like
+            Target file, exactly this name (no extension is appended).
+        """
         from .io import save_model
 
         save_model(self, path)

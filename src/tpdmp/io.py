@@ -601,12 +601,36 @@ def load_model(path: str | os.PathLike[str]) -> Any:
 
 
 def save(model: Any, path: str | os.PathLike[str]) -> None:
-    """Save a fitted model (alias of :func:`save_model`)."""
+    """Save a fitted model (alias of :func:`save_model`).
+
+    Parameters
+    ----------
+    model : TPDMP, Linear2S, LWR2S, GPR1S, GPR2S or TPGMM
+        A fitted estimator.
+    path : str or path-like
+        Target file, exactly this name (no extension is appended); written to a temporary
+        file next to it and renamed, so an interrupted save leaves an existing file intact.
+    """
     save_model(model, path)
 
 
 def load(path: str | os.PathLike[str]) -> Any:
-    """Load a model saved with :func:`save` or ``model.save`` (alias of :func:`load_model`)."""
+    """Load a model saved with :func:`save` or ``model.save`` (alias of :func:`load_model`).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    TPDMP, Linear2S, LWR2S, GPR1S, GPR2S or TPGMM
+
+    Raises
+    ------
+    ModelFileError
+        (a ``ValueError``) if the file is missing, not a tpdmp model, corrupted, too large or
+        holds values ``fit`` would never produce.
+    """
     return load_model(path)
 
 
