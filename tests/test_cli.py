@@ -269,3 +269,12 @@ def test_generate_refuses_dof_names_that_make_duplicate_columns(fitted, tmp_path
     assert not out.exists()
     r = run("generate", str(fitted), "--task", "0.2", "--dof-names", "a,b,c", "--velocities")
     assert r.exit_code == 0 and r.stdout.splitlines()[0] == "t,a,b,c,v_a,v_b,v_c"
+
+
+def test_an_output_that_is_a_directory_is_refused_before_any_work(fitted, workdir, tmp_path):
+    for args in (["generate", str(fitted), "--task", "0.2", "-o", str(tmp_path)],
+                 ["fit", str(workdir / "demos.csv"), "-o", str(tmp_path), "--force", *FAST]):
+        r = run(*args)
+        # click's own check (usage error, 2) or ours (1): either way before any work
+        assert r.exit_code in (1, 2) and "is a directory" in r.output, r.output
+        assert "fitted" not in r.output
