@@ -77,6 +77,19 @@ def test_the_model_does_not_depend_on_units(fits, scale_x, scale_T):
         np.testing.assert_allclose(x2 / scale_x, x, rtol=0, atol=1e-9 * np.ptp(x))
 
 
+@pytest.mark.parametrize("name", ["joint7_goal", "via3t6"])  # goals learned; 2-D task, 6 demos
+def test_the_default_does_not_depend_on_the_order_of_the_demonstrations(fits, name):
+    """Invariant: the demos are a set. (The paper's model is not: its EM amplifies the rounding
+    of a different summation order, 1.4 mm on grid2d.)"""
+    fam, m = get_family(name), fits[name]
+    perm = np.roll(np.arange(fam.n_demos), 1)
+    r = TPDMP().fit([fam.demos[i] for i in perm], fam.task[perm], [fam.times[i] for i in perm],
+                    goal_as_task_param=fam.goal_as_task_param)
+    assert r.n_components_ == m.n_components_
+    for T in fam.eval_task[:: max(1, len(fam.eval_task) // 4)]:
+        np.testing.assert_allclose(r.generate(T)[1], m.generate(T)[1], rtol=0,
+                                   atol=1e-9 * fam.dof_ranges.max())
+
 def test_reproduction_warning_names_the_error_and_what_to_try():
     fam = get_family("via3d")
     with pytest.warns(tpdmp.ReproductionWarning, match=r"demo \d .* % of its range.*Try"):
