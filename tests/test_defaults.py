@@ -90,6 +90,18 @@ def test_the_default_does_not_depend_on_the_order_of_the_demonstrations(fits, na
         np.testing.assert_allclose(r.generate(T)[1], m.generate(T)[1], rtol=0,
                                    atol=1e-9 * fam.dof_ranges.max())
 
+@pytest.mark.parametrize("name", ["joint7_goal", "via3t6"])
+def test_shifted_demonstrations_give_the_same_motions_shifted(fits, name):
+    """Translation equivariance (the DMP moves with its start and goal; the forcing term is a
+    difference): demos + c -> motions + c, goals learned included."""
+    fam, m = get_family(name), fits[name]
+    c = np.linspace(1.0, 3.0, fam.n_dofs)
+    r = TPDMP().fit([d + c for d in fam.demos], fam.task, fam.times,
+                    goal_as_task_param=fam.goal_as_task_param)
+    for T in fam.eval_task[:: max(1, len(fam.eval_task) // 4)]:
+        np.testing.assert_allclose(r.generate(T)[1] - c, m.generate(T)[1], rtol=0,
+                                   atol=1e-9 * fam.dof_ranges.max())
+
 def test_reproduction_warning_names_the_error_and_what_to_try():
     fam = get_family("via3d")
     with pytest.warns(tpdmp.ReproductionWarning, match=r"demo \d .* % of its range.*Try"):
