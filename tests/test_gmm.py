@@ -364,6 +364,15 @@ def test_gmr_far_inputs_are_finite_or_a_named_error_and_an_empty_output_is_refus
             call()
 
 
+def test_sample_names_a_bad_count_or_seed():
+    g = gmm.GMM([1.0], np.zeros((1, 2)), np.eye(2)[None])
+    for kw, name in (({"n_samples": -3}, "n_samples"), ({"n_samples": 2.5}, "n_samples"),
+                     ({"n_samples": 4, "random_state": "x"}, "random_state")):
+        with pytest.raises(ValueError, match=name):
+            g.sample(**kw)
+    assert g.sample(4).shape == (4, 2)
+
+
 def test_gmr_single_gaussian_is_linear_regression():
     rng = np.random.default_rng(6)
     D = 5

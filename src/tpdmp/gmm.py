@@ -591,7 +591,16 @@ class GMM:
         return g
 
     def log_prob(self, X: Any) -> FloatArray:
-        """Log-density, ``X`` shape (n, n_features) -> (n,)."""
+        """Log-density of the mixture at each row of ``X``.
+
+        Parameters
+        ----------
+        X : array_like, shape (n, n_features)
+
+        Returns
+        -------
+        log_p : ndarray, shape (n,)
+        """
         Xa = as_finite_array(X, "X", ndim=2)
         if Xa.shape[1] != self.n_features:
             raise ValueError(f"X must have {self.n_features} columns, got {Xa.shape[1]}")
@@ -608,7 +617,20 @@ class GMM:
         return out
 
     def condition(self, in_idx: Sequence[int], x_in: Any) -> GMM:
-        """The conditional GMM over the other features given ``x[in_idx] = x_in``."""
+        """The conditional GMM over the other features given ``x[in_idx] = x_in``.
+
+        Parameters
+        ----------
+        in_idx : sequence of int
+            Distinct conditioned features; at least one feature must remain.
+        x_in : array_like, shape (len(in_idx),)
+            Their values (finite, at most :data:`tpdmp.validation.MAX_ABS_VALUE`).
+
+        Returns
+        -------
+        GMM
+            Over the remaining ``n_features - len(in_idx)`` features, in their order.
+        """
         idx = self._check_idx(in_idx, "in_idx", leave_output=True)
         xv = check_max_abs(as_finite_array(x_in, "x_in", ndim=1), "x_in")
         if xv.shape != (len(idx),):
@@ -616,7 +638,18 @@ class GMM:
         return GMM(*condition(self.weights, self.means, self.covariances, idx, xv))
 
     def marginal(self, idx: Sequence[int]) -> GMM:
-        """The marginal GMM over features ``idx``."""
+        """The marginal GMM over features ``idx``.
+
+        Parameters
+        ----------
+        idx : sequence of int
+            Distinct features to keep, in the order given.
+
+        Returns
+        -------
+        GMM
+            Over ``len(idx)`` features.
+        """
         ii = np.asarray(self._check_idx(idx, "idx"))
         return GMM(self.weights, self.means[:, ii], self.covariances[:, ii[:, None], ii])
 
@@ -651,8 +684,19 @@ class GMM:
         return (mean, cov) if return_cov else mean  # type: ignore[return-value]
 
     def sample(self, n_samples: int, random_state: int = 0) -> FloatArray:
-        """Draw samples, shape (n_samples, n_features)."""
-        rng = np.random.default_rng(random_state)
+        """Draw samples (deterministic for a given seed).
+
+        Parameters
+        ----------
+        n_samples : int
+        random_state : int
+
+        Returns
+        -------
+        X : ndarray, shape (n_samples, n_features)
+        """
+        n_samples = check_int(n_samples, "n_samples")
+        rng = np.random.default_rng(check_int(random_state, "random_state", minimum=0))
         comp = rng.choice(self.n_components, size=n_samples, p=self.weights)
         z = rng.standard_normal((n_samples, self.n_features))
         return self.means[comp] + np.einsum("nij,nj->ni", self._chol[comp], z)
