@@ -134,3 +134,15 @@ def test_execute_monitor_stops_the_run_early(scene, demos):
     assert len(calls) == 50
     assert ex.t.shape == (5,) and ex.q.shape == (5, 7) and ex.body_pos["ball"].shape == (5, 3)
     np.testing.assert_allclose(ex.t, np.arange(5) * 0.01, atol=1e-12)
+
+
+def test_linear_blend_is_exact_on_the_demos_and_names_bad_input():
+    q = np.arange(14.0).reshape(2, 7)
+    a = ds.StrikeDemo(-0.5, 0.0, 1.0, q, np.zeros(2))
+    b = ds.StrikeDemo(-0.7, 0.0, 1.0, 3.0 * q, np.zeros(2))
+    np.testing.assert_array_equal(ds.linear_blend([a, b], -0.5), q)
+    np.testing.assert_allclose(ds.linear_blend([a, b], -0.6), 2.0 * q)
+    with pytest.raises(ValueError, match="target_x"):
+        ds.linear_blend([a, b], float("nan"))
+    with pytest.raises(ValueError, match="different targets"):
+        ds.linear_blend([a, a], -0.6)

@@ -52,7 +52,18 @@ K_STIFF = 1000.0
 
 
 def critical_damping(k: float) -> float:
-    """Damping ``d = 2 sqrt(k)`` that makes the unit-mass system critically damped."""
+    """Damping ``d = 2 sqrt(k)`` that makes the unit-mass system critically damped.
+
+    Parameters
+    ----------
+    k : float
+        Stiffness of the transformation system, ``>= 0``.
+
+    Returns
+    -------
+    d : float
+        The damping gain.
+    """
     if not k >= 0:
         raise ValueError(f"k must be >= 0, got {k!r}")
     return 2.0 * float(np.sqrt(k))
@@ -378,7 +389,20 @@ def discretize(
 
 
 def gate(F: FloatArray, s: FloatArray) -> FloatArray:
-    """Gradual activation ``(1 - s**10) F`` of paper Sect. 6.2.2; ``s`` broadcasts on axis 0."""
+    """Gradual activation ``(1 - s**10) F`` of paper Sect. 6.2.2; ``s`` broadcasts on axis 0.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n_steps, n_dofs)
+        Forcing term, one row per sample (any trailing shape broadcasts).
+    s : ndarray, shape (n_steps,)
+        Phase at the same samples.
+
+    Returns
+    -------
+    F_gated : ndarray, same shape as ``F``
+        The forcing term scaled by ``1 - s**10``: zero at ``s = 1``, unchanged as ``s -> 0``.
+    """
     s = np.asarray(s, dtype=float)
     return (1.0 - s**10).reshape(s.shape + (1,) * (F.ndim - s.ndim)) * F
 
@@ -823,7 +847,24 @@ def rollout_loop(
 ) -> tuple[FloatArray, FloatArray]:
     """Reference for :func:`rollout`: the same exact recurrence, one :func:`step` at a time.
 
-    Parameters and returns as :func:`rollout` (goal constant or held per interval).
+    The arguments mean what they mean in :func:`rollout` (goal constant or held per interval).
+
+    Parameters
+    ----------
+    F0, F1 : ndarray, shape (n_steps - 1, n_dofs)
+        Forcing term at the start and at the end of each interval.
+    start : ndarray, shape (n_dofs,)
+    goal : ndarray, shape (n_dofs,) or (n_steps - 1, n_dofs)
+    tau, dt, k, d, alpha_s : float
+    v0 : ndarray, shape (n_dofs,), optional
+        Initial velocity (zero by default).
+    s_init : float
+    gating : bool
+
+    Returns
+    -------
+    x, v : ndarray, shape (n_steps, n_dofs)
+        Positions and velocities, first row the initial state.
     """
     disc = discretize(dt, tau, k, d, alpha_s)
     F0 = np.asarray(F0, dtype=float)
@@ -902,6 +943,13 @@ def rbf_centers_widths(n_basis: int, alpha_s: float = ALPHA_S_DEFAULT) -> tuple[
     """Centres equally spaced in time, ``c_i = exp(-alpha_s (i-1)/(n_basis-1))``, and widths
     ``h_i = 4 ln 2 / (c_i - c_{i+1})^2`` (neighbours cross at 0.5), docs/method.rst §6.1.
 
+    Parameters
+    ----------
+    n_basis : int
+        Number of basis functions, ``>= 2``.
+    alpha_s : float
+        Decay rate of the canonical system.
+
     Returns
     -------
     centers, widths : ndarray, shape (n_basis,)
@@ -955,7 +1003,22 @@ def fit_rbf_weights(Phi: FloatArray, F: FloatArray, ridge: float = 1e-8) -> Floa
 
 
 def check_times_grid(duration: float, n_steps: int) -> tuple[float, FloatArray]:
-    """Validated ``dt`` and time grid for a rollout of ``n_steps`` samples over ``duration``."""
+    """Validated ``dt`` and time grid for a rollout of ``n_steps`` samples over ``duration``.
+
+    Parameters
+    ----------
+    duration : float
+        Length of the rollout, ``> 0``.
+    n_steps : int
+        Number of samples, ``>= 2`` (both ends included).
+
+    Returns
+    -------
+    dt : float
+        Sample spacing.
+    t : ndarray, shape (n_steps,)
+        Time stamps from 0 to ``duration``.
+    """
     duration = check_positive(duration, "duration")
     if n_steps < 2:
         raise ValueError(f"n_steps must be >= 2, got {n_steps}")

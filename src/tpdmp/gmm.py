@@ -58,7 +58,19 @@ def solve_lower(L: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def chol_solve(L: FloatArray, B: FloatArray) -> FloatArray:
-    """Solve ``(L L^T) X = B`` for matrices ``B`` of shape (..., D, R) by two triangular solves."""
+    """Solve ``(L L^T) X = B`` for matrices ``B`` by two triangular solves (no inverse).
+
+    Parameters
+    ----------
+    L : ndarray, shape (..., D, D)
+        Lower-triangular Cholesky factors (broadcast against ``B``).
+    B : ndarray, shape (..., D, R)
+        Right-hand sides, one per column.
+
+    Returns
+    -------
+    X : ndarray, shape broadcast of (..., D, R)
+    """
     Bt = np.swapaxes(B, -1, -2)  # (..., R, D)
     Lb = L[..., None, :, :]
     y = solve_lower(Lb, Bt)
@@ -78,13 +90,33 @@ def inverse_lower(L: FloatArray) -> FloatArray:
 
     Row ``i`` of ``solve_lower(L, I)`` is ``L^-1 e_i``; the transpose gives ``L^-1``. Used to
     precompute whitening factors ``z = L^-1 (x - mu)`` for matmul-based hot paths.
+
+    Parameters
+    ----------
+    L : ndarray, shape (..., D, D)
+        Lower-triangular factors with a non-zero diagonal.
+
+    Returns
+    -------
+    L_inv : ndarray, shape (..., D, D)
+        Lower-triangular inverses.
     """
     eye = np.broadcast_to(np.eye(L.shape[-1]), L.shape)
     return np.swapaxes(solve_lower(L[..., None, :, :], eye), -1, -2)
 
 
 def symmetrize(S: FloatArray) -> FloatArray:
-    """``(S + S^T) / 2`` over the last two axes."""
+    """``(S + S^T) / 2`` over the last two axes.
+
+    Parameters
+    ----------
+    S : ndarray, shape (..., D, D)
+
+    Returns
+    -------
+    S_sym : ndarray, shape (..., D, D)
+        Exactly symmetric.
+    """
     return 0.5 * (S + np.swapaxes(S, -1, -2))
 
 
@@ -113,7 +145,25 @@ def eigen_floor(cov: FloatArray, eps: float) -> FloatArray:
 
 
 def cholesky(cov: FloatArray, name: str = "covariance") -> FloatArray:
-    """Batched Cholesky factor with a clear error for a non positive-definite matrix."""
+    """Batched Cholesky factor with a clear error for a non positive-definite matrix.
+
+    Parameters
+    ----------
+    cov : ndarray, shape (..., D, D)
+        Symmetric matrices.
+    name : str
+        What ``cov`` is, for the error message.
+
+    Returns
+    -------
+    L : ndarray, shape (..., D, D)
+        Lower-triangular factors, ``L L^T = cov``.
+
+    Raises
+    ------
+    ValueError
+        If a matrix is not positive definite.
+    """
     try:
         L: FloatArray = np.asarray(np.linalg.cholesky(cov), dtype=np.float64)
     except np.linalg.LinAlgError:
@@ -221,7 +271,24 @@ def init_kmeans(
 ) -> tuple[FloatArray, ...]:
     """k-means initialization (docs/method.rst §11; not in the paper): hard clusters -> moments.
 
-    Parameters and returns as :func:`init_time_segments`. Deterministic for a given seed.
+    Deterministic for a given seed.
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., n, D)
+        Samples; every batch member is clustered separately.
+    n_components : int
+    eps : float
+        Eigenvalue floor of the covariances.
+    random_state : int
+        Seed of each batch member's k-means.
+    n_init : int
+        k-means restarts; the best (lowest inertia) labelling is kept.
+
+    Returns
+    -------
+    weights (..., K), means (..., K, D), covariances (..., K, D, D)
+        As :func:`init_time_segments`; clusters ordered by decreasing mean of the first coordinate.
     """
     lead = X.shape[:-2]
     Xf = X.reshape((-1,) + X.shape[-2:])
@@ -434,7 +501,21 @@ def conditional_terms(
     weights: FloatArray, means: FloatArray, covs: FloatArray,
     in_idx: Sequence[int], out_idx: Sequence[int],
 ) -> ConditionalTerms:
-    """Precompute GMR terms for an input/output split (once per model, not per query)."""
+    """Precompute GMR terms for an input/output split (once per model, not per query).
+
+    Parameters
+    ----------
+    weights : ndarray, shape (..., K)
+    means : ndarray, shape (..., K, D)
+    covs : ndarray, shape (..., K, D, D)
+    in_idx, out_idx : sequence of int
+        Input dims ``I`` and output dims ``O`` (disjoint).
+
+    Returns
+    -------
+    terms : ConditionalTerms
+        The per-component pieces of ``p(x_O | x_I)``, shapes as listed in its attributes.
+    """
     ii = np.asarray(in_idx)
     oo = np.asarray(out_idx)
     S_ii = covs[..., ii[:, None], ii]
@@ -581,7 +662,28 @@ class GMM:
         cls, X: Any, n_components: int, eps: float = 1e-6, init: str = "time",
         tol: float = 1e-6, max_iter: int = 500, random_state: int = 0,
     ) -> GMM:
-        """Fit by EM (see :func:`fit_em`). ``X`` has shape (n_samples, n_features)."""
+        """Fit by EM (see :func:`fit_em`).
+
+        Parameters
+        ----------
+        X : array_like, shape (n_samples, n_features)
+            Samples (in time order for ``init='time'``).
+        n_components : int
+        eps : float
+            Eigenvalue floor of the covariances, ``>= 0``.
+        init : {'time', 'kmeans'}
+            Initialization (:func:`init_time_segments` or :func:`init_kmeans`).
+        tol : float
+            Stop when the mean log-likelihood gain is below this.
+        max_iter : int
+        random_state : int
+            Seed of the k-means initialization.
+
+        Returns
+        -------
+        gmm : GMM
+            The fitted mixture; ``log_likelihood_`` holds the mean log-likelihood per iteration.
+        """
         Xa = as_finite_array(X, "X", ndim=2)
         check_int(n_components, "n_components")
         check_positive(eps, "eps", strict=False)

@@ -82,7 +82,15 @@ class Mixture:
         return B, M, K, D
 
     def flat(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Joint weights ``phi_o pi_{o,m}`` (B, MK), means (B, MK, D), covariances (B, MK, D, D)."""
+        """The mixture as one GMM per DOF with ``M K`` components (demo-major order).
+
+        Returns
+        -------
+        weights : ndarray, shape (B, M K)
+            Joint weights ``phi_o pi_{o,m}``, normalized per DOF.
+        means : ndarray, shape (B, M K, D)
+        covariances : ndarray, shape (B, M K, D, D)
+        """
         B, M, K, D = self.shape
         w = np.exp(self.log_phi[..., None] + self.log_pi).reshape(B, M * K)
         return (w / w.sum(axis=-1, keepdims=True), self.means.reshape(B, M * K, D),
@@ -248,6 +256,11 @@ def expected_log_density(idg: IDGMM, means_obs: FloatArray, covs_obs: FloatArray
     idg : IDGMM
     means_obs : ndarray, shape (B, MK, Do)
     covs_obs : ndarray, shape (B, MK, Do, Do)
+
+    Returns
+    -------
+    log_density : ndarray, shape (B, W, MK)
+        One value per DOF, IDGMM component ``w`` and mixture component.
     """
     S = covs_obs[:, None] + _diag(idg.variances)[:, :, None]  # (B, W, MK, Do, Do)
     L = cholesky(S, "IDGMM-convolved covariance")
@@ -423,7 +436,18 @@ def _update(
 
 
 def change(old: Mixture, new: Mixture) -> float:
-    """Stopping statistic of docs/method.rst §3.3: ``max(|dphi|, max ||dSigma||_F / ||Sigma||_F)``."""
+    """Stopping statistic of docs/method.rst §3.3: ``max(|dphi|, max ||dSigma||_F / ||Sigma||_F)``.
+
+    Parameters
+    ----------
+    old, new : Mixture
+        Two successive iterates of the same shape.
+
+    Returns
+    -------
+    change : float
+        Largest change of a demo weight or relative (Frobenius) change of a covariance.
+    """
     dphi = np.max(np.abs(np.exp(new.log_phi) - np.exp(old.log_phi)))
     num = np.linalg.norm(new.covariances - old.covariances, axis=(-2, -1))
     den = np.linalg.norm(old.covariances, axis=(-2, -1))
@@ -718,6 +742,18 @@ def project_to_demos(mix: Mixture, initial: Mixture) -> Mixture:
     resets the conditional covariance of the other dims ``R`` to the per-demo one:
     ``Sigma^RR = Sigma0^RR + B Sigma^TT B^T``. Each demo's components conditioned on its own task
     parameters then equal its per-demo GMM exactly.
+
+    Parameters
+    ----------
+    mix : Mixture
+        The fitted mixture.
+    initial : Mixture
+        The per-demo GMMs it started from (same shape).
+
+    Returns
+    -------
+    projected : Mixture
+        A new mixture; ``mix`` is not modified.
     """
     t, r, S_tt, S_rt, Bm = _task_blocks(mix)
     new = mix.covariances.copy()

@@ -50,6 +50,11 @@ def check_finite_result(value: Any, what: str) -> Any:
         A computed result.
     what : str
         Description of the computation and its inputs, used in the message.
+
+    Returns
+    -------
+    value : ndarray
+        The input, unchanged.
     """
     if not np.all(np.isfinite(value)):
         raise OutOfRangeError(
@@ -75,7 +80,22 @@ def task_bounds(task_params: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def check_task_range(T: FloatArray, lo: FloatArray, hi: FloatArray, name: str) -> FloatArray:
-    """Raise :class:`OutOfRangeError` unless every row of ``T`` (n, D_T) lies in ``[lo, hi]``."""
+    """Raise :class:`OutOfRangeError` unless every row of ``T`` lies in ``[lo, hi]``.
+
+    Parameters
+    ----------
+    T : ndarray, shape (n_task_dims,) or (n_queries, n_task_dims)
+        Query task parameters.
+    lo, hi : ndarray, shape (n_task_dims,)
+        Accepted range, as :func:`task_bounds` returns it.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    T : ndarray
+        The input, unchanged.
+    """
     if np.any(T < lo) or np.any(T > hi):
         bad = T[np.any((T < lo) | (T > hi), axis=-1)][0] if T.ndim == 2 else T
         raise OutOfRangeError(
@@ -87,7 +107,19 @@ def check_task_range(T: FloatArray, lo: FloatArray, hi: FloatArray, name: str) -
 
 
 def check_max_abs(arr: FloatArray, name: str) -> FloatArray:
-    """Raise ``ValueError`` if any entry of ``arr`` exceeds :data:`MAX_ABS_VALUE` in magnitude."""
+    """Raise ``ValueError`` if any entry of ``arr`` exceeds :data:`MAX_ABS_VALUE` in magnitude.
+
+    Parameters
+    ----------
+    arr : ndarray
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    arr : ndarray
+        The input, unchanged.
+    """
     if arr.size and float(np.max(np.abs(arr))) > MAX_ABS_VALUE:
         raise ValueError(
             f"{name} has values beyond {MAX_ABS_VALUE:g} in magnitude: rescale the data "
@@ -135,7 +167,20 @@ def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = 
 
 
 def check_positive(value: Any, name: str, strict: bool = True) -> float:
-    """Return ``value`` as a finite float, > 0 (or >= 0 if not ``strict``)."""
+    """Return ``value`` as a finite float, > 0 (or >= 0 if not ``strict``).
+
+    Parameters
+    ----------
+    value : float
+    name : str
+        Argument name used in the error message.
+    strict : bool
+        Refuse zero as well.
+
+    Returns
+    -------
+    value : float
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -146,7 +191,20 @@ def check_positive(value: Any, name: str, strict: bool = True) -> float:
 
 
 def check_sequence(value: Any, name: str) -> Sequence[Any]:
-    """Return ``value`` if it is a list, tuple or array with a first axis, else ``ValueError``."""
+    """Return ``value`` if it is a list, tuple or array with a first axis, else ``ValueError``.
+
+    Parameters
+    ----------
+    value : list, tuple or ndarray
+        One item per demonstration.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    value : sequence
+        The input (an array is split along its first axis into a list).
+    """
     if isinstance(value, np.ndarray) and value.ndim >= 1:
         return list(value)
     if not isinstance(value, (list, tuple)):
@@ -158,6 +216,16 @@ def check_bool(value: Any, name: str) -> bool:
     """Return ``value`` as a bool if it is one (``bool`` or ``numpy.bool_``), else ``ValueError``.
 
     A string such as ``'no'`` is truthy: accepting it would silently switch an option on.
+
+    Parameters
+    ----------
+    value : bool
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    value : bool
     """
     if not isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be True or False, got {value!r}")
@@ -166,7 +234,13 @@ def check_bool(value: Any, name: str) -> bool:
 
 def check_flags(estimator: Any) -> None:
     """``ValueError`` naming the first constructor parameter with a bool default that is not a
-    bool (see :func:`check_bool`)."""
+    bool (see :func:`check_bool`).
+
+    Parameters
+    ----------
+    estimator : object
+        An estimator whose constructor parameters are stored as attributes of the same name.
+    """
     import inspect
 
     for p in inspect.signature(type(estimator).__init__).parameters.values():
@@ -175,7 +249,20 @@ def check_flags(estimator: Any) -> None:
 
 
 def check_int(value: Any, name: str, minimum: int = 1) -> int:
-    """Return ``value`` as an int >= ``minimum``."""
+    """Return ``value`` as an int >= ``minimum`` (``bool`` and floats are refused).
+
+    Parameters
+    ----------
+    value : int
+    name : str
+        Argument name used in the error message.
+    minimum : int
+        Smallest accepted value.
+
+    Returns
+    -------
+    value : int
+    """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
@@ -243,7 +330,20 @@ def check_task_params(task_params: Any, n_demos: int, name: str = "task_params")
     """Validate training task parameters, shape (n_demos, n_task_dims).
 
     A 1-D array of length ``n_demos`` is read as one task dimension. Task dimensions that are
-    constant across demos are rejected: nothing can be generalized along them.
+    constant across demos are rejected: nothing can be generalized along them, and so are
+    duplicated rows.
+
+    Parameters
+    ----------
+    task_params : array_like, shape (n_demos, n_task_dims) or (n_demos,)
+    n_demos : int
+        Number of demonstrations (rows expected).
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    task_params : ndarray, shape (n_demos, n_task_dims)
     """
     arr = as_finite_array(task_params, name, ndim=(1, 2))
     if arr.ndim == 1:
@@ -269,7 +369,20 @@ def check_task_params(task_params: Any, n_demos: int, name: str = "task_params")
 
 
 def check_query_task(task_params: Any, n_task_dims: int, name: str = "task_params") -> FloatArray:
-    """Validate one query vector of task parameters, shape (n_task_dims,)."""
+    """Validate one query vector of task parameters, shape (n_task_dims,).
+
+    Parameters
+    ----------
+    task_params : array_like, shape (n_task_dims,)
+        A scalar is accepted when ``n_task_dims`` is 1.
+    n_task_dims : int
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    task_params : ndarray, shape (n_task_dims,)
+    """
     arr = as_finite_array(task_params, name, ndim=(0, 1))
     arr = np.atleast_1d(arr)
     if arr.shape != (n_task_dims,):
@@ -280,7 +393,19 @@ def check_query_task(task_params: Any, n_task_dims: int, name: str = "task_param
 
 
 def check_vector(value: Any, size: int, name: str) -> FloatArray:
-    """Validate a vector of length ``size`` (a scalar is broadcast)."""
+    """Validate a finite vector of length ``size`` (a scalar is broadcast).
+
+    Parameters
+    ----------
+    value : float or array_like, shape (size,)
+    size : int
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    vector : ndarray, shape (size,)
+    """
     arr = as_finite_array(value, name, ndim=(0, 1))
     if arr.ndim == 0:
         arr = np.full(size, float(arr))

@@ -258,7 +258,18 @@ class Family:
 # ------------------------------------------------------------------------------------------------
 # building blocks
 def minimum_jerk(u: FloatArray) -> FloatArray:
-    """``mj(u) = 10 u^3 - 15 u^4 + 6 u^5`` (shape like ``u``)."""
+    """Minimum-jerk profile ``mj(u) = 10 u^3 - 15 u^4 + 6 u^5``.
+
+    Parameters
+    ----------
+    u : ndarray
+        Normalized time, 0 at the start and 1 at the end (any shape).
+
+    Returns
+    -------
+    mj : ndarray, same shape as ``u``
+        Rises from 0 to 1 with zero velocity and acceleration at both ends.
+    """
     return 10.0 * u**3 - 15.0 * u**4 + 6.0 * u**5
 
 
@@ -641,6 +652,16 @@ def model_goal(model: Any, task: Any) -> FloatArray:
 
     ``_predict_goal`` of the library's estimators (the learned goal, or the mean demonstrated
     goal), else the ``goal_`` attribute (TP-GMM: the mean demonstrated goal); NaN if neither.
+
+    Parameters
+    ----------
+    model : fitted estimator
+    task : array_like, shape (n_task_dims,)
+        One query of task parameters.
+
+    Returns
+    -------
+    goal : ndarray, shape (n_dofs,)
     """
     T = np.atleast_2d(np.asarray(task, dtype=float))
     if hasattr(model, "_predict_goal"):
@@ -698,6 +719,13 @@ def evaluate(model: Any, family: Family) -> dict[str, FloatArray]:
 
 def summarize(errors: dict[str, FloatArray], family: Family) -> dict[str, float]:
     """Scalar summary of :func:`evaluate` (absolute in the DOF's units; ``*_rel`` per range).
+
+    Parameters
+    ----------
+    errors : dict of str -> ndarray
+        What :func:`evaluate` returns for ``family``.
+    family : Family
+        Gives the DOF ranges, the noise level and the own-demo tolerance.
 
     Returns
     -------

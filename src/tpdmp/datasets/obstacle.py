@@ -55,7 +55,18 @@ def minimum_jerk(u: FloatArray) -> FloatArray:
 
 
 def shape_exponent(family: str, T: float) -> float:
-    """Exponent ``p`` of ``y = T sin(pi mj)^p``: 2 ('bump') or ``2 + 10 (T - 0.0903)`` ('shape')."""
+    """Exponent ``p`` of ``y = T sin(pi mj)^p``: 2 ('bump') or ``2 + 10 (T - 0.0903)`` ('shape').
+
+    Parameters
+    ----------
+    family : {'bump', 'shape'}
+    T : float
+        Obstacle height (the task parameter).
+
+    Returns
+    -------
+    p : float
+    """
     if family == "bump":
         return 2.0
     if family == "shape":
@@ -131,12 +142,34 @@ def obstacle_grid(
 
 
 def varying_initial_heights(n: int = N_VARYING, last: float = VARYING_LAST) -> FloatArray:
-    """Initial heights of the varying-height runs, ``linspace(0.0903, 0.1577, 20)`` (shape (n,))."""
+    """Initial heights of the varying-height runs, ``linspace(0.0903, 0.1577, 20)`` by default.
+
+    Parameters
+    ----------
+    n : int
+        Number of runs, ``>= 2``.
+    last : float
+        Largest initial height (the smallest is the lowest demonstrated height).
+
+    Returns
+    -------
+    heights : ndarray, shape (n,)
+    """
     return np.linspace(OBSTACLE_TASK_VALUES[0], last, check_int(n, "n", minimum=2))
 
 
 def switch_index(n_steps: int) -> int:
-    """Sample index ``floor((n_steps - 1) / 3)`` at which the height changes (paper Sect. 6.1)."""
+    """Sample index ``floor((n_steps - 1) / 3)`` at which the height changes (paper Sect. 6.1).
+
+    Parameters
+    ----------
+    n_steps : int
+        Samples of the motion, ``>= 2``.
+
+    Returns
+    -------
+    index : int
+    """
     return (check_int(n_steps, "n_steps", minimum=2) - 1) // 3
 
 
@@ -144,6 +177,15 @@ def varying_task_sequence(
     T_init: float, n_steps: int, factor: float = VARYING_FACTOR
 ) -> FloatArray:
     """Per-step task parameters ``T_init`` before :func:`switch_index`, ``factor T_init`` after.
+
+    Parameters
+    ----------
+    T_init : float
+        Height before the change.
+    n_steps : int
+        Samples of the motion, ``>= 2``.
+    factor : float
+        Ratio of the new height to ``T_init``.
 
     Returns
     -------

@@ -46,7 +46,18 @@ SPEED_BRACKET: tuple[float, float] = (0.5, 2.2)
 
 
 def wrist_angle(target_x: float) -> float:
-    """The teacher's wrist angle ``psi(x)`` for a target in :data:`TARGET_RANGE` (rad)."""
+    """The teacher's wrist angle ``psi(x)`` for a target in :data:`TARGET_RANGE`.
+
+    Parameters
+    ----------
+    target_x : float
+        Target x (m), inside :data:`TARGET_RANGE`.
+
+    Returns
+    -------
+    psi : float
+        Wrist angle (rad).
+    """
     x = float(as_finite_array(target_x, "target_x", ndim=0))
     if not TARGET_RANGE[0] <= x <= TARGET_RANGE[1]:
         raise ValueError(f"target_x must be in {TARGET_RANGE} m, got {x}")
@@ -54,7 +65,18 @@ def wrist_angle(target_x: float) -> float:
 
 
 def sweep_targets(n: int = 21) -> FloatArray:
-    """``n`` targets evenly over :data:`SWEEP_RANGE`, shape (n,)."""
+    """``n`` targets evenly over :data:`SWEEP_RANGE`.
+
+    Parameters
+    ----------
+    n : int
+        Number of targets, ``>= 2``.
+
+    Returns
+    -------
+    targets : ndarray, shape (n,)
+        Target x (m), both ends of the range included.
+    """
     return np.linspace(*SWEEP_RANGE, check_int(n, "n", minimum=2))
 
 
@@ -113,7 +135,19 @@ class StrikeDemo:
 def teacher_strike(target_x: float, speed: float, pose: tuple | None = None) -> FloatArray:
     """The teacher's joint trajectory for a target and a contact speed, shape (151, 7).
 
-    ``pose`` is ``contact_pose(scene, wrist_angle(target_x))`` if already known.
+    Parameters
+    ----------
+    target_x : float
+        Target x (m), inside :data:`TARGET_RANGE`.
+    speed : float
+        Contact speed of the bat (m/s).
+    pose : tuple, optional
+        ``contact_pose(scene, wrist_angle(target_x))`` if already known (saves the IK solve).
+
+    Returns
+    -------
+    q : ndarray, shape (151, 7)
+        Joint angles (rad) every 10 ms, time on the first axis.
     """
     from ..sim import striking as st
 
@@ -123,7 +157,18 @@ def teacher_strike(target_x: float, speed: float, pose: tuple | None = None) -> 
 
 
 def landing_x(q: FloatArray) -> float:
-    """x where the ball lands when the 10 ms trajectory ``q`` is executed (NaN: no landing)."""
+    """x where the ball lands when the 10 ms trajectory ``q`` is executed in the simulator.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n_steps, 7)
+        Joint angles (rad) sampled every 10 ms.
+
+    Returns
+    -------
+    x : float
+        Landing x (m); NaN if the ball does not land.
+    """
     from ..sim import striking as st
 
     out = st.run_strike(st.striking_scene(), q, DEMO_DT)
@@ -170,14 +215,41 @@ def demonstrate(target_x: float, xtol: float = 2e-4) -> StrikeDemo:
 
 
 def striking_demos(targets: tuple[float, ...] = DEMO_TARGETS) -> list[StrikeDemo]:
-    """The demonstrations for the paper's targets (deterministic)."""
+    """The demonstrations for the paper's targets (deterministic).
+
+    Parameters
+    ----------
+    targets : tuple of float
+        Target x of each demonstration (m).
+
+    Returns
+    -------
+    demos : list of StrikeDemo
+        One per target, in the order given (see :func:`demonstrate`).
+    """
     return [demonstrate(x) for x in targets]
 
 
 def linear_blend(demos: list[StrikeDemo], target_x: float) -> FloatArray:
-    """Linear blend (or extrapolation) in the target of two demos' joint trajectories, (151, 7)."""
+    """Linear blend (or extrapolation) in the target of two demos' joint trajectories.
+
+    Parameters
+    ----------
+    demos : list of StrikeDemo
+        Exactly two demonstrations with different targets.
+    target_x : float
+        Target x (m).
+
+    Returns
+    -------
+    q : ndarray, shape (151, 7)
+        Joint angles (rad) every 10 ms.
+    """
     if len(demos) != 2:
         raise ValueError(f"linear_blend needs exactly two demos, got {len(demos)}")
     a, b = demos
-    w = (float(target_x) - a.target) / (b.target - a.target)
+    if a.target == b.target:
+        raise ValueError(f"demos must have different targets, got {a.target} twice")
+    x = float(as_finite_array(target_x, "target_x", ndim=0))
+    w = (x - a.target) / (b.target - a.target)
     return a.q + w * (b.q - a.q)
