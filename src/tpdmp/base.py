@@ -155,6 +155,9 @@ class BaseTaskDMP:
     #: add the terminal correction (:func:`tpdmp.dmp.terminal_coefficients`) in ``generate``
     #: and ``step``; a constructor parameter of :class:`tpdmp.TPDMP`, off for the baselines
     terminal_correction: bool = False
+    #: fitted: whether the terminal correction applies to this fit (:class:`tpdmp.TPDMP` sets it
+    #: from :func:`tpdmp.dmp.ends_at_rest`); True for model files written before it existed
+    terminal_correction_: bool = True
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Every ``fit`` a subclass defines is made :func:`transactional` automatically."""
@@ -466,9 +469,10 @@ class BaseTaskDMP:
         check_finite_result(F0, "the forcing term for these task parameters")
         check_finite_result(F1, "the forcing term for these task parameters")
         check_finite_result(goal_arr, "the predicted goal for these task parameters")
-        if self.terminal_correction and fixed:
+        corrected = self._terminal_active()
+        if corrected and fixed:
             x, xd = self._terminal_fixed(F0, F1, x0, goal_arr, tau, dt, n_tau)
-        elif self.terminal_correction:  # each interval the weights of its own T held fixed
+        elif corrected:  # each interval the weights of its own T held fixed
             phi = dmp.terminal_basis(s, self.alpha_s, dmp.terminal_span(n_tau))
             dF0, dF1 = self._terminal_varying(phi, Ti, x0, g, tau, n_tau)
             F0, F1 = F0 + dF0, F1 + dF1
@@ -480,6 +484,12 @@ class BaseTaskDMP:
         else:
             x, xd = self._rollout(F0, F1, x0, goal_arr, tau, dt)
         return (t, x, xd) if return_velocities else (t, x)
+
+    def _terminal_active(self) -> bool:
+        """Whether ``generate`` and ``step`` add the terminal correction: the parameter
+        ``terminal_correction`` and the fitted ``terminal_correction_`` (demos that end at
+        rest)."""
+        return bool(self.terminal_correction and self.terminal_correction_)
 
     def _terminal_fixed(
         self, F0: FloatArray, F1: FloatArray, x0: FloatArray, goal: FloatArray, tau: float,
@@ -672,7 +682,7 @@ class BaseTaskDMP:
         s1 = s0 * disc.decay
         F = self._step_forcing(s0, s1, T)
         goal = state.goal if state.fixed_goal else self._step_goal(T)
-        if self.terminal_correction:
+        if self.terminal_correction and self.terminal_correction_:  # _terminal_active, inline
             F = self._step_terminal(state, T, goal, s0, s1, F)
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,
                              self.gating)

@@ -654,6 +654,37 @@ def terminal_trajectories(
     return x, xd
 
 
+def ends_at_rest(positions: FloatArray, duration: float, tol: FloatArray) -> bool:
+    """Whether demonstrations end at rest, as far as the terminal correction is concerned.
+
+    The correction brings a motion to rest over the last :func:`terminal_span` of its
+    duration. A demo that still moves at speed ``v`` at its end travels about ``|v| span tau``
+    over that window, and forcing it to stop costs about that much of its reproduction. The
+    demos end at rest when, for every demo and DOF, ``|v_end| span tau <= tol`` (``v_end``
+    the end velocity by the second-order one-sided difference of :func:`derivatives`).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_demos, n_steps, n_dofs)
+        Demonstrations on a common grid of ``n_steps >= 3`` samples over ``duration``.
+    duration : float
+        Their duration ``tau``.
+    tol : ndarray, shape (n_dofs,)
+        Allowed travel over the window per DOF (the reproduction tolerance, absolute).
+
+    Returns
+    -------
+    bool
+    """
+    X = np.asarray(positions, dtype=float)
+    n = X.shape[1]
+    if n < 3:
+        raise ValueError(f"positions must have >= 3 samples, got {n}")
+    v_end = derivatives(X[:, -3:, :], duration / (n - 1))[0][:, -1, :]
+    travel = np.abs(v_end) * (terminal_span(n) * duration)
+    return bool(np.all(travel <= np.asarray(tol, dtype=float)))
+
+
 #: The terminal correction is skipped on grids where it would move the motion by more than this
 #: many times the end position error it removes (coarse grids for a stiff spring: the shapes,
 #: tracked closely, barely move the end state, so their weights and excursions grow; on fine
@@ -1040,6 +1071,7 @@ __all__ = [
     "derivatives",
     "discretize",
     "end_response",
+    "ends_at_rest",
     "fit_rbf_weights",
     "forcing_targets",
     "gate",

@@ -195,6 +195,7 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
         from .mixture import IDGMM, Mixture
 
         fitted["goal_as_task_param_"] = bool(model.goal_as_task_param_)
+        fitted["terminal_correction_"] = bool(model.terminal_correction_)
         for prefix, obj in (("mix.", model.mixture_), ("init.", model.initial_mixture_)):
             for f in fields(Mixture):
                 if f.name not in _INDEX_FIELDS:
@@ -356,7 +357,7 @@ def _check_params(cls: type, params: Any) -> dict[str, Any]:
 def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
     if not isinstance(fitted, dict):
         raise ValueError("fitted must be a mapping")
-    known = set(_FITTED) | {"goal_as_task_param_"} | set(_PREPROCESSED)
+    known = set(_FITTED) | {"goal_as_task_param_", "terminal_correction_"} | set(_PREPROCESSED)
     if not set(fitted) <= known or not set(_FITTED) <= set(fitted):
         raise ValueError(f"fitted keys {sorted(fitted)} are not {sorted(known)}")
     for k in ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_"):
@@ -366,9 +367,11 @@ def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
         raise ValueError("a model needs >= 2 demos of >= 3 samples")
     if not _is_number(fitted["duration_"]) or fitted["duration_"] <= 0:
         raise ValueError(f"duration_ must be > 0, got {fitted['duration_']!r}")
-    g = fitted.get("goal_as_task_param_", False)
-    if not isinstance(g, bool):
-        raise ValueError(f"goal_as_task_param_ must be a boolean, got {g!r}")
+    # absent in files written before they existed: no learned goals; the correction applies
+    for name, before in (("goal_as_task_param_", False), ("terminal_correction_", True)):
+        v = fitted.get(name, before)
+        if not isinstance(v, bool):
+            raise ValueError(f"{name} must be a boolean, got {v!r}")
     _check_preprocessed(fitted)
     return fitted
 
@@ -446,6 +449,7 @@ def _restore_tpdmp(model: Any, arrays: dict[str, FloatArray], meta: dict[str, An
 
     fitted = meta["fitted"]
     model.goal_as_task_param_ = bool(fitted.get("goal_as_task_param_", False))
+    model.terminal_correction_ = bool(fitted.get("terminal_correction_", True))
     model._validate_params()
     model._betas()
     for name in ("task_scale_", "forcing_scale_", "goal_scale_"):

@@ -231,7 +231,9 @@ class TPDMP(BaseTaskDMP):
         value; a value first seen in the last 10 % of the motion costs one sum of the mixture's
         GMR over the time grid, no rollout: docs/method.rst §11.1).
         After ``tau`` (``t_end``) the forcing term is ``g - x0``, so the motion rests at its
-        goal. ``False`` is the paper's rollout.
+        goal. Applied only to demonstrations that end at rest (``terminal_correction_``, decided
+        by ``fit``): stopping a demo that still moves would cost about its end speed times the
+        window. ``False`` is the paper's rollout.
     random_state : int
         Seed (k-means only; everything else is deterministic).
 
@@ -250,6 +252,11 @@ class TPDMP(BaseTaskDMP):
         :meth:`reproduction_errors` at the end of ``fit``.
     extrapolation_weight_ : ndarray, shape (n_dofs,)
         ``lambda`` of each DOF (the ``extrapolation`` parameter, or the one chosen by ``'auto'``).
+    terminal_correction_ : bool
+        Whether the demonstrations end at rest (:func:`tpdmp.dmp.ends_at_rest`: every demo's
+        end speed times the correction window within ``reproduction_tol`` of the DOF's range);
+        the terminal correction applies only then (and only with ``terminal_correction``), so
+        demos that end moving are reproduced as by ``terminal_correction=False``.
     """
 
     #: fitted arrays besides the mixture that prediction needs (saved by :mod:`tpdmp.io`)
@@ -406,6 +413,8 @@ class TPDMP(BaseTaskDMP):
         self._preprocess(demos, task_params, times, goals)
         self.goal_as_task_param_ = bool(goal_as_task_param)
         self._validate_params()
+        self.terminal_correction_ = dmp.ends_at_rest(
+            self.positions_, self.duration_, self.reproduction_tol * self._dof_ranges())
         self._fit_forcing(callback)
         self._check_reproduction()
         return self
@@ -567,7 +576,7 @@ class TPDMP(BaseTaskDMP):
                                      ("prior='linear'", self.prior == "linear")) if not on]
         tries.append("more components (n_components='auto' or larger)")
         hint = ""
-        if self.terminal_correction:
+        if self._terminal_active():
             self.terminal_correction = False
             try:
                 without = float(self.reproduction_errors()[o, b])
@@ -575,8 +584,8 @@ class TPDMP(BaseTaskDMP):
                 self.terminal_correction = True
             if without < 0.5 * err:
                 hint = (f"Without the terminal correction (which brings every motion to rest at "
-                        f"its goal at t = tau) the error is {without:.3g}: the demos end moving "
-                        f"or are sampled coarsely ({self.n_steps_} samples); try "
+                        f"its goal at t = tau) the error is {without:.3g}: the demos are sampled "
+                        f"coarsely ({self.n_steps_} samples) or end slowly moving; try "
                         "terminal_correction=False or finer or at-rest demonstrations. ")
         return (hint + f"Try {', '.join(tries)}, or check the demos and task parameters for "
                 "inconsistencies")

@@ -143,7 +143,7 @@ def trajectory_uncertainty(
     except ValueError as exc:
         raise ValueError(f"{type(model).__name__} gives no forcing-term variance: {exc}") from exc
     J = forcing_response(t.shape[0], tau, float(t[1] - t[0]), model.k, model.d_,
-                         model.alpha_s, model.gating, bool(model.terminal_correction))
+                         model.alpha_s, model.gating, model._terminal_active())
     var = np.maximum(np.asarray(var, dtype=float), 0.0)
     if correlation == "independent":
         sd = np.sqrt((J * J) @ var)
