@@ -112,13 +112,19 @@ def test_reproduction_warning_names_the_error_and_what_to_try():
 
 
 def test_reproduction_warning_measures_what_the_terminal_correction_costs():
-    """Demos that end moving, on a coarse grid (30 samples: below 26 the correction is skipped,
-    dmp.TERMINAL_MAX_GAIN; it was 20 before that rule): forcing the motion to rest at its goal
-    misses them; the warning says so with the error measured without the correction."""
+    """Demos that end moving, on a coarse grid (30 samples): fit leaves them uncorrected
+    (terminal_correction_ False, tests/test_terminal_rest.py); with the correction forced on,
+    the motion is stopped at its goal and misses them, and the warning says so with the error
+    measured without the correction."""
     u = np.linspace(0.0, 1.0, 30)[:, None]
     demos = [np.hstack([0.5 * u**2, T * np.sin(np.pi * u)]) for T in (0.1, 0.15)]
-    with pytest.warns(tpdmp.ReproductionWarning) as rec:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tpdmp.ReproductionWarning)
         m = TPDMP().fit(demos, [[0.1], [0.15]])
+    assert m.terminal_correction_ is False
+    m.terminal_correction_ = True  # as fit decided before the decision existed
+    with pytest.warns(tpdmp.ReproductionWarning) as rec:
+        m._check_reproduction()
     msg = str(rec[0].message)
     o, b = (int(x) for x in re.search(r"demo (\d+) .* in DOF (\d+)", msg).groups())
     plain = TPDMP(terminal_correction=False).fit(demos, [[0.1], [0.15]])
@@ -127,7 +133,8 @@ def test_reproduction_warning_measures_what_the_terminal_correction_costs():
            f"t = tau) the error is {without:.3g}" in msg
     assert without < 0.1 * m.reproduction_errors_[o, b]
     assert "demo_correction=True" not in msg and "prior='linear'" not in msg  # already set
-    assert m.terminal_correction is True
+    assert m.terminal_correction is True and m.terminal_correction_ is True
+
 
 def test_convergence_warning_only_when_the_last_temperature_hits_its_cap():
     fam = get_family("via3d")
