@@ -285,3 +285,15 @@ def test_execute_paths_reports_unexecutable_paths_as_nan():
     assert ph["success"][0] == 1.0 and ph["touched"][0] == 1.0 and np.isnan(ph["success"][1])
     assert ph["trash_path"].shape[0] == 2 and np.all(np.isnan(ph["final_trash"][1]))
     assert ph["ik_pos_error"][0] < 1e-3
+
+
+def test_in_dustpan_checks_the_box_and_names_a_bad_point():
+    from tpdmp.datasets.sweeping import DUSTPAN_X, DUSTPAN_Y
+    from tpdmp.sim.sweeping import in_dustpan
+
+    cx, cy = np.mean(DUSTPAN_X), np.mean(DUSTPAN_Y)
+    assert in_dustpan([cx, cy])
+    assert not in_dustpan([DUSTPAN_X[1] + 0.01, cy]) and not in_dustpan([cx, DUSTPAN_Y[0] - 0.01])
+    for bad in ([cx], [cx, cy, 0.0], [cx, np.nan]):  # a 3-vector used to be read as its x, y
+        with pytest.raises(ValueError, match="xy"):
+            in_dustpan(bad)

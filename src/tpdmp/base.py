@@ -54,6 +54,16 @@ def transactional(fit: _F) -> _F:
     leaves the estimator unfitted. ``LinAlgError`` and ``FloatingPointError`` from the numerics
     are re-raised as ``ValueError``. Fitting one object from two threads at once is not
     supported (the second fit may see the first one's intermediate attributes).
+
+    Parameters
+    ----------
+    fit : callable
+        A ``fit(self, ...)`` method.
+
+    Returns
+    -------
+    wrapped : callable
+        The same method, all-or-nothing.
     """
 
     @functools.wraps(fit)
@@ -178,7 +188,13 @@ class BaseTaskDMP:
 
     # -- sklearn-style parameter access ---------------------------------------------------------
     def get_params(self) -> dict[str, Any]:
-        """Constructor parameters (hyper-parameters) as a dict."""
+        """Constructor parameters (hyper-parameters) as a dict.
+
+        Returns
+        -------
+        params : dict of str -> object
+            ``name: value`` for every constructor parameter.
+        """
         import inspect
 
         names = [
@@ -727,8 +743,21 @@ class BaseTaskDMP:
 
 
 def demo_reproduction_errors(model: Any) -> FloatArray:
-    """``max_t |x(t) - x_demo(t)|`` (n_demos, n_dofs) of a fitted estimator, each demo generated
-    at its own task parameters, start and goal (the goal predicted if the model learns goals)."""
+    """``max_t |x(t) - x_demo(t)|`` of a fitted estimator on its own demonstrations.
+
+    Each demo is generated at its own task parameters, start and goal (the goal predicted if the
+    model learns goals), on its resampled time grid.
+
+    Parameters
+    ----------
+    model : fitted estimator
+        Has ``generate`` and the fitted ``task_params_``, ``starts_``, ``goals_`` and
+        ``positions_``.
+
+    Returns
+    -------
+    errors : ndarray, shape (n_demos, n_dofs)
+    """
     out = np.empty((model.n_demos_, model.n_dofs_))
     for o in range(model.n_demos_):
         goal = None if getattr(model, "learns_goal_", False) else model.goals_[o]
@@ -738,7 +767,20 @@ def demo_reproduction_errors(model: Any) -> FloatArray:
 
 
 def set_params(estimator: Any, params: dict[str, Any]) -> Any:
-    """Set constructor parameters of ``estimator`` (unknown names raise ``ValueError``)."""
+    """Set constructor parameters of ``estimator`` (unknown names raise ``ValueError``).
+
+    Parameters
+    ----------
+    estimator : estimator
+        Anything with ``get_params()``.
+    params : dict of str -> object
+        New values; all names are checked before any is set.
+
+    Returns
+    -------
+    estimator
+        The same object.
+    """
     valid = estimator.get_params()
     unknown = [k for k in params if k not in valid]
     if unknown:
@@ -755,6 +797,13 @@ def check_state(state: Any, n_dofs: int) -> None:
     ``dt`` and ``duration`` must be finite and > 0, ``s`` in ``[0, 1]``, and ``x``, ``xd``,
     ``start``, ``goal`` vectors of length ``n_dofs`` (``dt = 0`` used to divide by zero,
     ``dt < 0`` to run away).
+
+    Parameters
+    ----------
+    state : DMPState
+        The state passed to ``step``.
+    n_dofs : int
+        Number of DOFs of the model.
     """
     try:
         dt, tau = float(state.dt), float(state.duration)

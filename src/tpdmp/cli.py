@@ -63,7 +63,13 @@ _NOTE_STYLES = {"ok": "green", "bad": "red", "warn": "yellow", "info": None}
 
 
 def print_tables(console: Any, tables: list[Any]) -> None:
-    """Render :class:`tpdmp.experiments._harness.Table` objects (and their notes) with rich."""
+    """Render :class:`tpdmp.experiments._harness.Table` objects (and their notes) with rich.
+
+    Parameters
+    ----------
+    console : rich.console.Console
+    tables : list of Table
+    """
     from rich.table import Table as RichTable
 
     for t in tables:
@@ -77,7 +83,13 @@ def print_tables(console: Any, tables: list[Any]) -> None:
 
 
 def print_notes(console: Any, notes: list[Any]) -> None:
-    """Print :class:`tpdmp.experiments._harness.Note` lines, coloured by level."""
+    """Print :class:`tpdmp.experiments._harness.Note` lines, coloured by level.
+
+    Parameters
+    ----------
+    console : rich.console.Console
+    notes : list of Note
+    """
     for n in notes:
         console.print(n.text, style=_NOTE_STYLES.get(n.level), markup=False, highlight=False)
 
@@ -222,6 +234,16 @@ def main(argv: list[str] | None = None) -> Any:
 
     Exit status 0 on success, 1 on an error (``error: ...`` on standard error, no traceback;
     set ``TPDMP_DEBUG=1`` for one on unexpected errors), 2 on a usage error, 130 on Ctrl-C.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    object
+        What the command returns; in practice it exits with ``SystemExit`` and the status above.
     """
     try:
         cli = build_cli()

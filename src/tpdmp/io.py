@@ -80,7 +80,18 @@ class DemoFileError(ValueError):
 
 
 def estimator_class(name: str) -> Any:
-    """The estimator class saved under ``name`` (``'TPDMP'``, ``'Linear2S'``, ...)."""
+    """The estimator class saved under ``name`` (``'TPDMP'``, ``'Linear2S'``, ...).
+
+    Parameters
+    ----------
+    name : str
+        Class name as stored in a model file.
+
+    Returns
+    -------
+    cls : type
+        The estimator class (imported on demand).
+    """
     import importlib
 
     if name not in _ESTIMATORS:

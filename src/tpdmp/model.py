@@ -892,7 +892,13 @@ class TPDMP(BaseTaskDMP):
         return out
 
     def save(self, path: Any) -> None:
-        """Save to a versioned, pickle-free ``.npz`` file (see :func:`tpdmp.load`)."""
+        """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`).
+
+        Parameters
+        ----------
+        path : str or path-like
+            Target file, exactly this name (no extension is appended).
+        """
         from .io import save_model
 
         save_model(self, path)

@@ -203,6 +203,11 @@ class GPR1S(BaseTaskDMP):
         With ``predict_goal`` and no given ``goal`` the goal GP is evaluated on every sample
         interval at ``(s_j, T_j)`` (time-varying goal, docs/method.rst §6.4).
 
+        Parameters
+        ----------
+        task_params, start, goal, duration, n_steps, return_velocities, t_end
+            As in :meth:`tpdmp.base.BaseTaskDMP.generate`.
+
         Returns
         -------
         times : ndarray, shape (n_steps,)
@@ -231,6 +236,18 @@ class GPR1S(BaseTaskDMP):
         """Advance one control period; see :meth:`tpdmp.base.BaseTaskDMP.step`.
 
         With a learned goal it is ``g(s_j, T)`` at the current phase.
+
+        Parameters
+        ----------
+        state : DMPState
+            From :meth:`initial_state` or a previous :meth:`step`.
+        task_params : array_like, shape (n_task_dims,)
+            Task parameters now.
+
+        Returns
+        -------
+        DMPState
+            The state one period later.
         """
         T = self._step_task(state, task_params)
         if state.fixed_goal:

@@ -42,7 +42,16 @@ def _import_sklearn() -> Any:
 
 
 def check_nu(nu: Any) -> float:
-    """Validate the Matern smoothness ``nu`` (one of :data:`MATERN_NUS`)."""
+    """Validate the Matern smoothness ``nu`` (one of :data:`MATERN_NUS`).
+
+    Parameters
+    ----------
+    nu : float
+
+    Returns
+    -------
+    nu : float
+    """
     try:
         v = float(nu)
     except (TypeError, ValueError):
@@ -101,7 +110,21 @@ def restored_or_fitted(
 ) -> GPHyperparameters:
     """Hyper-parameters of the ``i``-th GP of ``est``: those :func:`tpdmp.load` restored from a
     file (attribute ``_restored_hyperparameters``; no optimizer run, so a loaded model does not
-    depend on the installed scikit-learn), else ``fit()`` (ML-II)."""
+    depend on the installed scikit-learn), else ``fit()`` (ML-II).
+
+    Parameters
+    ----------
+    est : estimator
+        A GP baseline.
+    i : int
+        Index of the GP among the estimator's GPs.
+    fit : callable
+        ``fit() -> GPHyperparameters``, run only when nothing was restored.
+
+    Returns
+    -------
+    GPHyperparameters
+    """
     restored = getattr(est, "_restored_hyperparameters", None)
     if restored is None:
         return fit()
@@ -188,14 +211,34 @@ class GPPosterior:
 
     @classmethod
     def fit(cls, X: FloatArray, Y: FloatArray, hyper: GPHyperparameters) -> GPPosterior:
-        """Condition on data ``X`` (n, n_inputs), ``Y`` (n, n_outputs)."""
+        """Condition on data with given hyper-parameters.
+
+        Parameters
+        ----------
+        X : ndarray, shape (n, n_inputs)
+        Y : ndarray, shape (n, n_outputs)
+        hyper : GPHyperparameters
+
+        Returns
+        -------
+        GPPosterior
+        """
         K = hyper.signal_var * matern(cdist(X, X) / hyper.length_scale, hyper.nu)
         K[np.diag_indices_from(K)] += hyper.noise_var + GP_JITTER
         alpha = cho_solve(cho_factor(K, lower=True), Y)
         return cls(np.array(X, dtype=float), alpha, hyper)
 
     def predict(self, Xq: FloatArray) -> FloatArray:
-        """Posterior mean at ``Xq`` (m, n_inputs) -> (m, n_outputs)."""
+        """Posterior mean at the query points.
+
+        Parameters
+        ----------
+        Xq : ndarray, shape (m, n_inputs)
+
+        Returns
+        -------
+        mean : ndarray, shape (m, n_outputs)
+        """
         Ks = self.hyper.signal_var * matern(cdist(Xq, self.X) / self.hyper.length_scale,
                                             self.hyper.nu)
         return Ks @ self.alpha

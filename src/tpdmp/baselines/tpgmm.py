@@ -210,12 +210,28 @@ class TPGMM:
         self.max_iter = max_iter
 
     def get_params(self) -> dict[str, Any]:
-        """Constructor parameters (hyper-parameters) as a dict."""
+        """Constructor parameters (hyper-parameters) as a dict.
+
+        Returns
+        -------
+        params : dict of str -> object
+            ``name: value`` for every constructor parameter.
+        """
         return {n: getattr(self, n) for n in
                 ("n_components", "frames", "eps", "tol", "min_iter", "max_iter")}
 
     def set_params(self, **params: Any) -> TPGMM:
-        """Set constructor parameters; unknown names raise ``ValueError``."""
+        """Set constructor parameters; unknown names raise ``ValueError``.
+
+        Parameters
+        ----------
+        **params
+            ``name=value`` for constructor parameters (see :meth:`get_params`).
+
+        Returns
+        -------
+        self
+        """
         return set_params(self, params)
 
     # -- frames -----------------------------------------------------------------------------------
@@ -314,13 +330,25 @@ class TPGMM:
         return self
 
     def reproduction_errors(self) -> FloatArray:
-        """``max_t |x(t) - x_demo(t)|`` per demo and DOF, shape (n_demos, n_dofs), each demo
-        generated at its own task parameters with its own start and goal frames."""
+        """How far the model is from its own demonstrations at their own task parameters.
+
+        Returns
+        -------
+        errors : ndarray, shape (n_demos, n_dofs)
+            ``max_t |x(t) - x_demo(t)|`` per demo and DOF, each demo generated at its own task
+            parameters with its own start and goal frames.
+        """
         self._check_fitted()
         return demo_reproduction_errors(self)
 
     def save(self, path: Any) -> None:
-        """Save to a versioned, pickle-free ``.npz`` file (default frames only; see tpdmp.load)."""
+        """Save to a versioned, pickle-free ``.npz`` file (default frames only; see tpdmp.load).
+
+        Parameters
+        ----------
+        path : str or path-like
+            Target file, exactly this name (no extension is appended).
+        """
         from ..io import save_model
 
         save_model(self, path)
@@ -551,7 +579,20 @@ def init_time_bins(
 def tpgmm_log_joint(
     Xf: FloatArray, weights: FloatArray, means: FloatArray, covs: FloatArray
 ) -> FloatArray:
-    """``log pi_k + sum_j log N(X^(j)_t; mu^(j)_k, Sigma^(j)_k)``, shape (N, K)."""
+    """Log joint of sample and component, ``log pi_k + sum_j log N(X^(j)_t; mu^(j)_k, Sigma^(j)_k)``.
+
+    Parameters
+    ----------
+    Xf : ndarray, shape (P, N, D)
+        Data in every frame.
+    weights : ndarray, shape (K,)
+    means : ndarray, shape (P, K, D)
+    covs : ndarray, shape (P, K, D, D)
+
+    Returns
+    -------
+    log_joint : ndarray, shape (N, K)
+    """
     lp = gmm.log_gaussian(Xf, means, gmm.cholesky(covs))  # (P, N, K)
     return lp.sum(axis=0) + np.log(weights)
 

@@ -180,12 +180,33 @@ class VaryingResult:
     table: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def paper(self, name: str) -> dict[str, float] | None:
-        """The paper's Table 3 entry for method ``name`` (or None if the paper has none)."""
+        """The paper's Table 3 entry for method ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Method name as in :attr:`methods`.
+
+        Returns
+        -------
+        entry : dict of str -> float or None
+            The paper's numbers, or None if the paper has none for this method.
+        """
         col = PAPER_COLUMN.get(name)
         return None if col is None else PAPER_TABLE3[col]
 
     def to_dict(self, include_trajectories: bool = False) -> dict[str, Any]:
-        """JSON-serialisable summary (NaN -> None)."""
+        """JSON-serialisable summary (NaN -> None).
+
+        Parameters
+        ----------
+        include_trajectories : bool
+            Also include the times and the generated trajectories (large).
+
+        Returns
+        -------
+        summary : dict
+        """
         out = {
             "initial": self.initial, "final": self.final, "switch_index": self.switch_index,
             "methods": self.methods, "table": self.table, "heights": self.heights,
@@ -275,6 +296,10 @@ class ObstacleResult:
         ----------
         include_trajectories : bool
             Also include the demos, times and all generated trajectories (large).
+
+        Returns
+        -------
+        summary : dict
         """
         out: dict[str, Any] = {
             "family": self.family, "task_values": self.task_values, "grid": self.grid,
@@ -434,7 +459,25 @@ def plan(
     methods: Mapping[str, Method], family: str | Sequence[str] = "both", varying: bool = True,
     n_steps: int = 200, duration: float = 1.0,
 ) -> Plan:
-    """Jobs and assembly of the obstacle experiment (see :func:`run_families`)."""
+    """Jobs and assembly of the obstacle experiment (see :func:`run_families`).
+
+    Parameters
+    ----------
+    methods : mapping of str -> Method
+    family : {'bump', 'shape', 'both'} or sequence of them
+        Synthetic demo families, each fitted and evaluated separately.
+    varying : bool
+        Also run the varying-height runs (Table 3).
+    n_steps : int
+        Samples per demonstration, ``>= 3``.
+    duration : float
+        Demonstration duration (s), ``> 0``.
+
+    Returns
+    -------
+    Plan
+        One fit job per method and family, and how to assemble their outputs.
+    """
     fams = _families(family)
     n_steps = check_int(n_steps, "n_steps", minimum=3)
     duration = check_positive(duration, "duration")
@@ -509,7 +552,17 @@ def _table3(result: ExperimentResult, family: str) -> Table:
 
 
 def tables(result: ExperimentResult) -> list[Table]:
-    """Table 2, the ranking by extrapolation ME and (if run) Table 3, per family, in mm."""
+    """Table 2, the ranking by extrapolation ME and (if run) Table 3, per family, in mm.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+        What the plan's ``assemble`` returned.
+
+    Returns
+    -------
+    tables : list of Table
+    """
     out: list[Table] = []
     for fam in result.groups:
         d = result.details["families"][fam]
@@ -530,7 +583,21 @@ def tables(result: ExperimentResult) -> list[Table]:
 
 
 def figures(result: ExperimentResult, out_dir: str, n_jobs: int = 1) -> list[Path]:
-    """Write the figures of every family (:func:`tpdmp.plot.save_obstacle_figures`)."""
+    """Write the figures of every family (:func:`tpdmp.plot.save_obstacle_figures`).
+
+    Parameters
+    ----------
+    result : ExperimentResult
+    out_dir : str
+        Directory the files are written to.
+    n_jobs : int
+        Parallel workers.
+
+    Returns
+    -------
+    paths : list of Path
+        The files written.
+    """
     from ..plot import save_obstacle_figures
     from ._runner import Job
 

@@ -121,11 +121,29 @@ class TPGMMPredictedEnd:
         self.eps = eps
 
     def get_params(self) -> dict[str, Any]:
-        """Constructor parameters."""
+        """Constructor parameters.
+
+        Returns
+        -------
+        params : dict of str -> object
+        """
         return {"n_components": self.n_components, "eps": self.eps}
 
     def fit(self, demos: Any, task_params: Any, times: Any = None) -> TPGMMPredictedEnd:
-        """Fit the TP-GMM (frames at the demos' starts and ends) and the goal GP."""
+        """Fit the TP-GMM (frames at the demos' starts and ends) and the goal GP.
+
+        Parameters
+        ----------
+        demos : sequence of array_like, each shape (n_steps, n_dofs)
+            Demonstrated joint trajectories.
+        task_params : array_like, shape (n_demos, n_task_dims) or (n_demos,)
+        times : sequence of array_like, each shape (n_steps,), optional
+            Time stamps of each demo (default uniform over 1 s).
+
+        Returns
+        -------
+        self
+        """
         from ..baselines import TPGMM
         from ..baselines.gpr2s import GPR2S
 
@@ -146,7 +164,19 @@ class TPGMMPredictedEnd:
         return self.goal_model_._predict_goal(np.atleast_2d(T))
 
     def generate(self, task_params: Any, n_steps: Any = None) -> tuple[FloatArray, FloatArray]:
-        """Trajectory for a target: TP-GMM with the end frame at the predicted goal."""
+        """Trajectory for a target: TP-GMM with the end frame at the predicted goal.
+
+        Parameters
+        ----------
+        task_params : array_like, shape (n_task_dims,)
+        n_steps : int, optional
+            Samples (default the demonstrated number).
+
+        Returns
+        -------
+        times : ndarray, shape (n_steps,)
+        positions : ndarray, shape (n_steps, n_dofs)
+        """
         T = np.atleast_1d(as_finite_array(task_params, "task_params", ndim=(0, 1)))
         goal = self._predict_goal(T[None])[0]
         t, x = self.tpgmm_.generate(T, goal=goal, n_steps=n_steps)[:2]
@@ -162,11 +192,30 @@ class DemoBlend:
     learns_goal_ = True
 
     def get_params(self) -> dict[str, Any]:
-        """No parameters."""
+        """No parameters.
+
+        Returns
+        -------
+        params : dict
+            Empty.
+        """
         return {}
 
     def fit(self, demos: Any, task_params: Any, times: Any = None) -> DemoBlend:
-        """Keep the two demos (same length) and their task parameters."""
+        """Keep the two demos (same length) and their task parameters.
+
+        Parameters
+        ----------
+        demos : sequence of two array_like, each shape (n_steps, n_dofs)
+        task_params : array_like, shape (2,) or (2, 1)
+            One task value per demo.
+        times : ignored
+            Accepted for the common ``fit`` signature.
+
+        Returns
+        -------
+        self
+        """
         if len(demos) != 2:
             raise ValueError(f"DemoBlend needs exactly two demos, got {len(demos)}")
         self.demos_ = [np.asarray(d, dtype=float) for d in demos]
@@ -184,7 +233,20 @@ class DemoBlend:
         return np.array([a + self._weight(t) * (b - a) for t in np.atleast_2d(T)])
 
     def generate(self, task_params: Any, n_steps: Any = None) -> tuple[FloatArray, FloatArray]:
-        """The blended trajectory on the demos' grid."""
+        """The blended trajectory on the demos' grid.
+
+        Parameters
+        ----------
+        task_params : float or array_like, shape (1,)
+        n_steps : ignored
+            The demos' grid is always used.
+
+        Returns
+        -------
+        index : ndarray, shape (n_steps,)
+            Sample indices ``0, 1, ...`` (not seconds).
+        positions : ndarray, shape (n_steps, n_dofs)
+        """
         a, b = self.demos_
         return np.arange(a.shape[0], dtype=float), a + self._weight(task_params) * (b - a)
 
@@ -234,7 +296,18 @@ def _gmr1s_name(methods: list[str]) -> str:
 # ------------------------------------------------------------------------------------------------
 # evaluation (runs in a worker)
 def evaluation_targets(n_sweep: int = N_SWEEP) -> list[tuple[float, str]]:
-    """``(target, kind)`` of every case: paper targets, demonstrated ones, then the sweep."""
+    """``(target, kind)`` of every case: paper targets, demonstrated ones, then the sweep.
+
+    Parameters
+    ----------
+    n_sweep : int
+        Targets of the sweep, ``>= 21``.
+
+    Returns
+    -------
+    cases : list of (float, str)
+        Target x (m) and kind: ``'interp'``, ``'extrap'``, ``'own'`` or ``'sweep'``.
+    """
     from ..datasets import striking as ds
 
     kinds = {"interpolation": "interp", "extrapolation": "extrap"}
@@ -246,7 +319,20 @@ def evaluation_targets(n_sweep: int = N_SWEEP) -> list[tuple[float, str]]:
 
 
 def execution_reference(model: Any, target: float) -> FloatArray:
-    """The model's joint trajectory for a target, at the 10 ms execution rate, shape (151, 7)."""
+    """The model's joint trajectory for a target, at the 10 ms execution rate.
+
+    Parameters
+    ----------
+    model : fitted estimator
+        Generates on the 1 ms learning grid.
+    target : float
+        Target x (m).
+
+    Returns
+    -------
+    q : ndarray, shape (151, 7)
+        Joint angles (rad), every tenth sample.
+    """
     _, q = model.generate([float(target)])
     return np.asarray(q)[::SUBSAMPLE]
 
@@ -254,6 +340,17 @@ def execution_reference(model: Any, target: float) -> FloatArray:
 def strike_metrics(q10: FloatArray, target: float, true_goal: FloatArray | None,
                    goal: FloatArray | None) -> tuple[dict[str, float], Any]:
     """Execute a 10 ms trajectory and measure the strike.
+
+    Parameters
+    ----------
+    q10 : ndarray, shape (n_steps, 7)
+        Joint angles (rad) every 10 ms.
+    target : float
+        Target x (m).
+    true_goal : ndarray, shape (7,) or None
+        Final configuration of a demonstration to this target, if known.
+    goal : ndarray, shape (7,) or None
+        The goal the model predicted (compared with ``true_goal``).
 
     Returns
     -------
@@ -286,6 +383,23 @@ def evaluate_striking(
 
     ``keep`` lists the targets whose trajectories (1 ms), and ball and stick paths, are kept
     in the arrays for the figures.
+
+    Parameters
+    ----------
+    model : fitted estimator
+    targets : list of (float, str)
+        As :func:`evaluation_targets` returns them.
+    true_goals : dict of float -> ndarray, shape (7,)
+        Demonstrated final configurations of the targets that have one.
+    keep : tuple of float
+        Targets whose arrays are kept.
+
+    Returns
+    -------
+    cases : list of Case
+        One per target, metrics as :func:`strike_metrics`.
+    arrays : dict of str -> ndarray
+        ``q_<x>``, ``ball_<x>``, ``tip_<x>`` and ``qexec_<x>`` for the kept targets.
     """
     cases, arrays = [], {}
     for i, (x, kind) in enumerate(targets):
@@ -316,6 +430,11 @@ def plan_striking(methods: dict[str, Method], n_sweep: int = N_SWEEP, paper: boo
         Add GMR1S with the paper's K = W = 60 (slow) to the selected methods.
     render : bool
         Render the strikes of the extrapolation targets (figures only).
+
+    Returns
+    -------
+    Plan
+        The jobs and how to assemble their outputs into an ``ExperimentResult``.
     """
     from ..datasets import striking as ds
 
@@ -361,7 +480,20 @@ def plan_striking(methods: dict[str, Method], n_sweep: int = N_SWEEP, paper: boo
 
 
 def outcome_label(result: ExperimentResult, method: str, target: float) -> str:
-    """``'hit +12'`` / ``'miss -85 (...)'`` (signed error along the line, mm; why) for one case."""
+    """``'hit +12'`` / ``'miss -85 (...)'`` (signed error along the line, mm; why) for one case.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+    method : str
+    target : float
+        Target x (m) of a non-sweep case.
+
+    Returns
+    -------
+    label : str
+        ``'-'`` if there is no such case.
+    """
     for c in result.cases:
         if c.method == method and c.kind != "sweep" and abs(c.task[0] - target) < 1e-9:
             m = c.metrics
@@ -386,7 +518,19 @@ def _succeeded(result: ExperimentResult, method: str, target: float) -> bool:
 
 
 def paper_claim(result: ExperimentResult) -> Note:
-    """The paper's claim computed: GMR1S hits all three targets, the others miss extrapolation."""
+    """The paper's claim computed: GMR1S hits all three targets, the others miss extrapolation.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+        What the plan's ``assemble`` returned.
+
+    Returns
+    -------
+    Note
+        ``'ok'`` if the claim holds in ``result``, ``'bad'`` if not, ``'warn'`` if GMR1S
+        was not run.
+    """
     from ..datasets import striking as ds
 
     gmr = _gmr1s_name(result.methods)
@@ -404,7 +548,18 @@ def paper_claim(result: ExperimentResult) -> Note:
 
 
 def sweep_rates(result: ExperimentResult, method: str) -> tuple[float, float, float]:
-    """Success rate over the sweep: all, inside the demonstrated range, outside it."""
+    """Success rate over the sweep: all, inside the demonstrated range, outside it.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+    method : str
+
+    Returns
+    -------
+    all, inside, outside : float
+        Fractions in ``[0, 1]``; NaN where there is no sweep case.
+    """
     from ..datasets import striking as ds
 
     lo, hi = min(ds.DEMO_TARGETS), max(ds.DEMO_TARGETS)
@@ -418,7 +573,17 @@ def sweep_rates(result: ExperimentResult, method: str) -> tuple[float, float, fl
 
 
 def striking_tables(result: ExperimentResult) -> list[Table]:
-    """Success per paper target, the success curve, and the goal-inference error."""
+    """Success per paper target, the success curve, and the goal-inference error.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+        What the plan's ``assemble`` returned.
+
+    Returns
+    -------
+    tables : list of Table
+    """
     from ..datasets import striking as ds
 
     paper_t = list(ds.TEST_TARGETS)
@@ -480,7 +645,21 @@ def _render_strike(arrays: dict[str, FloatArray], x: float) -> list[tuple[str, A
 
 def striking_figures(result: ExperimentResult, out_dir: str, n_jobs: int = 1) -> list[Path]:
     """Figures: joints and end-effector paths per method (Figs. 13-18), landing error vs target,
-    and with ``--render`` the executed strikes of the extrapolation targets (Fig. 19)."""
+    and with ``--render`` the executed strikes of the extrapolation targets (Fig. 19).
+
+    Parameters
+    ----------
+    result : ExperimentResult
+    out_dir : str
+        Directory the files are written to.
+    n_jobs : int
+        Parallel workers.
+
+    Returns
+    -------
+    paths : list of Path
+        The files written.
+    """
     from .. import plot
     from ..datasets import striking as ds
     from ..sim import RenderingUnavailable

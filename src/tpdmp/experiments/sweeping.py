@@ -195,6 +195,11 @@ def plan(methods: Mapping[str, Method], no_physics: bool = False, render: bool =
         Skip the MuJoCo executions (only the paper's error).
     render : bool
         Figures also include rendered frames of the robot (needs EGL or another GL).
+
+    Returns
+    -------
+    Plan
+        The jobs and how to assemble their outputs into an ``ExperimentResult``.
     """
     demos, task = sweeping_demos()
     grid, interp = sweeping_grid()
@@ -247,7 +252,17 @@ CLAIM = "GMR1S has the lowest interpolation and extrapolation errors"
 
 
 def tables(result: ExperimentResult) -> list[Table]:
-    """Table 4 (the paper's error, mm) and the physical outcome on the simulated iiwa."""
+    """Table 4 (the paper's error, mm) and the physical outcome on the simulated iiwa.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+        What the plan's ``assemble`` returned.
+
+    Returns
+    -------
+    tables : list of Table
+    """
     t4 = summary_table(result, "Table 4 (sweeping): min distance trash - generated path in mm; "
                        "interp = 15 grid points <= 2 cm outside the demos' box, extrap = the 10 of "
                        "the outer rows; end: |path end - collection point| (mm)", TABLE4_COLUMNS)
@@ -267,7 +282,21 @@ def tables(result: ExperimentResult) -> list[Table]:
 
 
 def figures(result: ExperimentResult, out_dir: str, n_jobs: int = 1) -> list[Path]:
-    """Fig. 12-like panels, the trash's final positions and (with ``render``) robot frames."""
+    """Fig. 12-like panels, the trash's final positions and (with ``render``) robot frames.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+    out_dir : str
+        Directory the files are written to.
+    n_jobs : int
+        Parallel workers.
+
+    Returns
+    -------
+    paths : list of Path
+        The files written.
+    """
     from ..plot import save_sweeping_figures
 
     paths = save_sweeping_figures(result, out_dir)

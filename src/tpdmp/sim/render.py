@@ -74,7 +74,14 @@ def render(
 
 
 def write_png(image: Any, path: str | os.PathLike[str]) -> None:
-    """Write an RGB image (uint8, shape (height, width, 3)) as a PNG file (zlib, no dependency)."""
+    """Write an RGB image as a PNG file (zlib, no dependency), atomically.
+
+    Parameters
+    ----------
+    image : ndarray of uint8, shape (height, width, 3)
+    path : str or path-like
+        Target file.
+    """
     img = np.asarray(image)
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"image must be uint8 of shape (height, width, 3), got {img.dtype} "

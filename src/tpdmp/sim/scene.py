@@ -56,6 +56,10 @@ def iiwa_urdf_dir() -> str:
     ------
     ImportError
         If ``pybullet`` is not installed (``pip install tpdmp[sim]``).
+
+    Returns
+    -------
+    path : str
     """
     try:
         import pybullet_data
@@ -136,7 +140,17 @@ class Scene:
     home: FloatArray = field(default_factory=lambda: np.array(HOME))
 
     def new_data(self, q: Any = None) -> Any:
-        """A fresh ``MjData`` with the arm at ``q`` (shape (7,); default :attr:`home`), forward run."""
+        """A fresh ``MjData`` with the arm at ``q``, after a forward pass.
+
+        Parameters
+        ----------
+        q : array_like, shape (7,), optional
+            Joint angles (rad); default :attr:`home`.
+
+        Returns
+        -------
+        data : mujoco.MjData
+        """
         mujoco = import_mujoco()
         data = mujoco.MjData(self.model)
         data.qpos[self.qpos_adr] = self.home if q is None else self.check_q(q)
@@ -144,7 +158,18 @@ class Scene:
         return data
 
     def check_q(self, q: Any, name: str = "q") -> FloatArray:
-        """Validate one joint vector: shape (7,), finite."""
+        """Validate one joint vector: shape (7,), finite.
+
+        Parameters
+        ----------
+        q : array_like, shape (7,)
+        name : str
+            Argument name used in the error message.
+
+        Returns
+        -------
+        q : ndarray, shape (7,)
+        """
         arr = as_finite_array(q, name, ndim=1)
         if arr.shape != (7,):
             raise ValueError(f"{name} must have shape (7,), got {arr.shape}")
@@ -174,11 +199,29 @@ class Scene:
         return data.site_xpos[sid].copy(), data.site_xmat[sid].reshape(3, 3).copy()
 
     def site_id(self, name: str) -> int:
-        """Index of the site ``name``; ValueError naming the known sites if absent."""
+        """Index of the site ``name``; ValueError naming the known sites if absent.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        index : int
+        """
         return self._named_id("site", name, self.model.nsite)
 
     def body_id(self, name: str) -> int:
-        """Index of the body ``name``; ValueError naming the known bodies if absent."""
+        """Index of the body ``name``; ValueError naming the known bodies if absent.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        index : int
+        """
         return self._named_id("body", name, self.model.nbody)
 
     def _named_id(self, kind: str, name: str, count: int) -> int:

@@ -77,7 +77,17 @@ class Execution:
         return float(at.any(axis=1).mean())
 
     def in_contact(self, body1: str, body2: str) -> bool:
-        """Whether the two bodies touched at some record step."""
+        """Whether the two bodies touched at some record step.
+
+        Parameters
+        ----------
+        body1, body2 : str
+            Body names (order does not matter).
+
+        Returns
+        -------
+        bool
+        """
         return tuple(sorted((body1, body2))) in self.contacts
 
 
@@ -145,12 +155,37 @@ def inverse_dynamics(scene: Scene, q: Any, qd: Any, qdd: Any, data: Any = None) 
 
 
 def servo_controls(scene: Scene, q: Any, qd: Any, tau_ff: Any) -> FloatArray:
-    """Actuator controls ``q + (kv qd + tau_ff) / kp`` realising the servo law (shape (n, 7))."""
+    """Actuator controls ``q + (kv qd + tau_ff) / kp`` realising the servo law.
+
+    Parameters
+    ----------
+    scene : Scene
+        Gives the gains ``kp`` and ``kv``.
+    q, qd, tau_ff : array_like, shape (n_steps, 7)
+        Reference joint angles (rad), velocities (rad/s) and feed-forward torques (N m).
+
+    Returns
+    -------
+    controls : ndarray, shape (n_steps, 7)
+    """
     return np.asarray(q) + (scene.kv * np.asarray(qd) + np.asarray(tau_ff)) / scene.kp
 
 
 def place_free_body(scene: Scene, data: Any, body: str, pos: Any, quat: Any = (1, 0, 0, 0)) -> None:
-    """Put a body with a free joint at ``pos`` (shape (3,)) and ``quat`` (w, x, y, z), at rest."""
+    """Put a body with a free joint at ``pos`` and ``quat``, at rest.
+
+    Parameters
+    ----------
+    scene : Scene
+    data : mujoco.MjData
+        Modified in place.
+    body : str
+        Name of a body with a free joint.
+    pos : array_like, shape (3,)
+        Position (m).
+    quat : array_like, shape (4,)
+        Orientation ``(w, x, y, z)``; normalized here.
+    """
     m = scene.model
     b = scene.body_id(body)
     jnt = m.body_jntadr[b]

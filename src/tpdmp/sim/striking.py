@@ -84,17 +84,34 @@ TOL_ACROSS = 0.05
 
 
 def ball_centre() -> FloatArray:
-    """Initial ball centre, shape (3,)."""
+    """Initial ball centre.
+
+    Returns
+    -------
+    centre : ndarray, shape (3,)
+        Position (m).
+    """
     return np.array([BALL_XY[0], BALL_XY[1], STAND_HEIGHT + BALL_RADIUS])
 
 
 def contact_normal() -> FloatArray:
-    """Unit contact normal ``n`` (stick end towards ball centre), shape (3,)."""
+    """Unit contact normal ``n`` (stick end towards ball centre).
+
+    Returns
+    -------
+    n : ndarray, shape (3,)
+    """
     return np.array([-np.cos(LAUNCH_ELEVATION), 0.0, np.sin(LAUNCH_ELEVATION)])
 
 
 def contact_point() -> FloatArray:
-    """Where the centre of the stick's end is at contact, shape (3,)."""
+    """Where the centre of the stick's end is at contact.
+
+    Returns
+    -------
+    point : ndarray, shape (3,)
+        Position (m).
+    """
     return ball_centre() - (BALL_RADIUS + STICK_RADIUS) * contact_normal()
 
 
@@ -110,6 +127,16 @@ def tip_rotation(psi: float) -> FloatArray:
     At ``psi = 0`` the site's z axis (the stick, flange to end) points towards ``-x`` at
     :data:`STICK_ELEVATION` and its y axis along world ``+y``; ``psi`` rotates that frame about
     the contact normal.
+
+    Parameters
+    ----------
+    psi : float
+        Wrist angle (rad).
+
+    Returns
+    -------
+    R : ndarray, shape (3, 3)
+        Rotation matrix, columns the site's x, y, z axes in world coordinates.
     """
     z = np.array([np.cos(STICK_ELEVATION) * -1.0, 0.0, np.sin(STICK_ELEVATION)])
     y = np.array([0.0, 1.0, 0.0])
@@ -278,13 +305,34 @@ class StrikeOutcome:
     saturation: float = 0.0
 
     def error(self, target_x: float) -> FloatArray:
-        """Signed landing error ``(x - target_x, y - line_y)`` (m), NaN if it did not land."""
+        """Signed landing error ``(x - target_x, y - line_y)``.
+
+        Parameters
+        ----------
+        target_x : float
+            Target x (m).
+
+        Returns
+        -------
+        error : ndarray, shape (2,)
+            Along and across the line (m); NaN if the ball did not land.
+        """
         if self.landing is None:
             return np.array([np.nan, np.nan])
         return self.landing - np.array([float(target_x), BALL_XY[1]])
 
     def success(self, target_x: float) -> bool:
-        """Success criterion of :func:`is_success` for this outcome."""
+        """Success criterion of :func:`is_success` for this outcome.
+
+        Parameters
+        ----------
+        target_x : float
+            Target x (m).
+
+        Returns
+        -------
+        bool
+        """
         return is_success(self.landing, target_x, self.ball_hits, len(self.forbidden))
 
 

@@ -131,8 +131,20 @@ class SweepOutcome:
 
 
 def in_dustpan(xy: Any) -> bool:
-    """Whether a planar point (shape (2,)) lies inside the dustpan."""
+    """Whether a planar point lies inside the dustpan.
+
+    Parameters
+    ----------
+    xy : array_like, shape (2,)
+        Point in the table plane (m).
+
+    Returns
+    -------
+    bool
+    """
     p = as_finite_array(xy, "xy", ndim=1)
+    if p.shape != (2,):
+        raise ValueError(f"xy must have shape (2,), got {p.shape}")
     return bool(DUSTPAN_X[0] < p[0] < DUSTPAN_X[1] and DUSTPAN_Y[0] < p[1] < DUSTPAN_Y[1])
 
 
