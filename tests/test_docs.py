@@ -5,6 +5,10 @@ documented module fails CI. This test renders every public docstring of the modu
 listed in ``docs/api.rst`` through numpydoc, as Sphinx does, and parses the result with docutils
 (Sphinx roles and directives stubbed): any warning or error is reported with the object's name.
 It takes about a second, so a broken docstring shows up in ``pytest`` before anyone lands it.
+
+It also enforces the developers' guide for the public API: every public function and method of
+the public modules has a numpydoc ``Parameters`` section when it takes arguments and a
+``Returns`` (or ``Yields``) section when its annotation says it returns something.
 """
 
 from __future__ import annotations
@@ -199,3 +203,125 @@ def test_readme_quickstart_runs_and_prints_what_it_says(tmp_path, monkeypatch, c
     assert abs(float(first) - 0.22) < 1e-3
     assert ns["model"].reproduction_errors().max() < 1e-3
     assert (tmp_path / "obstacle.npz").exists() and ns["F"].shape == ns["var"].shape == (50, 2)
+
+
+# -- the developers' guide: every public function documents its arguments and its result ---------
+#: Public functions exempt from :func:`test_public_functions_have_parameters_and_returns`.
+#: Keep this empty where possible; an entry says why.
+RULE_EXEMPT: dict[str, str] = {
+    # terminal-correction helpers, being reworked in a parallel change (document them there)
+    "tpdmp.dmp.terminal_span": "terminal correction, in rework",
+    "tpdmp.dmp.EndResponse.end_state": "terminal correction, in rework",
+}
+
+
+def _public_modules() -> list:
+    """tpdmp's public modules (no ``_`` in the dotted path) and the modules docs/api.rst lists."""
+    import pkgutil
+
+    import tpdmp
+
+    names = {"tpdmp"} | {m.name for m in pkgutil.walk_packages(tpdmp.__path__, "tpdmp.")
+                         if not any(p.startswith("_") for p in m.name.split(".")[1:])}
+    names |= {n for n in api_entries() if inspect.ismodule(_resolve_or_none(n))}
+    out = []
+    for name in sorted(names):
+        try:
+            out.append(importlib.import_module(name))
+        except ImportError:  # an optional extra that is not installed (CI installs them all)
+            continue
+    return out
+
+
+def _resolve_or_none(name: str):
+    try:
+        return _resolve(name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def _public_functions() -> dict[str, object]:
+    """Qualified name -> function: public functions and methods defined in the public modules,
+    and the functions ``tpdmp`` exports (``__all__``), each once. Properties are left out."""
+    import tpdmp
+
+    out: dict[str, object] = {}
+    seen: set[int] = set()
+
+    def add(name: str, f: object) -> None:
+        if inspect.isfunction(f) and id(f) not in seen:
+            seen.add(id(f))
+            out[name] = f
+
+    for mod in _public_modules():
+        for key, obj in vars(mod).items():
+            if key.startswith("_") or getattr(obj, "__module__", None) != mod.__name__:
+                continue
+            if inspect.isfunction(obj):
+                add(f"{mod.__name__}.{key}", obj)
+            elif inspect.isclass(obj) and not issubclass(obj, BaseException):
+                for k, m in vars(obj).items():
+                    if not k.startswith("_"):
+                        add(f"{mod.__name__}.{key}.{k}", getattr(m, "__func__", m))
+    for key in tpdmp.__all__:
+        add(f"tpdmp.{key}", getattr(tpdmp, key))
+    return out
+
+
+def _missing_sections(f) -> list[str]:
+    """'Parameters' if ``f`` takes arguments and its docstring has no such section; 'Returns'
+    if it returns something (by its annotation) and has neither Returns nor Yields."""
+    from numpydoc.docscrape import NumpyDocString
+
+    sig = inspect.signature(f)
+    doc = NumpyDocString(inspect.getdoc(f) or "")
+    missing = []
+    if [p for p in sig.parameters if p not in ("self", "cls")] and not doc["Parameters"]:
+        missing.append("Parameters")
+    ret = sig.return_annotation
+    if ret is inspect.Signature.empty:
+        missing.append("a return annotation")
+    elif ret not in (None, "None", "NoReturn") and not (doc["Returns"] or doc["Yields"]):
+        missing.append("Returns")
+    return missing
+
+
+def test_public_functions_have_parameters_and_returns():
+    funcs = _public_functions()
+    assert "tpdmp.dmp.rollout" in funcs and "tpdmp.gmm.GMM.predict" in funcs  # the scan works
+    assert "tpdmp.get_backend" in funcs and len(funcs) > 200
+    bad = [f"{name}: no {', '.join(m)}" for name, f in funcs.items()
+           if name not in RULE_EXEMPT and (m := _missing_sections(f))]
+    assert not bad, "public functions without numpydoc sections:\n" + "\n".join(bad)
+    stale = [n for n in RULE_EXEMPT if n not in funcs]
+    assert not stale, f"RULE_EXEMPT lists names that no longer exist: {stale}"
+
+
+def test_the_section_check_finds_a_one_line_docstring():
+    def one_line(x: float) -> float:
+        """Twice ``x``."""
+        return 2 * x
+
+    def documented(x: float) -> float:
+        """Twice ``x``.
+
+        Parameters
+        ----------
+        x : float
+
+        Returns
+        -------
+        float
+        """
+        return 2 * x
+
+    def no_result(x: float) -> None:
+        """Print ``x``.
+
+        Parameters
+        ----------
+        x : float
+        """
+
+    assert _missing_sections(one_line) == ["Parameters", "Returns"]
+    assert _missing_sections(documented) == _missing_sections(no_result) == []

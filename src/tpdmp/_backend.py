@@ -62,8 +62,15 @@ def set_backend(name: str) -> None:
 def get_backend() -> str:
     """The backend chosen with :func:`set_backend` (default ``'auto'``).
 
-    Raises ``ValueError`` if the environment variable ``TPDMP_BACKEND`` holds an invalid name
-    (and :func:`set_backend` was not called since).
+    Returns
+    -------
+    name : {'auto', 'numpy', 'numba'}
+
+    Raises
+    ------
+    ValueError
+        If the environment variable ``TPDMP_BACKEND`` holds an invalid name (and
+        :func:`set_backend` was not called since).
     """
     _check_name(_backend)
     return _backend
@@ -125,8 +132,16 @@ def set_num_threads(n: int | None) -> None:
 def get_num_threads() -> int:
     """The number of threads of the compiled EM iterations (see :func:`set_num_threads`).
 
-    Raises ``ValueError`` if the environment variable ``TPDMP_NUM_THREADS`` is not a positive
-    integer (and :func:`set_num_threads` was not called).
+    Returns
+    -------
+    n_threads : int
+        Set by :func:`set_num_threads`, else ``TPDMP_NUM_THREADS``, else the usable CPUs.
+
+    Raises
+    ------
+    ValueError
+        If the environment variable ``TPDMP_NUM_THREADS`` is not a positive integer (and
+        :func:`set_num_threads` was not called).
     """
     if _threads is not None:
         return _threads

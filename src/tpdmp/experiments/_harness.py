@@ -127,11 +127,35 @@ class Method:
         return self.factory()
 
     def fit(self, estimator: Any, demos: Any, task_params: Any) -> Any:
-        """``estimator.fit(demos, task_params, **fit_kwargs)``."""
+        """``estimator.fit(demos, task_params, **fit_kwargs)``.
+
+        Parameters
+        ----------
+        estimator : estimator
+            What calling the method built.
+        demos : sequence of array_like, each shape (n_steps, n_dofs)
+        task_params : array_like, shape (n_demos, n_task_dims)
+
+        Returns
+        -------
+        estimator
+            What ``estimator.fit`` returns (the fitted estimator).
+        """
         return estimator.fit(demos, task_params, **dict(self.fit_kwargs))
 
     def with_params(self, **params: Any) -> Method:
-        """The same method with constructor parameters ``params`` added or replaced."""
+        """The same method with constructor parameters ``params`` added or replaced.
+
+        Parameters
+        ----------
+        **params
+            Keyword arguments of the estimator's constructor.
+
+        Returns
+        -------
+        Method
+            A new method; this one is not modified.
+        """
         fac = self.factory
         if isinstance(fac, partial):
             fac = partial(fac.func, *fac.args, **{**fac.keywords, **params})
@@ -140,11 +164,34 @@ class Method:
         return dataclasses.replace(self, factory=fac)
 
     def with_fit_options(self, **fit_kwargs: Any) -> Method:
-        """The same method with ``fit`` keyword arguments added or replaced."""
+        """The same method with ``fit`` keyword arguments added or replaced.
+
+        Parameters
+        ----------
+        **fit_kwargs
+            Keyword arguments of the estimator's ``fit``.
+
+        Returns
+        -------
+        Method
+            A new method; this one is not modified.
+        """
         return dataclasses.replace(self, fit_kwargs={**self.fit_kwargs, **fit_kwargs})
 
     def renamed(self, name: str, in_paper: bool | None = None) -> Method:
-        """The same method under another display name."""
+        """The same method under another display name.
+
+        Parameters
+        ----------
+        name : str
+        in_paper : bool, optional
+            New :attr:`in_paper`; default unchanged.
+
+        Returns
+        -------
+        Method
+            A new method; this one is not modified.
+        """
         return dataclasses.replace(self, name=name,
                                    in_paper=self.in_paper if in_paper is None else in_paper)
 
@@ -271,7 +318,17 @@ def base_methods() -> dict[str, Method]:
 
 
 def method_set(*methods: Method) -> dict[str, Method]:
-    """Ordered ``{name: method}`` of an experiment (names must be distinct)."""
+    """Ordered ``{name: method}`` of an experiment (names must be distinct).
+
+    Parameters
+    ----------
+    *methods : Method
+
+    Returns
+    -------
+    dict of str -> Method
+        In the order given.
+    """
     out: dict[str, Method] = {}
     for m in methods:
         if not isinstance(m, Method):
@@ -283,7 +340,18 @@ def method_set(*methods: Method) -> dict[str, Method]:
 
 
 def as_methods(methods: Mapping[str, Any]) -> dict[str, Method]:
-    """Normalise ``{name: Method or factory}`` (plain factories: ``in_paper=False``)."""
+    """Normalise ``{name: Method or factory}`` (plain factories: ``in_paper=False``).
+
+    Parameters
+    ----------
+    methods : mapping of str -> Method or callable
+        A callable returns an unfitted estimator; a Method under another name is renamed.
+
+    Returns
+    -------
+    dict of str -> Method
+        Not empty.
+    """
     out: dict[str, Method] = {}
     for name, m in methods.items():
         if isinstance(m, Method):
@@ -446,7 +514,18 @@ class ExperimentResult:
     extra: Any = None
 
     def run(self, method: str, group: str = "") -> MethodRun:
-        """The :class:`MethodRun` of ``method`` in ``group``."""
+        """The :class:`MethodRun` of ``method`` in ``group``.
+
+        Parameters
+        ----------
+        method : str
+        group : str
+            ``''`` for an experiment without groups.
+
+        Returns
+        -------
+        MethodRun
+        """
         for r in self.runs:
             if r.method == method and r.group == group:
                 return r
@@ -455,6 +534,13 @@ class ExperimentResult:
     def values(self, method: str, metric: str, kinds: Iterable[str] | None = None,
                group: str = "") -> FloatArray:
         """Values of ``metric`` over the cases of ``method`` (optionally of some kinds), in order.
+
+        Parameters
+        ----------
+        method, metric : str
+        kinds : iterable of str, optional
+            Case kinds to keep (e.g. ``('extrap',)``); default all.
+        group : str
 
         Returns
         -------
@@ -467,14 +553,31 @@ class ExperimentResult:
 
     def stat(self, method: str, metric: str, kinds: Iterable[str] | None = None,
              stat: str = "me", group: str = "") -> float:
-        """``stat`` (``me``, ``sd``, ``mean``, ``max``, ``min``) of :meth:`values`; NaN if empty."""
+        """``stat`` (``me``, ``sd``, ``mean``, ``max``, ``min``) of :meth:`values`; NaN if empty.
+
+        Parameters
+        ----------
+        method, metric : str
+        kinds : iterable of str, optional
+        stat : {'me', 'sd', 'mean', 'max', 'min'}
+        group : str
+
+        Returns
+        -------
+        float
+        """
         if stat not in _STATS:
             raise ValueError(f"stat must be one of {tuple(_STATS)}, got {stat!r}")
         v = self.values(method, metric, kinds, group)
         return _STATS[stat](v) if v.size else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable form (NaN and inf -> None); models and ``extra`` are left out."""
+        """JSON-serialisable form (NaN and inf -> None); models and ``extra`` are left out.
+
+        Returns
+        -------
+        dict
+        """
         return jsonable({
             "experiment": self.experiment, "units": self.units, "methods": self.methods,
             "groups": self.groups, "runs": [dataclasses.asdict(r) for r in self.runs],
@@ -484,7 +587,17 @@ class ExperimentResult:
 
 
 def jsonable(value: Any) -> Any:
-    """Plain-JSON version of numbers, arrays, containers; NaN/inf -> None; others -> str."""
+    """Plain-JSON version of numbers, arrays, containers; NaN/inf -> None; others -> str.
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    object
+        Built from dict, list, bool, int, float, str and None only.
+    """
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -661,7 +774,19 @@ class Column:
 
 
 def fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
-    """``value * scale`` with ``digits`` decimals, ``"-"`` for None / NaN."""
+    """``value * scale`` with ``digits`` decimals, ``"-"`` for None / NaN.
+
+    Parameters
+    ----------
+    value : float or None
+    scale : float
+        E.g. ``1e3`` for m -> mm.
+    digits : int
+
+    Returns
+    -------
+    str
+    """
     if value is None or not math.isfinite(value):
         return "-"
     return f"{scale * value:.{digits}f}"
@@ -707,6 +832,19 @@ def claim_lowest(
 
     Each kind in ``kinds`` is checked separately; methods not in the result are ignored.
 
+    Parameters
+    ----------
+    result : ExperimentResult
+    claim : str
+        The claim's text, for the note.
+    method : str
+        The method the paper says is best.
+    others : sequence of str
+        The methods it must beat.
+    metric : str
+    kinds : sequence of str
+    group : str
+
     Returns
     -------
     Note
@@ -731,7 +869,18 @@ def claim_lowest(
 
 
 def diagnostics(result: ExperimentResult, max_warnings: int = 3) -> list[Note]:
-    """Failures (``"bad"``) and the first warnings of every run (``"warn"``) as notes."""
+    """Failures (``"bad"``) and the first warnings of every run (``"warn"``) as notes.
+
+    Parameters
+    ----------
+    result : ExperimentResult
+    max_warnings : int
+        Warnings listed per run.
+
+    Returns
+    -------
+    list of Note
+    """
     notes: list[Note] = []
     for r in result.runs:
         where = f"{r.group}: {r.method}" if r.group else r.method
@@ -778,7 +927,12 @@ class Experiment:
 
 
 def available_experiments() -> list[str]:
-    """Names in :data:`EXPERIMENT_MODULES` whose module exists (not imported)."""
+    """Names in :data:`EXPERIMENT_MODULES` whose module exists (not imported).
+
+    Returns
+    -------
+    list of str
+    """
     out = []
     for name, mod in EXPERIMENT_MODULES.items():
         try:
@@ -791,7 +945,17 @@ def available_experiments() -> list[str]:
 
 
 def get_experiment(name: str) -> Experiment:
-    """Import the experiment's module and return its ``EXPERIMENT``."""
+    """Import the experiment's module and return its ``EXPERIMENT``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`EXPERIMENT_MODULES`.
+
+    Returns
+    -------
+    Experiment
+    """
     if name not in EXPERIMENT_MODULES:
         raise ValueError(f"experiment must be one of {list(EXPERIMENT_MODULES)}, got {name!r}")
     mod = importlib.import_module(EXPERIMENT_MODULES[name])
@@ -802,7 +966,17 @@ def get_experiment(name: str) -> Experiment:
 
 
 def select(methods: Mapping[str, Method], names: Sequence[str] | None) -> dict[str, Method]:
-    """The methods named in ``names`` (all if None or empty), in the experiment's order."""
+    """The methods named in ``names`` (all if None or empty), in the experiment's order.
+
+    Parameters
+    ----------
+    methods : mapping of str -> Method
+    names : sequence of str or None
+
+    Returns
+    -------
+    dict of str -> Method
+    """
     if not names:
         return dict(methods)
     unknown = [n for n in names if n not in methods]
