@@ -136,6 +136,24 @@ def test_reproduction_warning_measures_what_the_terminal_correction_costs():
     assert m.terminal_correction is True and m.terminal_correction_ is True
 
 
+def test_reproduction_warning_names_goals_the_demos_do_not_end_at():
+    """Goals given to fit 10 mm beyond where the demos end: the corrected motion ends at the
+    goal, so it misses the demo by the offset, and the hint says so (not 'coarse sampling')."""
+    u = np.linspace(0.0, 1.0, 200)[:, None]
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    demos = [np.hstack([0.5 * mj, T * np.sin(np.pi * mj)]) for T in (0.1, 0.15)]
+    ends = np.array([d[-1] for d in demos])
+    with pytest.warns(tpdmp.ReproductionWarning) as rec:
+        m = TPDMP().fit(demos, [[0.1], [0.15]], goals=ends + [0.0, 0.01])
+    msg = str(rec[0].message)
+    assert re.search(r"Demo \d ends 0\.01 from its goal in DOF 1", msg)
+    assert "Without the terminal correction" not in msg
+    np.testing.assert_allclose(m.reproduction_errors_[:, 1], 0.01, rtol=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", tpdmp.ReproductionWarning)  # goals at the ends: no warning
+        TPDMP().fit(demos, [[0.1], [0.15]], goals=ends)
+
+
 def test_convergence_warning_only_when_the_last_temperature_hits_its_cap():
     fam = get_family("via3d")
     kw = dict(PAPER_MODEL, max_iter=3, min_iter=1, tol=1e-12, reproduction_tol=1.0)

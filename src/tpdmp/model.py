@@ -576,7 +576,12 @@ class TPDMP(BaseTaskDMP):
                                      ("prior='linear'", self.prior == "linear")) if not on]
         tries.append("more components (n_components='auto' or larger)")
         hint = ""
-        if self._terminal_active():
+        miss = abs(float(self.positions_[o, -1, b] - self.goals_[o, b]))
+        if self._terminal_active() and miss > 0.5 * err:
+            hint = (f"Demo {o} ends {miss:.3g} from its goal in DOF {b}, and with the terminal "
+                    "correction every motion ends at its goal at t = tau: check the goals "
+                    "given to fit, or use terminal_correction=False to follow the demo's end. ")
+        elif self._terminal_active():
             self.terminal_correction = False
             try:
                 without = float(self.reproduction_errors()[o, b])
