@@ -406,6 +406,8 @@ def test_rbf_centers_equally_spaced_in_time_and_cross_at_half():
     np.testing.assert_allclose(np.exp(-h[:-1] * (mid - c[1:]) ** 2), 0.5, rtol=1e-12)
     with pytest.raises(ValueError, match="n_basis"):
         dmp.rbf_centers_widths(1)
+    with pytest.raises(ValueError, match="n_basis must be an integer"):  # 2.5 gave 3 basis
+        dmp.rbf_centers_widths(2.5)  # functions spaced for 2.5
 
 
 def test_fit_rbf_weights_recovers_function_in_span():
@@ -486,6 +488,8 @@ def test_check_times_grid():
         dmp.check_times_grid(0.0, 5)
     with pytest.raises(ValueError, match="n_steps"):
         dmp.check_times_grid(1.0, 1)
+    with pytest.raises(ValueError, match="n_steps must be an integer"):  # was a TypeError
+        dmp.check_times_grid(1.0, 5.0)
 
 
 def test_building_blocks_name_a_bad_constant_instead_of_dividing_by_zero():

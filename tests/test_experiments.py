@@ -72,6 +72,19 @@ def test_varying_sequence_switches_at_one_third():
     assert np.all(seq[:66] == 0.1) and np.allclose(seq[66:], 0.15)
 
 
+def test_obstacle_helpers_name_a_non_finite_height():
+    from tpdmp.datasets.obstacle import shape_exponent
+
+    assert shape_exponent("shape", 0.0903) == 2.0 and shape_exponent("shape", 0.1903) == 3.0
+    for call, name in ((lambda: varying_task_sequence(np.nan, 10), "T_init"),
+                       (lambda: varying_task_sequence(0.1, 10, factor=np.inf), "factor"),
+                       (lambda: varying_initial_heights(5, last=np.nan), "last"),
+                       (lambda: shape_exponent("shape", np.nan), "T"),
+                       (lambda: shape_exponent("bump", "high"), "T")):
+        with pytest.raises(ValueError, match=name):  # NaN used to go through silently
+            call()
+
+
 @pytest.mark.parametrize("family", FAMILIES)
 def test_demos_peak_exactly_at_task_value(family):
     # odd sample count: u = 1/2 is a sample, so the sampled peak is the continuous one

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ._numerics import TINY
-from .validation import FloatArray, as_finite_array, check_positive
+from .validation import FloatArray, as_finite_array, check_int, check_positive
 
 # DMP constants, all in one place (docs/method.rst §1.3; the paper states none). Every DMP
 # estimator defaults to ALPHA_S_DEFAULT, K_DEFAULT and critical damping d = 2 sqrt(k) (the
@@ -985,8 +985,7 @@ def rbf_centers_widths(n_basis: int, alpha_s: float = ALPHA_S_DEFAULT) -> tuple[
     -------
     centers, widths : ndarray, shape (n_basis,)
     """
-    if n_basis < 2:
-        raise ValueError(f"n_basis must be >= 2, got {n_basis}")
+    n_basis = check_int(n_basis, "n_basis", minimum=2)
     c = np.exp(-alpha_s * np.arange(n_basis) / (n_basis - 1))
     h = 4.0 * np.log(2.0) / np.diff(c) ** 2
     return c, np.append(h, h[-1])
@@ -1051,8 +1050,7 @@ def check_times_grid(duration: float, n_steps: int) -> tuple[float, FloatArray]:
         Time stamps from 0 to ``duration``.
     """
     duration = check_positive(duration, "duration")
-    if n_steps < 2:
-        raise ValueError(f"n_steps must be >= 2, got {n_steps}")
+    n_steps = check_int(n_steps, "n_steps", minimum=2)
     t = np.linspace(0.0, duration, n_steps)
     return float(t[1] - t[0]), t
 

@@ -67,6 +67,7 @@ def shape_exponent(family: str, T: float) -> float:
     -------
     p : float
     """
+    T = float(as_finite_array(T, "T", ndim=0))
     if family == "bump":
         return 2.0
     if family == "shape":
@@ -155,6 +156,7 @@ def varying_initial_heights(n: int = N_VARYING, last: float = VARYING_LAST) -> F
     -------
     heights : ndarray, shape (n,)
     """
+    last = float(as_finite_array(last, "last", ndim=0))
     return np.linspace(OBSTACLE_TASK_VALUES[0], last, check_int(n, "n", minimum=2))
 
 
@@ -191,6 +193,8 @@ def varying_task_sequence(
     -------
     task : ndarray, shape (n_steps, 1)
     """
-    seq = np.full((check_int(n_steps, "n_steps", minimum=2), 1), float(T_init))
+    T_init = float(as_finite_array(T_init, "T_init", ndim=0))
+    factor = float(as_finite_array(factor, "factor", ndim=0))
+    seq = np.full((check_int(n_steps, "n_steps", minimum=2), 1), T_init)
     seq[switch_index(n_steps):] *= factor
     return seq
