@@ -180,6 +180,9 @@ def test_rollout_is_affine_in_the_forcing_samples():
         np.testing.assert_allclose(x, xz + J @ F, rtol=0, atol=1e-12)
         assert np.all(J[0] == 0)
         np.testing.assert_allclose(np.triu(J, 1), 0.0, atol=1e-15)  # causal
+    for flag in ("gating", "terminal"):  # 'no' is truthy: it used to switch the option on
+        with pytest.raises(ValueError, match=f"{flag} must be True or False"):
+            forcing_response(n, tau, dt, **{flag: "no"})
 
 
 @pytest.mark.parametrize("correlation", ["independent", "full"])

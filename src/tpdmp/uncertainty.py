@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from . import dmp
-from .validation import FloatArray, check_int
+from .validation import FloatArray, check_bool, check_int
 
 CORRELATIONS = ("independent", "full")
 
@@ -85,6 +85,7 @@ def forcing_response(
         with ``J[0] = 0``) without the terminal correction.
     """
     n = check_int(n_steps, "n_steps", minimum=2)
+    gating, terminal = check_bool(gating, "gating"), check_bool(terminal, "terminal")
     eye = np.eye(n)
     zero = np.zeros(n)
     x, xd = dmp.rollout(eye[:-1], eye[1:], zero, zero, tau, dt, k, d, alpha_s, gating=gating)
