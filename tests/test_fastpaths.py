@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import OBSTACLE_T, obstacle_demos
-from tpdmp import PAPER_MODEL, TPDMP, dmp
+from tpdmp import PAPER_MODEL, TPDMP, _predict, _prior, dmp
 from tpdmp.base import _fast_query_task, _step_kernel
 from tpdmp.gmm import condition, conditional_terms, gmr
 
@@ -746,10 +746,61 @@ def test_default_step_forcing_equals_predict_forcing(kind):
 
 @pytest.mark.parametrize("kind", ["goal", "2dgoal", "blendgoal"])
 def test_default_step_goal_equals_predict_goal(kind):
-    """``step``'s goal of a model that learns goals equals the array path (inside, at the demos,
-    outside the demonstrated box)."""
+    """``step``'s goal of a model that learns goals equals the array path bit for bit (inside,
+    at the demos, outside the demonstrated box; one row, and many rows with repeats, as
+    ``generate`` with changing task parameters)."""
     model = _default_fit(kind)
-    for T in _query_tasks(model, 2):
+    tasks = np.array(_query_tasks(model, 2))
+    rows = model._predict_goal(np.vstack([tasks, tasks[::-1]]))
+    for i, T in enumerate(tasks):
         model._step_forcing(0.5, 0.49, T)
         got = model._step_goal(T)
-        assert rel_err(got, model._predict_goal(T[None])[0]) < 1e-12, T
+        np.testing.assert_array_equal(got, model._predict_goal(T[None])[0])
+        np.testing.assert_array_equal(got, rows[i])
+        np.testing.assert_array_equal(got, rows[-1 - i])
+
+
+@pytest.mark.parametrize("two_dims", [False, True])
+def test_goal_kernel_equals_the_generic_gmr(two_dims):
+    """The goal kernel (:func:`tpdmp._step.goal_at`: quadratic features, and far from every
+    component the exact per-query shift) == the generic :func:`tpdmp.gmm.gmr` of ``g | T``, on
+    the paper's mixture alone (the mixture is the whole goal there), inside and far outside."""
+    t, X = obstacle_demos("shape", OBSTACLE_T)
+    T = np.asarray(OBSTACLE_T, dtype=float)[:, None]
+    Tq = np.array([[0.02], [0.0903], [0.13], [0.1598], [0.3], [-0.4], [1e3]])
+    if two_dims:
+        T, Tq = np.column_stack([T, [0.5, -0.2]]), np.column_stack([Tq, np.linspace(-1, 2, 7)])
+    model = TPDMP(**dict(MIXTURE_ONLY, n_components=4, n_input_components=5)).fit(
+        list(X), T, goal_as_task_param=True)
+    Z = model._standardized(Tq)
+    assert _predict.gmr_quadratic_list(model._goal_f, Z[-1:, 0], Z[-1:, 1:]) is None  # far
+    ref, _ = gmr(model._goal_terms, np.broadcast_to(Z, (model.n_dofs_,) + Z.shape), False)
+    got = model._predict_goal(Tq)
+    for i in range(len(Tq)):
+        assert rel_err(got[i], ref[:, i, 0] * model.goal_scale_) < 1e-12, Tq[i]
+
+
+@pytest.mark.parametrize("kind", ["goal", "2dgoal", "blendgoal"])
+def test_default_goal_equals_the_generic_gmr(kind):
+    """The goal kernel (quadratic features, :func:`tpdmp._step.goal_at`) against an independent
+    reference: the prior and the demo correction by array products, the mixture part by the
+    generic :func:`tpdmp.gmm.gmr` of the goal given ``T``, blended beyond the box by the rule
+    ``V_c + lambda (V - V_c)``."""
+    model = _default_fit(kind)
+    tasks = np.vstack([_query_tasks(model, 3), model.task_params_ * 3.0 + 1.0])
+    D_T, tab = model.n_task_dims_, model.goal_table_
+
+    def reference(Z):
+        mix, _ = gmr(model._goal_terms, np.broadcast_to(Z, (model.n_dofs_,) + Z.shape), False)
+        w = _prior.partition_of_unity(model._demo_z, Z)
+        return (_prior.design(Z) @ tab[: 1 + D_T] + mix[..., 0].T * model.goal_scale_
+                + w @ tab[1 + D_T :])
+
+    Z = model._standardized(tasks)
+    ref = reference(Z)
+    lam = model.extrapolation_weight_
+    ref = reference(np.clip(Z, *model._box_z)) * (1.0 - lam) + ref * lam
+    assert (kind == "blendgoal") == bool(np.any(lam < 1.0))
+    assert rel_err(model._predict_goal(tasks), ref) < 1e-12
+    np.testing.assert_allclose(model._predict_goal(model.task_params_), model.goals_,
+                               rtol=0, atol=1e-12 * np.abs(model.goals_).max())

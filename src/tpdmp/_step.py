@@ -1,11 +1,13 @@
 r"""The default :class:`tpdmp.TPDMP`'s ``step`` hot path, in Python floats (private).
 
 One control period needs the three-part forcing term (:mod:`tpdmp._prior`) at two phases and
-one task value, and the goal at that task value. These functions compute the same numbers as the
-array paths of ``TPDMP`` (``_predict_forcing``, ``_predict_goal``) to rounding
-(tests/test_fastpaths.py) for those few values, without per-call array work beyond a few small
-products: the mixture parts by :func:`tpdmp._predict.gmr_quadratic_list`, the prior and the demo
-correction by :func:`tpdmp._prior.partition_point` and :func:`tpdmp._prior.lerp_pair`.
+one task value, and the goal at that task value. :func:`forcing_at` computes the same numbers as
+the array path ``TPDMP._predict_forcing`` to rounding (tests/test_fastpaths.py) for those few
+values, without per-call array work beyond a few small products: the mixture parts by
+:func:`tpdmp._predict.gmr_quadratic_list`, the prior and the demo correction by
+:func:`tpdmp._prior.partition_point` and :func:`tpdmp._prior.lerp_pair`. :func:`goal_at` is the
+model's only goal computation: ``TPDMP._predict_goal`` (``generate``, ``predict_goal``) calls it
+row by row, so ``step`` and ``generate`` aim at the same goal bit for bit.
 """
 
 from __future__ import annotations

@@ -506,9 +506,10 @@ class TPDMP(BaseTaskDMP):
             own = (np.einsum("p,npb->nb", _prior.design(Z[o : o + 1])[0], coef)
                    + mean * self.forcing_scale_)
             self.forcing_table_[:, 1 + D_T + o] = self.forcing_targets_[o] - own
-        if self.learns_goal_:
-            g = self._goal_full(Z, np.zeros((M, M)))
-            self.goal_table_[1 + D_T :] = self.goals_ - g
+        if self.learns_goal_:  # the goal without the correction (its table rows are still 0)
+            zero = [0.0] * M
+            g = [self._goal_point(z, np.array([1.0, *z, *zero])) for z in Z.tolist()]
+            self.goal_table_[1 + D_T :] = self.goals_ - np.array(g)
         self._step_cache: tuple[Any, Any] = (None, None)
 
     def _deviation(self, dF: FloatArray, dg: FloatArray | None = None) -> FloatArray:
@@ -613,6 +614,7 @@ class TPDMP(BaseTaskDMP):
                              (uniq.tolist(), group.tolist(), count.tolist()))
         self._set_extrapolation()
         self._forcing_scale_list = np.asarray(self.forcing_scale_, dtype=float).tolist()
+        self._goal_scale_list = np.asarray(self.goal_scale_, dtype=float).tolist()
         D_T = self.n_task_dims_
         self._f_idx = mix.shape[-1] - 1
         self._t_idx = list(range(1, 1 + D_T))
@@ -707,14 +709,19 @@ class TPDMP(BaseTaskDMP):
         return np.array(F[0] if len(F) == 1 else _prior.blend(F[0], F[1], *self._step_blend))
 
     def _step_goal(self, T: FloatArray) -> FloatArray:
-        """Goal (n_dofs,) of one control period: :meth:`_predict_goal` to rounding, in Python
-        floats (:func:`tpdmp._step.goal_at`)."""
-        if self._goal_f is None:
-            return self._predict_goal(T[None])[0]
-        scale = self.goal_scale_.tolist()
-        g = [_step.goal_at(self._goal_f, self.goal_table_, scale, z, coef)
-             for z, coef in self._step_points(T)]
+        """Goal (n_dofs,) at task parameters T (D_T,), blended beyond the demonstrated box: the
+        model's one goal computation (``step``, and row by row :meth:`_predict_goal`, hence
+        ``generate`` and :meth:`predict_goal`)."""
+        if self._goal_f is None:  # callers check learns_goal_ first
+            raise ValueError("goals were not learned as task variables")
+        g = [self._goal_point(z, coef) for z, coef in self._step_points(T)]
         return np.array(g[0] if len(g) == 1 else _prior.blend(g[0], g[1], *self._step_blend))
+
+    def _goal_point(self, z: list[float], coef: FloatArray | None) -> list[float]:
+        """Goal ``coef . table + sigma_g E[g | z]`` (B floats) at one standardized task value
+        (:func:`tpdmp._step.goal_at`; ``coef`` None: the tables are zero)."""
+        assert self._goal_f is not None
+        return _step.goal_at(self._goal_f, self.goal_table_, self._goal_scale_list, z, coef)
 
     def _step_points(self, T: FloatArray) -> _step.Points:
         """:func:`tpdmp._step.points` of ``T`` (D_T,), cached for the last task value."""
@@ -829,30 +836,14 @@ class TPDMP(BaseTaskDMP):
         scale = self.forcing_scale_
         return mean * scale + self._outer_forcing(s, Z), var * scale**2
 
-    def _goal_mixture(self, Z: FloatArray) -> FloatArray:
-        """Mixture part ``E[g | z]`` per DOF for every row of Z (n, D_T): GMR over the task
-        marginal (standardized units)."""
-        terms = self._goal_terms
-        if terms is None:  # callers check learns_goal_ first
-            raise ValueError("goals were not learned as task variables")
-        x = np.broadcast_to(Z, (self.n_dofs_,) + Z.shape)
-        mean, _ = gmr(terms, x, return_cov=False)  # (B, n, 1)
-        return mean[..., 0].T
-
-    def _goal_full(self, Z: FloatArray, w: FloatArray) -> FloatArray:
-        """Goal ``prior + sigma_g E[g | z] + w C_g`` for rows Z (n, D_T) and weights w (n, M)."""
-        D_T = self.n_task_dims_
-        tab = self.goal_table_
-        return (_prior.design(Z) @ tab[: 1 + D_T] + self._goal_mixture(Z) * self.goal_scale_
-                + w @ tab[1 + D_T :])
-
-    def _goal_at(self, Z: FloatArray) -> FloatArray:
-        """Goal of the three-part model for every row of Z (n, D_T)."""
-        return self._goal_full(Z, self._outer_coeffs(Z)[:, 1 + Z.shape[1] :])
-
     def _predict_goal(self, T: FloatArray) -> FloatArray:
-        """Predicted goal per DOF for every row of T (n, D_T) (Sect. 6.2.2, with the additions)."""
-        return self._extrapolated(lambda rows, Z: (self._goal_at(Z),), T)[0]
+        """Predicted goal per DOF for every row of T (n, D_T) (Sect. 6.2.2, with the additions):
+        :meth:`_step_goal` of each distinct row, so ``step`` and ``generate`` aim at the same
+        goal bit for bit."""
+        if T.shape[0] == 1:
+            return self._step_goal(T[0])[None]
+        uniq, inv = np.unique(T, axis=0, return_inverse=True)
+        return np.array([self._step_goal(t) for t in uniq])[np.asarray(inv).reshape(-1)]
 
     def predict_goal(self, task_params: Any) -> FloatArray:
         """Goal ``E[g | T]`` of each DOF when goals were learned as task variables (Sect. 6.2.2).
