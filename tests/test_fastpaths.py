@@ -88,6 +88,25 @@ def test_direct_gmr_equals_generic(model, seed):
     assert rel_err(model._forcing_direct(s, far), ref[..., 0].T) < RTOL
 
 
+def test_direct_gmr_variance_equals_generic(model):
+    """:func:`tpdmp._predict.gmr_linear_var`: the mean of :func:`gmr_linear` bit for bit and
+    the variance of the generic :func:`tpdmp.gmm.gmr`, inside and far from every component;
+    ``predict_forcing(return_cov=True)`` with changing task parameters uses it."""
+    rng = np.random.default_rng(7)
+    n = 40
+    s = rng.uniform(0.0, 1.0, n)
+    for T in (rng.uniform(0.0, 0.3, (n, 1)), np.full((n, 1), 3.0) + rng.uniform(0, 1e-3, (n, 1))):
+        mean, var = _predict.gmr_linear_var(model._direct_f, s, T)
+        np.testing.assert_array_equal(mean, model._forcing_direct(s, T))
+        x_in = np.broadcast_to(np.concatenate([s[:, None], T], 1), (model.n_dofs_, n, 2))
+        ref, cov = gmr(model._direct, x_in, return_cov=True)
+        assert rel_err(mean, ref[..., 0].T) < 1e-12
+        assert rel_err(var, cov[..., 0, 0].T) < 1e-12
+    got = model.predict_forcing(s, T, return_cov=True)  # model units: T = 3 + noise per row
+    np.testing.assert_array_equal(got[0], model.predict_forcing(s, T))
+    assert rel_err(got[1], var * model.forcing_scale_**2) < 1e-15
+
+
 @pytest.mark.parametrize("T", [0.0903, 0.13, 0.21, 0.02, 3.0])
 def test_quadratic_step_gmr_equals_generic(model, T):
     """The polynomial-feature GMR of ``step`` (constant shift c_max) equals the generic GMR."""

@@ -5,7 +5,9 @@ The estimator precomputes the factors here once per fit (:func:`direct_factors`,
 and its prediction methods only call the evaluators:
 
 * :func:`gmr_linear` / :func:`gmr_quadratic`: the direct GMR ``E[F | s, T]`` of paper Sect. 3.1
-  for per-sample task parameters (the second for a few points, the ``step`` hot path);
+  for per-sample task parameters (the second for a few points, the ``step`` hot path; also the
+  goal ``E[g | T]``, with the first task dim in the role of ``s``); :func:`gmr_linear_var` adds
+  the variance;
 * :func:`conditional_log` + :func:`gmr_1d_mean` / :func:`gmr_1d`: the GMR through the
   conditional GMM ``p(s, F | T)`` for fixed task parameters (paper Sect. 4.3).
 
@@ -42,7 +44,8 @@ class DirectFactors:
     and 1 (:func:`gmr_linear`). ``Q`` (n_feat, 3 B K) maps the quadratic features
     ``phi(x') = (1, x'_i, x'_i x'_j (i <= j))`` to ``log h_k - c_max`` and (regression mean, 1)
     per component (:func:`gmr_quadratic`); ``pairs`` lists the ``(i, j)`` of the quadratic
-    features, ``x_ref_list`` is ``x_ref`` as Python floats, ``floor`` the ``LOG_TINY`` operand.
+    features, ``x_ref_list`` is ``x_ref`` as Python floats, ``floor`` the ``LOG_TINY`` operand,
+    ``cond_var`` the conditional variance of ``F`` in each component (:func:`gmr_linear_var`).
     """
 
     x_ref: FloatArray  # (Di,)
@@ -52,6 +55,7 @@ class DirectFactors:
     pairs: list[tuple[int, int]]
     floor: FloatArray  # (K,)
     n_dofs: int
+    cond_var: FloatArray  # (B, K) variance of F given the inputs in each component
 
 
 @dataclass(frozen=True)
@@ -127,7 +131,7 @@ def direct_factors(terms: ConditionalTerms) -> DirectFactors:
         x_ref=x_ref, G=G.reshape(B, Di + 1, (Di + 3) * K), Q=Q, x_ref_list=x_ref.tolist(),
         pairs=list(zip(iu[0].tolist(), iu[1].tolist(), strict=True)),
         floor=np.full(K, LOG_TINY),  # an array operand: faster than a scalar
-        n_dofs=B)
+        n_dofs=B, cond_var=terms.cond_cov[..., 0, 0])
 
 
 def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray) -> FloatArray:
@@ -148,12 +152,47 @@ def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray) -> FloatArray:
     -------
     F : ndarray, shape (n, B)
     """
-    Di = T.shape[1] + 1
+    return _gmr_linear_chunks(f, s, T, False)[0]
+
+
+def gmr_linear_var(f: DirectFactors, s: FloatArray, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`gmr_linear` (the same numbers) and the GMR variance ``Var[F | s, T]`` (paper
+    Sect. 2.2): ``sum_k h_k (sigma_k^2 + (m_k - E[F])^2) / sum_k h_k``.
+
+    Parameters
+    ----------
+    f, s, T : DirectFactors, ndarray (n,), ndarray (n, D_T)
+        As in :func:`gmr_linear`.
+
+    Returns
+    -------
+    F, var : ndarray, shape (n, B)
+    """
+    F, var = _gmr_linear_chunks(f, s, T, True)
+    assert var is not None
+    return F, var
+
+
+def _gmr_linear_chunks(
+    f: DirectFactors, s: FloatArray, T: FloatArray, return_var: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`gmr_linear` / :func:`gmr_linear_var` over chunks of rows."""
     n = s.shape[0]
     rows = max(256, GMR_CHUNK_ELEMENTS // f.G[..., 0, :].size)
-    if n > rows:
-        return np.concatenate([gmr_linear(f, s[i : i + rows], T[i : i + rows])
-                               for i in range(0, n, rows)])
+    if n <= rows:
+        return _gmr_linear_rows(f, s, T, return_var)
+    parts = [_gmr_linear_rows(f, s[i : i + rows], T[i : i + rows], return_var)
+             for i in range(0, n, rows)]
+    var = np.concatenate([p[1] for p in parts if p[1] is not None]) if return_var else None
+    return np.concatenate([p[0] for p in parts]), var
+
+
+def _gmr_linear_rows(
+    f: DirectFactors, s: FloatArray, T: FloatArray, return_var: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`_gmr_linear_chunks` on one chunk of rows."""
+    Di = T.shape[1] + 1
+    n = s.shape[0]
     xa = np.empty((n, Di + 1))
     xa[:, 0] = s
     xa[:, 1:Di] = T
@@ -168,7 +207,11 @@ def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray) -> FloatArray:
     h = np.exp(np.maximum(q, LOG_TINY, out=q), out=q)
     r = np.einsum("bnk,bnrk->bnr", h, Y4[:, :, Di + 1 :])  # (weighted mean, weight sum)
     F = r[..., 0] / r[..., 1]
-    return F.T
+    if not return_var:
+        return F.T, None
+    dev = Y4[:, :, Di + 1] - F[..., None]  # (B, n, K): m_k - E[F]
+    var = np.einsum("bnk,bnk->bn", h, f.cond_var[:, None, :] + dev * dev) / r[..., 1]
+    return F.T, var.T
 
 
 def gmr_quadratic(f: DirectFactors, s: Any, T: Any) -> FloatArray | None:

@@ -32,7 +32,6 @@ from .gmm import (
     GMM,
     conditional_terms,
     fit_em,
-    gmr,
 )
 from .mixture import (
     IDGMM,
@@ -828,11 +827,7 @@ class TPDMP(BaseTaskDMP):
             mean, var = self._forcing_fixed(s, Z[0], return_cov=True)
             assert var is not None
         else:
-            x_in = np.broadcast_to(np.concatenate([s[:, None], Z], 1),
-                                   (self.n_dofs_, s.shape[0], 1 + self.n_task_dims_))
-            m3, cov = gmr(self._direct, x_in, True)
-            assert cov is not None
-            mean, var = m3[..., 0].T, cov[..., 0, 0].T
+            mean, var = _predict.gmr_linear_var(self._direct_f, s, Z)
         scale = self.forcing_scale_
         return mean * scale + self._outer_forcing(s, Z), var * scale**2
 
