@@ -67,6 +67,9 @@ _DATA = ("positions_", "task_params_", "goals_")
 _FITTED = ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_", "duration_")
 #: what ``fit`` found about the recordings (``smoothing``), per DOF; absent in older files
 _PREPROCESSED = ("noise_std_", "smoothed_dofs_")
+#: TPDMP's fitted flags and their values for files written before they existed (no learned
+#: goals; the terminal correction applies)
+_TPDMP_FLAGS = {"goal_as_task_param_": False, "terminal_correction_": True}
 #: mixture fields that are index arrays (derived from the sizes, never read from the file)
 _INDEX_FIELDS = ("task_idx", "obs_idx")
 
@@ -205,8 +208,7 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
     if name == "TPDMP":
         from .mixture import IDGMM, Mixture
 
-        fitted["goal_as_task_param_"] = bool(model.goal_as_task_param_)
-        fitted["terminal_correction_"] = bool(model.terminal_correction_)
+        fitted.update({k: bool(getattr(model, k)) for k in _TPDMP_FLAGS})
         for prefix, obj in (("mix.", model.mixture_), ("init.", model.initial_mixture_)):
             for f in fields(Mixture):
                 if f.name not in _INDEX_FIELDS:
@@ -368,7 +370,7 @@ def _check_params(cls: type, params: Any) -> dict[str, Any]:
 def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
     if not isinstance(fitted, dict):
         raise ValueError("fitted must be a mapping")
-    known = set(_FITTED) | {"goal_as_task_param_", "terminal_correction_"} | set(_PREPROCESSED)
+    known = set(_FITTED) | set(_TPDMP_FLAGS) | set(_PREPROCESSED)
     if not set(fitted) <= known or not set(_FITTED) <= set(fitted):
         raise ValueError(f"fitted keys {sorted(fitted)} are not {sorted(known)}")
     for k in ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_"):
@@ -378,8 +380,7 @@ def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
         raise ValueError("a model needs >= 2 demos of >= 3 samples")
     if not _is_number(fitted["duration_"]) or fitted["duration_"] <= 0:
         raise ValueError(f"duration_ must be > 0, got {fitted['duration_']!r}")
-    # absent in files written before they existed: no learned goals; the correction applies
-    for name, before in (("goal_as_task_param_", False), ("terminal_correction_", True)):
+    for name, before in _TPDMP_FLAGS.items():
         v = fitted.get(name, before)
         if not isinstance(v, bool):
             raise ValueError(f"{name} must be a boolean, got {v!r}")
@@ -459,8 +460,8 @@ def _restore_tpdmp(model: Any, arrays: dict[str, FloatArray], meta: dict[str, An
     from .mixture import IDGMM, DAEMTrace, Mixture
 
     fitted = meta["fitted"]
-    model.goal_as_task_param_ = bool(fitted.get("goal_as_task_param_", False))
-    model.terminal_correction_ = bool(fitted.get("terminal_correction_", True))
+    for name, before in _TPDMP_FLAGS.items():
+        setattr(model, name, bool(fitted.get(name, before)))
     model._validate_params()
     model._betas()
     for name in ("task_scale_", "forcing_scale_", "goal_scale_"):
