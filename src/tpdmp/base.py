@@ -490,7 +490,7 @@ class BaseTaskDMP:
             x, xd = self._terminal_fixed(F0, F1, x0, goal_arr, tau, dt, n_tau)
         elif corrected:  # each interval the weights of its own T held fixed
             phi = dmp.terminal_basis(s, self.alpha_s, dmp.terminal_span(n_tau))
-            dF0, dF1 = self._terminal_varying(phi, Ti, x0, g, tau, n_tau)
+            dF0, dF1 = self._terminal_varying(phi, Ti, x0, goal_arr, tau, n_tau)
             F0, F1 = F0 + dF0, F1 + dF1
             if n > n_tau:  # after tau the forcing is g - x0: the motion rests at its goal
                 rest = np.broadcast_to(goal_arr - x0, F0.shape)[n_tau - 1 :]
@@ -568,17 +568,15 @@ class BaseTaskDMP:
         check_finite_result(F, "the forcing term for these task parameters")
         return gain.T @ F
 
-    def _terminal_goal(self, T: FloatArray, g: FloatArray | None) -> FloatArray:
-        if g is not None:
-            return g
-        return self._predict_goal(T[None])[0] if self.learns_goal_ else self.goal_
-
     def _terminal_varying(
-        self, phi: FloatArray, Ti: FloatArray, x0: FloatArray, g: FloatArray | None,
+        self, phi: FloatArray, Ti: FloatArray, x0: FloatArray, goal: FloatArray,
         tau: float, n_tau: int,
     ) -> tuple[FloatArray, FloatArray]:
         """Terminal correction (two arrays (n - 1, n_dofs)) for task parameters per interval:
-        on interval ``j`` the weights of the motion with ``Ti[j]`` held fixed (as :meth:`step`)."""
+        on interval ``j`` the weights of the motion with ``Ti[j]`` held fixed (as :meth:`step`),
+        towards that interval's goal (``goal`` (n_dofs,) or (n - 1, n_dofs), as generate
+        computed it)."""
+        goals = np.broadcast_to(goal, (Ti.shape[0], self.n_dofs_))
         dF0 = np.zeros((Ti.shape[0], self.n_dofs_))
         dF1 = np.zeros_like(dF0)
         active = np.flatnonzero(np.any(phi[:-1] != 0, axis=1) | np.any(phi[1:] != 0, axis=1))
@@ -587,8 +585,8 @@ class BaseTaskDMP:
         uniq, inv = np.unique(Ti[active], axis=0, return_inverse=True)
         inv = np.asarray(inv).reshape(-1)
         for u, Tu in enumerate(uniq):
-            a = self._terminal_coeffs(Tu, x0, self._terminal_goal(Tu, g), tau, n_tau)
             rows = active[inv == u]
+            a = self._terminal_coeffs(Tu, x0, goals[rows[0]], tau, n_tau)
             dF0[rows] = phi[rows] @ a
             dF1[rows] = phi[rows + 1] @ a
         return dF0, dF1
