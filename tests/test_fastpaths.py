@@ -115,7 +115,7 @@ def test_quadratic_step_gmr_equals_generic(model, T):
     Tm = np.full((6, 1), T)
     ref, _ = gmr(model._direct, np.broadcast_to(np.concatenate([s[:, None], Tm], 1),
                                                 (model.n_dofs_, 6, 2)), return_cov=False)
-    got = model._forcing_quadratic(s.tolist(), Tm.tolist())
+    got = np.array(_predict.gmr_points(model._direct_f, s.tolist(), Tm.tolist()))
     assert rel_err(got, ref[..., 0].T) < RTOL
     assert rel_err(model._step_forcing(float(s[0]), float(s[1]), Tm[0]), ref[:, :2, 0].T) < RTOL
 
@@ -135,16 +135,16 @@ def test_quadratic_step_gmr_equals_generic_anywhere(model, s, T, ds):
 def test_quadratic_step_gmr_far_query_takes_the_exact_shift(model, monkeypatch):
     """Far from every component all shifted weights underflow: the exact path must answer."""
     calls = []
-    direct = model._forcing_direct
-    monkeypatch.setattr(model, "_forcing_direct", lambda s, T: calls.append(1) or direct(s, T))
+    linear = _predict.gmr_linear
+    monkeypatch.setattr(_predict, "gmr_linear", lambda f, s, T: calls.append(1) or linear(f, s, T))
     s, T = [0.3, 0.29], [[1e6], [1e6]]
-    got = model._forcing_quadratic(s, T)
+    got = np.array(_predict.gmr_points(model._direct_f, s, T))
     assert calls and np.all(np.isfinite(got))
     ref, _ = gmr(model._direct, np.broadcast_to(np.array([[0.3, 1e6], [0.29, 1e6]]),
                                                 (model.n_dofs_, 2, 2)), return_cov=False)
     assert rel_err(got, ref[..., 0].T) < RTOL
     calls.clear()
-    model._forcing_quadratic([0.3], [[0.12]])  # in range: the fast path alone
+    _predict.gmr_points(model._direct_f, [0.3], [[0.12]])  # in range: the fast path alone
     assert not calls
 
 
@@ -157,7 +157,8 @@ def test_quadratic_step_gmr_two_task_dims():
     T = rng.uniform(-0.3, 0.6, (5, 2))
     ref, _ = gmr(model._direct, np.broadcast_to(np.concatenate([s[:, None], T], 1),
                                                 (model.n_dofs_, 5, 3)), return_cov=False)
-    assert rel_err(model._forcing_quadratic(s.tolist(), T.tolist()), ref[..., 0].T) < RTOL
+    got = np.array(_predict.gmr_points(model._direct_f, s.tolist(), T.tolist()))
+    assert rel_err(got, ref[..., 0].T) < RTOL
 
 
 def test_vectorized_goal_gmr_equals_the_conditional_gmm():

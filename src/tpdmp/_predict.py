@@ -4,7 +4,7 @@ The estimator precomputes the factors here once per fit (:func:`direct_factors`,
 :func:`fixed_task_factors`, by Cholesky factors and triangular solves, no inverted covariance)
 and its prediction methods only call the evaluators:
 
-* :func:`gmr_linear` / :func:`gmr_quadratic`: the direct GMR ``E[F | s, T]`` of paper Sect. 3.1
+* :func:`gmr_linear` / :func:`gmr_points`: the direct GMR ``E[F | s, T]`` of paper Sect. 3.1
   for per-sample task parameters (the second for a few points, the ``step`` hot path; also the
   goal ``E[g | T]``, with the first task dim in the role of ``s``); :func:`gmr_linear_var` adds
   the variance;
@@ -30,7 +30,7 @@ from .validation import FloatArray
 #: A component is skipped on a chunk of query points only if its log-weight there is provably at
 #: least ``SKIP_MARGIN + log(K) + log1p(R_k / A)`` below the best one (see :func:`gmr_1d_mean`).
 SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
-#: Below this weight sum (shift ``c_max``) :func:`gmr_quadratic` declines a query (the caller
+#: Below this weight sum (shift ``c_max``) :func:`gmr_quadratic_list` declines a query (the caller
 #: recomputes it with the exact per-query shift, :func:`gmr_linear`).
 QUAD_MIN_SUM = float(np.exp(-650.0))
 
@@ -43,7 +43,7 @@ class DirectFactors:
     component, the whitened residuals ``z / sqrt(2)``, ``sqrt(c_max - c_k)``, the regression mean
     and 1 (:func:`gmr_linear`). ``Q`` (n_feat, 3 B K) maps the quadratic features
     ``phi(x') = (1, x'_i, x'_i x'_j (i <= j))`` to ``log h_k - c_max`` and (regression mean, 1)
-    per component (:func:`gmr_quadratic`); ``pairs`` lists the ``(i, j)`` of the quadratic
+    per component (:func:`gmr_quadratic_list`); ``pairs`` lists the ``(i, j)`` of the quadratic
     features, ``x_ref_list`` is ``x_ref`` as Python floats, ``floor`` the ``LOG_TINY`` operand,
     ``cond_var`` the conditional variance of ``F`` in each component (:func:`gmr_linear_var`).
     """
@@ -214,10 +214,14 @@ def _gmr_linear_rows(
     return F.T, var.T
 
 
-def gmr_quadratic(f: DirectFactors, s: Any, T: Any) -> FloatArray | None:
-    """:func:`gmr_quadratic_list` as an array, shape (n, B), or None."""
+def gmr_points(f: DirectFactors, s: Any, T: Any) -> list[list[float]]:
+    """Direct GMR ``E[F | s, T]`` at a few points given as Python numbers (n lists of B floats):
+    :func:`gmr_quadratic_list`, or where it declines (far from every component) :func:`gmr_linear`
+    with the exact per-query shift (the ``step`` hot path: forcing term and goal)."""
     F = gmr_quadratic_list(f, s, T)
-    return None if F is None else np.array(F)
+    if F is None:
+        return gmr_linear(f, np.asarray(s, dtype=float), np.asarray(T, dtype=float)).tolist()
+    return F
 
 
 def gmr_quadratic_list(f: DirectFactors, s: Any, T: Any) -> list[list[float]] | None:

@@ -4,7 +4,7 @@ One control period needs the three-part forcing term (:mod:`tpdmp._prior`) at tw
 one task value, and the goal at that task value. :func:`forcing_at` computes the same numbers as
 the array path ``TPDMP._predict_forcing`` to rounding (tests/test_fastpaths.py) for those few
 values, without per-call array work beyond a few small products: the mixture parts by
-:func:`tpdmp._predict.gmr_quadratic_list`, the prior and the demo correction by
+:func:`tpdmp._predict.gmr_points`, the prior and the demo correction by
 :func:`tpdmp._prior.partition_point` and :func:`tpdmp._prior.lerp_pair`. :func:`goal_at` is the
 model's only goal computation: ``TPDMP._predict_goal`` (``generate``, ``predict_goal``) calls it
 row by row, so ``step`` and ``generate`` aim at the same goal bit for bit.
@@ -54,9 +54,7 @@ def forcing_at(direct: _predict.DirectFactors, table: FloatArray, scale: list[fl
     ``sigma_F GMR_r(s, z) + coef . table`` interpolated at ``rows, fracs``
     (:func:`tpdmp._prior.phase_rows`); far from every component the GMR by the exact per-query
     shift (:func:`tpdmp._predict.gmr_linear`)."""
-    mix = _predict.gmr_quadratic_list(direct, s, (z, z))
-    if mix is None:
-        mix = _predict.gmr_linear(direct, np.array(s), np.array([z, z])).tolist()
+    mix = _predict.gmr_points(direct, s, (z, z))
     if coef is None:
         return [[m * c for m, c in zip(row, scale, strict=True)] for row in mix]
     tab = _prior.lerp_pair(table, coef, rows, fracs)
@@ -68,9 +66,7 @@ def goal_at(goal: _predict.DirectFactors, table: FloatArray, scale: list[float],
             coef: FloatArray | None) -> list[float]:
     """Goal (B floats) at one standardized task value: ``coef . table + sigma_g E[g | z]`` (the
     goal GMR over the task dims; far from every component by the exact per-query shift)."""
-    mix = _predict.gmr_quadratic_list(goal, [z[0]], [z[1:]])
-    g = (_predict.gmr_linear(goal, np.array(z[:1]), np.array([z[1:]]))[0].tolist()
-         if mix is None else mix[0])
+    g = _predict.gmr_points(goal, [z[0]], [z[1:]])[0]
     tab = [0.0] * len(scale) if coef is None else (coef @ table).tolist()
     return [t + m * c for t, m, c in zip(tab, g, scale, strict=True)]
 

@@ -689,15 +689,6 @@ class TPDMP(BaseTaskDMP):
         (:func:`tpdmp._predict.gmr_linear`)."""
         return _predict.gmr_linear(self._direct_f, s, T)
 
-    def _forcing_quadratic(self, s: Any, T: Any) -> FloatArray:
-        """Direct GMR (s, T) -> F for a few points given as Python numbers (hot path of ``step``,
-        :func:`tpdmp._predict.gmr_quadratic`); far from every component, by
-        :meth:`_forcing_direct` with the exact per-query shift."""
-        F = _predict.gmr_quadratic(self._direct_f, s, T)
-        if F is None:
-            return self._forcing_direct(np.asarray(s, dtype=float), np.asarray(T, dtype=float))
-        return F
-
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
         """Forcing term (2, n_dofs) of one control period (the ``step`` hot path): the numbers of
         :meth:`_predict_forcing` to rounding, in Python floats (:mod:`tpdmp._step`; the points
