@@ -824,17 +824,15 @@ def _end_response(n: int, tau: float, k: float, d: float, alpha_s: float,
     dt = float(np.linspace(0.0, tau, n)[1])  # the spacing of check_times_grid / rollout's grid
     disc = discretize(dt, tau, k, d, alpha_s)
     m = n - 1
-    s = disc.decay ** np.arange(n)
+    s: FloatArray = np.asarray(disc.decay ** np.arange(n), dtype=float)
     c = np.zeros((m + 1, 5, 2))
     c[0] = np.stack([disc.e_s - disc.e_p, disc.e_p, disc.e_s, disc.e_goal, np.array([1.0, 0.0])])
     P = linear_scan(disc.E, c)  # P[l, i] = E^l w_i
     back = P[m - 1 :: -1]  # E^(m-1-j) w, j = 0 .. m-1
-    ks = k * s[:-1, None]
-    g0 = 1.0 - s[:-1, None] ** 10 if gating else 1.0
-    g1 = 1.0 - s[1:, None] ** 10 if gating else 1.0
+    ks: FloatArray = k * s[:-1, None]
     H = np.zeros((n, 2))
-    H[:-1] += ks * g0 * back[:, 0]
-    H[1:] += ks * g1 * back[:, 1]
+    H[:-1] += (gate(ks, s[:-1]) if gating else ks) * back[:, 0]
+    H[1:] += (gate(ks, s[1:]) if gating else ks) * back[:, 1]
     goal = k * back[:, 3].sum(axis=0) - (ks * back[:, 2]).sum(axis=0)
     start = P[m, 4] + (ks * back[:, 2]).sum(axis=0)
     scale = np.array([1.0, 1.0 / tau])  # v = tau xdot
