@@ -28,8 +28,19 @@ def test_start_end_frames():
 
 def test_demo_blend_reproduces_demos_and_is_linear(demos):
     m = ex.DemoBlend().fit([d.q for d in demos], [[d.target] for d in demos])
-    for d in demos:
-        np.testing.assert_array_equal(m.generate([d.target])[1], d.q)
+    q1, q2 = demos[0].q, demos[1].q
+    # at the first demo the weight is (T1 - T1) / (T2 - T1) = 0: q1 + 0 (q2 - q1) = q1 exactly in
+    # IEEE arithmetic (0 times a finite number is 0, x + 0 is x), on any machine
+    np.testing.assert_array_equal(m.generate([demos[0].target])[1], q1)
+    # at the second it is (T2 - T1) / (T2 - T1) = 1 exactly, but q1 + (q2 - q1) is q2 only up to
+    # two roundings (each at most u = eps / 2 relative): d = (q2 - q1)(1 + e1), then
+    # (q1 + d)(1 + e2) - q2 = (q2 - q1) e1 + q2 e2 + (q2 - q1) e1 e2, so
+    # |error| <= u |q2 - q1| + u |q2| + u^2 |q2 - q1| <= eps (|q2 - q1| + |q2|) per element.
+    # (The root-found MuJoCo demos differ by ulps between machines, and with them which elements
+    # round: bit equality held on one machine and failed by 5.6e-17 on another.)
+    err = np.abs(m.generate([demos[1].target])[1] - q2)
+    bound = np.finfo(float).eps * (np.abs(q2 - q1) + np.abs(q2))
+    assert np.all(err <= bound), (err - bound).max()
     mid = 0.5 * (demos[0].target + demos[1].target)
     np.testing.assert_allclose(m.generate([mid])[1], 0.5 * (demos[0].q + demos[1].q))
     np.testing.assert_allclose(m._predict_goal(np.array([[mid]]))[0],
