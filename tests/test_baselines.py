@@ -199,6 +199,43 @@ def test_gpr2s_reports_hyperparameters_with_bounds(gpr2):
     assert "length_scale:upper" in gpr2.hyperparameters_[0].at_bounds
 
 
+
+def test_gp_hyperparameters_do_not_depend_on_the_last_bits_of_tied_optima(prop_demos, monkeypatch):
+    """With two demos the ML-II objective has a ridge of equal optima (it sees the 2 x 2 kernel
+    matrix only through its two eigenvalues); the restarts of the y DOF land on different points
+    of it with objectives equal to ~1e-15. Lowering every restart's objective by 4 ulps, as
+    another scipy or machine may, must not change the choice (it did: the smallest by last bits
+    was taken, and scipy 1.15 / scikit-learn 1.3 chose a point that misses the demos by 2.4 cm)."""
+    import scipy.optimize
+
+    ref = GPR2S().fit(prop_demos, T_DEMO[:, None]).hyperparameters_
+    real = scipy.optimize.minimize
+    calls = []
+
+    def later_lower(*args, **kwargs):
+        res = real(*args, **kwargs)
+        if len(calls) % 6:  # each GP: the initial point, then 5 restarts
+            res.fun = float(res.fun) - 4 * np.spacing(abs(float(res.fun)))
+        calls.append(float(res.fun))
+        return res
+
+    monkeypatch.setattr(scipy.optimize, "minimize", later_lower)
+    got = GPR2S().fit(prop_demos, T_DEMO[:, None]).hyperparameters_
+    y_runs = np.array(calls[6:])
+    assert len(calls) == 12 and np.sum(y_runs - y_runs.min() < 1e-13 * abs(y_runs.min())) >= 2
+    assert [(h.signal_var, h.length_scale, h.noise_var) for h in got] == [
+        (h.signal_var, h.length_scale, h.noise_var) for h in ref]
+    # the rule itself: the first within LML_TIE_RTOL * max(|f|, 1) of the smallest
+    from tpdmp.baselines.gpr2s import LML_TIE_RTOL, first_optimum
+
+    a, b, c = np.zeros(1), np.ones(1), np.full(1, 2.0)
+    assert first_optimum([(a, 10.0), (b, 10.0 - 5 * LML_TIE_RTOL), (c, 9.0)])[0] is c
+    assert first_optimum([(a, 10.0), (b, 10.0 - 5 * LML_TIE_RTOL), (c, 10.0)])[0] is a
+    assert first_optimum([(a, 1.0), (b, 1.0 - 2 * LML_TIE_RTOL)])[0] is b
+    with pytest.raises(ValueError, match="optima"):
+        first_optimum([])
+
+
 def test_linear2s_is_affine_in_T(shape_demos):
     m = Linear2S().fit(shape_demos, T_DEMO[:, None])
     Ta, Tb = 0.05, 0.3

@@ -134,6 +134,38 @@ def restored_or_fitted(
     return restored[i]
 
 
+#: relative tolerance within which two optima of the ML-II objective are ties: scipy's L-BFGS-B
+#: default ``ftol`` (``factr = 1e7`` times machine epsilon), below which it stops improving, so
+#: optima closer than that differ only by where the optimizer happened to stop or by rounding
+LML_TIE_RTOL = 1e7 * float(np.finfo(float).eps)
+
+
+def first_optimum(optima: list[tuple[FloatArray, float]]) -> tuple[FloatArray, float]:
+    """The first ``(theta, f)`` whose ``f`` is within :data:`LML_TIE_RTOL` of the smallest.
+
+    ``f`` is minimised; a tie is ``f - f_min <= LML_TIE_RTOL * max(|f|, |f_min|, 1)`` (the scale
+    of L-BFGS-B's relative reduction test). The first tie in the given order is taken, so the
+    choice among equal optima does not depend on their last bits.
+
+    Parameters
+    ----------
+    optima : list of (ndarray, float)
+        ``(theta, f)`` of each optimizer run, in start order; at least one.
+
+    Returns
+    -------
+    theta : ndarray
+    f : float
+    """
+    if not optima:
+        raise ValueError("optima must hold at least one (theta, f)")
+    f_min = min(f for _, f in optima)
+    for theta, f in optima:
+        if f - f_min <= LML_TIE_RTOL * max(abs(f), abs(f_min), 1.0):
+            return theta, f
+    raise AssertionError("unreachable: the smallest f is its own tie")  # pragma: no cover
+
+
 def fit_gp_hyperparameters(
     X: FloatArray, Y: FloatArray, nu: float, length_scale_bounds: tuple[float, float],
     n_restarts: int = 5, random_state: int = 0,
@@ -145,7 +177,12 @@ def fit_gp_hyperparameters(
     the outputs (docs/method.rst §6.3). Bounds: length scale as given; ``sigma_f^2`` within
     ``[1e-5, 1e5]`` times the second moment of ``Y`` about the prior mean 0;
     ``sigma_n >= 1e-6 std(Y)`` (and ``sigma_n^2 <= 10`` times that second moment).
-    L-BFGS-B from the initial point and ``n_restarts`` random restarts.
+    L-BFGS-B from the initial point and ``n_restarts`` random restarts (scikit-learn's starts).
+    Of the optima, the first in that order whose negative log marginal likelihood is within
+    :data:`LML_TIE_RTOL` of the smallest is taken (not the smallest itself): with two training
+    points the likelihood depends on the kernel matrix only through its two eigenvalues, so the
+    three hyper-parameters have a ridge of equal maxima, and which restart is smallest by a few
+    ulps changed with the scipy / scikit-learn version (and can with the machine).
 
     Parameters
     ----------
@@ -175,13 +212,24 @@ def fit_gp_hyperparameters(
                          nu=nu)
         + kernels.WhiteKernel(max(1e-4 * scale2, noise_lo), (noise_lo, noise_hi))
     )
-    gp = GPR(kernel=kernel, alpha=GP_JITTER, normalize_y=False,
+    optima: list[tuple[FloatArray, float]] = []
+
+    def lbfgsb(obj_func: Callable, initial_theta: FloatArray, bounds: FloatArray) -> tuple:
+        # scikit-learn's default optimizer ('fmin_l_bfgs_b'), each optimum recorded
+        from scipy.optimize import minimize
+
+        res = minimize(obj_func, initial_theta, method="L-BFGS-B", jac=True, bounds=bounds)
+        optima.append((np.asarray(res.x, dtype=float), float(res.fun)))
+        return res.x, res.fun
+
+    gp = GPR(kernel=kernel, alpha=GP_JITTER, normalize_y=False, optimizer=lbfgsb,
              n_restarts_optimizer=n_restarts, random_state=random_state, copy_X_train=False)
     with warnings.catch_warnings():
         # bound hits are reported in ``at_bounds`` instead of a ConvergenceWarning
         warnings.simplefilter("ignore")
         gp.fit(X, Y)
-    k = gp.kernel_
+    theta_best, f_best = first_optimum(optima)
+    k = gp.kernel_.clone_with_theta(theta_best)
     names = ("signal_var", "length_scale", "noise_var")
     at_bounds = []
     for name, hp, theta in zip(names, k.hyperparameters, k.theta, strict=True):
@@ -193,7 +241,7 @@ def fit_gp_hyperparameters(
     return GPHyperparameters(
         signal_var=float(k.k1.k1.constant_value), length_scale=float(k.k1.k2.length_scale),
         noise_var=float(k.k2.noise_level), nu=nu,
-        log_marginal_likelihood=float(gp.log_marginal_likelihood_value_),
+        log_marginal_likelihood=-f_best,
         at_bounds=tuple(at_bounds),
     )
 
