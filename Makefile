@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench bench-accuracy sweep docs clean
+.PHONY: demo test test-oldest lint bench bench-accuracy sweep docs clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -21,6 +21,23 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# The suite on the oldest versions pyproject.toml allows (its '>=' floors pinned by
+# .ci/oldest_constraints.py) for the core and every extra the tests import, in its own venv.
+OLDEST := .venv-oldest
+OLDEST_STAMP := $(OLDEST)/.installed
+
+$(OLDEST)/bin/python:
+	$(PY) -m venv $(OLDEST)
+
+$(OLDEST_STAMP): $(OLDEST)/bin/python pyproject.toml .ci/oldest_constraints.py
+	$(OLDEST)/bin/python .ci/oldest_constraints.py > $(OLDEST)/oldest.txt
+	$(OLDEST)/bin/python -m pip install -q -r $(OLDEST)/oldest.txt -e .
+	touch $(OLDEST_STAMP)
+
+test-oldest: $(OLDEST_STAMP)
+	$(OLDEST)/bin/python -m pip list --format=freeze | grep -iE "^($$(cut -d= -f1 $(OLDEST)/oldest.txt | paste -sd'|'))=="
+	$(OLDEST)/bin/python -m pytest -p no:cacheprovider
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
@@ -40,4 +57,4 @@ sweep: $(STAMP)
 	$(BIN)/python benchmarks/sensitivity.py
 
 clean:
-	rm -rf $(VENV) results docs/_build docs/generated docs/auto_examples .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(OLDEST) results docs/_build docs/generated docs/auto_examples .pytest_cache .mypy_cache .ruff_cache
