@@ -61,9 +61,23 @@ def parse_param(text: str) -> tuple[str, Any]:
     return name.strip().replace("-", "_"), value
 
 
+def parse_rows(texts: tuple[str, ...], what: str) -> np.ndarray:
+    """Repeated ``--task-params 0.1,0.2`` options -> array (n_rows, n_values), ``CLIError``
+    naming ``what`` if the rows differ in length."""
+    rows = [parse_numbers(t, what) for t in texts]
+    sizes = sorted({r.size for r in rows})
+    if len(sizes) > 1:
+        raise CLIError(f"every {what} needs the same number of values, got "
+                       f"{[r.size for r in rows]} ({', '.join(repr(t) for t in texts)})")
+    return np.array(rows)
+
+
 def check_output(path: str, force: bool, inputs: tuple[str, ...] = ()) -> None:
-    """Refuse to overwrite an input or (without ``force``) an existing file; the directory
-    must exist and be writable. Runs *before* any work is done."""
+    """Refuse to overwrite an input, (without ``force``) an existing file, and (even with it) a
+    symbolic link, FIFO, device or socket; the directory must exist and be writable. Runs
+    *before* any work is done."""
+    from .io import SpecialFileError, check_replaceable
+
     real = os.path.realpath(path)
     for inp in inputs:
         same = os.path.realpath(inp) == real or (
@@ -72,6 +86,10 @@ def check_output(path: str, force: bool, inputs: tuple[str, ...] = ()) -> None:
             raise CLIError(f"output {path!r} is the input file; choose another name")
     if os.path.isdir(path):
         raise CLIError(f"output {path!r} is a directory")
+    try:
+        check_replaceable(path)
+    except SpecialFileError as exc:
+        raise CLIError(str(exc)) from None
     if os.path.exists(path) and not force:
         raise CLIError(f"output {path!r} exists; use --force to overwrite it")
     directory = os.path.dirname(os.path.abspath(path))
@@ -162,6 +180,33 @@ def describe(model: Any) -> dict[str, Any]:
     return info
 
 
+def describe_demos(ds: Any) -> dict[str, Any]:
+    """What a demo file holds, as plain data (``tpdmp inspect`` of a demo file)."""
+    tp = ds.task_params
+    return {
+        "kind": "demo file", "n_demos": len(ds.demos), "n_dofs": int(ds.demos[0].shape[1]),
+        "n_task_dims": None if tp is None else int(tp.shape[1]),
+        "dof_names": list(ds.dof_names),
+        "n_samples": [int(d.shape[0]) for d in ds.demos],
+        "durations": None if ds.times is None else [float(t[-1] - t[0]) for t in ds.times],
+        "task_params": None if tp is None else tp.tolist(),
+        "goals": None if ds.goals is None else ds.goals.tolist(),
+    }
+
+
+def load_model_or_demos(path: str) -> tuple[Any, Any]:
+    """``(model, None)`` for a model file, ``(None, DemoSet)`` for a demo file (``.npz`` without
+    tpdmp metadata, or CSV); the model file's error for a broken model file."""
+    from .io import ModelFileError, load, read_demos
+
+    try:
+        return load(path), None
+    except ModelFileError as exc:
+        if "no tpdmp metadata" not in str(exc) and "not an .npz" not in str(exc):
+            raise
+    return None, read_demos(path)
+
+
 @contextmanager
 def reported_warnings(echo: Callable[[str], None]) -> Iterator[None]:
     """Collect the warnings of a command and show each distinct one once (no source line)."""
@@ -208,6 +253,8 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                 raise click.ClickException(str(exc)) from None
             except ImportError as exc:
                 raise click.ClickException(f"{exc} (install the extra it names)") from None
+            except BrokenPipeError:  # `tpdmp inspect --json ... | head`: tpdmp.cli.main exits 0
+                raise
             except OSError as exc:
                 where = f" {exc.filename!r}" if exc.filename else ""
                 raise click.ClickException(f"cannot write or read{where}: "
@@ -296,7 +343,7 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
             ds = read_demos(demos_path)
             tp = ds.task_params
             if task_params:
-                tp = np.array([parse_numbers(s, "--task-params") for s in task_params])
+                tp = parse_rows(task_params, "--task-params")
             if tp is None:
                 raise CLIError(f"{demos_path!r} has no task parameters: give --task-params once "
                                "per demo")
@@ -321,7 +368,8 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                  "write it as CSV (t, x0, x1, ...; with --velocities also v0, v1, ...) to "
                  "OUTPUT or standard output.")
     @click.argument("model_path", metavar="MODEL", type=click.Path(dir_okay=False))
-    @click.option("--task", required=True, help="Task parameters, comma-separated (e.g. 0.2).")
+    @click.option("--task", required=True, multiple=True,
+                  help="Task parameters, comma-separated (e.g. 0.2); give it once.")
     @click.option("--start", help="Start position, comma-separated (default: the demos').")
     @click.option("--goal", help="Goal position, comma-separated (default: learned / demos').")
     @click.option("--duration", type=float, help="Duration (default: the demos').")
@@ -332,7 +380,7 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                   help="CSV file to write (default: standard output).")
     @click.option("--dof-names", help="Column names of the DOFs, comma-separated.")
     @force
-    def generate_cmd(model_path: str, task: str, start: str | None, goal: str | None,
+    def generate_cmd(model_path: str, task: tuple[str, ...], start: str | None, goal: str | None,
                      duration: float | None, t_end: float | None, n_steps: int | None,
                      velocities: bool, out: str | None, dof_names: str | None,
                      force: bool) -> None:
@@ -341,7 +389,10 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
 
             if out is not None:
                 check_output(out, force, (model_path,))
-            T = parse_numbers(task, "--task")
+            if len(task) > 1:
+                raise CLIError(f"--task given {len(task)} times ({', '.join(map(repr, task))}); "
+                               "give it once, with the values of all task dims comma-separated")
+            T = parse_numbers(task[0], "--task")
             model = load(model_path)
             kw: dict[str, Any] = {"duration": duration, "t_end": t_end, "n_steps": n_steps}
             if start is not None:
@@ -365,22 +416,44 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
         run(go)
 
     # -- inspect -------------------------------------------------------------------------------
-    @cli.command("inspect", short_help="Show what a saved model learned.",
+    @cli.command("inspect", short_help="Show what a saved model learned (or a demo file holds).",
                  help="Show what the model in MODEL learned: method, hyper-parameters, sizes, "
-                 "the demonstrated task range, and how far it reproduces each demonstration.")
+                 "the demonstrated task range, and how far it reproduces each demonstration. "
+                 "For a demo file (.npz or .csv): its demos, DOFs and task parameters.")
     @click.argument("model_path", metavar="MODEL", type=click.Path(dir_okay=False))
     @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
     def inspect_cmd(model_path: str, as_json: bool) -> None:
         def go() -> None:
             from rich.table import Table
 
-            from .io import load
-
-            info = describe(load(model_path))
+            model, ds = load_model_or_demos(model_path)
+            out = console_cls(highlight=False, width=None if sys.stdout.isatty() else 110)
+            if ds is not None:
+                dinfo = describe_demos(ds)
+                if as_json:
+                    print(json.dumps(dinfo, indent=1, allow_nan=False))
+                    return
+                dims = ("no task parameters" if dinfo["n_task_dims"] is None
+                        else f"{dinfo['n_task_dims']} task dim(s)")
+                out.print(f"{model_path}: a demo file (not a model), {dinfo['n_demos']} demos x "
+                          f"{dinfo['n_dofs']} DOFs ({', '.join(dinfo['dof_names'])}), {dims}"
+                          f"{', goals given' if dinfo['goals'] is not None else ''}",
+                          markup=False)
+                t = Table(title="demonstrations", title_justify="left")
+                for c in ("demo", "samples", "duration (s)", "task parameters"):
+                    t.add_column(c, justify="left" if c == "task parameters" else "right")
+                for o, n in enumerate(dinfo["n_samples"]):
+                    dur = "1 (no times)" if dinfo["durations"] is None else \
+                        f"{dinfo['durations'][o]:.4g}"
+                    T = "-" if ds.task_params is None else \
+                        ", ".join(f"{v:.5g}" for v in ds.task_params[o])
+                    t.add_row(str(o), str(n), dur, T)
+                out.print(t)
+                return
+            info = describe(model)
             if as_json:
                 print(json.dumps(info, indent=1, allow_nan=False))
                 return
-            out = console_cls(highlight=False, width=None if sys.stdout.isatty() else 110)
             out.print(f"{model_path}: {info['method']} ({info['class']}), {info['n_demos']} "
                       f"demos x {info['n_dofs']} DOFs, {info['n_task_dims']} task dim(s), "
                       f"{info['n_steps']} samples over {info['duration']:.4g} s", markup=False)
@@ -436,21 +509,14 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
 
             matplotlib.use("Agg")
             from . import plot
-            from .io import ModelFileError, load, read_demos
 
             names = dof_names.split(",") if dof_names else None
             style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only}
-            try:
-                model = load(path)
-            except ModelFileError as exc:
-                if "no tpdmp metadata" not in str(exc) and "not an .npz" not in str(exc):
-                    raise
-                model = None
-            if model is None:
+            model, ds = load_model_or_demos(path)
+            if ds is not None:
                 if kind not in ("auto", "demos") or tasks:
                     raise CLIError(f"{path!r} is a demo file: only its demonstrations can be "
                                    "plotted (fit a model for the other kinds)")
-                ds = read_demos(path)
                 tp = ds.task_params if ds.task_params is not None else np.arange(len(ds.demos))
                 fig = plot.plot_demonstrations(ds.demos, tp, times=ds.times,
                                                **{**style, "dof_names": names or ds.dof_names})
@@ -465,7 +531,7 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                 else:
                     if not tasks:
                         raise CLIError("--kind generated needs --task (repeatable)")
-                    T = np.array([parse_numbers(s, "--task") for s in tasks])
+                    T = parse_rows(tasks, "--task")
                     fig = plot.plot_generated(
                         model, T, duration=duration,
                         uncertainty=None if uncertainty == "none" else uncertainty, **style)

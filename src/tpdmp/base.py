@@ -31,8 +31,8 @@ from .validation import (
     check_demos,
     check_finite_result,
     check_flags,
-    check_int,
     check_max_abs,
+    check_n_steps,
     check_positive,
     check_query_task,
     check_task_params,
@@ -332,10 +332,19 @@ class BaseTaskDMP:
         return check_task_range(T, lo, hi, name)
 
     def _phases(self, s: Any) -> FloatArray:
-        """Validate query phases: a non-empty finite vector, shape (n,)."""
+        """Validate query phases: a non-empty vector in ``[0, 1]``, shape (n,).
+
+        The phase decays from 1 at ``t = 0`` towards 0 and never leaves ``[0, 1]``; outside it
+        the estimators' answers are meaningless (most are constant there, some overflow), so
+        every phase outside is :class:`OutOfRangeError`.
+        """
         sv = np.atleast_1d(as_finite_array(s, "s", ndim=(0, 1)))
         if sv.size == 0:
             raise ValueError("s must contain at least one phase value")
+        if not np.all((sv >= 0.0) & (sv <= 1.0)):
+            bad = sv[(sv < 0.0) | (sv > 1.0)][0]
+            raise OutOfRangeError(f"s = {float(bad)!r} is outside [0, 1]: the phase decays from 1 at "
+                                  "t = 0 towards 0")
         return sv
 
     # -- prediction -------------------------------------------------------------------------------
@@ -374,7 +383,7 @@ class BaseTaskDMP:
         Parameters
         ----------
         s : array_like, shape (n,)
-            Phase values.
+            Phase values, in ``[0, 1]`` (:class:`OutOfRangeError` otherwise).
         task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
         return_cov : bool
             Also return the predictive variance (models that have one override this).
@@ -397,7 +406,7 @@ class BaseTaskDMP:
         x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
         g = None if goal is None else check_vector(goal, self.n_dofs_, "goal")
         tau = self.duration_ if duration is None else check_positive(duration, "duration")
-        n = self.n_steps_ if n_steps is None else check_int(n_steps, "n_steps", minimum=2)
+        n = self.n_steps_ if n_steps is None else check_n_steps(n_steps)
         return x0, g, tau, n
 
     def _task_sequence(self, task_params: TaskInput, t: FloatArray) -> FloatArray:
@@ -661,6 +670,9 @@ class BaseTaskDMP:
                 and type(state.start) is np.ndarray and state.start.shape == shape
                 and type(state.goal) is np.ndarray and state.goal.shape == shape):
             check_state(state, self.n_dofs_)
+            if not isinstance(state, DMPState):  # e.g. a TPGMMState: it has no phase
+                raise ValueError(f"state must be a DMPState from initial_state() or step() of "
+                                 f"this model, got {type(state).__name__}")
         T = _fast_query_task(task_params, self.n_task_dims_)
         if T is not None:
             if all(a <= v <= b for a, v, b in zip(bounds[0], T.tolist(), bounds[1],
@@ -815,6 +827,10 @@ def check_state(state: Any, n_dofs: int) -> None:
                          f"s = {s!r}): dt and duration must be > 0 and finite, s in [0, 1]")
     for name, v in zip(("x", "xd", "start", "goal"), vecs, strict=True):
         # finiteness is checked on the result (a NaN here gives a NaN there)
+        if type(v) is np.ndarray and v.ndim == 1 and v.shape != (n_dofs,):
+            raise ValueError(f"state.{name} has shape {v.shape}: {v.shape[0]} DOFs, but this "
+                             f"model has {n_dofs}; a state from another model? (use this "
+                             "model's initial_state())")
         if type(v) is not np.ndarray or v.shape != (n_dofs,):
             raise ValueError(f"state.{name} must be a float array of shape ({n_dofs},)")
 

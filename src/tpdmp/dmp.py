@@ -698,7 +698,10 @@ def _terminal_response(
 ) -> FloatArray:
     x, xd = terminal_trajectories(n, tau, k, d, alpha_s, gating)
     R = np.stack([x[-1], xd[-1]])  # rows (x, xd) at tau, columns the two shapes
-    usable = bool(np.linalg.cond(R) < 1e8)  # else too few samples in the span for the shapes
+    # else too few samples in the span for the shapes; the velocity row scales as 1 / tau, so
+    # the condition number is taken of (x, tau xd): independent of the duration (unscaled, a
+    # duration of 1e-12 s or 1e12 s skipped the correction on every grid)
+    usable = bool(np.linalg.cond(R * np.array([[1.0], [tau]])) < 1e8)
     if usable:  # position change per unit end position error: x (R^-1)[:, 0]
         usable = float(np.abs(x @ np.linalg.solve(R, [1.0, 0.0])).max()) <= TERMINAL_MAX_GAIN
     if not usable:

@@ -33,6 +33,7 @@ import io
 import json
 import math
 import os
+import stat
 import tempfile
 import zipfile
 from collections.abc import Callable, Sequence
@@ -41,16 +42,26 @@ from typing import IO, Any, NamedTuple
 
 import numpy as np
 
-from .validation import FloatArray, check_demos, check_max_abs, check_task_params
+from .validation import (
+    MAX_ABS_VALUE,
+    MAX_DOFS,
+    MAX_FILE_BYTES,
+    MAX_SAMPLES,
+    FloatArray,
+    as_seconds,
+    check_demos,
+    check_max_abs,
+    check_task_params,
+)
 
 FORMAT = "tpdmp-model"
 #: format version written and read (version 1 held only the paper's TPDMP, before the prior)
 VERSION = 2
 _READABLE_VERSIONS = (2,)
 
-#: Largest total size of the arrays of one model / demo file that :func:`load` and
-#: :func:`read_demos` accept (declared sizes are checked before anything is decompressed).
-MAX_FILE_BYTES = 1 << 30
+# MAX_FILE_BYTES (from tpdmp.validation, with the other limits): the largest model / demo file
+# that :func:`load` and :func:`read_demos` read, and the largest total size of its arrays
+# (declared sizes are checked before anything is decompressed).
 #: Largest ``__meta__`` JSON string (characters).
 MAX_META_CHARS = 1 << 20
 _MAX_HEADER = 4096  # bytes of a .npy header we accept
@@ -80,6 +91,11 @@ class ModelFileError(ValueError):
 
 class DemoFileError(ValueError):
     """A demonstration file is missing, unreadable, or not in the documented layout."""
+
+
+class SpecialFileError(ValueError):
+    """An output path names a symbolic link, a FIFO, a device or a socket: tpdmp replaces only
+    regular files (``--force`` replaced ``/dev/null`` or a link with a regular file)."""
 
 
 def estimator_class(name: str) -> Any:
@@ -114,11 +130,133 @@ def _fspath(path: Any, name: str) -> str:
     return os.fspath(path)
 
 
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISLNK, "a symbolic link"),
+          (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _kind(mode: int) -> str | None:
+    """None for a regular file, else what ``mode`` (``st_mode``) describes."""
+    if stat.S_ISREG(mode):
+        return None
+    return next((what for test, what in _KINDS if test(mode)), "not a regular file")
+
+
+def _is_stdin(st: os.stat_result) -> bool:
+    """Whether ``st`` describes this process's standard input (``/dev/stdin`` of a pipe)."""
+    try:
+        s0 = os.fstat(0)
+    except OSError:
+        return False
+    return (s0.st_dev, s0.st_ino) == (st.st_dev, st.st_ino)
+
+
+def _read_stdin(label: str, error: type[ValueError], max_bytes: int) -> IO[bytes]:
+    """All of standard input (once, up to ``max_bytes``) as a seekable in-memory file."""
+    chunks, total = [], 0
+    while chunk := os.read(0, 1 << 20):
+        total += len(chunk)
+        if total > max_bytes:
+            raise error(f"{label} (standard input) is larger than the limit of {max_bytes} bytes "
+                        "(MAX_FILE_BYTES)")
+        chunks.append(chunk)
+    return io.BytesIO(b"".join(chunks))
+
+
+def open_input(path: str | os.PathLike[str], what: str = "file",
+               error: type[ValueError] = ValueError, max_bytes: int = MAX_FILE_BYTES) -> IO[bytes]:
+    """Open ``path`` for reading if it is a regular file of at most ``max_bytes`` bytes.
+
+    The size and type are checked with ``stat`` before anything is read, and again with
+    ``fstat`` on the file opened non-blocking (a FIFO swapped in between neither hangs the
+    ``open`` nor is read). Standard input (``/dev/stdin``) may also be a pipe: it is read once,
+    completely (up to ``max_bytes``), and returned as an in-memory file. FIFOs, devices and
+    sockets are refused (a FIFO used to hang the reader forever, ``/dev/zero`` to be read to
+    1 GiB).
+
+    Parameters
+    ----------
+    path : str or path-like
+        File to read (symbolic links are followed: the target must be a regular file).
+    what : str
+        What the file should be (``'demo file'``, ...), used in the messages.
+    error : type
+        Exception class raised (a ``ValueError`` subclass such as :class:`DemoFileError`).
+    max_bytes : int
+        Largest accepted size.
+
+    Returns
+    -------
+    file : binary file object, seekable
+        The caller closes it.
+    """
+    p = _fspath(path, "path")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise error(f"{what} {p!r} does not exist") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} {p!r}: {exc.strerror or exc}") from None
+    kind = _kind(st.st_mode)
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{p!r} is a directory, not a {what}")
+    if kind is not None and _is_stdin(st):
+        return _read_stdin(repr(p), error, max_bytes)
+
+    def check(s: os.stat_result) -> None:
+        k = _kind(s.st_mode)
+        if k is not None:
+            raise error(f"{p!r} is {k}, not a regular file: tpdmp reads {what}s only from "
+                        "regular files (or standard input)")
+        if s.st_size > max_bytes:
+            raise error(f"{p!r} has {s.st_size} bytes, more than the limit of {max_bytes} "
+                        "(MAX_FILE_BYTES)")
+
+    check(st)
+    try:
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    except OSError as exc:
+        raise error(f"cannot read {what} {p!r}: {exc.strerror or exc}") from None
+    try:
+        check(os.fstat(fd))
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def check_replaceable(path: str | os.PathLike[str]) -> None:
+    """Raise :class:`SpecialFileError` unless ``path`` is absent or a regular file.
+
+    Run before a file is written: :func:`atomic_write` replaces the directory entry, which
+    would turn a symbolic link, a FIFO or a device node (``/dev/null``) into a regular file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The output file.
+    """
+    target = _fspath(path, "path")
+    try:
+        st = os.lstat(target)
+    except (FileNotFoundError, NotADirectoryError):
+        return
+    kind = _kind(st.st_mode)
+    if kind is None or stat.S_ISDIR(st.st_mode):
+        return  # a directory: atomic_write raises IsADirectoryError
+    hint = (f" (write to its target {os.path.realpath(target)!r} or remove the link)"
+            if stat.S_ISLNK(st.st_mode) else "")
+    raise SpecialFileError(f"cannot replace {target!r}: it is {kind}, not a regular file; "
+                           f"tpdmp replaces only regular files{hint}")
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
     """Write a file through ``write(fh)`` into a temporary file next to ``path``, then rename.
 
     The target is replaced only after the data is complete and flushed to disk; on any error
-    the temporary file is removed and an existing ``path`` is left untouched.
+    the temporary file is removed and an existing ``path`` is left untouched. Only a regular
+    file is replaced: a symbolic link, FIFO, device or socket is :class:`SpecialFileError`
+    (:func:`check_replaceable`).
 
     Parameters
     ----------
@@ -129,6 +267,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     """
     target = _fspath(path, "path")
     directory = os.path.dirname(os.path.abspath(target))
+    check_replaceable(target)
     if os.path.isdir(target):
         raise IsADirectoryError(f"cannot write {target!r}: it is a directory")
     if not os.path.isdir(directory):
@@ -279,11 +418,13 @@ def _read_member(
 
 
 def _read_zip(path: str | os.PathLike[str], what: str, error: type[ValueError],
-              reader: Callable[[zipfile.ZipFile], Any]) -> Any:
-    """Open ``path`` as a zip and run ``reader``; every failure becomes ``error``."""
+              reader: Callable[[zipfile.ZipFile], Any], opened: IO[bytes] | None = None) -> Any:
+    """Open ``path`` (a regular file or standard input, :func:`open_input`) as a zip and run
+    ``reader``; every failure becomes ``error``. ``opened``: ``path`` already opened."""
     p = _fspath(path, "path")
+    fh = open_input(p, what, error) if opened is None else opened
     try:
-        with open(p, "rb") as fh:
+        with fh:
             head = fh.read(6)
             fh.seek(0)
             if head.startswith(b"\x93NUMPY"):
@@ -294,10 +435,6 @@ def _read_zip(path: str | os.PathLike[str], what: str, error: type[ValueError],
                 return reader(zf)
     except error as exc:
         raise error(f"{p!r}: {exc}") from None
-    except FileNotFoundError:
-        raise error(f"{what} {p!r} does not exist") from None
-    except IsADirectoryError:
-        raise error(f"{p!r} is a directory, not a {what}") from None
     except Exception as exc:  # noqa: BLE001 - every failure is reported as the named error
         raise error(f"{p!r} is a corrupted or invalid {what} ({type(exc).__name__}: {exc})"
                     ) from None
@@ -732,7 +869,8 @@ def _read_demo_npz(zf: zipfile.ZipFile) -> DemoSet:
     present = time_keys & set(names)
     if present and present != {f"time_{i}" for i in range(len(demos))}:
         raise DemoFileError("give time stamps for every demo (time_0, time_1, ...) or for none")
-    times = [get(f"time_{i}").astype(float) for i in range(len(demos))] if present else None
+    times = ([as_seconds(get(f"time_{i}", "fiumM"), f"time_{i}") for i in range(len(demos))]
+             if present else None)
     tp = get("task_params").astype(float) if "task_params" in names else None
     goals = get("goals").astype(float) if "goals" in names else None
     dof_names: list[str] = []
@@ -743,9 +881,56 @@ def _read_demo_npz(zf: zipfile.ZipFile) -> DemoSet:
 
 def _cell(value: str, line: int, column: str) -> float:
     try:
-        return float(value)
+        v = float(value)
     except ValueError:
         raise DemoFileError(f"line {line}, column {column!r}: {value!r} is not a number") from None
+    if not math.isfinite(v):
+        raise DemoFileError(f"line {line}, column {column!r}: {value!r} is NaN or infinite")
+    if abs(v) > MAX_ABS_VALUE:
+        raise DemoFileError(f"line {line}, column {column!r}: {value!r} is beyond "
+                            f"{MAX_ABS_VALUE:g} in magnitude (MAX_ABS_VALUE): rescale the data")
+    return v
+
+
+def _time_cells(grp: list[tuple[int, list[str]]], j: int, column: str) -> FloatArray:
+    """Time stamps of one demo in seconds: numbers, or ISO 8601 date-times (relative to the
+    demo's first sample); strictly increasing (else the line is named)."""
+    first = grp[0][1][j].strip()
+    try:
+        float(first)
+        dates = False
+    except ValueError:
+        dates = True
+    if not dates:
+        t = np.array([_cell(r[j], line, column) for line, r in grp])
+    else:
+        stamps = []
+        for line, r in grp:
+            v = r[j].strip()
+            try:
+                float(v)
+            except ValueError:
+                pass
+            else:
+                raise DemoFileError(f"line {line}, column {column!r}: {v!r} is a number, the "
+                                    "demo's first time stamp a date-time; use one of them")
+            try:
+                d = np.datetime64(v)
+            except ValueError:
+                raise DemoFileError(f"line {line}, column {column!r}: {v!r} is neither a number "
+                                    "(seconds) nor an ISO 8601 date-time") from None
+            if np.isnat(d):
+                raise DemoFileError(f"line {line}, column {column!r}: {v!r} is not a time")
+            stamps.append(d)
+        t = np.array(stamps)
+        t = (t - t[0]) / np.timedelta64(1, "s")
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise DemoFileError(f"line {grp[i][0]}, column {column!r}: time {grp[i][1][j].strip()!r} "
+                            f"is not after the previous sample's {grp[i - 1][1][j].strip()!r} "
+                            "(time stamps must be strictly increasing within a demo)")
+    return t
 
 
 def _is_task_column(name: str) -> bool:
@@ -753,52 +938,97 @@ def _is_task_column(name: str) -> bool:
     return name.startswith("task") or (name[:1] == "T" and name[1:].isdigit()) or name == "T"
 
 
+def _is_time_column(name: str) -> bool:
+    """``t``, ``time`` or ``timestamp`` (the last two in any case; ``T`` is a task column)."""
+    return name == "t" or name.lower() in ("time", "timestamp")
+
+
+def _csv_records(text: str, label: str) -> list[tuple[int, list[str]]]:
+    """``(line, fields)`` of every record that is not empty or a ``#`` comment; CSV errors
+    name their line."""
+    reader = csv.reader(io.StringIO(text))
+    rows: list[tuple[int, list[str]]] = []
+    while True:
+        try:
+            r = next(reader)
+        except StopIteration:
+            return rows
+        except csv.Error as exc:
+            if "field limit" in str(exc):
+                raise DemoFileError(f"{label}, line {reader.line_num}: a field is longer than "
+                                    f"the CSV field limit of {csv.field_size_limit()} characters; "
+                                    "is this a CSV demo file?") from None
+            raise DemoFileError(f"{label}, line {reader.line_num}: not valid CSV ({exc})"
+                                ) from None
+        if r and not r[0].lstrip().startswith("#"):
+            rows.append((reader.line_num, r))
+
+
 def _read_demo_csv(text: str, label: str) -> DemoSet:
-    rows = [(i, r) for i, r in enumerate(csv.reader(io.StringIO(text)), 1)
-            if r and not r[0].lstrip().startswith("#")]
+    rows = _csv_records(text, label)
     if not rows:
         raise DemoFileError(f"{label} is empty")
     hline, header = rows[0]
     header = [h.strip() for h in header]
+    where = f"{label}, line {hline} (the header)"
     if "demo" not in header:
-        raise DemoFileError(f"{label}: the header (line {hline}) needs a 'demo' column, got "
-                            f"{header}")
+        raise DemoFileError(f"{where} needs a 'demo' column, got {header}")
     if len(set(header)) != len(header):
-        raise DemoFileError(f"{label}: duplicated column names in {header}")
+        raise DemoFileError(f"{where}: duplicated column names in {header}")
     i_demo = header.index("demo")
-    i_t = header.index("t") if "t" in header else None
+    time_cols = [j for j, h in enumerate(header) if _is_time_column(h)]
+    if len(time_cols) > 1:
+        raise DemoFileError(f"{where}: more than one time column "
+                            f"{[header[j] for j in time_cols]} (t, time, timestamp)")
+    i_t = time_cols[0] if time_cols else None
     task_cols = [j for j, h in enumerate(header) if _is_task_column(h)]
     goal_cols = [j for j, h in enumerate(header) if h.startswith("goal")]
     dof_cols = [j for j, h in enumerate(header)
                 if j != i_demo and j != i_t and j not in task_cols and j not in goal_cols]
     if not dof_cols:
-        raise DemoFileError(f"{label}: no position columns in {header}")
+        raise DemoFileError(f"{where}: no position columns in {header}")
+    if len(dof_cols) > MAX_DOFS:
+        raise DemoFileError(f"{where}: {len(dof_cols)} position columns, more than the limit of "
+                            f"{MAX_DOFS} DOFs (MAX_DOFS)")
     if goal_cols and len(goal_cols) != len(dof_cols):
-        raise DemoFileError(f"{label}: {len(goal_cols)} goal columns for {len(dof_cols)} DOFs")
+        raise DemoFileError(f"{where}: {len(goal_cols)} goal columns for {len(dof_cols)} DOFs")
     groups: dict[str, list[tuple[int, list[str]]]] = {}
     for line, r in rows[1:]:
         if len(r) != len(header):
             raise DemoFileError(f"{label}, line {line}: {len(r)} fields, the header has "
                                 f"{len(header)}")
-        groups.setdefault(r[i_demo].strip(), []).append((line, r))
+        grp = groups.setdefault(r[i_demo].strip(), [])
+        if len(grp) == MAX_SAMPLES:
+            raise DemoFileError(f"{label}, line {line}: demo {r[i_demo].strip()!r} has more than "
+                                f"{MAX_SAMPLES} samples (MAX_SAMPLES)")
+        grp.append((line, r))
     demos: list[FloatArray] = []
     times: list[FloatArray] = []
     tps: list[FloatArray] = []
     goals: list[FloatArray] = []
+    value_cols = [j for j in range(len(header)) if j != i_demo and j != i_t]
+    col = {j: c for c, j in enumerate(value_cols)}
     for key, grp in groups.items():
-        vals = np.array([[_cell(r[j], line, header[j]) for j in range(len(header)) if j != i_demo]
-                         for line, r in grp]).reshape(len(grp), len(header) - 1)
-        col = {j: c for c, j in enumerate(j for j in range(len(header)) if j != i_demo)}
+        try:  # the cells' errors name their line and column; add the file
+            vals = np.array([[_cell(r[j], line, header[j]) for j in value_cols]
+                             for line, r in grp]).reshape(len(grp), len(value_cols))
+            if i_t is not None:
+                times.append(_time_cells(grp, i_t, header[i_t]))
+        except DemoFileError as exc:
+            raise DemoFileError(f"{label}, {exc}") from None
         demos.append(vals[:, [col[j] for j in dof_cols]])
-        if i_t is not None:
-            times.append(vals[:, col[i_t]])
         for cols, out, what in ((task_cols, tps, "task"), (goal_cols, goals, "goal")):
             if cols:
                 v = vals[:, [col[j] for j in cols]]
                 if np.any(v != v[:1]):
-                    raise DemoFileError(f"{label}: the {what} columns of demo {key!r} change "
-                                        f"within the demo (lines {grp[0][0]}-{grp[-1][0]})")
+                    i = int(np.flatnonzero(np.any(v != v[:1], axis=1))[0])
+                    raise DemoFileError(f"{label}, line {grp[i][0]}: the {what} columns of demo "
+                                        f"{key!r} change within the demo (its first line is "
+                                        f"{grp[0][0]})")
                 out.append(v[0])
+        if len(grp) < 3:
+            raise DemoFileError(f"{label}, line {grp[0][0]}: demo {key!r} has {len(grp)} "
+                                "sample(s), at least 3 are needed")
     try:
         return DemoSet(demos, np.array(tps) if tps else None, times or None,
                        np.array(goals) if goals else None, [header[j] for j in dof_cols])
@@ -813,7 +1043,8 @@ def read_demos(path: str | os.PathLike[str]) -> DemoSet:
 
     * ``demo_0``, ``demo_1``, ... : positions, shape (n_steps_o, n_dofs); lengths may differ;
     * ``time_0``, ``time_1``, ... (optional, all or none): time stamps, shape (n_steps_o,),
-      strictly increasing; without them each demo spans one second;
+      strictly increasing, in seconds (``datetime64`` arrays: seconds since the demo's first
+      sample; ``timedelta64``: converted to seconds); without them each demo spans one second;
     * ``task_params`` (optional here, required by ``fit``): shape (n_demos, n_task_dims) or
       (n_demos,);
     * ``goals`` (optional): shape (n_demos, n_dofs); default each demo's last sample;
@@ -826,12 +1057,23 @@ def read_demos(path: str | os.PathLike[str]) -> DemoSet:
 
     * ``demo``: which demonstration the row belongs to (any label; rows of one demo in time
       order; demos ordered by first appearance);
-    * ``t`` (optional): time stamp;
+    * ``t``, ``time`` or ``timestamp`` (optional; the last two in any case): time stamps in
+      seconds, or ISO 8601 date-times (``2024-05-01T12:00:00.250``; seconds since the demo's
+      first sample), strictly increasing within a demo;
     * columns named ``task...`` or ``T``, ``T0``, ``T1``, ...: task parameters (constant
       within a demo);
     * columns starting with ``goal`` (optional, one per DOF): the demo's goal (constant);
     * every other column: one DOF of the position, in column order (the header gives the
       DOF names).
+
+    Every error names its line. Limits (:mod:`tpdmp.validation`): files of at most
+    ``MAX_FILE_BYTES`` (1 GiB, checked with ``stat`` before reading), at most ``MAX_DOFS``
+    (1000) DOFs and ``MAX_SAMPLES`` (1e6) samples per demo; a CSV field is at most the
+    :mod:`csv` module's field limit (131072 characters by default).
+
+    Only regular files are read (a FIFO, a device such as ``/dev/zero`` or a socket is a
+    :class:`DemoFileError`), and standard input: ``/dev/stdin`` is read once, completely, and
+    then recognised as NPZ or CSV (``cat demos.csv | tpdmp fit /dev/stdin -o m.npz``).
 
     Parameters
     ----------
@@ -848,21 +1090,17 @@ def read_demos(path: str | os.PathLike[str]) -> DemoSet:
         (a ``ValueError``) naming the file and what is wrong.
     """
     p = _fspath(path, "path")
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(4)
-    except FileNotFoundError:
-        raise DemoFileError(f"demo file {p!r} does not exist") from None
-    except OSError as exc:
-        raise DemoFileError(f"cannot read demo file {p!r}: {exc.strerror or exc}") from None
+    fh = open_input(p, "demo file", DemoFileError)
+    head = fh.read(4)
+    fh.seek(0)
     if head.startswith(b"PK"):
-        ds = _read_zip(p, "demo file", DemoFileError, _read_demo_npz)
+        ds = _read_zip(p, "demo file", DemoFileError, _read_demo_npz, opened=fh)
     else:
+        with fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+        if len(raw) > MAX_FILE_BYTES:  # grew after the size check
+            raise DemoFileError(f"{p!r} is larger than {MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
         try:
-            with open(p, "rb") as fh:
-                raw = fh.read(MAX_FILE_BYTES + 1)
-            if len(raw) > MAX_FILE_BYTES:
-                raise DemoFileError(f"{p!r} is larger than {MAX_FILE_BYTES} bytes")
             text = raw.decode("utf-8-sig")
         except UnicodeDecodeError:
             raise DemoFileError(f"{p!r} is neither an .npz archive nor a UTF-8 CSV file") from None
@@ -903,7 +1141,8 @@ def write_demos(
     if fmt not in ("npz", "csv"):
         raise ValueError(f"format must be 'npz' or 'csv', got {format!r}")
     reserved = [n for n in ds.dof_names
-                if n in ("demo", "t") or n.startswith("goal") or _is_task_column(n)]
+                if n == "demo" or _is_time_column(n) or n.startswith("goal")
+                or _is_task_column(n)]
     if fmt == "csv" and reserved:
         raise ValueError(f"dof_names {reserved} are reserved CSV column names")
 

@@ -27,9 +27,20 @@ MAX_ABS_VALUE = 1e50
 #: estimators give finite numbers well beyond this (measured); at ~1e19 the GMR overflows.
 MAX_EXTRAPOLATION = 1e9
 
-#: Most samples one ``generate`` call may produce (``t_end`` / ``n_steps``); a larger request is
-#: refused instead of running for minutes (``t_end=1e6`` used to hang).
+#: Most samples one ``generate`` call may produce (``t_end`` / ``n_steps``), the largest
+#: ``n_steps`` of ``initial_state`` and the most samples of one demonstration; a larger request is
+#: refused instead of running for minutes (``t_end=1e6`` used to hang; ``initial_state`` built a
+#: grid of ``n_steps`` samples only to compute ``dt``: 938 MB at ``10**8``).
 MAX_SAMPLES = 1_000_000
+
+#: Most degrees of freedom (columns) of the demonstrations; more is refused before any work (a
+#: transposed array or a CSV with 1e6 columns was still fitting after 120 s at 3.3 GB).
+MAX_DOFS = 1000
+
+#: Largest demo or model file tpdmp reads (bytes: its size is checked with ``stat`` before
+#: anything is read; a 2 GB sparse CSV used to be read to 1.1 GB of memory first), and the
+#: largest total size of the arrays of one ``.npz`` file (checked before decompressing).
+MAX_FILE_BYTES = 1 << 30
 
 
 class OutOfRangeError(ValueError):
@@ -146,8 +157,12 @@ def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = 
     """
     if value is None:  # np.asarray(None, dtype=float) is NaN: name the real problem
         raise ValueError(f"{name} is missing (got None)")
+    check_not_masked(value, name)
     try:
         raw = np.asarray(value)
+        if raw.dtype.kind in "mM":  # casting would give raw integers in the array's unit
+            raise ValueError(f"{name} holds dates or time spans ({raw.dtype}), not numbers; "
+                             "only time stamps (times) are converted to seconds")
         complex_ = raw.dtype.kind == "c"  # casting would drop the imaginary part
         arr = raw.astype(float, copy=False) if not complex_ else raw
     except (TypeError, ValueError) as exc:
@@ -164,6 +179,76 @@ def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = 
     if arr.size and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or infinite values")
     return arr
+
+
+def check_not_masked(value: Any, name: str) -> None:
+    """Raise ``ValueError`` if ``value`` is a masked array with masked entries.
+
+    tpdmp does not honour masks: converting a masked array would silently use the values under
+    the mask.
+
+    Parameters
+    ----------
+    value : object
+    name : str
+        Argument name used in the error message.
+    """
+    if isinstance(value, np.ma.MaskedArray):
+        n_masked = int(np.count_nonzero(np.ma.getmaskarray(value)))
+        if n_masked:
+            raise ValueError(
+                f"{name} is a masked array with {n_masked} masked entries: tpdmp does not "
+                "honour masks; drop the masked samples (or fill them) and pass a plain array"
+            )
+
+
+def as_seconds(value: Any, name: str) -> Any:
+    """Time stamps in seconds: ``datetime64`` relative to the first one, ``timedelta64`` as is.
+
+    Anything else is returned unchanged (:func:`as_finite_array` checks it).
+
+    Parameters
+    ----------
+    value : array_like, shape (n,)
+        Time stamps: numbers (seconds), ``datetime64`` or ``timedelta64`` values.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    seconds : array_like, shape (n,)
+        ``value`` itself unless it held dates or time spans; then float64 seconds.
+    """
+    check_not_masked(value, name)
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "mM":
+        return value
+    if raw.ndim != 1 or raw.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array of time stamps, got shape "
+                         f"{raw.shape}")
+    if np.any(np.isnat(raw)):
+        raise ValueError(f"{name} contains NaT (not-a-time) values")
+    span = raw - raw[0] if raw.dtype.kind == "M" else raw
+    return span / np.timedelta64(1, "s")
+
+
+def check_n_steps(value: Any, name: str = "n_steps") -> int:
+    """Return ``value`` as an int in ``[2, MAX_SAMPLES]`` (see :data:`MAX_SAMPLES`).
+
+    Parameters
+    ----------
+    value : int
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    n_steps : int
+    """
+    n = check_int(value, name, minimum=2)
+    if n > MAX_SAMPLES:
+        raise ValueError(f"{name} ({n}) exceeds the limit of {MAX_SAMPLES} samples")
+    return n
 
 
 def check_positive(value: Any, name: str, strict: bool = True) -> float:
@@ -280,7 +365,8 @@ def check_demos(
     demos : sequence of array_like, each shape (n_steps_o, n_dofs)
         Demonstrated positions; 1-D arrays are read as one DOF.
     times : sequence of array_like, each shape (n_steps_o,), optional
-        Strictly increasing time stamps of each demonstration.
+        Strictly increasing time stamps of each demonstration, in seconds (``datetime64`` and
+        ``timedelta64`` arrays are converted to seconds, see :func:`as_seconds`).
 
     Returns
     -------
@@ -305,6 +391,13 @@ def check_demos(
             raise ValueError(f"demos[{i}] needs at least 3 samples, got {a.shape[0]}")
         if a.shape[1] < 1:
             raise ValueError(f"demos[{i}] has no degrees of freedom (shape {a.shape})")
+        if a.shape[1] > MAX_DOFS:
+            raise ValueError(f"demos[{i}] has {a.shape[1]} degrees of freedom, more than the "
+                             f"limit of {MAX_DOFS} (MAX_DOFS); is the array transposed? "
+                             "(expected shape (n_steps, n_dofs))")
+        if a.shape[0] > MAX_SAMPLES:
+            raise ValueError(f"demos[{i}] has {a.shape[0]} samples, more than the limit of "
+                             f"{MAX_SAMPLES} (MAX_SAMPLES); subsample it")
         out.append(check_max_abs(a, f"demos[{i}]"))
     n_dofs = {a.shape[1] for a in out}
     if len(n_dofs) != 1:
@@ -315,7 +408,7 @@ def check_demos(
         raise ValueError(f"times must have one array per demo ({len(out)}), got {len(times)}")
     tout: list[FloatArray] = []
     for i, (t, a) in enumerate(zip(times, out, strict=True)):
-        ta = as_finite_array(t, f"times[{i}]", ndim=1)
+        ta = as_finite_array(as_seconds(t, f"times[{i}]"), f"times[{i}]", ndim=1)
         if ta.shape[0] != a.shape[0]:
             raise ValueError(
                 f"times[{i}] has {ta.shape[0]} samples but demos[{i}] has {a.shape[0]}"

@@ -22,6 +22,7 @@ from ..validation import (
     check_finite_result,
     check_int,
     check_max_abs,
+    check_n_steps,
     check_positive,
     check_query_task,
     check_task_params,
@@ -409,7 +410,7 @@ class TPGMM:
         x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
         g = self.goal_ if goal is None else check_vector(goal, self.n_dofs_, "goal")
         tau = self.duration_ if duration is None else check_positive(duration, "duration")
-        n = self.n_steps_ if n_steps is None else check_int(n_steps, "n_steps", minimum=2)
+        n = self.n_steps_ if n_steps is None else check_n_steps(n_steps)
         return x0, g, tau, n
 
     def _in_range(self, T: FloatArray, name: str = "task_params") -> FloatArray:
