@@ -14,6 +14,7 @@ import os
 import stat
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -172,15 +173,22 @@ def test_dev_null_is_refused_as_an_output_without_touching_it(monkeypatch, files
     from tpdmp.cli import build_cli
 
     before = _fingerprint("/dev/null")
-    real_replace = os.replace
+    real_mkstemp, real_replace = tempfile.mkstemp, os.replace
 
-    def guard(src, dst, *a, **k):  # a regression must fail here, not replace /dev/null as root
+    # Non-root-safe: the sessions run as root, where a regression would create a temporary file
+    # in /dev and rename it over /dev/null. Both steps fail here before anything is created.
+    def guard_mkstemp(*a, **k):
+        if os.path.abspath(os.fspath(k.get("dir") or ".")) == "/dev":
+            raise AssertionError("a temporary file was about to be created in /dev")
+        return real_mkstemp(*a, **k)
+
+    def guard_replace(src, dst, *a, **k):
         if os.path.abspath(os.fspath(dst)) == "/dev/null":
-            os.unlink(src)
             raise AssertionError("os.replace over /dev/null")
         return real_replace(src, dst, *a, **k)
 
-    monkeypatch.setattr(os, "replace", guard)
+    monkeypatch.setattr(tempfile, "mkstemp", guard_mkstemp)
+    monkeypatch.setattr(os, "replace", guard_replace)
     r = CliRunner().invoke(build_cli(), ["generate", str(files / "model.npz"), "--task", "0.1",
                                          "-o", "/dev/null", "--force"])
     assert r.exit_code == 1 and "'/dev/null': it is a character device" in r.output, r.output

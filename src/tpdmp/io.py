@@ -36,7 +36,7 @@ import os
 import stat
 import tempfile
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import fields
 from typing import IO, Any, NamedTuple
 
@@ -943,16 +943,15 @@ def _is_time_column(name: str) -> bool:
     return name == "t" or name.lower() in ("time", "timestamp")
 
 
-def _csv_records(text: str, label: str) -> list[tuple[int, list[str]]]:
-    """``(line, fields)`` of every record that is not empty or a ``#`` comment; CSV errors
-    name their line."""
+def _csv_records(text: str, label: str) -> Iterator[tuple[int, list[str]]]:
+    """``(line, fields)`` of every record that is not empty or a ``#`` comment, one at a time
+    (the header is checked before the rows are parsed); CSV errors name their line."""
     reader = csv.reader(io.StringIO(text))
-    rows: list[tuple[int, list[str]]] = []
     while True:
         try:
             r = next(reader)
         except StopIteration:
-            return rows
+            return
         except csv.Error as exc:
             if "field limit" in str(exc):
                 raise DemoFileError(f"{label}, line {reader.line_num}: a field is longer than "
@@ -961,14 +960,15 @@ def _csv_records(text: str, label: str) -> list[tuple[int, list[str]]]:
             raise DemoFileError(f"{label}, line {reader.line_num}: not valid CSV ({exc})"
                                 ) from None
         if r and not r[0].lstrip().startswith("#"):
-            rows.append((reader.line_num, r))
+            yield reader.line_num, r
 
 
 def _read_demo_csv(text: str, label: str) -> DemoSet:
     rows = _csv_records(text, label)
-    if not rows:
+    first = next(rows, None)
+    if first is None:
         raise DemoFileError(f"{label} is empty")
-    hline, header = rows[0]
+    hline, header = first
     header = [h.strip() for h in header]
     where = f"{label}, line {hline} (the header)"
     if "demo" not in header:
@@ -993,7 +993,7 @@ def _read_demo_csv(text: str, label: str) -> DemoSet:
     if goal_cols and len(goal_cols) != len(dof_cols):
         raise DemoFileError(f"{where}: {len(goal_cols)} goal columns for {len(dof_cols)} DOFs")
     groups: dict[str, list[tuple[int, list[str]]]] = {}
-    for line, r in rows[1:]:
+    for line, r in rows:
         if len(r) != len(header):
             raise DemoFileError(f"{label}, line {line}: {len(r)} fields, the header has "
                                 f"{len(header)}")
