@@ -284,6 +284,17 @@ def test_fit_reads_a_pipe_on_stdin_once_completely(name, files, tmp_path):
     assert r.returncode == 1 and b"is empty" in r.stderr and not (tmp_path / "m2.npz").exists()
 
 
+@pytest.mark.skipif(not os.path.exists("/dev/stdin"), reason="no /dev/stdin")
+@pytest.mark.parametrize("name, expected", [("demos.csv", b"a demo file (not a model), 2 demos"),
+                                            ("demos.npz", b"a demo file (not a model), 2 demos"),
+                                            ("model.npz", b"linear2s (Linear2S), 2 demos")])
+def test_inspect_of_a_pipe_tries_the_same_bytes_as_model_and_as_demo_file(name, expected, files):
+    """inspect (and plot) try a model file first, then a demo file: the second attempt on a
+    pipe found it drained ("'/dev/stdin' is empty")."""
+    r = _cli("inspect", "/dev/stdin", input=(files / name).read_bytes())
+    assert r.returncode == 0 and expected in b" ".join(r.stdout.split()), r.stderr.decode()
+
+
 # ------------------------------------------------------------------------------------------------
 # 4 datetime64 time stamps
 def test_datetime64_times_are_seconds_in_fit(demos):
@@ -303,8 +314,16 @@ def test_datetime64_times_are_seconds_in_fit(demos):
     bad[1][4] = np.datetime64("NaT")
     with pytest.raises(ValueError, match=r"times\[1\] contains NaT"):
         Linear2S().fit(demos, T_DEMO, times=bad)
-    with pytest.raises(ValueError, match="task_params holds dates"):
+    with pytest.raises(ValueError, match="task_params must be a numeric array, got dates"):
         Linear2S().fit(demos, np.array(["2024-01-01", "2024-01-02"], dtype="datetime64[D]"))
+    with pytest.raises(ValueError, match=r"demos\[0\] must be a numeric array, got dates"):
+        Linear2S().fit([d.astype("timedelta64[s]") for d in demos], T_DEMO)
+    # months and years have no fixed length in seconds (numpy raised a raw TypeError)
+    for unit in ("datetime64[Y]", "datetime64[M]", "timedelta64[M]"):
+        with pytest.raises(ValueError, match=r"times\[0\] has dtype .*: years and months are not"):
+            Linear2S().fit(demos, T_DEMO, times=[np.arange(n).astype(unit)] * 2)
+    with pytest.raises(ValueError, match=r"times\[0\] has dtype timedelta64: it has no unit"):
+        Linear2S().fit(demos, T_DEMO, times=[np.arange(n).astype("timedelta64")] * 2)
 
 
 def test_datetime64_times_are_seconds_in_demo_files(demos, tmp_path):

@@ -35,6 +35,7 @@ import math
 import os
 import stat
 import tempfile
+import threading
 import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import fields
@@ -151,16 +152,33 @@ def _is_stdin(st: os.stat_result) -> bool:
     return (s0.st_dev, s0.st_ino) == (st.st_dev, st.st_ino)
 
 
+#: what standard input held, keyed by its (device, inode): a pipe can be read only once, and
+#: ``tpdmp inspect /dev/stdin`` / ``plot`` try it as a model file, then as a demo file
+_stdin_data: dict[tuple[int, int], bytes] = {}
+_stdin_lock = threading.Lock()
+
+
 def _read_stdin(label: str, error: type[ValueError], max_bytes: int) -> IO[bytes]:
-    """All of standard input (once, up to ``max_bytes``) as a seekable in-memory file."""
-    chunks, total = [], 0
-    while chunk := os.read(0, 1 << 20):
-        total += len(chunk)
-        if total > max_bytes:
-            raise error(f"{label} (standard input) is larger than the limit of {max_bytes} bytes "
-                        "(MAX_FILE_BYTES)")
-        chunks.append(chunk)
-    return io.BytesIO(b"".join(chunks))
+    """All of standard input as a seekable in-memory file: read once, completely (up to
+    ``max_bytes``); a second call in the same process gets the same bytes."""
+    s0 = os.fstat(0)
+    key = (s0.st_dev, s0.st_ino)
+    with _stdin_lock:
+        if key not in _stdin_data:
+            chunks, total = [], 0
+            while chunk := os.read(0, 1 << 20):
+                total += len(chunk)
+                if total > max_bytes:
+                    raise error(f"{label} (standard input) is larger than the limit of "
+                                f"{max_bytes} bytes (MAX_FILE_BYTES)")
+                chunks.append(chunk)
+            _stdin_data.clear()  # only the current standard input is kept
+            _stdin_data[key] = b"".join(chunks)
+        data = _stdin_data[key]
+    if len(data) > max_bytes:
+        raise error(f"{label} (standard input) is larger than the limit of {max_bytes} bytes "
+                    "(MAX_FILE_BYTES)")
+    return io.BytesIO(data)
 
 
 def open_input(path: str | os.PathLike[str], what: str = "file",
@@ -170,7 +188,8 @@ def open_input(path: str | os.PathLike[str], what: str = "file",
     The size and type are checked with ``stat`` before anything is read, and again with
     ``fstat`` on the file opened non-blocking (a FIFO swapped in between neither hangs the
     ``open`` nor is read). Standard input (``/dev/stdin``) may also be a pipe: it is read once,
-    completely (up to ``max_bytes``), and returned as an in-memory file. FIFOs, devices and
+    completely (up to ``max_bytes``), and returned as an in-memory file; its bytes are kept, so
+    opening it again in the same process gives them again (a pipe cannot be re-read). FIFOs, devices and
     sockets are refused (a FIFO used to hang the reader forever, ``/dev/zero`` to be read to
     1 GiB).
 

@@ -160,9 +160,12 @@ def as_finite_array(value: Any, name: str, ndim: int | tuple[int, ...] | None = 
     check_not_masked(value, name)
     try:
         raw = np.asarray(value)
-        if raw.dtype.kind in "mM":  # casting would give raw integers in the array's unit
-            raise ValueError(f"{name} holds dates or time spans ({raw.dtype}), not numbers; "
-                             "only time stamps (times) are converted to seconds")
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array ({exc})") from None
+    if raw.dtype.kind in "mM":  # casting would give raw integers in the array's unit
+        raise ValueError(f"{name} must be a numeric array, got dates or time spans "
+                         f"({raw.dtype}); only time stamps (times) are converted to seconds")
+    try:
         complex_ = raw.dtype.kind == "c"  # casting would drop the imaginary part
         arr = raw.astype(float, copy=False) if not complex_ else raw
     except (TypeError, ValueError) as exc:
@@ -205,7 +208,8 @@ def check_not_masked(value: Any, name: str) -> None:
 def as_seconds(value: Any, name: str) -> Any:
     """Time stamps in seconds: ``datetime64`` relative to the first one, ``timedelta64`` as is.
 
-    Anything else is returned unchanged (:func:`as_finite_array` checks it).
+    Anything else is returned unchanged (:func:`as_finite_array` checks it). A unit of years
+    or months (not a fixed number of seconds) or no unit is a ``ValueError``, as is ``NaT``.
 
     Parameters
     ----------
@@ -228,6 +232,12 @@ def as_seconds(value: Any, name: str) -> Any:
                          f"{raw.shape}")
     if np.any(np.isnat(raw)):
         raise ValueError(f"{name} contains NaT (not-a-time) values")
+    unit = np.datetime_data(raw.dtype)[0]
+    if unit in ("Y", "M", "generic"):
+        why = "it has no unit" if unit == "generic" else \
+            "years and months are not a fixed number of seconds"
+        raise ValueError(f"{name} has dtype {raw.dtype}: {why}; convert the time stamps to a "
+                         "unit such as [ms]")
     span = raw - raw[0] if raw.dtype.kind == "M" else raw
     return span / np.timedelta64(1, "s")
 
