@@ -285,6 +285,26 @@ def test_fit_reads_a_pipe_on_stdin_once_completely(name, files, tmp_path):
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/stdin"), reason="no /dev/stdin")
+def test_standard_input_over_the_limit_is_refused_every_time():
+    """The limit holds for a pipe too (its size is known only by reading it): 100 bytes against
+    a limit of 10, read twice in one process (the second time from what the first kept)."""
+    code = (
+        "import tpdmp.io\n"
+        "for _ in range(2):\n"
+        "    try:\n"
+        "        tpdmp.io.open_input('/dev/stdin', 'demo file', tpdmp.io.DemoFileError, 10)\n"
+        "        print('read')\n"
+        "    except tpdmp.io.DemoFileError as exc:\n"
+        "        print(exc)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], input=b"x" * 100, capture_output=True,
+                       timeout=120)
+    assert r.stdout.decode().splitlines() == [
+        "'/dev/stdin' (standard input) is larger than the limit of 10 bytes (MAX_FILE_BYTES)"
+    ] * 2, r.stderr.decode()
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/stdin"), reason="no /dev/stdin")
 @pytest.mark.parametrize("name, expected", [("demos.csv", b"a demo file (not a model), 2 demos"),
                                             ("demos.npz", b"a demo file (not a model), 2 demos"),
                                             ("model.npz", b"linear2s (Linear2S), 2 demos")])

@@ -154,7 +154,7 @@ def _is_stdin(st: os.stat_result) -> bool:
 
 #: what standard input held, keyed by its (device, inode): a pipe can be read only once, and
 #: ``tpdmp inspect /dev/stdin`` / ``plot`` try it as a model file, then as a demo file
-_stdin_data: dict[tuple[int, int], bytes] = {}
+_stdin_data: dict[tuple[int, int], tuple[bytes, bool]] = {}
 _stdin_lock = threading.Lock()
 
 
@@ -166,16 +166,14 @@ def _read_stdin(label: str, error: type[ValueError], max_bytes: int) -> IO[bytes
     with _stdin_lock:
         if key not in _stdin_data:
             chunks, total = [], 0
-            while chunk := os.read(0, 1 << 20):
+            while total <= max_bytes and (chunk := os.read(0, 1 << 20)):  # at most 1 MiB over
                 total += len(chunk)
-                if total > max_bytes:
-                    raise error(f"{label} (standard input) is larger than the limit of "
-                                f"{max_bytes} bytes (MAX_FILE_BYTES)")
                 chunks.append(chunk)
+            complete = total <= max_bytes  # else kept as b"": the limit error again
             _stdin_data.clear()  # only the current standard input is kept
-            _stdin_data[key] = b"".join(chunks)
-        data = _stdin_data[key]
-    if len(data) > max_bytes:
+            _stdin_data[key] = (b"".join(chunks) if complete else b"", complete)
+        data, complete = _stdin_data[key]
+    if not complete or len(data) > max_bytes:
         raise error(f"{label} (standard input) is larger than the limit of {max_bytes} bytes "
                     "(MAX_FILE_BYTES)")
     return io.BytesIO(data)
