@@ -794,6 +794,7 @@ class TPDMP(BaseTaskDMP):
         Parameters
         ----------
         s : array_like, shape (n,)
+            Phase values, in ``[0, 1]`` (:class:`~tpdmp.OutOfRangeError` otherwise).
         task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
         return_cov : bool
 

@@ -173,6 +173,7 @@ class GPR1S(BaseTaskDMP):
         Parameters
         ----------
         s : array_like, shape (n,)
+            Phase values, in ``[0, 1]`` (:class:`~tpdmp.OutOfRangeError` otherwise).
         task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
 
         Returns
