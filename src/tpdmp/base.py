@@ -14,15 +14,16 @@ goal ``g(T)``); this base class does the rest the same way for all of them, so c
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable
-from typing import Any, NamedTuple, TypeVar
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from . import dmp
 from ._numerics import TINY
+from ._shared import SharedModel, swap_params
+from ._shared import transactional as transactional  # re-exported: estimators import it here
 from .validation import (
     MAX_SAMPLES,
     FloatArray,
@@ -42,57 +43,6 @@ from .validation import (
 )
 
 TaskInput = Any  # (n_task_dims,) | (n_steps, n_task_dims) | Callable[[float], array]
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def transactional(fit: _F) -> _F:
-    """Make a ``fit`` method all-or-nothing: if it raises, the estimator is exactly as before.
-
-    The instance's attributes are snapshotted (a shallow copy of ``__dict__``: fitting only
-    ever *assigns* attributes, it never edits fitted arrays in place) and restored on any
-    exception, so a failed re-fit leaves the previous model intact and a failed first fit
-    leaves the estimator unfitted. ``LinAlgError`` and ``FloatingPointError`` from the numerics
-    are re-raised as ``ValueError``. Fitting one object from two threads at once is not
-    supported (the second fit may see the first one's intermediate attributes).
-
-    Parameters
-    ----------
-    fit : callable
-        A ``fit(self, ...)`` method.
-
-    Returns
-    -------
-    wrapped : callable
-        The same method, all-or-nothing.
-    """
-
-    @functools.wraps(fit)
-    def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
-        if getattr(self, "_in_fit", False):  # nested (a subclass fit calling super().fit)
-            return fit(self, *args, **kwargs)
-        snapshot = dict(self.__dict__)
-        self._in_fit = True
-        try:
-            out = fit(self, *args, **kwargs)
-            check = getattr(self, "_check_fit_result", None)
-            if check is not None:
-                check()
-        except (np.linalg.LinAlgError, FloatingPointError) as exc:
-            self.__dict__.clear()
-            self.__dict__.update(snapshot)
-            raise ValueError(
-                f"{type(self).__name__}.fit failed numerically ({exc}); the demonstrations or "
-                "hyper-parameters are degenerate (e.g. extreme values or too little variation)"
-            ) from None
-        except BaseException:
-            self.__dict__.clear()
-            self.__dict__.update(snapshot)
-            raise
-        del self._in_fit
-        return out
-
-    wrapper.__wrapped_transactional__ = True  # type: ignore[attr-defined]
-    return wrapper  # type: ignore[return-value]
 
 
 class DMPState(NamedTuple):
@@ -128,8 +78,12 @@ class DMPState(NamedTuple):
     fixed_goal: bool
 
 
-class BaseTaskDMP:
+class BaseTaskDMP(SharedModel):
     """Base class: DMP constants, preprocessing, generation and online stepping.
+
+    A fitted estimator may be shared by threads (:mod:`tpdmp._shared`): ``fit`` and
+    ``set_params`` build the new model whole and swap it in at once, and every public reader
+    (``generate``, ``step``, ``predict_*``, ``save``, ...) reads one model from start to end.
 
     Parameters
     ----------
@@ -168,13 +122,6 @@ class BaseTaskDMP:
     #: fitted: whether the terminal correction applies to this fit (:class:`tpdmp.TPDMP` sets it
     #: from :func:`tpdmp.dmp.ends_at_rest`); True for model files written before it existed
     terminal_correction_: bool = True
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        """Every ``fit`` a subclass defines is made :func:`transactional` automatically."""
-        super().__init_subclass__(**kwargs)
-        fit = cls.__dict__.get("fit")
-        if fit is not None and not getattr(fit, "__wrapped_transactional__", False):
-            cls.fit = transactional(fit)  # type: ignore[method-assign]
 
     def __init__(
         self, alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
@@ -796,8 +743,7 @@ def set_params(estimator: Any, params: dict[str, Any]) -> Any:
     if unknown:
         raise ValueError(f"unknown parameter {', '.join(map(repr, unknown))} for "
                          f"{type(estimator).__name__}; valid: {sorted(valid)}")
-    for key, value in params.items():
-        setattr(estimator, key, value)
+    swap_params(estimator, params)  # one statement: concurrent readers see old or new
     return estimator
 
 

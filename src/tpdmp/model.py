@@ -716,12 +716,13 @@ class TPDMP(BaseTaskDMP):
     def _step_points(self, T: FloatArray) -> _step.Points:
         """:func:`tpdmp._step.points` of ``T`` (D_T,), cached for the last task value."""
         key = T.tolist()
-        if self._step_cache[0] != key:
-            self._step_cache = (key, _step.points(
+        cache = self._step_cache  # read once: another thread may replace it
+        if cache[0] != key:
+            cache = self._step_cache = (key, _step.points(
                 key, self._step_consts, not self._extrap_identity,
                 self.prior == "linear" or self.demo_correction, self.demo_correction,
                 self.n_demos_))
-        return self._step_cache[1]
+        return cache[1]
 
     def _terminal_coeffs(
         self, T: FloatArray, x0: FloatArray, goal: FloatArray, tau: float, n: int,

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from . import dmp
+from ._shared import snapshot
 from .validation import FloatArray, check_bool, check_int
 
 CORRELATIONS = ("independent", "full")
@@ -132,6 +133,7 @@ def trajectory_uncertainty(
         raise ValueError(f"correlation must be one of {CORRELATIONS}, got {correlation!r}")
     if not hasattr(model, "predict_forcing") or not hasattr(model, "k"):
         raise ValueError(f"model must be a DMP-based estimator, got {type(model).__name__}")
+    model = snapshot(model)  # one model throughout, even if another thread re-fits it
     model._check_fitted()
     T = np.asarray(task_params, dtype=float)
     if T.ndim > 1 or callable(task_params):

@@ -147,8 +147,9 @@ class TwoStepDMP(BaseTaskDMP):
     def _theta_one(self, T: FloatArray) -> FloatArray:
         """``theta`` for one task vector, cached for the last one seen (cheap online ``step``)."""
         key = np.ascontiguousarray(T, dtype=float).tobytes()
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
+        cache = self._cache  # read once: another thread may replace it
+        if cache is not None and cache[0] == key:
+            return cache[1]
         theta = self._predict_theta(np.asarray(T, dtype=float)[None, :])[0]
         self._cache = (key, theta)
         return theta

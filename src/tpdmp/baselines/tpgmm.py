@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import dmp, gmm
 from .._numerics import logsumexp
+from .._shared import SharedModel
 from ..base import BaseTaskDMP, check_state, demo_reproduction_errors, set_params, transactional
 from ..validation import (
     FloatArray,
@@ -152,7 +153,7 @@ class TPGMMState(NamedTuple):
     dt: float
 
 
-class TPGMM:
+class TPGMM(SharedModel):
     r"""Task-parameterized GMM with time-driven GMR (docs/method.rst §6.5; Calinon 2016).
 
     Data ``xi_t = (t, x_t)`` of every demo are seen from ``P`` frames ``{A_j, b_j}`` given by
@@ -393,8 +394,9 @@ class TPGMM:
 
     def _terms(self, T: FloatArray, start: FloatArray, goal: FloatArray) -> gmm.ConditionalTerms:
         key = np.concatenate([T, start, goal]).tobytes()
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
+        cache = self._cache  # read once: another thread may replace it
+        if cache is not None and cache[0] == key:
+            return cache[1]
         mu, S = self._product(T, start, goal)
         D = 1 + self.n_dofs_
         terms = gmm.conditional_terms(self.weights_, mu, S, [0], list(range(1, D)))
