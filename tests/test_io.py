@@ -44,9 +44,25 @@ def _members(data: bytes) -> dict[str, np.ndarray]:
         return {k: f[k] for k in f.files}
 
 
-def _write(path, members: dict[str, np.ndarray]) -> None:
+def _signed(members: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``members`` with the manifest and digest of a format-3 file recomputed, as a file
+    edited with intent would have them: the loader's checks must hold behind a valid digest."""
+    try:
+        meta = json.loads(str(members["__meta__"]))
+    except (KeyError, ValueError, RecursionError):
+        return members
+    if not isinstance(meta, dict) or meta.get("version", 0) < 3:
+        return members
+    arrays = {k: np.asarray(v) for k, v in members.items() if not k.startswith("__")}
+    meta["arrays"] = {k: [v.dtype.str, list(v.shape)] for k, v in arrays.items()}
+    text = json.dumps(meta)
+    return dict(arrays, __meta__=np.array(text),
+                __digest__=np.array(tpdmp.io._digest(text, arrays)))
+
+
+def _write(path, members: dict[str, np.ndarray], sign: bool = True) -> None:
     with open(path, "wb") as fh:
-        np.savez(fh, **members)
+        np.savez(fh, **(_signed(members) if sign else members))
 
 
 def _plain(params):

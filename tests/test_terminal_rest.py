@@ -98,6 +98,10 @@ def test_saved_decision_round_trips_and_is_validated(moving, at_rest, tmp_path):
     with np.load(path, allow_pickle=False) as f:
         members = {k: f[k] for k in f.files}
     meta = json.loads(str(members["__meta__"]))
+    # the edited files as format 2 (no digest, no manifest; TPDMP's members are the same), as
+    # tpdmp wrote them before the digest: an edited format-3 file fails its digest first
+    del members["__digest__"], meta["arrays"]
+    meta["version"] = 2
     for value, ok in ((None, True), ("no", False)):  # None: a file written before the attribute
         fitted = dict(meta["fitted"])
         if value is None:

@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
-#: ``--method`` name -> estimator class name (see :func:`tpdmp.io.estimator_class`)
-METHODS = {"gmr1s": "TPDMP", "linear2s": "Linear2S", "lwr2s": "LWR2S", "gpr1s": "GPR1S",
-           "gpr2s": "GPR2S", "tpgmm": "TPGMM"}
+from ._registry import CLI_METHODS, estimator_class
+
+#: ``--method`` name -> estimator class name (the registry, :mod:`tpdmp._registry`)
+METHODS = CLI_METHODS
 _METHOD_OF = {v: k for k, v in METHODS.items()}
 
 #: named shortcuts of ``fit`` -> hyper-parameter name
@@ -102,8 +103,6 @@ def check_output(path: str, force: bool, inputs: tuple[str, ...] = ()) -> None:
 def build_estimator(method: str, params: dict[str, Any], goals_as_task: bool,
                     paper: str | None) -> tuple[Any, dict[str, Any]]:
     """The estimator of ``--method`` with ``params`` and the keyword arguments of its ``fit``."""
-    from .io import estimator_class
-
     cls = estimator_class(METHODS[method])
     est = cls()
     valid = est.get_params()

@@ -24,6 +24,7 @@ from . import dmp
 from ._numerics import TINY
 from ._shared import SharedModel, swap_params
 from ._shared import transactional as transactional  # re-exported: estimators import it here
+from ._state import Saveable
 from .validation import (
     MAX_SAMPLES,
     FloatArray,
@@ -78,7 +79,7 @@ class DMPState(NamedTuple):
     fixed_goal: bool
 
 
-class BaseTaskDMP(SharedModel):
+class BaseTaskDMP(SharedModel, Saveable):
     """Base class: DMP constants, preprocessing, generation and online stepping.
 
     A fitted estimator may be shared by threads (:mod:`tpdmp._shared`): ``fit`` and
@@ -562,18 +563,6 @@ class BaseTaskDMP(SharedModel):
         """
         self._check_fitted()
         return demo_reproduction_errors(self)
-
-    def save(self, path: Any) -> None:
-        """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`).
-
-        Parameters
-        ----------
-        path : str or path-like
-            Target file, exactly this name (no extension is appended).
-        """
-        from .io import save_model
-
-        save_model(self, path)
 
     def initial_state(
         self, start: Any = None, goal: Any = None, duration: Any = None, n_steps: Any = None,

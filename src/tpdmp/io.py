@@ -2,22 +2,42 @@
 
 Model files
 -----------
-An uncompressed-metadata, compressed-array ``.npz`` (a zip of ``.npy`` members) holding plain
-float64 arrays and one JSON string ``__meta__`` (format name, format version, estimator class,
-its hyper-parameters, the fitted sizes). Every estimator of tpdmp can be saved:
+A ``.npz`` (a zip of ``.npy`` members) holding plain numeric arrays, one JSON string
+``__meta__`` and (format 3) one ``__digest__``. This module only frames, checks and writes
+them; what is inside is each estimator's own state (its hooks ``_get_state`` /
+``_from_state``, :mod:`tpdmp._state`), and it imports no estimator: the class named in the
+file is found in the one registry, :mod:`tpdmp._registry`.
 
-* :class:`~tpdmp.TPDMP`: the resampled demonstrations, their task parameters and goals, and the
-  learned mixture (``mix.*``), the embedded per-demo GMMs (``init.*``) and the IDGMM
-  (``idgmm.*``);
-* the baselines (``Linear2S``, ``LWR2S``, ``GPR1S``, ``GPR2S``, ``TPGMM``): the resampled
-  demonstrations, task parameters, goals and hyper-parameters; :func:`load` refits them (their
-  fits are deterministic, so the loaded model predicts exactly what the saved one did).
+* ``__meta__``: format name, format version, estimator class, its hyper-parameters
+  (``params``), the fitted sizes (``fitted``), the estimator's own metadata and (format 3) the
+  manifest ``arrays``: ``{name: [dtype, shape]}`` of every array member;
+* the arrays: what prediction needs, so :func:`load` never re-fits (format 3). Every
+  estimator saves the resampled demonstrations (``positions_``), their task parameters and
+  goals; :class:`~tpdmp.TPDMP` the learned mixture (``mix.*``), the embedded per-demo GMMs
+  (``init.*``), the IDGMM (``idgmm.*``) and its fitted tables (``fit.*``); the two-step
+  baselines their per-demo weights and regressor (``fit.demo_weights_``, ``fit.coef_`` /
+  ``fit.local_params_`` / ``fit.alpha_``), GPR1S its posterior weights ``fit.alpha_``,
+  TP-GMM its mixture (``fit.weights_``, ``fit.means_``, ``fit.covariances_``);
+* ``__digest__`` (format 3): sha256 over the ``__meta__`` text and every array's name, dtype,
+  shape and bytes, written at save and verified at load, so a value changed after saving is a
+  :class:`ModelFileError`.
+
+**Bounded load.** Format 3: the declared sizes (at most :data:`MAX_FILE_BYTES` of arrays) are
+checked before anything is decompressed, and loading costs time and memory linear in them
+(no fit, no matrix factorization larger than a model's own covariances). Format 2 (written by
+tpdmp before the estimators saved themselves) is still read: TPDMP files as in format 3, the
+baselines by re-running their deterministic fit from the saved demonstrations and GP
+hyper-parameters (no optimizer), with the bounds :data:`MAX_LEGACY_GP_POINTS` (GPR1S
+conditions its GP on ``n_demos * n_steps`` points, an ``O(N^3)`` step) and
+:data:`MAX_LEGACY_EM_WORK` (TP-GMM's EM); such files have no digest, so their values are
+checked against what ``fit`` derives from their demonstrations. Save them again to get a
+format-3 file.
 
 Safety: :func:`save` writes a temporary file in the target directory and renames it over the
-target (an interrupted save never leaves a half-written model). :func:`load` never unpickles;
-it reads only the members the metadata calls for, checks every member's declared size, shape
-and dtype against the metadata (and a budget) *before* decompressing it, recomputes everything
-derived from the demonstrations, validates every value the way ``fit`` would, and raises
+target (an interrupted save never leaves a half-written model; its temporary file is removed by
+the next save to the same directory, see :func:`atomic_write`). :func:`load` never unpickles,
+reads only the members the metadata calls for, checks every member's declared size, shape and
+dtype *before* decompressing it, validates every value the way ``fit`` would, and raises
 :class:`ModelFileError` (a ``ValueError``) for any problem.
 
 Demonstration files
@@ -29,20 +49,26 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import io
 import json
 import math
 import os
+import re
 import stat
 import tempfile
 import threading
+import time
 import zipfile
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import fields
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import IO, Any, NamedTuple
 
 import numpy as np
 
+from ._errors import DemoFileError as DemoFileError
+from ._errors import ModelFileError as ModelFileError
+from ._registry import ESTIMATORS, registered_name
+from ._registry import estimator_class as estimator_class  # re-exported (the CLI's old name)
 from .validation import (
     MAX_ABS_VALUE,
     MAX_DOFS,
@@ -56,69 +82,32 @@ from .validation import (
 )
 
 FORMAT = "tpdmp-model"
-#: format version written and read (version 1 held only the paper's TPDMP, before the prior)
-VERSION = 2
-_READABLE_VERSIONS = (2,)
+#: format version written (3: the estimators' own fitted state and a digest; 2: the
+#: demonstrations, from which load re-fitted the baselines; 1: the paper's TPDMP only)
+VERSION = 3
+_READABLE_VERSIONS = (2, 3)
 
 # MAX_FILE_BYTES (from tpdmp.validation, with the other limits): the largest model / demo file
 # that :func:`load` and :func:`read_demos` read, and the largest total size of its arrays
 # (declared sizes are checked before anything is decompressed).
 #: Largest ``__meta__`` JSON string (characters).
 MAX_META_CHARS = 1 << 20
+#: Most array members of a format-3 file.
+MAX_MEMBERS = 1000
 _MAX_HEADER = 4096  # bytes of a .npy header we accept
-
-_ESTIMATORS = {
-    "TPDMP": ("tpdmp.model", "TPDMP"),
-    "Linear2S": ("tpdmp.baselines.linear2s", "Linear2S"),
-    "LWR2S": ("tpdmp.baselines.lwr2s", "LWR2S"),
-    "GPR1S": ("tpdmp.baselines.gpr1s", "GPR1S"),
-    "GPR2S": ("tpdmp.baselines.gpr2s", "GPR2S"),
-    "TPGMM": ("tpdmp.baselines.tpgmm", "TPGMM"),
-}
-_DATA = ("positions_", "task_params_", "goals_")
-_FITTED = ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_", "duration_")
-#: what ``fit`` found about the recordings (``smoothing``), per DOF; absent in older files
-_PREPROCESSED = ("noise_std_", "smoothed_dofs_")
-#: TPDMP's fitted flags and their values for files written before they existed (no learned
-#: goals; the terminal correction applies)
-_TPDMP_FLAGS = {"goal_as_task_param_": False, "terminal_correction_": True}
-#: mixture fields that are index arrays (derived from the sizes, never read from the file)
-_INDEX_FIELDS = ("task_idx", "obs_idx")
-
-
-class ModelFileError(ValueError):
-    """A model file is missing, unreadable, foreign, of another version, corrupted or invalid."""
-
-
-class DemoFileError(ValueError):
-    """A demonstration file is missing, unreadable, or not in the documented layout."""
+#: dtypes of the array members of a format-3 file
+_DTYPES = ("<f8", "<i8", "|b1")
+#: keys of ``__meta__`` that this module reads; the rest belongs to the estimator
+_FRAME_KEYS = ("format", "version", "class", "params", "arrays")
+#: temporary files of :func:`atomic_write`: ``.<target>.tpdmp-<pid>-<random>.tmp``
+_TEMP_NAME = re.compile(r"\..+\.tpdmp-(\d+)-[A-Za-z0-9_]+\.tmp")
+#: a temporary file of a process that no longer runs is removed once it is this old (seconds)
+STALE_TEMP_AGE = 60.0
 
 
 class SpecialFileError(ValueError):
     """An output path names a symbolic link, a FIFO, a device or a socket: tpdmp replaces only
     regular files (``--force`` replaced ``/dev/null`` or a link with a regular file)."""
-
-
-def estimator_class(name: str) -> Any:
-    """The estimator class saved under ``name`` (``'TPDMP'``, ``'Linear2S'``, ...).
-
-    Parameters
-    ----------
-    name : str
-        Class name as stored in a model file.
-
-    Returns
-    -------
-    cls : type
-        The estimator class (imported on demand).
-    """
-    import importlib
-
-    if name not in _ESTIMATORS:
-        raise ValueError(f"unknown estimator class {name!r}; known: {sorted(_ESTIMATORS)}")
-    module, attr = _ESTIMATORS[name]
-    cls = getattr(importlib.import_module(module), attr)
-    return cls
 
 
 # ------------------------------------------------------------------------------------------------
@@ -267,13 +256,56 @@ def check_replaceable(path: str | os.PathLike[str]) -> None:
                            f"tpdmp replaces only regular files{hint}")
 
 
+def _pid_runs(pid: int) -> bool:
+    """Whether process ``pid`` runs (or may: no permission to ask counts as running)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return pid > 0
+    return True
+
+
+def _remove_stale_temp_files(directory: str) -> list[str]:
+    """Remove the temporary files an interrupted :func:`atomic_write` left in ``directory``.
+
+    Only our own: regular files (not symlinks) named ``.<target>.tpdmp-<pid>-<random>.tmp``,
+    owned by this user, of a process ``pid`` that no longer runs, last written more than
+    :data:`STALE_TEMP_AGE` seconds ago. A user's file never matches the name pattern.
+    """
+    removed: list[str] = []
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        m = _TEMP_NAME.fullmatch(entry.name)
+        if m is None:
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if (not entry.is_file(follow_symlinks=False) or st.st_uid != os.geteuid()
+                    or now - st.st_mtime <= STALE_TEMP_AGE or _pid_runs(int(m.group(1)))):
+                continue
+            os.unlink(entry.path)
+            removed.append(entry.name)
+        except OSError:
+            continue
+    return removed
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
     """Write a file through ``write(fh)`` into a temporary file next to ``path``, then rename.
 
     The target is replaced only after the data is complete and flushed to disk; on any error
     the temporary file is removed and an existing ``path`` is left untouched. Only a regular
     file is replaced: a symbolic link, FIFO, device or socket is :class:`SpecialFileError`
-    (:func:`check_replaceable`).
+    (:func:`check_replaceable`). The temporary
+    file is ``.<name>.tpdmp-<pid>-<random>.tmp``; one left by a process killed during a write
+    (``kill -9``) is removed by the next write to the same directory once that process is
+    gone and the file is :data:`STALE_TEMP_AGE` seconds old.
 
     Parameters
     ----------
@@ -290,9 +322,10 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     if not os.path.isdir(directory):
         raise FileNotFoundError(f"cannot write {target!r}: directory {directory!r} does not "
                                 "exist")
+    _remove_stale_temp_files(directory)
     mode = os.stat(target).st_mode & 0o777 if os.path.isfile(target) else 0o644
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(target) + ".",
-                               suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp",
+                               prefix=f".{os.path.basename(target)}.tpdmp-{os.getpid()}-")
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -306,33 +339,17 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
         raise
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    if isinstance(value, tuple):
-        return [_jsonable(v) for v in value]
-    return value
-
-
 # ------------------------------------------------------------------------------------------------
 # saving
-def _params_for_file(model: Any) -> dict[str, Any]:
-    from .baselines.tpgmm import TPGMM, obstacle_frames
-
-    params = {k: _jsonable(v) for k, v in model.get_params().items()}
-    if isinstance(model, TPGMM):
-        if model.frames is not obstacle_frames:
-            raise ValueError("only a TPGMM with the default frames (obstacle_frames) can be "
-                             "saved; custom frame functions are code, not data")
-        params["frames"] = "obstacle"
-    for k, v in params.items():
-        try:
-            json.dumps(v, allow_nan=False)
-        except (TypeError, ValueError):
-            raise ValueError(f"hyper-parameter {k}={v!r} cannot be saved (not plain data)") from None
-    return params
+def _digest(meta_text: str, arrays: Mapping[str, np.ndarray]) -> str:
+    """sha256 over the metadata text and every array's name, dtype, shape and bytes."""
+    h = hashlib.sha256()
+    h.update(b"tpdmp-model-digest\0" + meta_text.encode())
+    for name in sorted(arrays):
+        a = np.asarray(arrays[name])
+        h.update(f"\0{name}\0{a.dtype.str}\0{list(a.shape)}\0".encode())
+        h.update(a.tobytes(order="C"))
+    return h.hexdigest()
 
 
 def save_model(model: Any, path: str | os.PathLike[str]) -> None:
@@ -344,44 +361,31 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
         A fitted estimator.
     path : str or path-like
     """
-    name = type(model).__name__
-    if name not in _ESTIMATORS or type(model) is not estimator_class(name):
-        raise ValueError(f"save supports {sorted(_ESTIMATORS)}, got {name}")
-    model._check_fitted()
-    arrays: dict[str, np.ndarray] = {k: np.asarray(getattr(model, k), dtype=float) for k in _DATA}
-    fitted: dict[str, Any] = {k: _jsonable(getattr(model, k)) for k in _FITTED}
-    fitted.update({k: _jsonable(getattr(model, k)) for k in _PREPROCESSED if hasattr(model, k)})
+    name = registered_name(type(model))
+    if name is None:
+        raise ValueError(f"save supports {sorted(ESTIMATORS)}, got {type(model).__name__}")
+    params, state, own = model._get_state()
+    for k, v in params.items():
+        try:
+            json.dumps(v, allow_nan=False)
+        except (TypeError, ValueError):
+            raise ValueError(f"hyper-parameter {k}={v!r} cannot be saved (not plain data)") from None
+    arrays: dict[str, np.ndarray] = {}
+    for k, v in state.items():
+        a = np.asarray(v)
+        a = a.astype({"f": "<f8", "i": "<i8", "u": "<i8", "b": "|b1"}[a.dtype.kind], order="C")
+        arrays[k] = a
+    clash = set(own) & set(_FRAME_KEYS)
+    if clash or any(k.startswith("__") for k in arrays):
+        raise ValueError(f"{name}._get_state uses reserved names {sorted(clash)}")
     meta: dict[str, Any] = {"format": FORMAT, "version": VERSION, "class": name,
-                            "params": _params_for_file(model), "fitted": fitted}
-    if name in ("GPR1S", "GPR2S"):  # restored on load instead of re-running the optimizer
-        meta["gp_hyperparameters"] = [
-            {"signal_var": h.signal_var, "length_scale": h.length_scale, "noise_var": h.noise_var,
-             "log_marginal_likelihood": h.log_marginal_likelihood, "at_bounds": list(h.at_bounds)}
-            for h in model.hyperparameters_]
-    names = getattr(model, "dof_names_", None)  # optional DOF labels (set by the CLI)
-    if names:
-        meta["dof_names"] = [str(n) for n in names]
-    if name == "TPDMP":
-        from .mixture import IDGMM, Mixture
-
-        fitted.update({k: bool(getattr(model, k)) for k in _TPDMP_FLAGS})
-        for prefix, obj in (("mix.", model.mixture_), ("init.", model.initial_mixture_)):
-            for f in fields(Mixture):
-                if f.name not in _INDEX_FIELDS:
-                    arrays[prefix + f.name] = np.asarray(getattr(obj, f.name), dtype=float)
-        if model.idgmm_ is not None:
-            for f in fields(IDGMM):
-                if f.name not in _INDEX_FIELDS:
-                    arrays["idgmm." + f.name] = np.asarray(getattr(model.idgmm_, f.name),
-                                                           dtype=float)
-        for f_name in model.FITTED_ARRAYS:
-            arrays["fit." + f_name] = np.asarray(getattr(model, f_name))
-        meta["trace"] = {"betas": [float(b) for b in model.trace_.betas],
-                         "n_iter": [int(n) for n in model.trace_.n_iter]}
-    arrays["__meta__"] = np.array(json.dumps(meta, allow_nan=False))
+                            "params": params, **own,
+                            "arrays": {k: [a.dtype.str, list(a.shape)] for k, a in arrays.items()}}
+    text = json.dumps(meta, allow_nan=False)
+    members = dict(arrays, __meta__=np.array(text), __digest__=np.array(_digest(text, arrays)))
 
     def write(fh: IO[bytes]) -> None:
-        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+        np.savez_compressed(fh, **members)  # type: ignore[arg-type]
 
     atomic_write(path, write)
 
@@ -390,11 +394,13 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
 # reading .npy members safely
 def _read_member(
     zf: zipfile.ZipFile, name: str, shape: tuple[int, ...] | None, kinds: str, budget: int,
+    dtype: str | None = None,
 ) -> np.ndarray:
     """Read member ``name`` (``.npy``) of ``zf`` after checking its declared size and header.
 
     ``shape`` None accepts any shape within ``budget`` bytes; ``kinds`` are the accepted dtype
-    kinds (e.g. ``'f'``, ``'fiu'``, ``'U'``). Raises ``ValueError`` naming the member.
+    kinds (e.g. ``'f'``, ``'fiu'``, ``'U'``), ``dtype`` (if given) the exact dtype. Raises
+    ``ValueError`` naming the member.
     """
     try:
         info = zf.getinfo(name + ".npy")
@@ -406,31 +412,33 @@ def _read_member(
     with zf.open(info) as fp:
         version = np.lib.format.read_magic(fp)
         if version == (1, 0):
-            dshape, fortran, dtype = np.lib.format.read_array_header_1_0(
+            dshape, fortran, dt = np.lib.format.read_array_header_1_0(
                 fp, max_header_size=_MAX_HEADER)
         elif version == (2, 0):
-            dshape, fortran, dtype = np.lib.format.read_array_header_2_0(
+            dshape, fortran, dt = np.lib.format.read_array_header_2_0(
                 fp, max_header_size=_MAX_HEADER)
         else:
             raise ValueError(f"member {name!r} has an unsupported .npy version {version}")
-        if dtype.hasobject or dtype.kind not in kinds or dtype.fields is not None:
+        if dt.hasobject or dt.kind not in kinds or dt.fields is not None:
             raise ValueError(
-                f"member {name!r} has dtype {dtype}: tpdmp reads only plain "
+                f"member {name!r} has dtype {dt}: tpdmp reads only plain "
                 f"{'numeric' if 'U' not in kinds else 'text'} arrays and never unpickles "
                 "Python objects")
+        if dtype is not None and dt.str != dtype:
+            raise ValueError(f"member {name!r} has dtype {dt.str}, the metadata says {dtype}")
         if shape is not None and tuple(dshape) != shape:
             raise ValueError(f"member {name!r} has shape {tuple(dshape)}, expected {shape}")
         count = math.prod(dshape)
-        nbytes = count * dtype.itemsize
+        nbytes = count * dt.itemsize
         if nbytes > budget:
-            raise ValueError(f"member {name!r} declares {nbytes} bytes of data, more than the "
-                             f"budget of {budget}")
+            raise ValueError(f"member {name!r} declares shape {tuple(dshape)} ({nbytes} bytes "
+                             f"of data), more than the budget of {budget}")
         data = fp.read(nbytes)
         if len(data) != nbytes:
             raise ValueError(f"member {name!r} is truncated")
         if fp.read(1):  # also makes zipfile check the CRC
             raise ValueError(f"member {name!r} has trailing data")
-    arr = np.frombuffer(data, dtype=dtype, count=count)
+    arr = np.frombuffer(data, dtype=dt, count=count)
     return arr.reshape(dshape, order="F" if fortran else "C").copy()
 
 
@@ -459,7 +467,8 @@ def _read_zip(path: str | os.PathLike[str], what: str, error: type[ValueError],
 
 # ------------------------------------------------------------------------------------------------
 # loading models
-def _meta(zf: zipfile.ZipFile) -> dict[str, Any]:
+def _meta(zf: zipfile.ZipFile) -> tuple[str, dict[str, Any]]:
+    """The ``__meta__`` text and its JSON, with the framing keys checked."""
     if "__meta__.npy" not in zf.namelist():
         raise ModelFileError("not a tpdmp model file (no tpdmp metadata)")
     raw = _read_member(zf, "__meta__", (), "U", 4 * MAX_META_CHARS)
@@ -475,279 +484,84 @@ def _meta(zf: zipfile.ZipFile) -> dict[str, Any]:
     if type(version) is not int or version not in _READABLE_VERSIONS:
         raise ModelFileError(f"model file format version {version!r} is not supported (this "
                              f"tpdmp reads versions {list(_READABLE_VERSIONS)})")
-    allowed = {"format", "version", "class", "params", "fitted", "trace", "dof_names",
-               "gp_hyperparameters"}
-    if not set(meta) <= allowed:
-        raise ValueError(f"unknown metadata keys {sorted(set(meta) - allowed)}")
-    if meta.get("class") not in _ESTIMATORS:
-        raise ValueError(f"unknown model class {meta.get('class')!r}")
-    return meta
+    if meta.get("class") not in ESTIMATORS:
+        raise ModelFileError(f"unknown model class {meta.get('class')!r}")
+    if (version >= 3) != ("arrays" in meta):
+        raise ModelFileError(f"a format-{version} file {'needs' if version >= 3 else 'has no'} "
+                             "an array manifest")
+    return text, meta
 
 
-def _is_int(v: Any) -> bool:
-    return type(v) is int
+class _Members(Mapping[str, np.ndarray]):
+    """The array members of a format-2 file, each read (within what is left of the budget of
+    :data:`MAX_FILE_BYTES`) when first asked for: members no estimator asks for are never read."""
+
+    def __init__(self, zf: zipfile.ZipFile) -> None:
+        self._zf = zf
+        self._names = [n[:-4] for n in zf.namelist() if n.endswith(".npy") and n != "__meta__.npy"]
+        self._read: dict[str, np.ndarray] = {}
+        self._budget = MAX_FILE_BYTES
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._read:
+            if name not in self._names:
+                raise KeyError(name)
+            a = _read_member(self._zf, name, None, "fiub", self._budget)
+            self._budget -= a.nbytes
+            self._read[name] = a
+        return self._read[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
 
 
-def _is_number(v: Any) -> bool:
-    return type(v) in (int, float) and math.isfinite(v)
-
-
-def _check_params(cls: type, params: Any) -> dict[str, Any]:
-    """Types of the saved hyper-parameters against the constructor defaults (values: by fit)."""
-    if not isinstance(params, dict):
-        raise ValueError("params must be a mapping")
-    defaults = cls().get_params()
-    # written before these parameters existed: demos not smoothed, no terminal correction
-    for name, before in (("smoothing", None), ("terminal_correction", False)):
-        if name in defaults and name not in params:
-            params = {**params, name: before}
-    if set(params) != set(defaults):
-        raise ValueError(f"the hyper-parameters {sorted(params)} are not {cls.__name__}'s "
-                         f"{sorted(defaults)} (saved by another tpdmp version?)")
-    out = dict(params)
-    for k, v in params.items():
-        d = defaults[k]
-        if isinstance(d, bool):
-            ok = isinstance(v, bool)
-        elif callable(d):  # TPGMM frames
-            ok = v == "obstacle"
-            out[k] = d
-        else:  # plain data; the values are checked by the estimator's own validation
-            ok = v is None or isinstance(v, str) or _is_number(v) or (
-                isinstance(v, list) and len(v) <= 10_000 and all(_is_number(x) for x in v))
-            ok = ok and (not isinstance(d, (int, float)) or not isinstance(v, bool))
-        if not ok:
-            raise ValueError(f"hyper-parameter {k}={v!r} has the wrong type")
-    return out
-
-
-def _check_fitted_sizes(fitted: Any, version: int) -> dict[str, Any]:
-    if not isinstance(fitted, dict):
-        raise ValueError("fitted must be a mapping")
-    known = set(_FITTED) | set(_TPDMP_FLAGS) | set(_PREPROCESSED)
-    if not set(fitted) <= known or not set(_FITTED) <= set(fitted):
-        raise ValueError(f"fitted keys {sorted(fitted)} are not {sorted(known)}")
-    for k in ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_"):
-        if not _is_int(fitted[k]) or fitted[k] < 1:
-            raise ValueError(f"{k} must be a positive integer, got {fitted[k]!r}")
-    if fitted["n_demos_"] < 2 or fitted["n_steps_"] < 3:
-        raise ValueError("a model needs >= 2 demos of >= 3 samples")
-    if not _is_number(fitted["duration_"]) or fitted["duration_"] <= 0:
-        raise ValueError(f"duration_ must be > 0, got {fitted['duration_']!r}")
-    for name, before in _TPDMP_FLAGS.items():
-        v = fitted.get(name, before)
-        if not isinstance(v, bool):
-            raise ValueError(f"{name} must be a boolean, got {v!r}")
-    _check_preprocessed(fitted)
-    return fitted
-
-
-def _check_preprocessed(fitted: dict[str, Any]) -> None:
-    """``noise_std_`` (finite, >= 0) and ``smoothed_dofs_`` (booleans), one per DOF, if present."""
-    B = fitted["n_dofs_"]
-    sigma = fitted.get("noise_std_", [0.0] * B)
-    if not (isinstance(sigma, list) and len(sigma) == B
-            and all(_is_number(v) and v >= 0 for v in sigma)):
-        raise ValueError(f"noise_std_ must be {B} finite numbers >= 0")
-    done = fitted.get("smoothed_dofs_", [False] * B)
-    if not (isinstance(done, list) and len(done) == B and all(isinstance(v, bool) for v in done)):
-        raise ValueError(f"smoothed_dofs_ must be {B} booleans")
-
-
-def _component_counts(zf: zipfile.ZipFile, fitted: dict[str, Any]) -> tuple[int, int]:
-    """``n_components_`` and ``n_input_components_`` of a TPDMP file (0-d integer members)."""
-    out = []
-    for name in ("n_components_", "n_input_components_"):
-        v = _read_member(zf, "fit." + name, (), "iu", 8)
-        k = int(v[()])
-        if not 1 <= k <= fitted["n_steps_"]:
-            raise ValueError(f"{name} = {k} is not in [1, n_steps_]")
-        out.append(k)
-    return out[0], out[1]
-
-
-def _tpdmp_shapes(fitted: dict[str, Any], params: dict[str, Any], K: int, W: int,
-                  ) -> dict[str, tuple[int, ...] | None]:
-    """Expected shapes of the TPDMP members from the sizes and hyper-parameters."""
-    from .model import TPDMP
-
-    B, M, D_T = fitted["n_dofs_"], fitted["n_demos_"], fitted["n_task_dims_"]
-    n = fitted["n_steps_"]
-    goal = bool(fitted.get("goal_as_task_param_", False))
-    D = 2 + D_T + goal
-    known: dict[str, tuple[int, ...]] = {
-        "task_center_": (D_T,), "task_scale_": (D_T,), "forcing_scale_": (B,),
-        "goal_scale_": (B,), "forcing_table_": (n, 1 + D_T + M, B),
-        "goal_table_": (1 + D_T + M, B), "extrapolation_weight_": (B,)}
-    shapes: dict[str, tuple[int, ...] | None] = {
-        "fit." + k: v for k, v in known.items() if k in TPDMP.FITTED_ARRAYS}
-    for name in TPDMP.FITTED_ARRAYS:  # arrays this reader has no shape rule for: any shape
-        if name not in ("n_components_", "n_input_components_"):
-            shapes.setdefault("fit." + name, None)
-    for p in ("mix.", "init."):
-        shapes.update({p + "log_phi": (B, M), p + "log_pi": (B, M, K),
-                       p + "means": (B, M, K, D), p + "covariances": (B, M, K, D, D)})
-    if params["incomplete_data"]:
-        Do = 1 + D_T + (goal and bool(params["goal_in_idgmm"]))
-        shapes.update({"idgmm.log_pi": (W,), "idgmm.means": (B, W, Do),
-                       "idgmm.variances": (B, W, Do)})
-    return shapes
-
-
-def _check_log_weights(a: FloatArray, name: str) -> None:
-    if np.any(a > 1e-12):
-        raise ValueError(f"{name} are not log-probabilities")
-    total = np.log(np.sum(np.exp(a), axis=-1))
-    if np.any(np.abs(total) > 1e-6):
-        raise ValueError(f"{name} do not sum to one")
-
-
-def _check_covariances(S: FloatArray, name: str) -> None:
-    scale = np.max(np.abs(S), axis=(-2, -1), keepdims=True)
-    if np.any(np.abs(S - np.swapaxes(S, -1, -2)) > 1e-9 * scale):
-        raise ValueError(f"{name} are not symmetric")
-    np.linalg.cholesky(S)  # LinAlgError -> ModelFileError: not positive definite
-
-
-def _restore_tpdmp(model: Any, arrays: dict[str, FloatArray], meta: dict[str, Any],
-                   K: int, W: int) -> None:
-    from .mixture import IDGMM, DAEMTrace, Mixture
-
-    fitted = meta["fitted"]
-    for name, before in _TPDMP_FLAGS.items():
-        setattr(model, name, bool(fitted.get(name, before)))
-    model._validate_params()
-    model._betas()
-    for name in ("task_scale_", "forcing_scale_", "goal_scale_"):
-        if "fit." + name in arrays and np.any(arrays["fit." + name] <= 0):
-            raise ValueError(f"fit.{name} must be > 0")
-    lam = arrays.get("fit.extrapolation_weight_")
-    if lam is not None and not np.all((lam >= 0) & (lam <= 1)):
-        raise ValueError("fit.extrapolation_weight_ must be in [0, 1]")
-    for name in model.FITTED_ARRAYS:
-        if name not in ("n_components_", "n_input_components_"):
-            setattr(model, name, arrays["fit." + name])
-    model.n_components_, model.n_input_components_ = np.array(K), np.array(W)
-    D_T, goal = fitted["n_task_dims_"], model.goal_as_task_param_
-    mixes = []
-    for p in ("mix.", "init."):
-        for f in ("log_phi", "log_pi"):
-            _check_log_weights(arrays[p + f], p + f)
-        _check_covariances(arrays[p + "covariances"], p + "covariances")
-        mixes.append(Mixture(arrays[p + "log_phi"], arrays[p + "log_pi"], arrays[p + "means"],
-                             arrays[p + "covariances"], np.arange(1, 1 + D_T + goal)))
-    idg = None
-    if model.incomplete_data:
-        _check_log_weights(arrays["idgmm.log_pi"], "idgmm.log_pi")
-        if np.any(arrays["idgmm.variances"] <= 0):
-            raise ValueError("idgmm.variances must be > 0")
-        Do = arrays["idgmm.means"].shape[-1]
-        idg = IDGMM(arrays["idgmm.log_pi"], arrays["idgmm.means"], arrays["idgmm.variances"],
-                    np.arange(Do))
-    trace = meta.get("trace")
-    if not (isinstance(trace, dict) and set(trace) == {"betas", "n_iter"}
-            and isinstance(trace["betas"], list) and isinstance(trace["n_iter"], list)
-            and len(trace["betas"]) == len(trace["n_iter"]) <= 100_000
-            and all(_is_number(b) for b in trace["betas"])
-            and all(_is_int(n) and n >= 0 for n in trace["n_iter"])):
-        raise ValueError("trace must hold equal-length lists 'betas' and 'n_iter'")
-    model.initial_mixture_ = mixes[1]
-    model.idgmm_ = idg
-    model.trace_ = DAEMTrace(betas=list(trace["betas"]), n_iter=list(trace["n_iter"]))
-    model._set_mixture(mixes[0])
-    model.reproduction_errors_ = model.reproduction_errors()
+def _read_manifest(zf: zipfile.ZipFile, text: str, meta: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The arrays of a format-3 file: the manifest checked against the budget before anything
+    is read, every member against its manifest entry, then the digest."""
+    manifest = meta["arrays"]
+    if not isinstance(manifest, dict) or len(manifest) > MAX_MEMBERS:
+        raise ModelFileError(f"the array manifest must map at most {MAX_MEMBERS} names to "
+                             "[dtype, shape]")
+    shapes: dict[str, tuple[str, tuple[int, ...]]] = {}
+    for name, entry in manifest.items():
+        if not (isinstance(entry, list) and len(entry) == 2 and entry[0] in _DTYPES
+                and isinstance(entry[1], list) and len(entry[1]) <= 8
+                and all(type(d) is int and 0 <= d <= MAX_FILE_BYTES for d in entry[1])):
+            raise ModelFileError(f"manifest entry {name!r} is not [dtype, shape] with a dtype "
+                                 f"of {list(_DTYPES)}")
+        if name.startswith("__") or len(name) > 200:
+            raise ModelFileError(f"manifest entry {name!r} has a reserved or too long name")
+        shapes[name] = (entry[0], tuple(entry[1]))
+    total = sum(math.prod(s) * np.dtype(d).itemsize for d, s in shapes.values())
+    if total > MAX_FILE_BYTES:
+        raise ModelFileError(f"the metadata declares {total} bytes of arrays, more than the "
+                             f"budget of {MAX_FILE_BYTES}")
+    arrays = {name: _read_member(zf, name, s, "fiub", math.prod(s) * np.dtype(d).itemsize, d)
+              for name, (d, s) in shapes.items()}
+    if "__digest__.npy" not in zf.namelist():
+        raise ModelFileError("the digest (__digest__) is missing")
+    digest = str(_read_member(zf, "__digest__", (), "U", 4 * 64)[()])
+    if digest != _digest(text, arrays):
+        raise ModelFileError("the digest does not match: the file is corrupted or was edited "
+                             "after it was saved")
+    return arrays
 
 
 def _load(zf: zipfile.ZipFile) -> Any:
-    meta = _meta(zf)
+    text, meta = _meta(zf)
     cls = estimator_class(meta["class"])
-    params = _check_params(cls, meta.get("params"))
-    fitted = _check_fitted_sizes(meta.get("fitted"), meta["version"])
-    M, n, B, D_T = (fitted[k] for k in ("n_demos_", "n_steps_", "n_dofs_", "n_task_dims_"))
-    shapes: dict[str, tuple[int, ...] | None] = {
-        "positions_": (M, n, B), "task_params_": (M, D_T), "goals_": (M, B)}
-    K = W = 0
-    if meta["class"] == "TPDMP":
-        K, W = _component_counts(zf, fitted)
-        shapes.update(_tpdmp_shapes(fitted, params, K, W))
-    total = 8 * sum(math.prod(s) for s in shapes.values() if s is not None)
-    if total > MAX_FILE_BYTES:
-        raise ValueError(f"the metadata declares {total} bytes of arrays, more than the budget "
-                         f"of {MAX_FILE_BYTES}")
-    arrays = {}
-    for name, shape in shapes.items():
-        budget = MAX_FILE_BYTES - total if shape is None else 8 * math.prod(shape)
-        a = _read_member(zf, name, shape, "f", budget).astype(float)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"member {name!r} contains NaN or infinite values")
-        arrays[name] = a
-    model = cls(**params)
-    X = arrays["positions_"]
-    check_demos(list(X))
-    T = check_task_params(arrays["task_params_"], M, "task_params_")
-    G = check_max_abs(arrays["goals_"], "goals_")
-    duration = float(fitted["duration_"])
-    if meta["class"] == "TPGMM":
-        model._fit_resampled(X, T, duration, G)
-        _restore_dof_names(model, meta)
-        return model
-    model._check_dmp_constants()
-    model._set_training_data(X, T, duration, G)
-    if meta["class"] == "TPDMP":
-        _restore_tpdmp(model, arrays, meta, K, W)
+    if meta["version"] >= 3:
+        arrays: Mapping[str, np.ndarray] = _read_manifest(zf, text, meta)
     else:
-        if meta["class"] in ("GPR1S", "GPR2S"):
-            model._restored_hyperparameters = _gp_hyperparameters(meta, float(model.nu))
-        try:
-            model._fit_forcing()
-        finally:
-            model.__dict__.pop("_restored_hyperparameters", None)
-        if meta["class"] in ("GPR1S", "GPR2S") and \
-                len(model.hyperparameters_) != len(meta["gp_hyperparameters"]):
-            raise ValueError("the number of GP hyper-parameter sets does not match the model")
-    model._check_fit_result()
-    if "noise_std_" in fitted:
-        model.noise_std_ = np.array(fitted["noise_std_"], dtype=float)
-    if "smoothed_dofs_" in fitted:
-        model.smoothed_dofs_ = np.array(fitted["smoothed_dofs_"], dtype=bool)
-    _restore_dof_names(model, meta)
-    return model
-
-
-def _gp_hyperparameters(meta: dict[str, Any], nu: float) -> list[Any]:
-    """The saved ML-II hyper-parameters of a GP baseline, validated."""
-    from .baselines.gpr2s import GPHyperparameters
-
-    raw = meta.get("gp_hyperparameters")
-    keys = {"signal_var", "length_scale", "noise_var", "log_marginal_likelihood", "at_bounds"}
-    if not isinstance(raw, list) or not 1 <= len(raw) <= 10_000:
-        raise ValueError("gp_hyperparameters must be a non-empty list")
-    out = []
-    for h in raw:
-        if not isinstance(h, dict) or set(h) != keys:
-            raise ValueError(f"gp_hyperparameters entries need the keys {sorted(keys)}")
-        pos = [h[k] for k in ("signal_var", "length_scale", "noise_var")]
-        if not all(_is_number(v) and v > 0 for v in pos) or \
-                not _is_number(h["log_marginal_likelihood"]):
-            raise ValueError("GP hyper-parameters must be finite and positive")
-        if not (isinstance(h["at_bounds"], list)
-                and all(isinstance(b, str) and len(b) < 100 for b in h["at_bounds"])):
-            raise ValueError("at_bounds must be a list of strings")
-        out.append(GPHyperparameters(
-            signal_var=float(pos[0]), length_scale=float(pos[1]), noise_var=float(pos[2]), nu=nu,
-            log_marginal_likelihood=float(h["log_marginal_likelihood"]),
-            at_bounds=tuple(h["at_bounds"])))
-    return out
-
-
-def _restore_dof_names(model: Any, meta: dict[str, Any]) -> None:
-    names = meta.get("dof_names")
-    if names is None:
-        return
-    if not (isinstance(names, list) and len(names) == model.n_dofs_
-            and all(isinstance(n, str) and len(n) <= 200 for n in names)):
-        raise ValueError(f"dof_names must be {model.n_dofs_} short strings")
-    model.dof_names_ = names
+        arrays = _Members(zf)
+    own = {k: v for k, v in meta.items() if k not in _FRAME_KEYS or k == "version"}
+    return cls._from_state(meta.get("params"), arrays, own)
 
 
 def load_model(path: str | os.PathLike[str]) -> Any:

@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _components, _predict, _prior, _step, dmp
+from . import _components, _predict, _prior, _step, _tpdmp_state, dmp
 from ._components import K_BUDGET as K_BUDGET  # re-exported: documented constants
 from ._components import K_LADDER as K_LADDER
+from ._state import state_hook
 from ._warnings import ConvergenceWarning, ReproductionWarning
 from .base import BaseTaskDMP
 from .gmm import (
@@ -875,14 +876,31 @@ class TPDMP(BaseTaskDMP):
                            cS[b][:, keep[:, None], keep] * np.outer(unit, unit)))
         return out
 
-    def save(self, path: Any) -> None:
-        """Save to a versioned, pickle-free ``.npz`` file, atomically (see :func:`tpdmp.load`).
+    # -- model files (tpdmp.io frames them) ---------------------------------------------------
+    def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
+        """Parameters, fitted arrays and metadata of a model file (:mod:`tpdmp._tpdmp_state`).
+
+        Returns
+        -------
+        params : dict
+        arrays : dict of str -> ndarray
+        meta : dict
+        """
+        return _tpdmp_state.get_state(self)
+
+    @classmethod
+    @state_hook
+    def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> TPDMP:
+        """A new, validated model from :meth:`_get_state`'s output (:mod:`tpdmp._tpdmp_state`).
 
         Parameters
         ----------
-        path : str or path-like
-            Target file, exactly this name (no extension is appended).
-        """
-        from .io import save_model
+        params : dict
+        arrays : mapping of str -> ndarray
+        meta : dict
 
-        save_model(self, path)
+        Returns
+        -------
+        TPDMP
+        """
+        return _tpdmp_state.from_state(cls, params, arrays, meta)

@@ -27,7 +27,21 @@ from typing import Any
 import numpy as np
 
 from .. import dmp
+from .._errors import ModelFileError
 from .._numerics import FLOOR
+from .._state import (
+    COMMON_META,
+    check_budget,
+    check_fitted,
+    check_keys,
+    check_params,
+    data_shapes,
+    dmp_state,
+    read_data,
+    restore_common,
+    state_hook,
+    take,
+)
 from ..base import BaseTaskDMP
 from ..validation import FloatArray, as_finite_array, check_finite_result, check_int
 
@@ -114,13 +128,19 @@ class TwoStepDMP(BaseTaskDMP):
 
     # -- fitting ----------------------------------------------------------------------------------
     def _fit_forcing(self) -> None:
+        self._set_demo_weights(None)
+        self._fit_regressor(self.task_params_, self.demo_params_)
+
+    def _set_demo_weights(self, W: FloatArray | None) -> None:
+        """Step 1: the per-demo weights (fitted if ``W`` is None) and everything derived."""
         n_basis = check_int(self.n_basis, "n_basis", minimum=2)
         if self.weight_fit not in WEIGHT_FITS:
             raise ValueError(f"weight_fit must be one of {WEIGHT_FITS}, got {self.weight_fit!r}")
         self._check_hyperparameters()
         self.centers_, self.widths_ = dmp.rbf_centers_widths(n_basis, self.alpha_s)
-        W = fit_demo_weights(self.s_, self.forcing_targets_, self.centers_, self.widths_,
-                             self.weight_fit)
+        if W is None:
+            W = fit_demo_weights(self.s_, self.forcing_targets_, self.centers_, self.widths_,
+                                 self.weight_fit)
         self.demo_weights_ = W
         M, n_dofs = W.shape[0], W.shape[1]
         parts = [W.reshape(M, n_dofs * n_basis)]
@@ -132,7 +152,105 @@ class TwoStepDMP(BaseTaskDMP):
         self.output_groups_ = groups
         self.learns_goal_ = bool(self.predict_goal)
         self._cache: tuple[bytes, FloatArray] | None = None
-        self._fit_regressor(self.task_params_, self.demo_params_)
+
+    # -- model files (tpdmp.io frames them) -------------------------------------------------------
+    #: metadata keys of the subclass's state besides :data:`tpdmp._state.COMMON_META`
+    _STATE_META: tuple[str, ...] = ()
+
+    def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
+        """Parameters, arrays and metadata of a model file: the data, the step-1 weights
+        (``fit.demo_weights_``) and the regressor (:meth:`_regressor_state`).
+
+        Returns
+        -------
+        params : dict
+        arrays : dict of str -> ndarray
+        meta : dict
+        """
+        params, arrays, meta = dmp_state(self)
+        arrays["fit.demo_weights_"] = np.asarray(self.demo_weights_, dtype=float)
+        reg, own = self._regressor_state()
+        arrays.update({"fit." + k: v for k, v in reg.items()})
+        meta.update(own)
+        return params, arrays, meta
+
+    @classmethod
+    @state_hook
+    def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> Any:
+        """A new, validated model from :meth:`_get_state`'s output; a format-2 file (data and
+        hyper-parameters only) re-runs the deterministic fit without ML-II.
+
+        Parameters
+        ----------
+        params : dict
+        arrays : mapping of str -> ndarray
+        meta : dict
+
+        Returns
+        -------
+        estimator
+        """
+        check_keys(meta, COMMON_META + cls._STATE_META)
+        params = check_params(cls, params)
+        fitted = check_fitted(meta)
+        model = cls(**params)
+        model._check_dmp_constants()
+        n_basis = check_int(model.n_basis, "n_basis", minimum=2)
+        M, B = fitted["n_demos_"], fitted["n_dofs_"]
+        shapes = data_shapes(fitted)
+        if meta["version"] >= 3:
+            shapes["fit.demo_weights_"] = (M, B, n_basis)
+        check_budget(shapes)
+        X, T, G = read_data(arrays, fitted)
+        model._set_training_data(X, T, float(fitted["duration_"]), G)
+        if meta["version"] < 3:
+            model._legacy_fit(meta)
+        else:
+            W = take(arrays, "fit.demo_weights_", (M, B, n_basis))
+            model._check_demo_weights(W)
+            model._set_demo_weights(W)
+            model._restore_regressor(arrays, meta)
+        model._check_fit_result()
+        return restore_common(model, meta, fitted)
+
+    def _legacy_fit(self, meta: dict[str, Any]) -> None:
+        """Format 2: the fit from the saved data (linear in their size for every two-step
+        baseline; GPR2S restores its saved hyper-parameters instead of running ML-II)."""
+        self._fit_forcing()
+
+    def _check_demo_weights(self, W: FloatArray) -> None:
+        """Saved step-1 weights against the demonstrations, by the condition their fit solves
+        (checked, not solved again; linear in the data): ``'lwr'`` weights are the weighted
+        means ``sum_t psi F / sum_t psi``; ``'ls'`` ones satisfy the normal equations
+        ``(Phi^T Phi + lam I) w = Phi^T F`` to the rounding of a backward-stable solve."""
+        F = self.forcing_targets_  # (M, n, B)
+        M, n, B = F.shape
+        Fm = np.moveaxis(F, 1, 0).reshape(n, M * B)
+        Wm = np.moveaxis(W, -1, 0).reshape(W.shape[-1], M * B)  # (n_basis, M * B)
+        centers, widths = dmp.rbf_centers_widths(W.shape[-1], self.alpha_s)
+        if self.weight_fit == "lwr":
+            psi = np.exp(-widths * (self.s_[:, None] - centers) ** 2)
+            total = np.maximum(psi.sum(axis=0), FLOOR)[:, None]
+            resid = Wm * total - psi.T @ Fm
+            scale = psi.T @ np.abs(Fm)
+        else:
+            Phi = dmp.rbf_features(self.s_, centers, widths)
+            G = Phi.T @ Phi
+            lam = 1e-8 * np.trace(G) / G.shape[0]
+            rhs = Phi.T @ Fm
+            resid = G @ Wm + lam * Wm - rhs
+            scale = np.abs(G) @ np.abs(Wm) + lam * np.abs(Wm) + np.abs(rhs)
+        if not np.all(np.abs(resid) <= 1e-8 * scale.max(axis=0) + 1e-300):
+            raise ModelFileError("fit.demo_weights_ are not the weights fit gives for the saved "
+                                 "demonstrations (the file is corrupted or was edited)")
+
+    def _regressor_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Step 2 in a model file: arrays (saved as ``fit.<name>``) and metadata."""
+        raise NotImplementedError  # pragma: no cover - every subclass saves its regressor
+
+    def _restore_regressor(self, arrays: Any, meta: dict[str, Any]) -> None:
+        """Step 2 from a model file, validated (after :meth:`_set_demo_weights`)."""
+        raise NotImplementedError  # pragma: no cover
 
     def _check_hyperparameters(self) -> None:
         """Validate subclass hyper-parameters (called at the start of ``fit``)."""

@@ -11,6 +11,21 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from .. import dmp
+from .._errors import ModelFileError
+from .._state import (
+    COMMON_META,
+    MAX_LEGACY_GP_POINTS,
+    check_budget,
+    check_fitted,
+    check_keys,
+    check_params,
+    data_shapes,
+    dmp_state,
+    read_data,
+    restore_common,
+    state_hook,
+    take,
+)
 from ..base import BaseTaskDMP, DMPState, TaskInput
 from ..validation import FloatArray, check_finite_result, check_int
 from .gpr2s import (
@@ -19,8 +34,11 @@ from .gpr2s import (
     _import_sklearn,
     check_nu,
     fit_gp_hyperparameters,
+    hyperparameters_meta,
     matern,
     restored_or_fitted,
+    restored_posterior,
+    saved_hyperparameters,
 )
 
 
@@ -119,11 +137,40 @@ class GPR1S(BaseTaskDMP):
 
     # -- fitting ----------------------------------------------------------------------------------
     def _fit_forcing(self) -> None:
+        nu, Xs, bounds, idx = self._training_inputs()
+        _import_sklearn()
+
+        def fit_one(i: int, y: FloatArray) -> GPPosterior:
+            hyper = restored_or_fitted(self, i, lambda: fit_gp_hyperparameters(
+                Xs[idx], y[idx, None], nu, bounds, self.n_restarts, self.random_state))
+            return GPPosterior.fit(Xs, y[:, None], hyper)
+
+        Y = self._targets()
+        self._set_posteriors([fit_one(i, Y[:, i]) for i in range(Y.shape[1])])
+
+    def _targets(self) -> FloatArray:
+        """Training targets (N, n_gps): each DOF's forcing targets, then (``predict_goal``)
+        each DOF's goal repeated over the samples of its demo."""
+        B, n = self.n_dofs_, self.n_steps_
+        cols = [self.forcing_targets_[:, :, j].ravel() for j in range(B)]
+        if self.predict_goal:
+            cols += [np.repeat(self.goals_[:, j], n) for j in range(B)]
+        return np.column_stack(cols)
+
+    def _set_posteriors(self, gps: list[GPPosterior]) -> None:
+        B = self.n_dofs_
+        self.gps_ = gps[:B]
+        self.goal_gps_: list[GPPosterior] = gps[B:]
+        self.hyperparameters_: list[GPHyperparameters] = [gp.hyper for gp in gps]
+        self.learns_goal_ = bool(self.predict_goal)
+
+    def _training_inputs(self) -> tuple[float, FloatArray, tuple[float, float], np.ndarray]:
+        """Checked ``nu``, the (standardized) training inputs (N, 1 + n_task_dims), the
+        length-scale bounds and the indices of the hyper-parameter fit."""
         nu = check_nu(self.nu)
         m = check_int(self.max_fit_points, "max_fit_points", minimum=2)
         check_int(self.n_restarts, "n_restarts", minimum=0)
         check_int(self.random_state, "random_state", minimum=0)
-        _import_sklearn()
         M, n = self.n_demos_, self.n_steps_
         X = np.column_stack([np.tile(self.s_, M), np.repeat(self.task_params_, n, axis=0)])
         if self.standardize_inputs:
@@ -137,22 +184,82 @@ class GPR1S(BaseTaskDMP):
         bounds = (1e-2 * float(span.min()), 1e2 * float(span.max()))
         idx = even_subsample(X.shape[0], m)
         self.fit_indices_ = idx
+        return nu, Xs, bounds, idx
 
-        def fit_one(i: int, y: FloatArray) -> GPPosterior:
-            hyper = restored_or_fitted(self, i, lambda: fit_gp_hyperparameters(
-                Xs[idx], y[idx, None], nu, bounds, self.n_restarts, self.random_state))
-            return GPPosterior.fit(Xs, y[:, None], hyper)
+    # -- model files (tpdmp.io frames them) -------------------------------------------------------
+    def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
+        """Parameters, arrays and metadata of a model file: the data, the GPs' posterior
+        weights ``fit.alpha_`` (n_gps, N) and hyper-parameters (so load does not re-fit).
 
-        self.gps_ = [fit_one(j, self.forcing_targets_[:, :, j].ravel())
-                     for j in range(self.n_dofs_)]
-        self.goal_gps_: list[GPPosterior] = []
-        if self.predict_goal:
-            self.goal_gps_ = [fit_one(self.n_dofs_ + j, np.repeat(self.goals_[:, j], n))
-                              for j in range(self.n_dofs_)]
-        self.hyperparameters_: list[GPHyperparameters] = [
-            gp.hyper for gp in self.gps_ + self.goal_gps_
-        ]
-        self.learns_goal_ = bool(self.predict_goal)
+        Returns
+        -------
+        params : dict
+        arrays : dict of str -> ndarray
+        meta : dict
+        """
+        params, arrays, meta = dmp_state(self)
+        arrays["fit.alpha_"] = np.stack([gp.alpha[:, 0] for gp in self.gps_ + self.goal_gps_])
+        meta["gp_hyperparameters"] = hyperparameters_meta(self.hyperparameters_)
+        return params, arrays, meta
+
+    @classmethod
+    @state_hook
+    def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> GPR1S:
+        """A new, validated model from :meth:`_get_state`'s output. Format 2 (data and
+        hyper-parameters only) conditions the GPs again, ``O(N^3)``: refused above
+        :data:`tpdmp._state.MAX_LEGACY_GP_POINTS` points.
+
+        Parameters
+        ----------
+        params : dict
+        arrays : mapping of str -> ndarray
+        meta : dict
+
+        Returns
+        -------
+        GPR1S
+        """
+        check_keys(meta, COMMON_META + ("gp_hyperparameters",))
+        params = check_params(cls, params)
+        fitted = check_fitted(meta)
+        model = cls(**params)
+        model._check_dmp_constants()
+        N = fitted["n_demos_"] * fitted["n_steps_"]
+        n_gps = fitted["n_dofs_"] * (1 + bool(model.predict_goal))
+        shapes = data_shapes(fitted)
+        if meta["version"] >= 3:
+            shapes["fit.alpha_"] = (n_gps, N)
+        elif N > MAX_LEGACY_GP_POINTS:
+            raise ModelFileError(
+                f"this format-2 GPR1S file needs its GP conditioned on {N} points on load "
+                f"(O(N^3) time, ~{5 * 8 * N * N >> 20} MB); the limit is {MAX_LEGACY_GP_POINTS}: "
+                "load it with the tpdmp that wrote it and save it again")
+        check_budget(shapes)
+        X, T, G = read_data(arrays, fitted)
+        model._set_training_data(X, T, float(fitted["duration_"]), G)
+        hypers = saved_hyperparameters(meta, check_nu(model.nu), n_gps)
+        if meta["version"] < 3:
+            model._restored_hyperparameters = hypers  # type: ignore[attr-defined]
+            try:
+                model._fit_forcing()
+            finally:
+                model.__dict__.pop("_restored_hyperparameters", None)
+        else:
+            _, Xs, _, _ = model._training_inputs()
+            alpha = take(arrays, "fit.alpha_", (n_gps, N))
+            Y = model._targets()
+            model._set_posteriors([restored_posterior(Xs, alpha[i][:, None], Y[:, i:i + 1], h,
+                                                      "fit.alpha_")
+                                   for i, h in enumerate(hypers)])
+            # |F(x)| <= signal_var * sum |alpha| (the Matern correlation is <= 1): finite
+            # everywhere, checked in O(N) instead of evaluating the N x N kernel at the demos
+            bound = [h.signal_var * float(np.sum(np.abs(a))) for h, a in zip(hypers, alpha,
+                                                                              strict=True)]
+            if not all(np.isfinite(bound)):
+                raise ModelFileError("the GP posterior weights are too large for finite numbers")
+            return restore_common(model, meta, fitted)
+        model._check_fit_result()
+        return restore_common(model, meta, fitted)
 
     # -- prediction -------------------------------------------------------------------------------
     def _eval(self, gps: list[GPPosterior], s: FloatArray, T: FloatArray) -> FloatArray:

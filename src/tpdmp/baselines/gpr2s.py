@@ -22,6 +22,8 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.spatial.distance import cdist
 
 from .. import dmp
+from .._errors import ModelFileError
+from .._state import check_norms, is_number, take
 from ..validation import FloatArray, check_int
 from ._twostep import TwoStepDMP
 
@@ -164,6 +166,99 @@ def first_optimum(optima: list[tuple[FloatArray, float]]) -> tuple[FloatArray, f
         if f - f_min <= LML_TIE_RTOL * max(abs(f), abs(f_min), 1.0):
             return theta, f
     raise AssertionError("unreachable: the smallest f is its own tie")  # pragma: no cover
+
+
+def hyperparameters_meta(hypers: list[GPHyperparameters]) -> list[dict[str, Any]]:
+    """GP hyper-parameters as the JSON metadata ``gp_hyperparameters`` of a model file.
+
+    Parameters
+    ----------
+    hypers : list of GPHyperparameters
+
+    Returns
+    -------
+    list of dict
+    """
+    return [{"signal_var": h.signal_var, "length_scale": h.length_scale,
+             "noise_var": h.noise_var, "log_marginal_likelihood": h.log_marginal_likelihood,
+             "at_bounds": list(h.at_bounds)} for h in hypers]
+
+
+def saved_hyperparameters(meta: dict[str, Any], nu: float, count: int) -> list[GPHyperparameters]:
+    """The ``count`` GP hyper-parameter sets of a model file's metadata, validated.
+
+    Parameters
+    ----------
+    meta : dict
+        Metadata with ``gp_hyperparameters`` (see :func:`hyperparameters_meta`).
+    nu : float
+        The model's Matern smoothness.
+    count : int
+        Number of GPs of the model.
+
+    Returns
+    -------
+    list of GPHyperparameters
+    """
+    raw = meta.get("gp_hyperparameters")
+    keys = {"signal_var", "length_scale", "noise_var", "log_marginal_likelihood", "at_bounds"}
+    if not isinstance(raw, list) or not 1 <= len(raw) <= 10_000:
+        raise ModelFileError("gp_hyperparameters must be a non-empty list")
+    if len(raw) != count:
+        raise ModelFileError(f"the file holds {len(raw)} GP hyper-parameter sets, the model "
+                             f"has {count} GPs")
+    out = []
+    for h in raw:
+        if not isinstance(h, dict) or set(h) != keys:
+            raise ModelFileError(f"gp_hyperparameters entries need the keys {sorted(keys)}")
+        pos = [h[k] for k in ("signal_var", "length_scale", "noise_var")]
+        if not all(is_number(v) and v > 0 for v in pos) or \
+                not is_number(h["log_marginal_likelihood"]):
+            raise ModelFileError("GP hyper-parameters must be finite and positive")
+        if not (isinstance(h["at_bounds"], list)
+                and all(isinstance(b, str) and len(b) < 100 for b in h["at_bounds"])):
+            raise ModelFileError("at_bounds must be a list of strings")
+        out.append(GPHyperparameters(
+            signal_var=float(pos[0]), length_scale=float(pos[1]), noise_var=float(pos[2]), nu=nu,
+            log_marginal_likelihood=float(h["log_marginal_likelihood"]),
+            at_bounds=tuple(h["at_bounds"])))
+    return out
+
+
+def restored_posterior(X: FloatArray, alpha: FloatArray, Y: FloatArray,
+                       hyper: GPHyperparameters, name: str) -> GPPosterior:
+    """The posterior of :meth:`GPPosterior.fit` from saved weights ``alpha``, checked against
+    what the fit solves: ``alpha = (K + s I)^-1 Y`` with ``K`` positive semi-definite and
+    ``s = noise_var + GP_JITTER``, so ``|alpha_j| <= |Y_j| / s`` per output ``j``, and the
+    system holds (to the rounding of a backward-stable solve) on up to 64 of its rows.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, n_inputs)
+        Training inputs (derived from the demonstrations).
+    alpha : ndarray, shape (n, n_outputs)
+    Y : ndarray, shape (n, n_outputs)
+        Training targets (derived from the demonstrations).
+    hyper : GPHyperparameters
+    name : str
+        Member name for the message.
+
+    Returns
+    -------
+    GPPosterior
+    """
+    check_norms(alpha.T, np.linalg.norm(Y, axis=0) / (hyper.noise_var + GP_JITTER), name)
+    # (K + s I) alpha = Y on up to 64 evenly spread rows: O(64 n) work, not the n x n system
+    rows = np.unique(np.linspace(0, X.shape[0] - 1, min(X.shape[0], 64)).round().astype(int))
+    Kr = hyper.signal_var * matern(cdist(X[rows], X) / hyper.length_scale, hyper.nu)
+    Kr[np.arange(rows.size), rows] += hyper.noise_var + GP_JITTER
+    resid = Kr @ alpha - Y[rows]
+    scale = np.abs(Kr) @ np.abs(alpha) + np.abs(Y[rows])
+    if not np.all(np.abs(resid) <= 1e-8 * scale.max(axis=0) + 1e-300):
+        raise ModelFileError(f"{name} are not the GP weights of the saved demonstrations (the "
+                             "file is corrupted or was edited)")
+    # in the memory order cho_solve gives in the fit (Fortran), so predictions are bit-identical
+    return GPPosterior(X, np.asfortranarray(alpha), hyper)
 
 
 def fit_gp_hyperparameters(
@@ -372,3 +467,30 @@ class GPR2S(TwoStepDMP):
 
     def _predict_theta(self, T: FloatArray) -> FloatArray:
         return np.hstack([gp.predict(T) for gp in self.gps_])
+
+    _STATE_META = ("gp_hyperparameters",)
+
+    def _regressor_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        alpha = np.hstack([gp.alpha for gp in self.gps_])
+        return {"alpha_": alpha}, {"gp_hyperparameters": hyperparameters_meta(self.hyperparameters_)}
+
+    def _hypers_of_file(self, meta: dict[str, Any]) -> list[GPHyperparameters]:
+        check_nu(self.nu)
+        return saved_hyperparameters(meta, float(self.nu), len(self.output_groups_))
+
+    def _legacy_fit(self, meta: dict[str, Any]) -> None:
+        self._set_demo_weights(None)
+        self._restored_hyperparameters = self._hypers_of_file(meta)
+        try:
+            self._fit_regressor(self.task_params_, self.demo_params_)
+        finally:
+            self.__dict__.pop("_restored_hyperparameters", None)
+
+    def _restore_regressor(self, arrays: Any, meta: dict[str, Any]) -> None:
+        hypers = self._hypers_of_file(meta)
+        T, Theta = self.task_params_, self.demo_params_
+        alpha = take(arrays, "fit.alpha_", Theta.shape)
+        X = np.array(T, dtype=float)
+        self.gps_ = [restored_posterior(X, alpha[:, g], Theta[:, g], h, "fit.alpha_")
+                     for g, h in zip(self.output_groups_, hypers, strict=True)]
+        self.hyperparameters_ = hypers

@@ -7,9 +7,13 @@ through both demos, i.e. what local *linear* LWR would reduce to (docs/method.rs
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import dmp
+from .._errors import ModelFileError
+from .._state import take
 from ..validation import FloatArray
 from ._twostep import TwoStepDMP
 
@@ -60,3 +64,20 @@ class Linear2S(TwoStepDMP):
 
     def _predict_theta(self, T: FloatArray) -> FloatArray:
         return self.coef_[0] + T @ self.coef_[1:]
+
+    def _regressor_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return {"coef_": self.coef_}, {}
+
+    def _restore_regressor(self, arrays: Any, meta: dict[str, Any]) -> None:
+        """``coef_`` solves the least-squares normal equations ``X^T X coef = X^T Theta`` with
+        ``X = [1, T]`` (checked to the rounding of the solve, not solved again)."""
+        T, Theta = self.task_params_, self.demo_params_
+        coef = take(arrays, "fit.coef_", (1 + T.shape[1], Theta.shape[1]))
+        X = np.hstack([np.ones((T.shape[0], 1)), T])
+        G, rhs = X.T @ X, X.T @ Theta
+        resid = G @ coef - rhs
+        scale = (np.abs(G) @ np.abs(coef) + np.abs(rhs)).max(axis=0)
+        if not np.all(np.abs(resid) <= 1e-8 * scale + 1e-300):
+            raise ModelFileError("fit.coef_ is not the least-squares fit of the saved "
+                                 "demonstrations (the file is corrupted or was edited)")
+        self.coef_ = coef

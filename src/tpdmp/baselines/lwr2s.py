@@ -6,10 +6,14 @@ equally spaced kernels placed along the task space"), as specified in docs/metho
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import dmp
+from .._errors import ModelFileError
 from .._numerics import logsumexp
+from .._state import MAX_FILE_BYTES, take
 from ..validation import FloatArray, check_int
 from ._twostep import TwoStepDMP
 
@@ -108,7 +112,11 @@ class LWR2S(TwoStepDMP):
         self.n_task_kernels = n_task_kernels
 
     def _check_hyperparameters(self) -> None:
-        check_int(self.n_task_kernels, "n_task_kernels", minimum=2)
+        E = check_int(self.n_task_kernels, "n_task_kernels", minimum=2)
+        D_T = getattr(self, "n_task_dims_", 1)
+        if 8 * E**D_T * (D_T + 1) > MAX_FILE_BYTES:
+            raise ValueError(f"n_task_kernels ** n_task_dims = {E}**{D_T} task kernels do not "
+                             f"fit in {MAX_FILE_BYTES} bytes")
 
     def _fit_regressor(self, T: FloatArray, Theta: FloatArray) -> None:
         c, h = task_kernel_grid(T, self.n_task_kernels)
@@ -121,3 +129,19 @@ class LWR2S(TwoStepDMP):
         lp = log_task_kernels(T, self.kernel_centers_, self.kernel_widths_)  # (n, E)
         w = np.exp(lp - logsumexp(lp, axis=1, keepdims=True))
         return w @ self.local_params_
+
+    def _regressor_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return {"local_params_": self.local_params_}, {}
+
+    def _restore_regressor(self, arrays: Any, meta: dict[str, Any]) -> None:
+        """The kernel grid from the task parameters; ``local_params_`` must be the kernel-
+        weighted means of the demos' ``theta`` (an ``O(n_demos n_kernels n_params)`` check)."""
+        T, Theta = self.task_params_, self.demo_params_
+        c, h = task_kernel_grid(T, self.n_task_kernels)
+        beta = take(arrays, "fit.local_params_", (c.shape[0], Theta.shape[1]))
+        lp = log_task_kernels(T, c, h)
+        w = np.exp(lp - logsumexp(lp, axis=0, keepdims=True))
+        if not np.all(np.abs(beta - w.T @ Theta) <= 1e-9 * (w.T @ np.abs(Theta)) + 1e-300):
+            raise ModelFileError("fit.local_params_ are not the weighted means of the demos' "
+                                 "parameters (the file is corrupted or was edited)")
+        self.kernel_centers_, self.kernel_widths_, self.local_params_ = c, h, beta

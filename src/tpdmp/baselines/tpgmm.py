@@ -13,8 +13,25 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import dmp, gmm
+from .._errors import ModelFileError
 from .._numerics import logsumexp
 from .._shared import SharedModel
+from .._state import (
+    COMMON_META,
+    MAX_LEGACY_EM_WORK,
+    Saveable,
+    check_budget,
+    check_covariances,
+    check_fitted,
+    check_keys,
+    check_params,
+    data_shapes,
+    dmp_state,
+    read_data,
+    restore_common,
+    state_hook,
+    take,
+)
 from ..base import BaseTaskDMP, check_state, demo_reproduction_errors, set_params, transactional
 from ..validation import (
     FloatArray,
@@ -153,7 +170,7 @@ class TPGMMState(NamedTuple):
     dt: float
 
 
-class TPGMM(SharedModel):
+class TPGMM(SharedModel, Saveable):
     r"""Task-parameterized GMM with time-driven GMR (docs/method.rst §6.5; Calinon 2016).
 
     Data ``xi_t = (t, x_t)`` of every demo are seen from ``P`` frames ``{A_j, b_j}`` given by
@@ -291,6 +308,26 @@ class TPGMM(SharedModel):
         self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None,
     ) -> TPGMM:
         """Fit on demos resampled to ``linspace(0, duration, n)`` (validated), X (M, n, B)."""
+        t, K, eps, tol, min_iter, max_iter = self._set_data(X, T, duration, goals)
+        M = X.shape[0]
+        w, mu, S, trace = fit_tpgmm_em(self.frame_data_, np.tile(t, M), K, eps, tol, min_iter,
+                                       max_iter)
+        self._set_mixture(w, mu, S, np.array(trace))
+        return self
+
+    def _set_mixture(self, w: FloatArray, mu: FloatArray, S: FloatArray, trace: FloatArray,
+                     ) -> None:
+        self.weights_, self.means_, self.covariances_ = w, mu, S
+        self.log_likelihood_ = trace
+        self.n_iter_ = len(trace)
+        self._cache: tuple[bytes, gmm.ConditionalTerms] | None = None
+        if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(S)) and np.all(np.isfinite(w))):
+            raise ValueError("TPGMM.fit produced non-finite parameters; check eps and the data")
+
+    def _set_data(self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None,
+                  ) -> tuple[FloatArray, int, float, float, int, int]:
+        """Everything of a fit before EM: the checked hyper-parameters (returned with the
+        time grid), the data, the frames of every demo and the data in them."""
         K = check_int(self.n_components, "n_components")
         eps = check_positive(self.eps, "eps")
         tol = check_positive(self.tol, "tol", strict=False)
@@ -322,14 +359,7 @@ class TPGMM(SharedModel):
             for j in range(P):
                 Xf[j, o * n:(o + 1) * n] = np.linalg.solve(A[j], (xi - b[j]).T).T
         self.frame_data_ = Xf
-        w, mu, S, trace = fit_tpgmm_em(Xf, np.tile(t, M), K, eps, tol, min_iter, max_iter)
-        self.weights_, self.means_, self.covariances_ = w, mu, S
-        self.log_likelihood_ = np.array(trace)
-        self.n_iter_ = len(trace)
-        self._cache: tuple[bytes, gmm.ConditionalTerms] | None = None
-        if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(S)) and np.all(np.isfinite(w))):
-            raise ValueError("TPGMM.fit produced non-finite parameters; check eps and the data")
-        return self
+        return t, K, eps, tol, min_iter, max_iter
 
     def reproduction_errors(self) -> FloatArray:
         """How far the model is from its own demonstrations at their own task parameters.
@@ -343,17 +373,91 @@ class TPGMM(SharedModel):
         self._check_fitted()
         return demo_reproduction_errors(self)
 
-    def save(self, path: Any) -> None:
-        """Save to a versioned, pickle-free ``.npz`` file (default frames only; see tpdmp.load).
+    # -- model files (tpdmp.io frames them; save: tpdmp._state.Saveable) -------------------------
+    def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
+        """Parameters, arrays and metadata of a model file: the data and the mixture
+        (``fit.weights_``, ``fit.means_``, ``fit.covariances_``, ``fit.log_likelihood_``).
+        Only the default frames (:func:`obstacle_frames`) can be saved: others are code.
+
+        Returns
+        -------
+        params : dict
+        arrays : dict of str -> ndarray
+        meta : dict
+        """
+        self._check_fitted()
+        if self.frames is not obstacle_frames:
+            raise ValueError("only a TPGMM with the default frames (obstacle_frames) can be "
+                             "saved; custom frame functions are code, not data")
+        params, arrays, meta = dmp_state(self)
+        params["frames"] = "obstacle"
+        for name in ("weights_", "means_", "covariances_", "log_likelihood_"):
+            arrays["fit." + name] = np.asarray(getattr(self, name), dtype=float)
+        return params, arrays, meta
+
+    @classmethod
+    @state_hook
+    def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> TPGMM:
+        """A new, validated model from :meth:`_get_state`'s output. Format 2 (data only)
+        re-runs EM: refused above :data:`tpdmp._state.MAX_LEGACY_EM_WORK`.
 
         Parameters
         ----------
-        path : str or path-like
-            Target file, exactly this name (no extension is appended).
-        """
-        from ..io import save_model
+        params : dict
+        arrays : mapping of str -> ndarray
+        meta : dict
 
-        save_model(self, path)
+        Returns
+        -------
+        TPGMM
+        """
+        check_keys(meta, COMMON_META)
+        params = check_params(cls, params, {"frames": ("obstacle", obstacle_frames)})
+        fitted = check_fitted(meta)
+        model = cls(**params)
+        M, n, B = fitted["n_demos_"], fitted["n_steps_"], fitted["n_dofs_"]
+        check_budget(data_shapes(fitted))
+        if meta["version"] < 3:
+            work = check_int(model.max_iter, "max_iter") * M * n * (B + 1) ** 2 * 3 * \
+                check_int(model.n_components, "n_components")
+            if work > MAX_LEGACY_EM_WORK:
+                raise ModelFileError(f"this format-2 TPGMM file re-runs EM on load ({work:.3g} "
+                                     f"operations, more than {MAX_LEGACY_EM_WORK:.3g}): load it "
+                                     "with the tpdmp that wrote it and save it again")
+        X, T, G = read_data(arrays, fitted)
+        if meta["version"] < 3:
+            return restore_common(model._fit_resampled(X, T, float(fitted["duration_"]), G),
+                                  meta, fitted)
+        t, K, eps, _, min_iter, max_iter = model._set_data(X, T, float(fitted["duration_"]), G)
+        P, D = model.n_frames_, B + 1
+        w = take(arrays, "fit.weights_", (K,))
+        mu = take(arrays, "fit.means_", (P, K, D))
+        S = take(arrays, "fit.covariances_", (P, K, D, D))
+        n_iter = arrays["fit.log_likelihood_"].shape[0] if "fit.log_likelihood_" in arrays else 0
+        trace = take(arrays, "fit.log_likelihood_", (n_iter,))
+        if not 1 <= n_iter <= max_iter:
+            raise ModelFileError(f"fit.log_likelihood_ must have 1 to max_iter = {max_iter} "
+                                 "entries")
+        if np.any(w < 0) or abs(float(np.sum(w)) - 1.0) > 1e-9:
+            raise ModelFileError("fit.weights_ are not probabilities")
+        check_covariances(S, "fit.covariances_")
+        lo, hi = model.frame_data_.min(axis=1), model.frame_data_.max(axis=1)  # (P, D)
+        tol = 1e-9 * (hi - lo + np.abs(hi) + np.abs(lo))
+        if np.any(mu < (lo - tol)[:, None]) or np.any(mu > (hi + tol)[:, None]):
+            raise ModelFileError("fit.means_ are not weighted means of the data in the frames "
+                                 "(the file is corrupted or was edited)")
+        # EM stopped right after the E-step of its last trace entry (or, at max_iter, after one
+        # more M-step, which does not lower it): the mixture must explain the saved data so
+        lj = tpgmm_log_joint(model.frame_data_, w, mu, S)
+        ll, last = float(logsumexp(lj, axis=1).mean()), float(trace[-1])
+        ok = (abs(ll - last) <= 1e-9 * (1 + abs(last)) if n_iter < max_iter
+              else ll >= last - 1e-3 * (1 + abs(last)))
+        if not ok:
+            raise ModelFileError("fit.weights_ / means_ / covariances_ do not give the saved "
+                                 "log-likelihood on the saved demonstrations (the file is "
+                                 "corrupted or was edited)")
+        model._set_mixture(w, mu, S, trace)
+        return restore_common(model, meta, fitted)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "weights_"):

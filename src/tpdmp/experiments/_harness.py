@@ -285,20 +285,25 @@ class OnRecording:
 
 
 def _base_methods() -> tuple[Method, ...]:
-    from ..baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
-    from ..model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
+    from .._registry import ESTIMATORS, estimator_class
+    from ..model import PAPER_MODEL, PAPER_PROCEDURE
 
+    def registered(name: str, **kwargs: Any) -> Method:
+        """The estimator ``name`` of the registry under its harness name."""
+        return Method(ESTIMATORS[name].harness, estimator_class(name), **kwargs)
+
+    TPDMP = estimator_class("TPDMP")
     return (
-        Method("GMR1S", TPDMP, paper_name="GMR1S"),
+        registered("TPDMP", paper_name="GMR1S"),
         Method("GMR1S (paper procedure)", partial(TPDMP, **PAPER_PROCEDURE), paper_name="GMR1S"),
         Method("GMR1S no DAEM", partial(TPDMP, **PAPER_MODEL, betas=[1.0]), in_paper=False),
         Method("GMR1S no incomplete data", partial(TPDMP, **PAPER_MODEL, incomplete_data=False),
                in_paper=False),
-        Method("LWR2S", LWR2S, paper_name="LWR2S"),
-        Method("GPR1S", GPR1S, paper_name="GPR1S"),
-        Method("GPR2S", GPR2S, paper_name="GPR2S"),
-        Method("TP-GMM", TPGMM, paper_name="TP-GMM"),
-        Method("Linear2S", Linear2S, in_paper=False),
+        registered("LWR2S", paper_name="LWR2S"),
+        registered("GPR1S", paper_name="GPR1S"),
+        registered("GPR2S", paper_name="GPR2S"),
+        registered("TPGMM", paper_name="TP-GMM"),
+        registered("Linear2S", in_paper=False),
     )
 
 

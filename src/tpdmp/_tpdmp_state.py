@@ -1,0 +1,216 @@
+"""TPDMP's state hooks (:meth:`tpdmp.TPDMP._get_state` / ``_from_state``): what its model file holds.
+
+The arrays: the data of every estimator (:data:`tpdmp._state.DATA`), the learned mixture
+(``mix.*``), the embedded per-demo GMMs (``init.*``), the IDGMM (``idgmm.*``) and the fitted
+tables :attr:`tpdmp.TPDMP.FITTED_ARRAYS` (``fit.*``); the metadata: the fitted sizes and flags
+and the DAEM trace. Format 2 and 3 hold the same state (format 3 adds the digest).
+
+Loading derives the forcing targets from the demonstrations (as ``fit`` does, linear in their
+size), checks every array against the shapes the sizes imply, and checks the values against
+what ``fit`` would have produced from those demonstrations: the standardization, the linear
+prior and the spreads are recomputed and compared (:func:`tpdmp._state.check_close`), and with
+the demo correction the model's forcing term (and learned goal) at the demonstrations must
+equal their targets, which ties the mixture, the prior and the correction together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+from . import _prior
+from ._errors import ModelFileError
+from ._state import (
+    COMMON_META,
+    check_budget,
+    check_close,
+    check_covariances,
+    check_fitted,
+    check_keys,
+    check_log_weights,
+    check_params,
+    data_shapes,
+    dmp_state,
+    is_int,
+    is_number,
+    read_data,
+    restore_common,
+    take,
+)
+from .mixture import IDGMM, DAEMTrace, Mixture
+
+#: TPDMP's fitted flags and their values for files written before they existed (no learned
+#: goals; the terminal correction applies)
+FLAGS = {"goal_as_task_param_": False, "terminal_correction_": True}
+#: mixture fields that are index arrays (derived from the sizes, never saved)
+_INDEX_FIELDS = ("task_idx", "obs_idx")
+_COUNTS = ("n_components_", "n_input_components_")
+
+
+def get_state(model: Any) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
+    """The state of a fitted TPDMP (see the module docstring).
+
+    Parameters
+    ----------
+    model : TPDMP
+        Fitted.
+
+    Returns
+    -------
+    params : dict
+    arrays : dict of str -> ndarray
+    meta : dict
+    """
+    params, arrays, meta = dmp_state(model)
+    meta["fitted"].update({k: bool(getattr(model, k)) for k in FLAGS})
+    for prefix, obj in (("mix.", model.mixture_), ("init.", model.initial_mixture_)):
+        for f in fields(Mixture):
+            if f.name not in _INDEX_FIELDS:
+                arrays[prefix + f.name] = np.asarray(getattr(obj, f.name), dtype=float)
+    if model.idgmm_ is not None:
+        for f in fields(IDGMM):
+            if f.name not in _INDEX_FIELDS:
+                arrays["idgmm." + f.name] = np.asarray(getattr(model.idgmm_, f.name), dtype=float)
+    for name in model.FITTED_ARRAYS:
+        arrays["fit." + name] = np.asarray(getattr(model, name))
+    meta["trace"] = {"betas": [float(b) for b in model.trace_.betas],
+                     "n_iter": [int(n) for n in model.trace_.n_iter]}
+    return params, arrays, meta
+
+
+def _shapes(cls: Any, fitted: dict[str, Any], params: dict[str, Any], K: int, W: int,
+            ) -> dict[str, tuple[int, ...]]:
+    """Expected shapes of the float members from the sizes and hyper-parameters."""
+    B, M, D_T = fitted["n_dofs_"], fitted["n_demos_"], fitted["n_task_dims_"]
+    n = fitted["n_steps_"]
+    goal = fitted["goal_as_task_param_"]
+    D = 2 + D_T + goal
+    known: dict[str, tuple[int, ...]] = {
+        "task_center_": (D_T,), "task_scale_": (D_T,), "forcing_scale_": (B,),
+        "goal_scale_": (B,), "forcing_table_": (n, 1 + D_T + M, B),
+        "goal_table_": (1 + D_T + M, B), "extrapolation_weight_": (B,)}
+    missing = set(cls.FITTED_ARRAYS) - set(known) - set(_COUNTS)
+    if missing:  # pragma: no cover - a new fitted array needs its shape rule here
+        raise ModelFileError(f"no shape rule for {sorted(missing)}")
+    shapes = data_shapes(fitted)
+    shapes.update({"fit." + k: v for k, v in known.items()})
+    for p in ("mix.", "init."):
+        shapes.update({p + "log_phi": (B, M), p + "log_pi": (B, M, K),
+                       p + "means": (B, M, K, D), p + "covariances": (B, M, K, D, D)})
+    if params["incomplete_data"]:
+        Do = 1 + D_T + (goal and bool(params["goal_in_idgmm"]))
+        shapes.update({"idgmm.log_pi": (W,), "idgmm.means": (B, W, Do),
+                       "idgmm.variances": (B, W, Do)})
+    return shapes
+
+
+def _trace(meta: dict[str, Any]) -> DAEMTrace:
+    trace = meta.get("trace")
+    if not (isinstance(trace, dict) and set(trace) == {"betas", "n_iter"}
+            and isinstance(trace["betas"], list) and isinstance(trace["n_iter"], list)
+            and len(trace["betas"]) == len(trace["n_iter"]) <= 100_000
+            and all(is_number(b) for b in trace["betas"])
+            and all(is_int(n) and n >= 0 for n in trace["n_iter"])):
+        raise ModelFileError("trace must hold equal-length lists 'betas' and 'n_iter'")
+    return DAEMTrace(betas=list(trace["betas"]), n_iter=list(trace["n_iter"]))
+
+
+def from_state(cls: Any, params: Any, arrays: Any, meta: dict[str, Any]) -> Any:
+    """A new TPDMP from its state, validated (see the module docstring).
+
+    Parameters
+    ----------
+    cls : type
+        :class:`tpdmp.TPDMP` (or a subclass).
+    params : dict
+    arrays : mapping of str -> ndarray
+    meta : dict
+
+    Returns
+    -------
+    TPDMP
+    """
+    check_keys(meta, COMMON_META + ("trace",))
+    params = check_params(cls, params)
+    fitted = check_fitted(meta, FLAGS)
+    K, W = (int(take(arrays, "fit." + name, (), "iu")[()]) for name in _COUNTS)
+    for name, k in zip(_COUNTS, (K, W), strict=True):
+        if not 1 <= k <= fitted["n_steps_"]:
+            raise ModelFileError(f"{name} = {k} is not in [1, n_steps_]")
+    shapes = _shapes(cls, fitted, params, K, W)
+    check_budget(shapes)
+    X, T, G = read_data(arrays, fitted)
+    a = {name: take(arrays, name, shape) for name, shape in shapes.items()}
+    model = cls(**params)
+    model._check_dmp_constants()
+    model._set_training_data(X, T, float(fitted["duration_"]), G)
+    for name in FLAGS:
+        setattr(model, name, fitted[name])
+    model._validate_params()
+    model._betas()
+    for name in ("task_scale_", "forcing_scale_", "goal_scale_"):
+        if np.any(a["fit." + name] <= 0):
+            raise ModelFileError(f"fit.{name} must be > 0")
+    lam = a["fit.extrapolation_weight_"]
+    if not np.all((lam >= 0) & (lam <= 1)):
+        raise ModelFileError("fit.extrapolation_weight_ must be in [0, 1]")
+    for name in cls.FITTED_ARRAYS:
+        if name not in _COUNTS:
+            setattr(model, name, a["fit." + name])
+    model.n_components_, model.n_input_components_ = np.array(K), np.array(W)
+    D_T, goal = fitted["n_task_dims_"], model.goal_as_task_param_
+    mixes = []
+    for p in ("mix.", "init."):
+        for f in ("log_phi", "log_pi"):
+            check_log_weights(a[p + f], p + f)
+        check_covariances(a[p + "covariances"], p + "covariances")
+        mixes.append(Mixture(a[p + "log_phi"], a[p + "log_pi"], a[p + "means"],
+                             a[p + "covariances"], np.arange(1, 1 + D_T + goal)))
+    idg = None
+    if model.incomplete_data:
+        check_log_weights(a["idgmm.log_pi"], "idgmm.log_pi")
+        if np.any(a["idgmm.variances"] <= 0):
+            raise ModelFileError("idgmm.variances must be > 0")
+        Do = a["idgmm.means"].shape[-1]
+        idg = IDGMM(a["idgmm.log_pi"], a["idgmm.means"], a["idgmm.variances"], np.arange(Do))
+    model.initial_mixture_ = mixes[1]
+    model.idgmm_ = idg
+    model.trace_ = _trace(meta)
+    model._set_mixture(mixes[0])
+    _check_as_fitted(model)
+    model._check_fit_result()
+    model.reproduction_errors_ = model.reproduction_errors()
+    return restore_common(model, meta, fitted)
+
+
+def _check_as_fitted(model: Any) -> None:
+    """The saved tables against what ``fit`` derives from the saved demonstrations."""
+    T, F, G = model.task_params_, model.forcing_targets_, model.goals_
+    D_T, M = model.n_task_dims_, model.n_demos_
+    goal = model.goal_as_task_param_
+    prior = _prior.fit_prior(T, F, G if goal else None, model.prior == "linear",
+                             model.standardize)
+    s_T = float(np.max(np.abs(T)))
+    s_F = float(np.max(np.abs(F)))
+    s_G = float(np.max(np.abs(G)))
+    check_close(model.task_center_, prior.center, "fit.task_center_", s_T)
+    check_close(model.task_scale_, prior.scale, "fit.task_scale_", s_T)
+    check_close(model.forcing_scale_, prior.forcing_scale, "fit.forcing_scale_", s_F)
+    coef = np.moveaxis(prior.coef, 0, 1)
+    check_close(model.forcing_table_[:, : 1 + D_T], coef, "fit.forcing_table_ (the prior)",
+                s_F + float(np.max(np.abs(coef))))
+    check_close(model.goal_scale_, prior.goal_scale, "fit.goal_scale_", s_G + s_F)
+    check_close(model.goal_table_[: 1 + D_T], prior.goal_coef, "fit.goal_table_ (the prior)",
+                s_G + float(np.max(np.abs(prior.goal_coef))))
+    if not model.demo_correction:
+        if np.any(model.forcing_table_[:, 1 + D_T:] != 0) or np.any(model.goal_table_[1 + D_T:]):
+            raise ModelFileError("fit.forcing_table_ / fit.goal_table_ hold a demo correction, "
+                                 "but demo_correction is off")
+        return
+    n = model.n_steps_
+    at_demos = model._predict_forcing(np.tile(model.s_, M), np.repeat(T, n, axis=0))
+    check_close(at_demos.reshape(F.shape), F, "the forcing term at the demonstrations", s_F)
+    if model.learns_goal_:
+        check_close(model._predict_goal(T), G, "the learned goal at the demonstrations", s_G)
