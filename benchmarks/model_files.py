@@ -7,7 +7,16 @@
 
 ``python benchmarks/model_files.py check DIR`` loads every file of ``DIR`` with this tpdmp and
 compares the sha256 of its ``generate`` outputs with the recorded ones (bit-identical on the
-machine that wrote them); exit status 1 on any difference.
+machine that wrote them: the demos use ``np.sin``, whose SIMD code differs by CPU by an ulp);
+exit status 1 on any difference. ``hashes DIR`` prints the sha256 of the loaded models as JSON,
+to compare two tpdmp versions on one machine (``PYTHONPATH=old/src ... hashes DIR`` against
+``PYTHONPATH=new/src ... hashes DIR``).
+
+``python benchmarks/model_files.py fuzz N [SEED]`` loads ``N`` mutated files (:func:`mutate`)
+of every case, half made from this tpdmp's files, half from the format-2 fixtures, and prints
+the outcomes (:func:`fuzz`): a loader error is a ``ModelFileError``; anything else raised, a
+load that takes longer than :data:`HANG_SECONDS`, or a format-3 file that loads to other motions
+than the original is a failure (exit status 1).
 
 The small format-2 fixtures of ``tests/data/format2`` were written by ``write`` with the code
 before the estimators saved themselves (format 3); ``tests/test_model_files.py`` loads them.
@@ -16,9 +25,13 @@ before the estimators saved themselves (format 3); ``tests/test_model_files.py``
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import signal
 import sys
-from collections.abc import Callable
+import tempfile
+import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +88,192 @@ def generate_hash(model: Any) -> str:
     return h.hexdigest()
 
 
+def outputs(model: Any) -> list[np.ndarray]:
+    """The ``generate`` positions at :data:`QUERIES`."""
+    return [model.generate(T)[1] for T in QUERIES]
+
+
+# -- loader fuzz ---------------------------------------------------------------------------------
+#: a load that takes longer than this (seconds) counts as a hang (the seven files load in < 0.1 s)
+HANG_SECONDS = 10.0
+#: kinds of mutation (:func:`mutate`)
+KINDS = ("flip", "truncate", "scale", "shape", "dtype", "json", "member")
+
+
+def _members(data: bytes) -> dict[str, np.ndarray]:
+    with np.load(io.BytesIO(data), allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def mutate(data: bytes, rng: np.random.Generator) -> tuple[bytes, str]:
+    """One mutated model file from a valid one, and what was done (``kind`` or ``kind:member``).
+
+    Kinds (:data:`KINDS`, equally likely): 1-3 flipped bits anywhere in the archive; truncated
+    at a random byte; one array member scaled by 1e300, 1e10, -1, 1 + 1e-12 or 0; reshaped (one
+    element fewer); cast to float32, int64, complex128 or uint8; deleted; one metadata entry of
+    ``params``, ``fitted`` or the top level replaced by a value of another type or size.
+
+    Parameters
+    ----------
+    data : bytes
+        A model file.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    data : bytes
+    what : str
+    """
+    kind = KINDS[int(rng.integers(len(KINDS)))]
+    if kind == "flip":
+        raw = bytearray(data)
+        for _ in range(int(rng.integers(1, 4))):
+            bit = int(rng.integers(0, 8 * len(raw)))
+            raw[bit // 8] ^= 1 << (bit % 8)
+        return bytes(raw), kind
+    if kind == "truncate":
+        return data[: int(rng.integers(0, len(data)))], kind
+    members = _members(data)
+    names = [k for k in members if not k.startswith("__")]
+    name = names[int(rng.integers(len(names)))]
+    a = members[name]
+    if kind == "scale":
+        members[name] = a * (1e300, 1e10, -1.0, 1.0 + 1e-12, 0.0)[int(rng.integers(5))]
+    elif kind == "shape":
+        members[name] = a.reshape(-1)[:-1] if a.size else np.zeros(3)
+    elif kind == "dtype":
+        members[name] = a.astype(("f4", "i8", "c16", "u1")[int(rng.integers(4))])
+    elif kind == "member":
+        del members[name]
+    else:
+        meta = json.loads(str(members["__meta__"]))
+        section = ("params", "fitted", "top")[int(rng.integers(3))]
+        target = meta if section == "top" else meta[section]
+        key = list(target)[int(rng.integers(len(target)))]
+        values = [None, -1, 0, 10**9, 1.5, "x", [], True, {"nested": [1]}]
+        target[key] = values[int(rng.integers(len(values)))]
+        members["__meta__"] = np.array(json.dumps(meta))
+        name = f"{section}.{key}"
+    buf = io.BytesIO()
+    np.savez(buf, **members)  # type: ignore[arg-type]
+    return buf.getvalue(), f"{kind}:{name}"
+
+
+class Hang(Exception):
+    """A load ran longer than :data:`HANG_SECONDS`."""
+
+
+def _alarm(signum: int, frame: Any) -> None:
+    raise Hang
+
+
+def fuzz(files: Mapping[str, bytes], references: Mapping[str, list[np.ndarray]], n: int,
+         seed: int, directory: Path, hang_seconds: float = HANG_SECONDS) -> dict[str, Any]:
+    """Load ``n`` mutated files (round robin over ``files``) and sort the outcomes.
+
+    Run in the main thread (a hang is caught by ``SIGALRM``).
+
+    Parameters
+    ----------
+    files : mapping of str -> bytes
+        Valid model files by case.
+    references : mapping of str -> list of ndarray
+        :func:`outputs` of each case's unmutated file, loaded.
+    n : int
+    seed : int
+    directory : Path
+        Where the mutated file is written.
+    hang_seconds : float
+
+    Returns
+    -------
+    dict
+        Counts ``model_file_error``, ``value_error`` (another ``ValueError``), ``raw`` (anything
+        else), ``hang``, ``loaded_same`` (loads to the original motions, bit for bit),
+        ``loaded_changed`` (other motions); ``kinds`` per kind of mutation; ``failures``: the
+        mutations of ``raw`` and ``hang`` and ``changed`` of ``loaded_changed``, with the
+        largest change of the motions.
+    """
+    import tpdmp
+
+    rng = np.random.default_rng(seed)
+    path = directory / "fuzz.npz"
+    keys = ("model_file_error", "value_error", "raw", "hang", "loaded_same", "loaded_changed")
+    out: dict[str, Any] = {k: 0 for k in keys}
+    out.update(kinds={}, failures=[], changed=[])
+    cases = list(files)
+    old = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        for i in range(n):
+            case = cases[i % len(cases)]
+            raw, what = mutate(files[case], rng)
+            path.write_bytes(raw)
+            signal.setitimer(signal.ITIMER_REAL, hang_seconds)
+            try:
+                try:
+                    model = tpdmp.load(path)
+                    got = outputs(model)
+                finally:
+                    signal.setitimer(signal.ITIMER_REAL, 0)
+            except tpdmp.ModelFileError:
+                result = "model_file_error"
+            except Hang:
+                result = "hang"
+                out["failures"].append((case, what, "hang"))
+            except ValueError:
+                result = "value_error"
+            except Exception as exc:  # noqa: BLE001 - counted: the loader must not raise it
+                result = "raw"
+                out["failures"].append((case, what, f"{type(exc).__name__}: {exc}"))
+            else:
+                diff = max(float(np.max(np.abs(a - b))) for a, b in
+                           zip(got, references[case], strict=True))
+                result = "loaded_same" if diff == 0 else "loaded_changed"
+                if diff:
+                    out["changed"].append((case, what, diff))
+            out[result] += 1
+            kind = out["kinds"].setdefault(what.split(":")[0], {})
+            kind[result] = kind.get(result, 0) + 1
+    finally:
+        signal.signal(signal.SIGALRM, old)
+    return out
+
+
+def _fuzz_main(n: int, seed: int) -> int:
+    import tpdmp
+
+    fixtures = Path(__file__).resolve().parents[1] / "tests" / "data" / "format2"
+    bad = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        v3 = {}
+        for case in CASES:
+            fit_case(case).save(d / f"{case}.npz")
+            v3[case] = (d / f"{case}.npz").read_bytes()
+        v2 = {case: (fixtures / f"{case}.npz").read_bytes() for case in CASES}
+        for label, files in (("format 3", v3), ("format 2", v2)):
+            refs = {}
+            for case, data in files.items():
+                (d / "ref.npz").write_bytes(data)
+                refs[case] = outputs(tpdmp.load(d / "ref.npz"))
+            t0 = time.perf_counter()
+            res = fuzz(files, refs, n // 2, seed, d)
+            took = time.perf_counter() - t0
+            counts = {k: v for k, v in res.items() if isinstance(v, int)}
+            print(f"{label}: {n // 2} mutated files in {took:.1f} s: {counts}")
+            for kind, c in sorted(res["kinds"].items()):
+                print(f"  {kind:9s} {c}")
+            for f in res["failures"]:
+                print("  FAILURE", f)
+            worst = sorted(res["changed"], key=lambda c: -c[2])
+            if worst:
+                print(f"  loaded to other motions: {len(worst)}, largest change "
+                      f"{worst[0][2]:.3g} ({worst[0][0]}, {worst[0][1]}); by mutation: "
+                      f"{sorted({w[1] for w in worst})[:20]}")
+            bad += res["raw"] + res["hang"] + (res["loaded_changed"] if label == "format 3" else 0)
+    return 1 if bad else 0
+
+
 def write(directory: Path) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     hashes = {}
@@ -97,10 +296,21 @@ def check(directory: Path) -> int:
     return 1 if bad else 0
 
 
+def loaded_hashes(directory: Path) -> dict[str, str]:
+    """sha256 of :func:`generate_hash` of every case's file of ``directory``, loaded."""
+    import tpdmp
+
+    return {case: generate_hash(tpdmp.load(directory / f"{case}.npz")) for case in CASES}
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 3 or sys.argv[1] not in ("write", "check"):
+    if len(sys.argv) < 3 or sys.argv[1] not in ("write", "check", "hashes", "fuzz"):
         sys.exit(__doc__)
     if sys.argv[1] == "write":
         write(Path(sys.argv[2]))
+    elif sys.argv[1] == "hashes":
+        print(json.dumps(loaded_hashes(Path(sys.argv[2])), indent=1))
+    elif sys.argv[1] == "fuzz":
+        sys.exit(_fuzz_main(int(sys.argv[2]), int(sys.argv[3]) if len(sys.argv) > 3 else 0))
     else:
         sys.exit(check(Path(sys.argv[2])))

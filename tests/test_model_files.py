@@ -258,6 +258,47 @@ def test_scaled_tpdmp_values_are_model_file_errors(member, factor, version, v3_b
             tpdmp.load(_write(tmp_path / "m.npz", _signed(members)))
 
 
+def test_fitted_blend_weights_and_terminal_flag_are_checked_against_the_demos(tmp_path):
+    """``extrapolation_weight_`` (the leave-one-demo-out blend of ``extrapolation='auto'``)
+    and ``terminal_correction_`` are fitted values derived from the demonstrations: edited
+    (re-signed, or in a format-2 file without a digest) they are a ModelFileError. Loaded on
+    main, the format-2 edits loaded silently (x 0 of the weights moved motions by 0.14)."""
+    from tpdmp.datasets.obstacle import obstacle_demos
+
+    T = [0.09, 0.12, 0.16, 0.2]
+    model = tpdmp.TPDMP(n_components=3, n_input_components=4, betas=[1.0],
+                        extrapolation="auto").fit(obstacle_demos("shape", T, n_steps=40),
+                                                  np.array(T)[:, None])
+    lam = model.extrapolation_weight_
+    assert 0 < lam.min() < 1  # a blend the leave-one-out errors decided, not the fallback 1
+    model.save(tmp_path / "auto.npz")
+    assert np.array_equal(tpdmp.load(tmp_path / "auto.npz").extrapolation_weight_, lam)
+    members = _members((tmp_path / "auto.npz").read_bytes())
+    members["fit.extrapolation_weight_"] = np.minimum(lam + 0.01, 1.0)
+    with pytest.raises(ModelFileError, match="extrapolation_weight_ does not match"):
+        tpdmp.load(_write(tmp_path / "m.npz", _signed(members)))
+    for case in ("tpdmp", "tpdmp_goal"):  # format 2: the parameter 1.0 decides the weights
+        members = _members((FORMAT2 / f"{case}.npz").read_bytes())
+        members["fit.extrapolation_weight_"] = members["fit.extrapolation_weight_"] * 0
+        with pytest.raises(ModelFileError, match="extrapolation_weight_ does not match"):
+            tpdmp.load(_write(tmp_path / "m.npz", members))
+        members = _members((FORMAT2 / f"{case}.npz").read_bytes())
+        meta = _meta(members)
+        meta["fitted"]["terminal_correction_"] = not meta["fitted"]["terminal_correction_"]
+        members["__meta__"] = np.array(json.dumps(meta))
+        with pytest.raises(ModelFileError, match="terminal_correction_ = .* does not match"):
+            tpdmp.load(_write(tmp_path / "m.npz", members))
+
+
+def test_format2_members_of_a_dtype_tpdmp_never_wrote_are_refused(tmp_path):
+    """Format 2 was written as float64 / int64 only; a float32 copy of a fitted table (6e-8
+    relative rounding, within the bounds check's tolerance) loaded silently before."""
+    members = _members((FORMAT2 / "tpdmp.npz").read_bytes())
+    members["fit.forcing_table_"] = members["fit.forcing_table_"].astype(np.float32)
+    with pytest.raises(ModelFileError, match="has dtype <f4; tpdmp writes only"):
+        tpdmp.load(_write(tmp_path / "m.npz", members))
+
+
 #: members that prediction does not read: a change there loads and generates the same motions
 #: (the embedded per-demo GMMs, the IDGMM and TP-GMM's EM trace are kept for inspection)
 NOT_FOR_PREDICTION = ("init.", "idgmm.", "fit.log_likelihood_")
@@ -337,62 +378,47 @@ def test_only_our_stale_temp_files_are_removed(fitted, tmp_path):
 
 
 # -- 6: loader fuzz -----------------------------------------------------------------------------
-def _mutations(data: bytes, rng: np.random.Generator):
-    """One mutated file (bytes) and what was done, from a real model file."""
-    kind = rng.choice(["flip", "truncate", "scale", "shape", "dtype", "json", "member"])
-    if kind == "flip":
-        raw = bytearray(data)
-        for _ in range(int(rng.integers(1, 4))):
-            bit = int(rng.integers(0, 8 * len(raw)))
-            raw[bit // 8] ^= 1 << (bit % 8)
-        return bytes(raw), kind
-    if kind == "truncate":
-        return data[: int(rng.integers(0, len(data)))], kind
-    members = _members(data)
-    names = [k for k in members if not k.startswith("__")]
-    name = names[int(rng.integers(len(names)))]
-    a = members[name]
-    if kind == "scale":
-        members[name] = a * rng.choice([1e300, 1e10, -1.0, 1.0 + 1e-12, 0.0])
-    elif kind == "shape":
-        members[name] = a.reshape(-1)[:-1] if a.size else np.zeros(3)
-    elif kind == "dtype":
-        members[name] = a.astype(rng.choice(["f4", "i8", "c16", "u1"]))
-    elif kind == "member":
-        del members[name]
-    else:
-        meta = _meta(members)
-        section = rng.choice(["params", "fitted", "top"])
-        target = meta if section == "top" else meta[section]
-        key = list(target)[int(rng.integers(len(target)))]
-        values = [None, -1, 0, 10**9, 1.5, "x", [], True, {"nested": [1]}]
-        target[key] = values[int(rng.integers(len(values)))]
-        members["__meta__"] = np.array(json.dumps(meta))
-    buf = io.BytesIO()
-    np.savez(buf, **members)
-    return buf.getvalue(), f"{kind}:{name}"
+def _references(files, tmp_path):
+    refs = {}
+    for case, data in files.items():
+        (tmp_path / "ref.npz").write_bytes(data)
+        refs[case] = MF.outputs(tpdmp.load(tmp_path / "ref.npz"))
+    return refs
 
 
-def test_loader_fuzz_1000_mutated_files(v3_bytes, fitted, tmp_path):
-    """1050 seeded mutations of the seven small model files (bit flips, truncation, array
-    scaling, shape and dtype changes, missing members, metadata edits): only ModelFileError,
-    and a file that loads is the original model (its values are covered by the digest)."""
-    rng = np.random.default_rng(20261222)
-    path = tmp_path / "f.npz"
-    outcomes = {"error": 0, "loaded": 0}
-    for i in range(1050):
-        case = MF.CASES[i % len(MF.CASES)]
-        raw, what = _mutations(v3_bytes[case], rng)
-        path.write_bytes(raw)
-        try:
-            loaded = tpdmp.load(path)
-        except ModelFileError:
-            outcomes["error"] += 1
+def test_loader_fuzz_1000_mutated_format3_files(v3_bytes, tmp_path):
+    """1050 seeded mutations (benchmarks/model_files.py: bit flips, truncation, array scaling,
+    shape and dtype changes, missing members, metadata edits) of the seven small model files:
+    only ModelFileError, no load longer than 10 s, and a file that loads gives the original
+    motions bit for bit (every value is covered by the digest)."""
+    out = MF.fuzz(v3_bytes, _references(v3_bytes, tmp_path), 1050, 20261222, tmp_path)
+    assert out["raw"] == out["hang"] == out["value_error"] == 0, out["failures"]
+    assert out["loaded_changed"] == 0, out["changed"]
+    assert out["model_file_error"] + out["loaded_same"] == 1050
+    # what loads: zip fields no reader checks (a flipped bit in a timestamp), a metadata value
+    # replaced by the same value; every kind of mutation was tried and refused at least once
+    assert out["model_file_error"] > 1000 and set(out["kinds"]) == set(MF.KINDS)
+    assert all(c.get("model_file_error", 0) > 0 for c in out["kinds"].values())
+
+
+#: the saved demonstrations (and the hyper-parameters) are the whole state of a format-2
+#: baseline, which load re-fits: edited, they make another valid model (only a digest would tell)
+_NOT_FITTED = tuple(DATA)
+
+
+def test_loader_fuzz_of_format2_files(tmp_path):
+    """700 mutations of the format-2 fixtures (no digest): no raw exception, no hang; a mutated
+    fitted value that loads changes the motions at most within the bounds check's tolerance
+    (``check_close``: 1e-6 of the quantity), e.g. x (1 + 1e-12)."""
+    files = {case: (FORMAT2 / f"{case}.npz").read_bytes() for case in MF.CASES}
+    out = MF.fuzz(files, _references(files, tmp_path), 700, 17, tmp_path)
+    assert out["raw"] == out["hang"] == out["value_error"] == 0, out["failures"]
+    size = 0.5  # the motions span [0, 0.5]
+    for case, what, change in out["changed"]:
+        kind, _, name = what.partition(":")
+        if kind == "json" or name in _NOT_FITTED:
             continue
-        outcomes["loaded"] += 1
-        assert _equal(fitted[case], loaded), what
-        assert what.split(":")[0] in ("flip", "scale", "json"), what  # zip fields, x 1.0, no-op
-    assert outcomes["error"] > 900 and sum(outcomes.values()) == 1050
+        assert change <= 1e-6 * size, (case, what, change)
 
 
 def test_a_mutated_manifest_or_a_missing_digest_is_refused(v3_bytes, tmp_path):

@@ -39,6 +39,7 @@ PREPROCESSED = ("noise_std_", "smoothed_dofs_")
 COMMON_META = ("version", "fitted", "dof_names")
 
 _H = TypeVar("_H", bound=Callable[..., Any])
+_E = TypeVar("_E")
 
 
 class Saveable:
@@ -298,6 +299,42 @@ def check_fitted(meta: Mapping[str, Any], extra: Mapping[str, Any] | None = None
         if isinstance(before, bool) and not isinstance(out[name], bool):
             raise ModelFileError(f"{name} must be a boolean, got {out[name]!r}")
     return out
+
+
+def new_estimator(cls: type[_E], params: Any, meta: Mapping[str, Any],
+                  own_meta: tuple[str, ...] = (), extra: Mapping[str, Any] | None = None,
+                  callables: Mapping[str, tuple[str, Any]] | None = None,
+                  ) -> tuple[_E, dict[str, Any]]:
+    """The start of every ``_from_state``: the metadata keys, the hyper-parameters and the
+    fitted sizes checked, and a new (unfitted) estimator with those hyper-parameters.
+
+    Parameters
+    ----------
+    cls : type
+        The estimator class.
+    params : object
+        The ``params`` of the file (see :func:`check_params`).
+    meta : mapping
+        The metadata of the file.
+    own_meta : tuple of str
+        The estimator's metadata keys besides :data:`COMMON_META`.
+    extra, callables : mapping, optional
+        As in :func:`check_fitted` and :func:`check_params`.
+
+    Returns
+    -------
+    model : estimator
+        ``cls(**params)``, its DMP constants checked (DMP estimators).
+    fitted : dict
+        From :func:`check_fitted`.
+    """
+    check_keys(meta, COMMON_META + own_meta)
+    model = cls(**check_params(cls, params, callables))
+    fitted = check_fitted(meta, extra)
+    check_constants = getattr(model, "_check_dmp_constants", None)
+    if check_constants is not None:
+        check_constants()
+    return model, fitted
 
 
 def data_shapes(fitted: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:

@@ -20,21 +20,18 @@ from typing import Any
 
 import numpy as np
 
-from . import _prior
+from . import _prior, dmp
 from ._errors import ModelFileError
 from ._state import (
-    COMMON_META,
     check_budget,
     check_close,
     check_covariances,
-    check_fitted,
-    check_keys,
     check_log_weights,
-    check_params,
     data_shapes,
     dmp_state,
     is_int,
     is_number,
+    new_estimator,
     read_data,
     restore_common,
     take,
@@ -132,24 +129,26 @@ def from_state(cls: Any, params: Any, arrays: Any, meta: dict[str, Any]) -> Any:
     -------
     TPDMP
     """
-    check_keys(meta, COMMON_META + ("trace",))
-    params = check_params(cls, params)
-    fitted = check_fitted(meta, FLAGS)
+    model, fitted = new_estimator(cls, params, meta, ("trace",), FLAGS)
     K, W = (int(take(arrays, "fit." + name, (), "iu")[()]) for name in _COUNTS)
     for name, k in zip(_COUNTS, (K, W), strict=True):
         if not 1 <= k <= fitted["n_steps_"]:
             raise ModelFileError(f"{name} = {k} is not in [1, n_steps_]")
-    shapes = _shapes(cls, fitted, params, K, W)
+    shapes = _shapes(cls, fitted, model.get_params(), K, W)
     check_budget(shapes)
     X, T, G = read_data(arrays, fitted)
     a = {name: take(arrays, name, shape) for name, shape in shapes.items()}
-    model = cls(**params)
-    model._check_dmp_constants()
     model._set_training_data(X, T, float(fitted["duration_"]), G)
     for name in FLAGS:
         setattr(model, name, fitted[name])
     model._validate_params()
     model._betas()
+    if "terminal_correction_" in meta["fitted"]:  # as fit decides it from the demonstrations
+        at_rest = dmp.ends_at_rest(X, model.duration_, model.reproduction_tol * model._dof_ranges())
+        if at_rest != model.terminal_correction_:
+            raise ModelFileError(f"terminal_correction_ = {model.terminal_correction_} does not "
+                                 "match the saved demonstrations (the file is corrupted or was "
+                                 "edited)")
     for name in ("task_scale_", "forcing_scale_", "goal_scale_"):
         if np.any(a["fit." + name] <= 0):
             raise ModelFileError(f"fit.{name} must be > 0")
@@ -204,6 +203,14 @@ def _check_as_fitted(model: Any) -> None:
     check_close(model.goal_scale_, prior.goal_scale, "fit.goal_scale_", s_G + s_F)
     check_close(model.goal_table_[: 1 + D_T], prior.goal_coef, "fit.goal_table_ (the prior)",
                 s_G + float(np.max(np.abs(prior.goal_coef))))
+    if model.extrapolation == "auto":  # linear in the data (leave-one-demo-out rollouts)
+        lam = _prior.extrapolation_weights(prior.Z, F, G if model.learns_goal_ else None,
+                                           model._deviation, 1e-9 * model._dof_ranges())
+    else:
+        lam = np.full(model.n_dofs_, float(model.extrapolation))
+    # lambda in [0, 1] is snapped to 0 / 1 within _prior.SNAP: the same formulas elsewhere may
+    # snap differently right at that threshold, so allow twice it (scale 2 -> 2e-6)
+    check_close(model.extrapolation_weight_, lam, "fit.extrapolation_weight_", 2.0)
     if not model.demo_correction:
         if np.any(model.forcing_table_[:, 1 + D_T:] != 0) or np.any(model.goal_table_[1 + D_T:]):
             raise ModelFileError("fit.forcing_table_ / fit.goal_table_ hold a demo correction, "

@@ -23,15 +23,16 @@ file is found in the one registry, :mod:`tpdmp._registry`.
   :class:`ModelFileError`.
 
 **Bounded load.** Format 3: the declared sizes (at most :data:`MAX_FILE_BYTES` of arrays) are
-checked before anything is decompressed, and loading costs time and memory linear in them
-(no fit, no matrix factorization larger than a model's own covariances). Format 2 (written by
-tpdmp before the estimators saved themselves) is still read: TPDMP files as in format 3, the
-baselines by re-running their deterministic fit from the saved demonstrations and GP
-hyper-parameters (no optimizer), with the bounds :data:`MAX_LEGACY_GP_POINTS` (GPR1S
-conditions its GP on ``n_demos * n_steps`` points, an ``O(N^3)`` step) and
-:data:`MAX_LEGACY_EM_WORK` (TP-GMM's EM); such files have no digest, so their values are
-checked against what ``fit`` derives from their demonstrations. Save them again to get a
-format-3 file.
+checked before anything is decompressed, and loading never fits (no EM, no least squares, no
+GP solve, no matrix factorization larger than a model's own covariances): its checks are a few
+passes over the saved arrays, memory linear in them. Format 2 (written by tpdmp before the
+estimators saved themselves) is still read: TPDMP files as in format 3, the baselines by
+re-running their deterministic fit from the saved demonstrations and GP hyper-parameters (no
+optimizer), within :data:`tpdmp._state.MAX_LEGACY_GP_POINTS` (GPR1S conditions its GP on
+``n_demos * n_steps`` points, an ``O(N^3)`` step) and :data:`tpdmp._state.MAX_LEGACY_EM_WORK`
+(TP-GMM's EM); their members must be float64 / int64 (all tpdmp wrote); such files have no
+digest, so their values are only checked against what ``fit`` derives from their
+demonstrations (the bounds). Save them again to get a format-3 file.
 
 Safety: :func:`save` writes a temporary file in the target directory and renames it over the
 target (an interrupted save never leaves a half-written model; its temporary file is removed by
@@ -97,6 +98,9 @@ MAX_MEMBERS = 1000
 _MAX_HEADER = 4096  # bytes of a .npy header we accept
 #: dtypes of the array members of a format-3 file
 _DTYPES = ("<f8", "<i8", "|b1")
+#: dtypes of the array members of a format-2 file (tpdmp wrote float64 and int64 only; either
+#: byte order, the machine's)
+_LEGACY_DTYPES = ("<f8", ">f8", "<i8", ">i8")
 #: keys of ``__meta__`` that this module reads; the rest belongs to the estimator
 _FRAME_KEYS = ("format", "version", "class", "params", "arrays")
 #: temporary files of :func:`atomic_write`: ``.<target>.tpdmp-<pid>-<random>.tmp``
@@ -394,13 +398,13 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> None:
 # reading .npy members safely
 def _read_member(
     zf: zipfile.ZipFile, name: str, shape: tuple[int, ...] | None, kinds: str, budget: int,
-    dtype: str | None = None,
+    dtype: str | tuple[str, ...] | None = None,
 ) -> np.ndarray:
     """Read member ``name`` (``.npy``) of ``zf`` after checking its declared size and header.
 
     ``shape`` None accepts any shape within ``budget`` bytes; ``kinds`` are the accepted dtype
-    kinds (e.g. ``'f'``, ``'fiu'``, ``'U'``), ``dtype`` (if given) the exact dtype. Raises
-    ``ValueError`` naming the member.
+    kinds (e.g. ``'f'``, ``'fiu'``, ``'U'``), ``dtype`` (if given) the exact dtype or dtypes.
+    Raises ``ValueError`` naming the member.
     """
     try:
         info = zf.getinfo(name + ".npy")
@@ -424,8 +428,11 @@ def _read_member(
                 f"member {name!r} has dtype {dt}: tpdmp reads only plain "
                 f"{'numeric' if 'U' not in kinds else 'text'} arrays and never unpickles "
                 "Python objects")
-        if dtype is not None and dt.str != dtype:
+        if isinstance(dtype, str) and dt.str != dtype:
             raise ValueError(f"member {name!r} has dtype {dt.str}, the metadata says {dtype}")
+        if isinstance(dtype, tuple) and dt.str not in dtype:
+            raise ValueError(f"member {name!r} has dtype {dt.str}; tpdmp writes only "
+                             f"{list(dtype)}")
         if shape is not None and tuple(dshape) != shape:
             raise ValueError(f"member {name!r} has shape {tuple(dshape)}, expected {shape}")
         count = math.prod(dshape)
@@ -506,7 +513,7 @@ class _Members(Mapping[str, np.ndarray]):
         if name not in self._read:
             if name not in self._names:
                 raise KeyError(name)
-            a = _read_member(self._zf, name, None, "fiub", self._budget)
+            a = _read_member(self._zf, name, None, "fi", self._budget, _LEGACY_DTYPES)
             self._budget -= a.nbytes
             self._read[name] = a
         return self._read[name]

@@ -30,13 +30,10 @@ from .. import dmp
 from .._errors import ModelFileError
 from .._numerics import FLOOR
 from .._state import (
-    COMMON_META,
     check_budget,
-    check_fitted,
-    check_keys,
-    check_params,
     data_shapes,
     dmp_state,
+    new_estimator,
     read_data,
     restore_common,
     state_hook,
@@ -190,11 +187,7 @@ class TwoStepDMP(BaseTaskDMP):
         -------
         estimator
         """
-        check_keys(meta, COMMON_META + cls._STATE_META)
-        params = check_params(cls, params)
-        fitted = check_fitted(meta)
-        model = cls(**params)
-        model._check_dmp_constants()
+        model, fitted = new_estimator(cls, params, meta, cls._STATE_META)
         n_basis = check_int(model.n_basis, "n_basis", minimum=2)
         M, B = fitted["n_demos_"], fitted["n_dofs_"]
         shapes = data_shapes(fitted)

@@ -13,14 +13,11 @@ from scipy.spatial.distance import cdist
 from .. import dmp
 from .._errors import ModelFileError
 from .._state import (
-    COMMON_META,
     MAX_LEGACY_GP_POINTS,
     check_budget,
-    check_fitted,
-    check_keys,
-    check_params,
     data_shapes,
     dmp_state,
+    new_estimator,
     read_data,
     restore_common,
     state_hook,
@@ -219,11 +216,7 @@ class GPR1S(BaseTaskDMP):
         -------
         GPR1S
         """
-        check_keys(meta, COMMON_META + ("gp_hyperparameters",))
-        params = check_params(cls, params)
-        fitted = check_fitted(meta)
-        model = cls(**params)
-        model._check_dmp_constants()
+        model, fitted = new_estimator(cls, params, meta, ("gp_hyperparameters",))
         N = fitted["n_demos_"] * fitted["n_steps_"]
         n_gps = fitted["n_dofs_"] * (1 + bool(model.predict_goal))
         shapes = data_shapes(fitted)

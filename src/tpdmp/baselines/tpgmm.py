@@ -17,16 +17,13 @@ from .._errors import ModelFileError
 from .._numerics import logsumexp
 from .._shared import SharedModel
 from .._state import (
-    COMMON_META,
     MAX_LEGACY_EM_WORK,
     Saveable,
     check_budget,
     check_covariances,
-    check_fitted,
-    check_keys,
-    check_params,
     data_shapes,
     dmp_state,
+    new_estimator,
     read_data,
     restore_common,
     state_hook,
@@ -411,10 +408,8 @@ class TPGMM(SharedModel, Saveable):
         -------
         TPGMM
         """
-        check_keys(meta, COMMON_META)
-        params = check_params(cls, params, {"frames": ("obstacle", obstacle_frames)})
-        fitted = check_fitted(meta)
-        model = cls(**params)
+        model, fitted = new_estimator(cls, params, meta,
+                                      callables={"frames": ("obstacle", obstacle_frames)})
         M, n, B = fitted["n_demos_"], fitted["n_steps_"], fitted["n_dofs_"]
         check_budget(data_shapes(fitted))
         if meta["version"] < 3:
