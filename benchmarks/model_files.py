@@ -18,8 +18,9 @@ the outcomes (:func:`fuzz`): a loader error is a ``ModelFileError``; anything el
 load that takes longer than :data:`HANG_SECONDS`, or a format-3 file that loads to other motions
 than the original is a failure (exit status 1).
 
-The small format-2 fixtures of ``tests/data/format2`` were written by ``write`` with the code
-before the estimators saved themselves (format 3); ``tests/test_model_files.py`` loads them.
+The small format-2 fixtures of ``tests/data/format2`` were written by ``write`` with main fcb5546
+(before the estimators saved themselves, format 3) on the CI machine, 2026-12-24;
+``tests/test_model_files.py`` loads them.
 """
 
 from __future__ import annotations
