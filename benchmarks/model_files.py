@@ -240,6 +240,19 @@ def fuzz(files: Mapping[str, bytes], references: Mapping[str, list[np.ndarray]],
     return out
 
 
+def by_part(changed: list[tuple[str, str, float]]) -> dict[str, list[tuple[str, str, float]]]:
+    """The loads with other motions by what was mutated: the demonstrations (the whole state of
+    a format-2 baseline), the metadata (hyper-parameters, sizes) or a fitted array."""
+    parts: dict[str, list[tuple[str, str, float]]] = {"the demonstrations": [],
+                                                       "the metadata": [], "a fitted array": []}
+    for c in changed:
+        kind, _, name = c[1].partition(":")
+        part = ("the metadata" if kind == "json" else "the demonstrations"
+                if name in ("positions_", "task_params_", "goals_") else "a fitted array")
+        parts[part].append(c)
+    return parts
+
+
 def _fuzz_main(n: int, seed: int) -> int:
     import tpdmp
 
@@ -266,11 +279,12 @@ def _fuzz_main(n: int, seed: int) -> int:
                 print(f"  {kind:9s} {c}")
             for f in res["failures"]:
                 print("  FAILURE", f)
-            worst = sorted(res["changed"], key=lambda c: -c[2])
-            if worst:
-                print(f"  loaded to other motions: {len(worst)}, largest change "
-                      f"{worst[0][2]:.3g} ({worst[0][0]}, {worst[0][1]}); by mutation: "
-                      f"{sorted({w[1] for w in worst})[:20]}")
+            for part, changed in by_part(res["changed"]).items():
+                worst = sorted(changed, key=lambda c: -c[2])
+                if worst:
+                    print(f"  loaded to other motions after a change of {part}: {len(worst)}, "
+                          f"largest change {worst[0][2]:.3g} ({worst[0][0]}, {worst[0][1]}); "
+                          f"mutations: {sorted({w[1] for w in worst})}")
             bad += res["raw"] + res["hang"] + (res["loaded_changed"] if label == "format 3" else 0)
     return 1 if bad else 0
 

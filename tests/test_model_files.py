@@ -401,11 +401,6 @@ def test_loader_fuzz_1000_mutated_format3_files(v3_bytes, tmp_path):
     assert all(c.get("model_file_error", 0) > 0 for c in out["kinds"].values())
 
 
-#: the saved demonstrations (and the hyper-parameters) are the whole state of a format-2
-#: baseline, which load re-fits: edited, they make another valid model (only a digest would tell)
-_NOT_FITTED = tuple(DATA)
-
-
 def test_loader_fuzz_of_format2_files(tmp_path):
     """700 mutations of the format-2 fixtures (no digest): no raw exception, no hang; a mutated
     fitted value that loads changes the motions at most within the bounds check's tolerance
@@ -413,11 +408,10 @@ def test_loader_fuzz_of_format2_files(tmp_path):
     files = {case: (FORMAT2 / f"{case}.npz").read_bytes() for case in MF.CASES}
     out = MF.fuzz(files, _references(files, tmp_path), 700, 17, tmp_path)
     assert out["raw"] == out["hang"] == out["value_error"] == 0, out["failures"]
+    # the saved demonstrations and hyper-parameters are the whole state of a format-2 baseline,
+    # which load re-fits: edited, they make another valid model (only a digest would tell)
     size = 0.5  # the motions span [0, 0.5]
-    for case, what, change in out["changed"]:
-        kind, _, name = what.partition(":")
-        if kind == "json" or name in _NOT_FITTED:
-            continue
+    for case, what, change in MF.by_part(out["changed"])["a fitted array"]:
         assert change <= 1e-6 * size, (case, what, change)
 
 
