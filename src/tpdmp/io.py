@@ -309,7 +309,9 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     (:func:`check_replaceable`). The temporary
     file is ``.<name>.tpdmp-<pid>-<random>.tmp``; one left by a process killed during a write
     (``kill -9``) is removed by the next write to the same directory once that process is
-    gone and the file is :data:`STALE_TEMP_AGE` seconds old.
+    gone and the file is :data:`STALE_TEMP_AGE` seconds old. The age (since the file was last
+    written) protects a live save whose process this one cannot see (another machine on a
+    shared folder, another PID namespace): the writer appends to it as it compresses.
 
     Parameters
     ----------
