@@ -123,6 +123,21 @@ def test_io_imports_no_estimator():
     assert before == "['tpdmp.model']" and "tpdmp.baselines.linear2s" in after
 
 
+def test_a_loaded_model_is_frozen_like_a_fitted_one_and_save_reads_one_snapshot(v3_bytes,
+                                                                                 tmp_path):
+    """A loaded model's fitted arrays are read-only, as after ``fit`` (tpdmp._shared), so no
+    reader can edit a model another thread shares; ``save`` runs on one snapshot."""
+    for case, data in v3_bytes.items():
+        (tmp_path / "m.npz").write_bytes(data)
+        m = tpdmp.load(tmp_path / "m.npz")
+        arrays = {k: v for k, v in vars(m).items() if isinstance(v, np.ndarray)}
+        assert "positions_" in arrays and len(arrays) > 5, case
+        assert not any(a.flags.writeable for a in arrays.values()), case
+        with pytest.raises(ValueError, match="read-only"):
+            m.positions_[0, 0, 0] = 1.0
+    assert estimator_class("TPDMP").save.__reads_one_model__
+
+
 # -- 2: format-2 files load to the same model ---------------------------------------------------
 @pytest.mark.parametrize("case", MF.CASES)
 def test_format2_fixtures_load_to_the_model_fit_on_the_same_demos(case, fitted, tmp_path):
