@@ -878,29 +878,11 @@ class TPDMP(BaseTaskDMP):
 
     # -- model files (tpdmp.io frames them) ---------------------------------------------------
     def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
-        """Parameters, fitted arrays and metadata of a model file (:mod:`tpdmp._tpdmp_state`).
-
-        Returns
-        -------
-        params : dict
-        arrays : dict of str -> ndarray
-        meta : dict
-        """
+        """Parameters, fitted arrays and metadata of a model file (:mod:`tpdmp._tpdmp_state`)."""
         return _tpdmp_state.get_state(self)
 
     @classmethod
     @state_hook
     def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> TPDMP:
-        """A new, validated model from :meth:`_get_state`'s output (:mod:`tpdmp._tpdmp_state`).
-
-        Parameters
-        ----------
-        params : dict
-        arrays : mapping of str -> ndarray
-        meta : dict
-
-        Returns
-        -------
-        TPDMP
-        """
+        """A new, validated model from :meth:`_get_state`'s output (tpdmp._tpdmp_state)."""
         return _tpdmp_state.from_state(cls, params, arrays, meta)

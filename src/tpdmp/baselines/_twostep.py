@@ -157,12 +157,6 @@ class TwoStepDMP(BaseTaskDMP):
     def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
         """Parameters, arrays and metadata of a model file: the data, the step-1 weights
         (``fit.demo_weights_``) and the regressor (:meth:`_regressor_state`).
-
-        Returns
-        -------
-        params : dict
-        arrays : dict of str -> ndarray
-        meta : dict
         """
         params, arrays, meta = dmp_state(self)
         arrays["fit.demo_weights_"] = np.asarray(self.demo_weights_, dtype=float)
@@ -176,16 +170,6 @@ class TwoStepDMP(BaseTaskDMP):
     def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> Any:
         """A new, validated model from :meth:`_get_state`'s output; a format-2 file (data and
         hyper-parameters only) re-runs the deterministic fit without ML-II.
-
-        Parameters
-        ----------
-        params : dict
-        arrays : mapping of str -> ndarray
-        meta : dict
-
-        Returns
-        -------
-        estimator
         """
         model, fitted = new_estimator(cls, params, meta, cls._STATE_META)
         n_basis = check_int(model.n_basis, "n_basis", minimum=2)

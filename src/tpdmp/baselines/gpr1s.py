@@ -187,12 +187,6 @@ class GPR1S(BaseTaskDMP):
     def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
         """Parameters, arrays and metadata of a model file: the data, the GPs' posterior
         weights ``fit.alpha_`` (n_gps, N) and hyper-parameters (so load does not re-fit).
-
-        Returns
-        -------
-        params : dict
-        arrays : dict of str -> ndarray
-        meta : dict
         """
         params, arrays, meta = dmp_state(self)
         arrays["fit.alpha_"] = np.stack([gp.alpha[:, 0] for gp in self.gps_ + self.goal_gps_])
@@ -205,16 +199,6 @@ class GPR1S(BaseTaskDMP):
         """A new, validated model from :meth:`_get_state`'s output. Format 2 (data and
         hyper-parameters only) conditions the GPs again, ``O(N^3)``: refused above
         :data:`tpdmp._state.MAX_LEGACY_GP_POINTS` points.
-
-        Parameters
-        ----------
-        params : dict
-        arrays : mapping of str -> ndarray
-        meta : dict
-
-        Returns
-        -------
-        GPR1S
         """
         model, fitted = new_estimator(cls, params, meta, ("gp_hyperparameters",))
         N = fitted["n_demos_"] * fitted["n_steps_"]

@@ -375,12 +375,6 @@ class TPGMM(SharedModel, Saveable):
         """Parameters, arrays and metadata of a model file: the data and the mixture
         (``fit.weights_``, ``fit.means_``, ``fit.covariances_``, ``fit.log_likelihood_``).
         Only the default frames (:func:`obstacle_frames`) can be saved: others are code.
-
-        Returns
-        -------
-        params : dict
-        arrays : dict of str -> ndarray
-        meta : dict
         """
         self._check_fitted()
         if self.frames is not obstacle_frames:
@@ -397,16 +391,6 @@ class TPGMM(SharedModel, Saveable):
     def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> TPGMM:
         """A new, validated model from :meth:`_get_state`'s output. Format 2 (data only)
         re-runs EM: refused above :data:`tpdmp._state.MAX_LEGACY_EM_WORK`.
-
-        Parameters
-        ----------
-        params : dict
-        arrays : mapping of str -> ndarray
-        meta : dict
-
-        Returns
-        -------
-        TPGMM
         """
         model, fitted = new_estimator(cls, params, meta,
                                       callables={"frames": ("obstacle", obstacle_frames)})
