@@ -131,6 +131,11 @@ def build_estimator(method: str, params: dict[str, Any], goals_as_task: bool,
     return est, fit_kw
 
 
+#: unit text of the DOFs in ``tpdmp plot`` when neither --units nor --dof-names is given: the
+#: demo file stores no units, so the labels say that the values are in the file's own units
+PLOT_UNITS = "demo units"
+
+
 def _names(model: Any) -> list[str]:
     """DOF names saved with the model (from the demo file), else ``x0, x1, ...``."""
     names = getattr(model, "dof_names_", None)
@@ -494,11 +499,14 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                   help="Bands from the GMR forcing variance (gmr1s only).")
     @click.option("--duration", type=float, help="Duration of the generated motions.")
     @click.option("--dof-names", help="Axis labels of the DOFs, comma-separated.")
+    @click.option("--units", help="Unit of the DOFs, added to the axis labels and to the errors "
+                  f"in the legend (default {PLOT_UNITS!r}; none with --dof-names, whose labels "
+                  "then carry their own units).")
     @click.option("--path-only", is_flag=True, help="Draw the path panel only.")
     @force
     def plot_cmd(path: str, output: str, tasks: tuple[str, ...], kind: str, uncertainty: str,
-                 duration: float | None, dof_names: str | None, path_only: bool,
-                 force: bool) -> None:
+                 duration: float | None, dof_names: str | None, units: str | None,
+                 path_only: bool, force: bool) -> None:
         def go() -> None:
             check_output(output, force, (path,))
             ext = os.path.splitext(output)[1].lower().lstrip(".")
@@ -510,7 +518,10 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
             from . import plot
 
             names = dof_names.split(",") if dof_names else None
-            style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only}
+            if units is not None and not units.strip():
+                raise CLIError("--units must not be empty")
+            style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only,
+                                     "units": units or (None if names else PLOT_UNITS)}
             model, ds = load_model_or_demos(path)
             if ds is not None:
                 if kind not in ("auto", "demos") or tasks:

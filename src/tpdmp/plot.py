@@ -44,6 +44,8 @@ if TYPE_CHECKING:  # pragma: no cover
 TASK_CMAP = "viridis"
 #: colours of the demonstrations (GMM ellipses and demo curves)
 DEMO_COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown")
+#: z-order of demonstration curves: above the motions drawn with them (default lines: 2)
+DEMO_ZORDER = 3.0
 
 
 def _mpl() -> Any:
@@ -139,13 +141,23 @@ def _task_label(T: np.ndarray) -> str:
     return "T = " + (f"{T[0]:.4g}" if T.size == 1 else "(" + ", ".join(f"{v:.3g}" for v in T) + ")")
 
 
-def _dof_names(names: Sequence[str] | None, n_dofs: int) -> list[str]:
+def _dof_names(names: Sequence[str] | None, n_dofs: int, units: str | None = None) -> list[str]:
+    """Axis labels of the DOFs: ``names`` (default ``DOF b``), with `` (units)`` if given."""
     if names is None:
-        return [f"DOF {b}" for b in range(n_dofs)]
+        names = [f"DOF {b}" for b in range(n_dofs)]
     names = [str(n) for n in names]
     if len(names) != n_dofs:
         raise ValueError(f"dof_names must have {n_dofs} entries, got {len(names)}")
+    if units is not None:
+        if not isinstance(units, str) or not units.strip():
+            raise ValueError(f"units must be a non-empty string or None, got {units!r}")
+        names = [f"{n} ({units})" for n in names]
     return names
+
+
+def _error_units(units: str | None) -> str:
+    """The unit text after an error in a legend: the given units, else the DOFs' own."""
+    return f" {units}" if units is not None else " (in the DOFs' units)"
 
 
 def _path_dofs(path: Any, n_dofs: int) -> tuple[int, ...]:
@@ -172,15 +184,17 @@ class _Series(NamedTuple):
     ls: str = "-"
     lw: float = 1.5
     sd: np.ndarray | None = None
+    zorder: float = 2.0
+    alpha: float = 1.0
 
 
 def _trajectory_figure(
     series: Sequence[_Series], dof_names: Sequence[str] | None, path: Any, title: str,
-    n_std: float = 2.0, time_panels: bool = True,
+    n_std: float = 2.0, time_panels: bool = True, units: str | None = None,
 ) -> tuple[Figure, list[Any]]:
     """Per-DOF time plots (one panel per DOF) and the path of 2-3 DOFs, for any DOF count."""
     n_dofs = series[0].x.shape[1]
-    names = _dof_names(dof_names, n_dofs)
+    names = _dof_names(dof_names, n_dofs, units)
     pdofs = _path_dofs(path, n_dofs)
     n_time = n_dofs if time_panels else 0
     n_panels = n_time + (1 if pdofs else 0)
@@ -190,7 +204,8 @@ def _trajectory_figure(
     for b in range(n_time):
         ax = axes[b]
         for sr in series:
-            ax.plot(sr.t, sr.x[:, b], color=sr.color, ls=sr.ls, lw=sr.lw, label=sr.label)
+            ax.plot(sr.t, sr.x[:, b], color=sr.color, ls=sr.ls, lw=sr.lw, label=sr.label,
+                    zorder=sr.zorder, alpha=sr.alpha)
             if sr.sd is not None:
                 ax.fill_between(sr.t, sr.x[:, b] - n_std * sr.sd[:, b],
                                 sr.x[:, b] + n_std * sr.sd[:, b], color=sr.color, alpha=0.2,
@@ -210,8 +225,12 @@ def _path_panel(fig: Figure, ax: Any, series: Sequence[_Series], pdofs: tuple[in
         spec = ax.get_subplotspec()
         ax.remove()
         ax = fig.add_subplot(spec, projection="3d")
+        # the layout engine sizes the cell by the 2-D bounding box: shrink the box inside it so
+        # that the z label, drawn outside the box, stays in the figure
+        ax.set_box_aspect(None, zoom=0.82)
     for sr in series:
-        ax.plot(*(sr.x[:, i] for i in pdofs), color=sr.color, ls=sr.ls, lw=sr.lw)
+        ax.plot(*(sr.x[:, i] for i in pdofs), color=sr.color, ls=sr.ls, lw=sr.lw,
+                zorder=sr.zorder, alpha=sr.alpha)
         if sr.sd is not None and len(pdofs) == 2:
             for j in np.linspace(0, sr.t.size - 1, 12).astype(int)[1:]:
                 _ellipse(ax, sr.x[j, list(pdofs)], np.diag(sr.sd[j, list(pdofs)] ** 2),
@@ -242,16 +261,19 @@ def _task_colors(task_rows: np.ndarray) -> tuple[list[Any], Any]:
     return [cmap(i / max(n - 1, 1)) for i in range(n)], None
 
 
-def _finish_legend(fig: Figure, axes: Sequence[Any], norm: Any, n_lines: int) -> None:
+def _finish_legend(fig: Figure, axes: Sequence[Any], norm: Any, n_lines: int,
+                   legend: bool = False) -> None:
+    """A colour bar for colours by task value, else (or with ``legend``) a legend of <= 12 lines."""
     if norm is not None:
         _colorbar(fig, norm, axes, "task parameter T")
-    elif n_lines <= 12:
+    if (norm is None or legend) and n_lines <= 12:
         axes[0].legend(fontsize=7, loc="best")
 
 
 def plot_demonstrations(
     demos: Any, task_params: Any, times: Any = None, dof_names: Sequence[str] | None = None,
     path: Any = "auto", time_panels: bool = True, title: str | None = None,
+    units: str | None = None,
 ) -> Figure:
     """Demonstrations of any task: one time plot per DOF and the path of 2-3 DOFs.
 
@@ -271,6 +293,8 @@ def plot_demonstrations(
     time_panels : bool
         Draw one time plot per DOF (``False``: the path panel only).
     title : str, optional
+    units : str, optional
+        Unit text appended to every DOF label as ``name (units)``, e.g. ``'m'``.
 
     Returns
     -------
@@ -292,7 +316,7 @@ def plot_demonstrations(
               for t, x, c, lab in zip(ts, X, colors, labels, strict=True)]
     fig, axes = _trajectory_figure(series, dof_names, path,
                                    title or f"{len(X)} demonstrations, {X[0].shape[1]} DOFs",
-                                   time_panels=time_panels)
+                                   time_panels=time_panels, units=units)
     _finish_legend(fig, axes, norm, len(series))
     return fig
 
@@ -305,13 +329,16 @@ def _fitted(model: Any) -> None:
 
 def plot_reproductions(
     model: Any, dof_names: Sequence[str] | None = None, path: Any = "auto",
-    time_panels: bool = True, title: str | None = None,
+    time_panels: bool = True, title: str | None = None, units: str | None = None,
 ) -> Figure:
-    """Each demonstration (dashed) and the model's reproduction at its task parameters (solid).
+    """Each demonstration (black, dashed) and the model's reproduction at its task parameters.
 
     The reproduction of demo ``o`` is ``generate(task_params_[o], start=starts_[o],
     goal=goals_[o])`` (the learned goal for models that learn goals), the same rollout as
-    :meth:`tpdmp.BaseTaskDMP.reproduction_errors`, whose per-demo maximum is in the legend.
+    :meth:`tpdmp.BaseTaskDMP.reproduction_errors`, whose per-demo maximum over the DOFs is in
+    the legend (with ``units``, else marked as in the DOFs' units). The demonstrations (black,
+    dashed) are drawn on top of the reproductions (coloured by task value), so that a
+    reproduction that matches its demo does not hide it.
 
     Parameters
     ----------
@@ -321,6 +348,8 @@ def plot_reproductions(
     path : 'auto', None or sequence of 2-3 int
     time_panels : bool
     title : str, optional
+    units : str, optional
+        Unit text of the DOFs (appended to the labels and to the errors in the legend).
 
     Returns
     -------
@@ -334,12 +363,15 @@ def plot_reproductions(
         goal = None if getattr(model, "learns_goal_", False) else model.goals_[o]
         t, x = model.generate(T[o], start=model.starts_[o], goal=goal)
         err = float(np.max(np.abs(x - model.positions_[o])))
-        series.append(_Series(model.times_, model.positions_[o], colors[o], None, "--", 1.2))
-        series.append(_Series(t, x, colors[o], f"{_task_label(T[o])}: max error {err:.3g}"))
+        series.append(_Series(model.times_, model.positions_[o], "k", None, "--", 1.0,
+                              zorder=DEMO_ZORDER))
+        # wide and light under the black dashed demo, so that both show where they agree
+        series.append(_Series(t, x, colors[o], f"{_task_label(T[o])}: max error {err:.3g}"
+                              f"{_error_units(units)}", lw=2.8, alpha=0.6))
     fig, axes = _trajectory_figure(
         series, dof_names, path, title or f"{type(model).__name__}: reproductions (solid) of the "
-        "demonstrations (dashed)", time_panels=time_panels)
-    _finish_legend(fig, axes, norm, len(series))
+        "demonstrations (black, dashed)", time_panels=time_panels, units=units)
+    _finish_legend(fig, axes, norm, len(series), legend=True)  # the legend holds the errors
     return fig
 
 
@@ -347,7 +379,7 @@ def plot_generated(
     model: Any, task_values: Any, start: Any = None, goal: Any = None, duration: Any = None,
     uncertainty: str | None = None, n_std: float = 2.0, show_demos: bool = True,
     dof_names: Sequence[str] | None = None, path: Any = "auto", time_panels: bool = True,
-    title: str | None = None,
+    title: str | None = None, units: str | None = None,
 ) -> Figure:
     """Motions generated for a list of task values, optionally with uncertainty bands.
 
@@ -365,11 +397,13 @@ def plot_generated(
     n_std : float
         Band half-width in standard deviations.
     show_demos : bool
-        Also draw the demonstrations (black, dashed).
+        Also draw the demonstrations (black, dashed, on top of the motions).
     dof_names : sequence of str, optional
     path : 'auto', None or sequence of 2-3 int
     time_panels : bool
     title : str, optional
+    units : str, optional
+        Unit text appended to every DOF label.
 
     Returns
     -------
@@ -381,8 +415,8 @@ def plot_generated(
     colors, norm = _task_colors(T)
     series = []
     if show_demos:
-        series += [_Series(model.times_, x, "k", "demos" if o == 0 else None, "--", 1.0)
-                   for o, x in enumerate(model.positions_)]
+        series += [_Series(model.times_, x, "k", "demos" if o == 0 else None, "--", 1.0,
+                           zorder=DEMO_ZORDER) for o, x in enumerate(model.positions_)]
     for i, Ti in enumerate(T):
         sd = None
         if uncertainty is None:
@@ -395,7 +429,7 @@ def plot_generated(
         series.append(_Series(t, x, colors[i], _task_label(Ti), sd=sd))
     band = "" if uncertainty is None else f"; bands: +-{n_std:g} sd ({uncertainty} steps)"
     fig, axes = _trajectory_figure(
-        series, dof_names, path, n_std=n_std, time_panels=time_panels,
+        series, dof_names, path, n_std=n_std, time_panels=time_panels, units=units,
         title=title or f"{type(model).__name__}: {T.shape[0]} generated motions{band}")
     _finish_legend(fig, axes, norm, len(series))
     return fig
@@ -625,6 +659,164 @@ def _mixture_data(model: Any, dof: int, task_dim: int) -> tuple[np.ndarray, np.n
     return F, Z[:, task_dim], f_label, t_label
 
 
+def _forcing_outline(model: Any, dof: int, task_dim: int, mean: np.ndarray, cov: np.ndarray,
+                     xi: int, n_std: float, n_pts: int = 96) -> np.ndarray:
+    """The ``n_std``-sigma ellipse of one mixture component, mapped exactly to the forcing term.
+
+    The mixture of DOF ``dof`` models ``r`` over ``(s, z, [g], r)``; the forcing term is
+    ``F = sigma_F r + O(s, z)`` with ``O`` the linear prior plus the demo correction
+    (``TPDMP._outer_forcing``; zero for the paper's model) and ``T = c + scale z``. The ellipse of
+    the component's marginal over ``(s, r)`` (``xi = 0``, at the component's mean ``z``) or over
+    ``(z_task_dim, r)`` (``xi = 1``, at its mean ``s`` and the other ``z``) is drawn point by point
+    through that map (``O`` held at its end values outside ``[s_min, 1]``), so for the paper's
+    model it is the ellipse itself and otherwise its exact image, a band along the prior.
+
+    Returns
+    -------
+    ndarray, shape (n_pts, 2)
+        Outline points ``(s, F)`` or ``(T, F)``.
+    """
+    D_T = model.n_task_dims_
+    center = np.asarray(getattr(model, "task_center_", np.zeros(D_T)), dtype=float)
+    tscale = np.asarray(getattr(model, "task_scale_", np.ones(D_T)), dtype=float)
+    f_scale = float(np.asarray(getattr(model, "forcing_scale_", np.ones(dof + 1)))[dof])
+    idx = [0 if xi == 0 else 1 + task_dim, mean.size - 1]
+    vals, vecs = np.linalg.eigh(np.asarray(cov, dtype=float)[np.ix_(idx, idx)])
+    theta = np.linspace(0.0, 2 * np.pi, n_pts)
+    circle = np.stack([np.cos(theta), np.sin(theta)])
+    pts = mean[idx][:, None] + n_std * (vecs * np.sqrt(np.clip(vals, 0.0, None))) @ circle
+    s_q = np.full(n_pts, float(mean[0])) if xi else pts[0]
+    Z = np.broadcast_to(np.asarray(mean[1 : 1 + D_T], dtype=float), (n_pts, D_T)).copy()
+    if xi:
+        Z[:, task_dim] = pts[0]
+    outer = getattr(model, "_outer_forcing", None)
+    offset = 0.0 if outer is None else outer(np.clip(s_q, float(np.min(model.s_)), 1.0), Z)[:, dof]
+    x = pts[0] if xi == 0 else center[task_dim] + tscale[task_dim] * pts[0]
+    return np.column_stack([x, f_scale * pts[1] + offset])
+
+
+def plot_forcing_mixture(
+    model: Any, dof: int = 1, task_dim: int = 0, n_std: float = 2.0, title: str | None = None,
+) -> Figure:
+    r"""The mixture of GMMs of one DOF over the forcing targets, in ``(s, F)`` and ``(T, F)``.
+
+    What the paper's Fig. 6b-6c shows, in the forcing term's own units for every model, so that
+    the figure is informative also when the library's linear prior explains the demos (then the
+    mixture's own coordinates, :func:`plot_mixture`, hold a residual near zero):
+
+    (a) the per-demo GMMs (before DAEM) over ``(s, F)`` with each demo's forcing targets
+        ``F_tar`` (Fig. 6b);
+    (b) the transformed (post-DAEM) components over ``(s, F)`` (Fig. 6c);
+    (c) the transformed components over ``(T, F)``, the data as marks at each demo's ``T``;
+    (d) the mixture conditioned on each demonstrated ``T`` (the GMR forcing term
+        ``E[F | s, T]`` with ``+- n_std`` of its standard deviation) over the forcing targets,
+        and conditioned on one ``T`` beyond the demonstrations (extrapolation, grey).
+
+    Each component's ``n_std``-sigma ellipse (of its marginal over the two plotted dims) is
+    mapped point by point from the mixture's coordinates (standardized ``z(T)``, the residual
+    ``r`` of the prior divided by the forcing scale) through ``F = sigma_F r + P(s, T) + C(s, T)``
+    (:func:`_forcing_outline`): for the paper's model, where this map is the identity, it is the
+    ellipse; for the library's default a band along the prior. It is drawn lightly filled under
+    the data.
+
+    Parameters
+    ----------
+    model : TPDMP
+        A fitted model exposing ``initial_mixture_``, ``mixture_`` (means (B, M, K, D),
+        covariances (B, M, K, D, D), dims ``(s, T..., [g], F)``), ``s_`` (n,),
+        ``forcing_targets_`` (M, n, B), ``task_params_`` (M, D_T) and ``predict_forcing``.
+    dof : int
+        DOF index (1 = y in the obstacle task).
+    task_dim : int
+        Task dimension of panel (c) and of the extrapolated value in (d); the other task
+        dimensions are held at each demo's values.
+    n_std : float
+        Ellipse and band half-width in standard deviations.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    for attr in ("initial_mixture_", "mixture_", "s_", "forcing_targets_", "task_params_"):
+        if not hasattr(model, attr):
+            raise ValueError(f"model must be a fitted TPDMP (missing {attr!r})")
+    init, mix = model.initial_mixture_, model.mixture_
+    B, M, K, _ = mix.means.shape
+    if not 0 <= dof < B:
+        raise ValueError(f"dof must be in [0, {B}), got {dof}")
+    Td = np.asarray(model.task_params_, dtype=float)
+    if not 0 <= task_dim < Td.shape[1]:
+        raise ValueError(f"task_dim must be in [0, {Td.shape[1]}), got {task_dim}")
+    check_positive(n_std, "n_std")
+    _mpl()
+    from matplotlib.patches import Patch, Polygon
+
+    s = np.asarray(model.s_, dtype=float)
+    F = model.forcing_targets_[:, :, dof]
+    name = "T" if Td.shape[1] == 1 else f"T{task_dim}"
+    f_label = f"forcing term F (DOF {dof})"
+    fig, axes = _figure(4, ncols=2, panel=(6.0, 4.0))
+    ell = f"{n_std:g}-sigma ellipse of a component ({100 * _ellipse_mass(n_std):.0f} % of its mass)"
+    table = getattr(model, "forcing_table_", None)
+    if table is not None and np.any(table[..., dof] != 0):
+        ell += ",\nmapped through F = sigma_F r + prior + demo correction"
+    panels = ((init, 0, "(a) per-demo GMMs over (s, F) (Fig. 6b)"),
+              (mix, 0, "(b) transformed GMMs over (s, F) (Fig. 6c)"),
+              (mix, 1, f"(c) transformed GMMs over ({name}, F)"))
+    for ax, (mx, xi, head) in zip(axes, panels, strict=False):
+        for o in range(M):
+            c = DEMO_COLORS[o % len(DEMO_COLORS)]
+            label = f"demo {o + 1} ({name} = {Td[o, task_dim]:.4g})"
+            for k in range(K):
+                xy = _forcing_outline(model, dof, task_dim, mx.means[dof, o, k],
+                                      mx.covariances[dof, o, k], xi, n_std)
+                ax.add_patch(Polygon(xy, closed=True, facecolor=c, edgecolor="none",
+                                     alpha=0.08, zorder=1))
+                ax.add_patch(Polygon(xy, closed=True, facecolor="none", edgecolor=c, lw=0.9,
+                                     alpha=0.7, zorder=1))
+            if xi == 0:
+                ax.plot(s, F[o], color="k", lw=2.6, alpha=0.8, zorder=3)
+                ax.plot(s, F[o], color=c, lw=1.4, zorder=4, label=f"F_tar of {label}")
+            else:
+                ax.plot(np.full_like(F[o], Td[o, task_dim]), F[o], "|", color=c, ms=5,
+                        zorder=4, label=f"F_tar at {name}_o, {label}")
+        ax.autoscale_view()
+        ax.set_xlabel("phase s" if xi == 0 else f"task parameter {name}")
+        ax.set_ylabel(f_label)
+        ax.set_title(head, fontsize=10)
+        ax.grid(alpha=0.3)
+        handles, _ = ax.get_legend_handles_labels()
+        handles.append(Patch(facecolor="0.8", edgecolor="0.3", label=ell))
+        ax.legend(handles=handles, fontsize=7, loc="best")
+    if span := float(np.ptp(Td[:, task_dim])):
+        lo, hi = float(Td[:, task_dim].min()), float(Td[:, task_dim].max())
+        axes[2].set_xlim(lo - 1.5 * span, hi + 1.5 * span)
+    ax = axes[3]
+    beyond = Td[int(np.argmax(Td[:, task_dim]))].copy()
+    beyond[task_dim] += 0.5 * (float(np.ptp(Td[:, task_dim])) or 1.0)
+    rows = [(Td[o], DEMO_COLORS[o % len(DEMO_COLORS)], f"demo {o + 1}") for o in range(M)]
+    rows.append((beyond, "0.45", "beyond the demos"))
+    with np.errstate(divide="ignore"):  # log of zero component weights is harmless (-inf)
+        for o, (Tq, c, who) in enumerate(rows):
+            mean, var = model.predict_forcing(s, Tq, return_cov=True)
+            m_b, sd_b = mean[:, dof], np.sqrt(var[:, dof])
+            ax.fill_between(s, m_b - n_std * sd_b, m_b + n_std * sd_b, color=c, alpha=0.2, lw=0)
+            ax.plot(s, m_b, color=c, lw=1.6, ls="-" if o < M else "--",
+                    label=f"E[F | s, {name} = {Tq[task_dim]:.4g}] ({who})")
+            if o < M:
+                ax.plot(s, F[o], color="k", ls=":", lw=1.4, zorder=DEMO_ZORDER,
+                        label="F_tar of the demos" if o == 0 else None)
+    ax.set_xlabel("phase s")
+    ax.set_ylabel(f_label)
+    ax.set_title(f"(d) the mixture conditioned on {name}: GMR mean +- {n_std:g} sd", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.suptitle(title or f"Mixture of GMMs, DOF {dof}, over the forcing targets: "
+                 f"{n_std:g}-sigma ellipses of the components under the data they model")
+    return fig
+
+
 def _s_grid(model: Any, n: int) -> np.ndarray:
     s_min = float(np.min(model.s_)) if hasattr(model, "s_") else float(np.exp(-model.alpha_s))
     return np.linspace(s_min, 1.0, n)
@@ -649,15 +841,33 @@ def dmp_constants(model: Any) -> str:
 
 
 def _constants_note(fig: Figure, models: Mapping[str, Any]) -> None:
-    """A footnote grouping the methods by their DMP constants (they differ between methods)."""
+    """A footnote grouping the methods by their DMP constants (they differ between methods).
+
+    Broken into lines between the groups (never inside one) to the figure's width, and the
+    layout keeps the panels above it, so that it covers no axis label.
+    """
     groups: dict[str, list[str]] = {}
     for name, m in models.items():
         groups.setdefault(dmp_constants(m), []).append(name)
-    text = "DMP constants: " + "; ".join(f"{', '.join(v)}: {k}" for k, v in groups.items())
-    fig.text(0.01, 0.0, text, fontsize=7, ha="left", va="bottom", wrap=True)
+    parts = [f"{', '.join(v)}: {k}" for k, v in groups.items()]
+    width_in, height_in = fig.get_size_inches()
+    per_line = max(40, int(width_in * 72 / (NOTE_FONTSIZE * 0.56)))  # ~0.56 em per character
+    lines = ["DMP constants:"]
+    for i, part in enumerate(parts):
+        piece = part + (";" if i < len(parts) - 1 else "")
+        if len(lines[-1]) + 1 + len(piece) > per_line:
+            lines.append(piece)
+        else:
+            lines[-1] += " " + piece
+    fig.text(0.01, 0.004, "\n".join(lines), fontsize=NOTE_FONTSIZE, ha="left", va="bottom")
+    bottom = (len(lines) * 1.3 * NOTE_FONTSIZE + 6.0) / (72.0 * height_in)
     engine: Any = fig.get_layout_engine()
     if engine is not None:
-        engine.set(rect=(0, 0.03, 1, 0.97))
+        engine.set(rect=(0, bottom, 1, 1 - bottom))
+
+
+#: font size (pt) of the footnotes under the experiment figures
+NOTE_FONTSIZE = 7.0
 
 
 def _extend(Z: np.ndarray, lo: float, hi: float) -> str:
@@ -749,8 +959,9 @@ def plot_regression_surfaces(
                 ax.axhline(float(T), color="k", ls="--", lw=1.2)
         if b is not None:
             ax.axhline(b, color="k", ls=":", lw=1.4)
-            ax.text(1.0, b, "interp. | extrap. ", fontsize=6, ha="right", va="bottom",
-                    transform=ax.get_yaxis_transform())
+            ax.text(0.99, b, "interp. | extrap.", fontsize=7, ha="right", va="bottom",
+                    transform=ax.get_yaxis_transform(),
+                    bbox={"facecolor": "white", "alpha": 0.7, "lw": 0, "pad": 1.0})
         ax.set_xlabel("phase s")
         ax.set_ylabel(f"task parameter T{task_dim if models[name].n_task_dims_ > 1 else ''}")
         ax.set_title(f"{name}\n{dmp_constants(models[name])}", fontsize=9)
@@ -800,8 +1011,8 @@ def plot_obstacle_demos(result: ObstacleResult, title: str | None = None) -> Fig
     ax.plot(*result.demos[0][-1], "ks", ms=5, label="goal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title or f"'{result.family}' demonstrations (Fig. 6a); dotted: task parameter "
-                 "T = max height")
+    ax.set_title(title or f"'{result.family}' demonstrations (Fig. 6a)\ndotted: task parameter "
+                 "T = max height", fontsize=10)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
@@ -978,7 +1189,8 @@ def plot_errors(result: ObstacleResult, methods: Sequence[str] | None = None,
             ax.set_ylim(-ERROR_ZOOM_MM, ERROR_ZOOM_MM)
             ax.text(0.01, 0.97, f"zoom: +-{ERROR_ZOOM_MM:g} mm", transform=ax.transAxes,
                     fontsize=7, va="top")
-    axes[-1].legend(fontsize=7, loc="best")
+    # outside the zoomed panel, to its right: inside it the legend covered the curves
+    axes[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     _constants_note(fig, {n: result.models[n] for n in names if n in result.models})
     fig.suptitle(title or f"Signed height errors per method ({result.family} demos; positive: "
                  "too high)")
@@ -1017,9 +1229,9 @@ def save_obstacle_figures(
     for name in mixture_methods:
         model = result.models.get(name)
         if model is not None and hasattr(model, "mixture_"):
-            figs["mixture_" + _slug(name)] = plot_mixture(
-                model, dof=1, title=f"{name}: mixture of GMMs for the y DOF ({fam} demos; "
-                "2-sigma ellipses under the data they model)")
+            figs["mixture_" + _slug(name)] = plot_forcing_mixture(
+                model, dof=1, title=f"{name}: mixture of GMMs for the y DOF over the forcing "
+                f"targets ({fam} demos; Figs. 6b, 6c)")
     dmp_models = {n: result.models[n] for n in result.methods
                   if n in result.models and hasattr(result.models[n], "predict_forcing")}
     if dmp_models:
@@ -1051,27 +1263,51 @@ def _slug(name: str) -> str:
 
 
 # sweeping (paper Sect. 6.2.1, Fig. 12) ------------------------------------------------------------
+#: the table area every sweeping panel shows (m): the dustpan, the grid and the start
+SWEEP_XLIM, SWEEP_YLIM = (-0.32, 0.24), (-0.665, -0.335)
+
+
 def _sweeping_scene_panel(ax: Any, details: Mapping[str, Any], demos: bool = True) -> None:
-    """Demonstrated box, grid (blue interpolation, red extrapolation), dustpan, start / end."""
+    """Demonstrated box, grid (blue interpolation, red extrapolation), dustpan, start / end.
+
+    The dustpan, the broom's start and its end (the collection point at the dustpan's mouth)
+    are labelled in the panel; the limits are :data:`SWEEP_XLIM`, :data:`SWEEP_YLIM`.
+    """
     from matplotlib.patches import Rectangle
 
     from .datasets.sweeping import BOX_X, BOX_Y, COLLECTION, DUSTPAN_X, DUSTPAN_Y, START
 
     grid, interp = np.asarray(details["grid"]), np.asarray(details["interp"], bool)
     ax.add_patch(Rectangle((BOX_X[0], BOX_Y[0]), BOX_X[1] - BOX_X[0], BOX_Y[1] - BOX_Y[0],
-                           fill=False, ec="k", lw=1.0, ls="--"))
+                           fill=False, ec="k", lw=1.0, ls="--", label="box of the demo trash"))
     ax.add_patch(Rectangle((DUSTPAN_X[0], DUSTPAN_Y[0]), DUSTPAN_X[1] - DUSTPAN_X[0],
-                           DUSTPAN_Y[1] - DUSTPAN_Y[0], fc=(0.2, 0.45, 0.8, 0.15), ec="C0"))
+                           DUSTPAN_Y[1] - DUSTPAN_Y[0], fc=(0.2, 0.45, 0.8, 0.15), ec="C0",
+                           label="dustpan"))
+    ax.text(0.5 * sum(DUSTPAN_X), 0.5 * sum(DUSTPAN_Y), "dustpan", ha="center", va="center",
+            rotation=90, fontsize=8, color="C0")
     ax.scatter(*grid[interp].T, s=14, c="tab:blue", zorder=3, label="interpolation")
     ax.scatter(*grid[~interp].T, s=14, c="tab:red", zorder=3, label="extrapolation")
     if demos:
         ax.scatter(*np.asarray(details["demo_trash"]).T, s=40, facecolors="none",
                    edgecolors="k", zorder=4, label="demo trash")
-    ax.plot(*START, "k>", ms=6)
-    ax.plot(*COLLECTION, "ks", ms=5)
+    ax.plot(*START, "k>", ms=6, label="broom start")
+    ax.plot(*COLLECTION, "ks", ms=5, label="broom end (collection point)")
+    ax.annotate("start", START, xytext=(0, 6), textcoords="offset points", ha="center",
+                va="bottom", fontsize=7)
+    ax.annotate("end", COLLECTION, xytext=(4, 6), textcoords="offset points", ha="left",
+                va="bottom", fontsize=7)
+    ax.set_xlim(*SWEEP_XLIM)
+    ax.set_ylim(*SWEEP_YLIM)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+
+
+def _scene_legend(fig: Figure, ax: Any) -> None:
+    """The scene's symbols of ``ax`` as one legend under the figure (no panel covered)."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(handles)),
+               fontsize=8)
 
 
 def plot_sweeping_paths(result: Any) -> Figure:
@@ -1092,10 +1328,10 @@ def plot_sweeping_paths(result: Any) -> Figure:
     _sweeping_scene_panel(axes[0], d)
     for demo in result.extra["demos"]:
         axes[0].plot(demo[:, 0], demo[:, 1], "k-", lw=1.2)
-    axes[0].set_title("(a) demonstrations, box of the trash positions")
+    axes[0].set_title("(a) demonstrations (black), box of the trash positions", fontsize=9)
     _sweeping_scene_panel(axes[1], d)
-    axes[1].set_title("(b) evaluation grid: blue interp., red extrap.")
-    axes[1].legend(fontsize=7, loc="upper left")
+    axes[1].set_title("(b) evaluation grid: blue interp., red extrap.", fontsize=9)
+    _scene_legend(fig, axes[1])
     interp = np.asarray(d["interp"], bool)
     for k, (ax, name) in enumerate(zip(axes[2:], names, strict=True)):
         _sweeping_scene_panel(ax, d, demos=False)
@@ -1105,10 +1341,8 @@ def plot_sweeping_paths(result: Any) -> Figure:
         me = [result.stat(name, "error", (k_,)) for k_ in ("interp", "extrap")]
         ax.set_title(f"({chr(ord('c') + k)}) {name}\nME interp {1e3 * me[0]:.1f} mm, "
                      f"extrap {1e3 * me[1]:.1f} mm", fontsize=9)
-    lims = [ax.get_xlim() for ax in axes[2:]] + [axes[0].get_xlim()]
-    lo, hi = min(v[0] for v in lims), max(v[1] for v in lims)
-    for ax in axes:
-        ax.set_xlim(lo, hi)
+    fig.suptitle("Sweeping (Fig. 12): generated broom paths per method (blue: interpolation, "
+                 "red: extrapolation trash positions)")
     return fig
 
 
@@ -1126,7 +1360,7 @@ def plot_sweeping_outcomes(result: Any) -> Figure:
     """
     d, arrays = result.details, result.extra["arrays"]
     names = [m for m in result.methods if "final_trash" in arrays.get(m, {})]
-    fig, axes = _figure(max(1, len(names)), ncols=4, panel=(3.8, 3.6))
+    fig, axes = _figure(max(1, len(names)), ncols=3, panel=(5.0, 3.2))
     interp = np.asarray(d["interp"], bool)
     for ax, name in zip(axes, names, strict=False):
         _sweeping_scene_panel(ax, d, demos=False)
@@ -1134,10 +1368,48 @@ def plot_sweeping_outcomes(result: Any) -> Figure:
         for track, inner in zip(tp, interp, strict=True):
             ax.plot(track[:, 0], track[:, 1], color="tab:blue" if inner else "tab:red", lw=0.6,
                     alpha=0.6)
-        ax.scatter(*fin.T, marker="x", s=22, c="k", zorder=5)
+        ax.scatter(*fin.T, marker="x", s=22, c="k", zorder=5, label="final trash position")
         rate = result.stat(name, "success", ("interp", "extrap"), "mean")
         ax.set_title(f"{name}\ntrash in dustpan: {100 * rate:.0f} %", fontsize=9)
+    if names:
+        _scene_legend(fig, axes[0])
     fig.suptitle("Simulated iiwa: trash paths (blue interp., red extrap.) and final positions (x)")
+    return fig
+
+
+def plot_sweep_frames(frames: Sequence[tuple[float, Any]], title: str,
+                      captions: Sequence[str] | None = None) -> Figure:
+    """Rendered frames of one executed sweep side by side, each with its time.
+
+    Parameters
+    ----------
+    frames : sequence of (float, image (h, w, 3) uint8)
+        Time (s) since the start of the motion and the rendered frame
+        (:func:`tpdmp.sim.sweeping.sweep_frames`).
+    title : str
+    captions : sequence of str, optional
+        Extra text per frame (after ``t = ... s``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _mpl()
+    from matplotlib.figure import Figure
+
+    if len(frames) == 0:
+        raise ValueError("frames must not be empty")
+    if captions is not None and len(captions) != len(frames):
+        raise ValueError(f"captions must have one entry per frame ({len(frames)})")
+    h, w = np.asarray(frames[0][1]).shape[:2]
+    fig = Figure(figsize=(len(frames) * 3.6, 3.6 * h / w + 0.8), layout="constrained")
+    axes = fig.subplots(1, len(frames), squeeze=False)[0]
+    for i, (ax, (t, img)) in enumerate(zip(axes, frames, strict=True)):
+        ax.imshow(np.asarray(img))
+        extra = f": {captions[i]}" if captions is not None and captions[i] else ""
+        ax.set_title(f"({chr(ord('a') + i)}) t = {float(t):.2f} s{extra}", fontsize=9)
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
     return fig
 
 
@@ -1198,9 +1470,10 @@ def plot_striking_motions(
     cmap = matplotlib.colormaps["plasma"]
     colors = [cmap(0.1 + 0.75 * i / max(len(motions) - 1, 1)) for i in range(len(motions))]
     joints = [_Series(tt, as_finite_array(q, "demos_q", ndim=2), "k",
-                      "demos" if o == 0 else None, "--", 1.0) for o, q in enumerate(demos_q)]
-    paths = [_Series(tt, as_finite_array(p, "demos_path", ndim=2), "k", None, "--", 1.0)
-             for p in demos_path]
+                      "demos" if o == 0 else None, "--", 1.0, zorder=DEMO_ZORDER)
+              for o, q in enumerate(demos_q)]
+    paths = [_Series(tt, as_finite_array(p, "demos_path", ndim=2), "k", None, "--", 1.0,
+                     zorder=DEMO_ZORDER) for p in demos_path]
     for (label, (q, p)), c in zip(motions.items(), colors, strict=True):
         joints.append(_Series(tt, as_finite_array(q, "motions q", ndim=2), c, label))
         paths.append(_Series(tt, as_finite_array(p, "motions path", ndim=2), c, label))
@@ -1208,7 +1481,8 @@ def plot_striking_motions(
     for j in range(7):
         ax = axes[j]
         for sr in joints:
-            ax.plot(sr.t, sr.x[:, j], color=sr.color, ls=sr.ls, lw=sr.lw, label=sr.label)
+            ax.plot(sr.t, sr.x[:, j], color=sr.color, ls=sr.ls, lw=sr.lw, label=sr.label,
+                    zorder=sr.zorder)
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(f"joint {j + 1} (rad)")
         ax.grid(alpha=0.3)
@@ -1219,11 +1493,46 @@ def plot_striking_motions(
     return fig
 
 
+#: landing errors (mm) of two methods closer than this everywhere count as one curve
+COINCIDE_MM = 2.0
+#: markers and line styles of the methods in :func:`plot_landing_errors`
+METHOD_MARKERS = ("o", "s", "D", "^", "P", "v", "X", "*", "h", "<")
+METHOD_STYLES = ("-", "--", "-.", ":")
+
+
+def _coinciding(errors: Mapping[str, np.ndarray], tol: float) -> dict[str, list[str]]:
+    """For each method, the other methods whose curve equals its own within ``tol``.
+
+    Two curves coincide when they have the same targets with no landing and their finite
+    values differ by at most ``tol`` everywhere.
+    """
+    names = list(errors)
+    out: dict[str, list[str]] = {n: [] for n in names}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            ea, eb = errors[a], errors[b]
+            if ea.shape != eb.shape or not np.array_equal(np.isfinite(ea), np.isfinite(eb)):
+                continue
+            fin = np.isfinite(ea)
+            if fin.any() and np.max(np.abs(ea[fin] - eb[fin])) <= tol:
+                out[a].append(b)
+                out[b].append(a)
+    return out
+
+
 def plot_landing_errors(
     targets: Mapping[str, Any], errors: Mapping[str, Any], success: Mapping[str, Any],
     demo_targets: Sequence[float], tolerance: float, title: str,
 ) -> Figure:
     """Signed landing error along the target line against the target, per method.
+
+    Each method has its own colour, marker and line style; a filled marker is a success, a
+    hollow one a failure. A strike with no landing (NaN error) is not an error of 0: it is a
+    downward triangle on the top edge of the panel (in axes coordinates), in the method's
+    colour. Methods whose curves coincide (within :data:`COINCIDE_MM` at every target) are
+    named together in the legend and drawn side by side, shifted along ``x`` by a small
+    fraction of the target spacing (the shift is stated in the legend), so that none hides
+    another.
 
     Parameters
     ----------
@@ -1241,20 +1550,44 @@ def plot_landing_errors(
     """
     _mpl()
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.transforms import blended_transform_factory
 
-    fig = Figure(figsize=(9.0, 5.0), layout="constrained")
+    names = list(errors)
+    xs = {n: as_finite_array(targets[n], "targets", ndim=1) for n in names}
+    es = {n: 1e3 * np.asarray(errors[n], dtype=float) for n in names}
+    oks = {n: np.asarray(success[n], dtype=bool) for n in names}
+    for n in names:
+        if not xs[n].shape == es[n].shape == oks[n].shape:
+            raise ValueError(f"targets, errors and success of {n!r} must have the same length")
+    same = _coinciding(es, COINCIDE_MM)
+    spacing = min((float(np.min(np.diff(np.sort(v)))) for v in xs.values() if v.size > 1),
+                  default=0.0)
+    shift = 0.12 * spacing
+    fig = Figure(figsize=(10.0, 5.6), layout="constrained")
     ax = fig.add_subplot()
-    for i, name in enumerate(errors):
-        x = as_finite_array(targets[name], "targets", ndim=1)
-        e = np.asarray(errors[name], dtype=float)
-        ok = np.asarray(success[name], dtype=bool)
-        color = f"C{i % 10}"
-        ax.plot(x, 1e3 * e, color=color, lw=1.2, label=name)
-        ax.plot(x[ok], 1e3 * e[ok], "o", color=color, ms=5)
-        ax.plot(x[~ok], 1e3 * e[~ok], "x", color=color, ms=6)
+    top = blended_transform_factory(ax.transData, ax.transAxes)
+    seen: list[str] = []
+    for i, name in enumerate(names):
+        group = [n for n in names if n == name or n in same[name]]
+        rank = group.index(name)
+        dx = (rank - 0.5 * (len(group) - 1)) * shift
+        x, e, ok = xs[name] + dx, es[name], oks[name]
+        color, marker = f"C{i % 10}", METHOD_MARKERS[i % len(METHOD_MARKERS)]
+        ls = METHOD_STYLES[i % len(METHOD_STYLES)]
+        label = name
+        if len(group) > 1:
+            others = ", ".join(n for n in group if n != name)
+            label += f" (= {others} within {COINCIDE_MM:g} mm; shifted {1e3 * dx:+.1f} mm in x)"
+        ax.plot(x, e, color=color, ls=ls, lw=1.3, marker=marker, ms=6, mfc="none",
+                markevery=np.flatnonzero(~ok & np.isfinite(e)).tolist(), label=label)
+        ax.plot(x[ok], e[ok], ls="none", marker=marker, ms=6, color=color)
         gone = ~np.isfinite(e)
         if gone.any():
-            ax.plot(x[gone], np.zeros(gone.sum()), "v", color=color, ms=6)
+            ax.plot(x[gone], np.full(gone.sum(), 0.975), ls="none", marker="v", ms=8,
+                    color=color, mec="k", mew=0.5, transform=top, clip_on=False, zorder=5,
+                    gid="no landing")
+            seen.append(name)
     ax.axhspan(-1e3 * tolerance, 1e3 * tolerance, color="tab:green", alpha=0.12, lw=0,
                label=f"success band +-{1e3 * tolerance:.0f} mm")
     for xd in demo_targets:
@@ -1263,9 +1596,16 @@ def plot_landing_errors(
     ax.set_ylabel("landing error along the line (mm)")
     ax.set_ylim(-300, 300)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title(title + "\n(o: success, x: failure, v: no landing; errors beyond 300 mm clipped)",
-                 fontsize=10)
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [Line2D([], [], ls="none", marker="o", color="0.3", label="filled: success"),
+                Line2D([], [], ls="none", marker="o", mfc="none", color="0.3",
+                       label="hollow: failure")]
+    if seen:
+        handles.append(Line2D([], [], ls="none", marker="v", color="0.6", mec="k", mew=0.5,
+                              label="no landing (top edge): " + ", ".join(seen)))
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              borderaxespad=0.0)
+    ax.set_title(title + "\n(errors beyond +-300 mm leave the panel)", fontsize=10)
     return fig
 
 

@@ -306,9 +306,11 @@ def figures(result: ExperimentResult, out_dir: str, n_jobs: int = 1) -> list[Pat
 
 
 def _render_frames(result: ExperimentResult, out_dir: str) -> list[Path]:
-    """Frames of the robot sweeping an extrapolation position with the first GMR1S method."""
+    """Frames of the robot sweeping an extrapolation position with the first GMR1S method,
+    with their times (:func:`tpdmp.plot.plot_sweep_frames`)."""
+    from ..plot import plot_sweep_frames
     from ..sim import RenderingUnavailable
-    from ..sim.sweeping import render_sweep
+    from ..sim.sweeping import sweep_frames
 
     grid = np.asarray(result.details["grid"])
     name = next((m for m in result.methods if m.startswith("GMR1S")), result.methods[0])
@@ -317,11 +319,20 @@ def _render_frames(result: ExperimentResult, out_dir: str) -> list[Path]:
         return []
     i = int(np.argmax(grid[:, 1]))          # the row nearest the robot, never demonstrated
     try:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        return render_sweep(paths[i], grid[i], out / "sweeping_frame.png")
+        frames, outcome = sweep_frames(paths[i], grid[i])
     except RenderingUnavailable:
         return []
+    motion = float(DURATION)
+    captions = ["start"] + [""] * (len(frames) - 2) + [
+        "at rest, trash " + ("in the dustpan" if outcome.success else "not in the dustpan")]
+    title = (f"{name} sweeps the trash at ({grid[i][0]:.3f}, {grid[i][1]:.3f}) m, nearer the "
+             f"robot than any demonstration (extrapolation): {motion:.2f} s of motion, then rest")
+    fig = plot_sweep_frames(frames, title, captions[: len(frames)])
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    p = out / "sweeping_frame.png"
+    fig.savefig(p, dpi=110)
+    return [p]
 
 
 EXPERIMENT = Experiment(

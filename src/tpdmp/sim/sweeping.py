@@ -192,9 +192,63 @@ def run_sweep(path: Any, trash: Any, dt: float = 0.01, settle: float = SETTLE,
     )
 
 
-def render_sweep(path: Any, trash: Any, out: Any, times: Any = (0.35, 0.6, 1.0),
-                 width: int = 480, height: int = 360) -> list[Any]:
-    """Execute a sweep and write frames of it, side by side, as one PNG.
+#: free camera of the sweeping frames: the whole arm, the broom, the trash and the dustpan
+SWEEP_CAMERA = {"lookat": (-0.10, -0.30, 0.35), "distance": 1.45, "azimuth": 70.0,
+                "elevation": -30.0}
+
+
+def sweep_frames(path: Any, trash: Any, times: Any = (0.0, 0.35, 0.6, 1.0), width: int = 480,
+                 height: int = 400) -> tuple[list[tuple[float, Any]], SweepOutcome]:
+    """Execute a sweep and render it at some moments (camera :data:`SWEEP_CAMERA`).
+
+    Parameters
+    ----------
+    path : array_like, shape (n_steps, 3)
+        ``(x, y, theta)`` every 10 ms.
+    trash : array_like, shape (2,)
+    times : sequence of float
+        Moments to show, as fractions in [0, 1] of the whole run (motion and rest).
+    width, height : int
+        Size of each frame.
+
+    Returns
+    -------
+    frames : list of (float, ndarray of uint8, shape (height, width, 3))
+        The time (s) of each frame and the frame.
+    outcome : SweepOutcome
+        The executed sweep.
+
+    Raises
+    ------
+    RenderingUnavailable
+        Without a GL context.
+    """
+    from .render import render
+    from .servo import place_free_body
+
+    fr = as_finite_array(times, "times", ndim=1)
+    if fr.size == 0 or np.any(fr < 0) or np.any(fr > 1):
+        raise ValueError(f"times must be fractions in [0, 1], got {fr.tolist()}")
+    mujoco = import_mujoco()
+    outcome = run_sweep(path, trash)
+    ex, scene = outcome.execution, sweeping_scene()
+    frames = []
+    for f in fr:
+        k = min(len(ex.t) - 1, int(round(float(f) * (len(ex.t) - 1))))
+        data = scene.new_data(ex.q[k])
+        place_free_body(scene, data, "trash", ex.body_pos["trash"][k], ex.body_quat["trash"][k])
+        mujoco.mj_forward(scene.model, data)
+        frames.append((float(ex.t[k] - ex.t[0]),
+                       render(scene, data, width=width, height=height, **SWEEP_CAMERA)))
+    return frames, outcome
+
+
+def render_sweep(path: Any, trash: Any, out: Any, times: Any = (0.0, 0.35, 0.6, 1.0),
+                 width: int = 480, height: int = 400) -> list[Any]:
+    """Execute a sweep and write frames of it, side by side, as one PNG (no captions).
+
+    :func:`tpdmp.plot.plot_sweep_frames` draws the same frames with their times and a title
+    (what ``tpdmp bench sweeping --render`` writes).
 
     Parameters
     ----------
@@ -218,19 +272,8 @@ def render_sweep(path: Any, trash: Any, out: Any, times: Any = (0.35, 0.6, 1.0),
     RenderingUnavailable
         Without a GL context.
     """
-    from .render import render, write_png
-    from .servo import place_free_body
+    from .render import write_png
 
-    mujoco = import_mujoco()
-    outcome = run_sweep(path, trash)
-    ex, scene = outcome.execution, sweeping_scene()
-    frames = []
-    for f in times:
-        k = min(len(ex.t) - 1, int(round(float(f) * (len(ex.t) - 1))))
-        data = scene.new_data(ex.q[k])
-        place_free_body(scene, data, "trash", ex.body_pos["trash"][k], ex.body_quat["trash"][k])
-        mujoco.mj_forward(scene.model, data)
-        frames.append(render(scene, data, width=width, height=height, lookat=(-0.08, -0.48, 0.12),
-                             distance=0.95, azimuth=70.0, elevation=-32.0))
-    write_png(np.concatenate(frames, axis=1), out)
+    frames, _ = sweep_frames(path, trash, times, width, height)
+    write_png(np.concatenate([img for _, img in frames], axis=1), out)
     return [out]
