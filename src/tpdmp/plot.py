@@ -226,8 +226,14 @@ def _path_panel(fig: Figure, ax: Any, series: Sequence[_Series], pdofs: tuple[in
         ax.remove()
         ax = fig.add_subplot(spec, projection="3d")
         # the layout engine sizes the cell by the 2-D bounding box: shrink the box inside it so
-        # that the z label, drawn outside the box, stays in the figure
-        ax.set_box_aspect(None, zoom=0.82)
+        # that the z label, drawn outside the box, stays in the figure; few, small tick labels
+        # so that neighbours do not run into each other
+        ax.set_box_aspect(None, zoom=0.86)
+        from matplotlib.ticker import MaxNLocator
+
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(MaxNLocator(3))
+        ax.tick_params(labelsize=7, pad=0)
     for sr in series:
         ax.plot(*(sr.x[:, i] for i in pdofs), color=sr.color, ls=sr.ls, lw=sr.lw,
                 zorder=sr.zorder, alpha=sr.alpha)
@@ -239,6 +245,8 @@ def _path_panel(fig: Figure, ax: Any, series: Sequence[_Series], pdofs: tuple[in
     ax.set_ylabel(names[pdofs[1]])
     if len(pdofs) == 3:
         ax.set_zlabel(names[pdofs[2]])
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.labelpad = 2
     else:
         ax.grid(alpha=0.3)
     ax.set_title("path", fontsize=10)
@@ -266,7 +274,7 @@ def _finish_legend(fig: Figure, axes: Sequence[Any], norm: Any, n_lines: int,
     """A colour bar for colours by task value, else (or with ``legend``) a legend of <= 12 lines."""
     if norm is not None:
         _colorbar(fig, norm, axes, "task parameter T")
-    if (norm is None or legend) and n_lines <= 12:
+    if (norm is None or legend) and n_lines <= 12 and axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize=7, loc="best")
 
 
@@ -369,8 +377,9 @@ def plot_reproductions(
         series.append(_Series(t, x, colors[o], f"{_task_label(T[o])}: max error {err:.3g}"
                               f"{_error_units(units)}", lw=2.8, alpha=0.6))
     fig, axes = _trajectory_figure(
-        series, dof_names, path, title or f"{type(model).__name__}: reproductions (solid) of the "
-        "demonstrations (black, dashed)", time_panels=time_panels, units=units)
+        series, dof_names, path, title or f"{type(model).__name__}: reproductions (wide, coloured "
+        "by T) of the demonstrations (black, dashed, on top)", time_panels=time_panels,
+        units=units)
     _finish_legend(fig, axes, norm, len(series), legend=True)  # the legend holds the errors
     return fig
 
@@ -431,7 +440,7 @@ def plot_generated(
     fig, axes = _trajectory_figure(
         series, dof_names, path, n_std=n_std, time_panels=time_panels, units=units,
         title=title or f"{type(model).__name__}: {T.shape[0]} generated motions{band}")
-    _finish_legend(fig, axes, norm, len(series))
+    _finish_legend(fig, axes, norm, len(series), legend=show_demos)  # names the dashed demos
     return fig
 
 
@@ -695,79 +704,35 @@ def _forcing_outline(model: Any, dof: int, task_dim: int, mean: np.ndarray, cov:
     return np.column_stack([x, f_scale * pts[1] + offset])
 
 
-def plot_forcing_mixture(
-    model: Any, dof: int = 1, task_dim: int = 0, n_std: float = 2.0, title: str | None = None,
-) -> Figure:
-    r"""The mixture of GMMs of one DOF over the forcing targets, in ``(s, F)`` and ``(T, F)``.
+def _mixture_models_residual(model: Any, dof: int) -> bool:
+    """Whether the mixture of DOF ``dof`` models the residual of a prior (the library default)
+    rather than the forcing term itself (the paper's model)."""
+    table = getattr(model, "forcing_table_", None)
+    return table is not None and bool(np.any(table[..., dof] != 0))
 
-    What the paper's Fig. 6b-6c shows, in the forcing term's own units for every model, so that
-    the figure is informative also when the library's linear prior explains the demos (then the
-    mixture's own coordinates, :func:`plot_mixture`, hold a residual near zero):
 
-    (a) the per-demo GMMs (before DAEM) over ``(s, F)`` with each demo's forcing targets
-        ``F_tar`` (Fig. 6b);
-    (b) the transformed (post-DAEM) components over ``(s, F)`` (Fig. 6c);
-    (c) the transformed components over ``(T, F)``, the data as marks at each demo's ``T``;
-    (d) the mixture conditioned on each demonstrated ``T`` (the GMR forcing term
-        ``E[F | s, T]`` with ``+- n_std`` of its standard deviation) over the forcing targets,
-        and conditioned on one ``T`` beyond the demonstrations (extrapolation, grey).
-
-    Each component's ``n_std``-sigma ellipse (of its marginal over the two plotted dims) is
-    mapped point by point from the mixture's coordinates (standardized ``z(T)``, the residual
-    ``r`` of the prior divided by the forcing scale) through ``F = sigma_F r + P(s, T) + C(s, T)``
-    (:func:`_forcing_outline`): for the paper's model, where this map is the identity, it is the
-    ellipse; for the library's default a band along the prior. It is drawn lightly filled under
-    the data.
-
-    Parameters
-    ----------
-    model : TPDMP
-        A fitted model exposing ``initial_mixture_``, ``mixture_`` (means (B, M, K, D),
-        covariances (B, M, K, D, D), dims ``(s, T..., [g], F)``), ``s_`` (n,),
-        ``forcing_targets_`` (M, n, B), ``task_params_`` (M, D_T) and ``predict_forcing``.
-    dof : int
-        DOF index (1 = y in the obstacle task).
-    task_dim : int
-        Task dimension of panel (c) and of the extrapolated value in (d); the other task
-        dimensions are held at each demo's values.
-    n_std : float
-        Ellipse and band half-width in standard deviations.
-    title : str, optional
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    for attr in ("initial_mixture_", "mixture_", "s_", "forcing_targets_", "task_params_"):
-        if not hasattr(model, attr):
-            raise ValueError(f"model must be a fitted TPDMP (missing {attr!r})")
-    init, mix = model.initial_mixture_, model.mixture_
-    B, M, K, _ = mix.means.shape
-    if not 0 <= dof < B:
-        raise ValueError(f"dof must be in [0, {B}), got {dof}")
-    Td = np.asarray(model.task_params_, dtype=float)
-    if not 0 <= task_dim < Td.shape[1]:
-        raise ValueError(f"task_dim must be in [0, {Td.shape[1]}), got {task_dim}")
-    check_positive(n_std, "n_std")
-    _mpl()
+def _forcing_mixture_row(axes: Sequence[Any], name: str, model: Any, dof: int, task_dim: int,
+                         n_std: float, f_label: str, unit: str) -> None:
+    """One row of :func:`plot_forcing_mixture`: panels (a)-(d) of one model."""
     from matplotlib.patches import Patch, Polygon
 
+    init, mix = model.initial_mixture_, model.mixture_
+    _, M, K, _ = mix.means.shape
+    Td = np.asarray(model.task_params_, dtype=float)
     s = np.asarray(model.s_, dtype=float)
     F = model.forcing_targets_[:, :, dof]
-    name = "T" if Td.shape[1] == 1 else f"T{task_dim}"
-    f_label = f"forcing term F (DOF {dof})"
-    fig, axes = _figure(4, ncols=2, panel=(6.0, 4.0))
+    tname = "T" if Td.shape[1] == 1 else f"T{task_dim}"
+    residual = _mixture_models_residual(model, dof)
     ell = f"{n_std:g}-sigma ellipse of a component ({100 * _ellipse_mass(n_std):.0f} % of its mass)"
-    table = getattr(model, "forcing_table_", None)
-    if table is not None and np.any(table[..., dof] != 0):
+    if residual:
         ell += ",\nmapped through F = sigma_F r + prior + demo correction"
     panels = ((init, 0, "(a) per-demo GMMs over (s, F) (Fig. 6b)"),
               (mix, 0, "(b) transformed GMMs over (s, F) (Fig. 6c)"),
-              (mix, 1, f"(c) transformed GMMs over ({name}, F)"))
+              (mix, 1, f"(c) transformed GMMs over ({tname}, F)"))
     for ax, (mx, xi, head) in zip(axes, panels, strict=False):
         for o in range(M):
             c = DEMO_COLORS[o % len(DEMO_COLORS)]
-            label = f"demo {o + 1} ({name} = {Td[o, task_dim]:.4g})"
+            label = f"demo {o + 1} ({tname} = {Td[o, task_dim]:.4g}{unit})"
             for k in range(K):
                 xy = _forcing_outline(model, dof, task_dim, mx.means[dof, o, k],
                                       mx.covariances[dof, o, k], xi, n_std)
@@ -780,18 +745,30 @@ def plot_forcing_mixture(
                 ax.plot(s, F[o], color=c, lw=1.4, zorder=4, label=f"F_tar of {label}")
             else:
                 ax.plot(np.full_like(F[o], Td[o, task_dim]), F[o], "|", color=c, ms=5,
-                        zorder=4, label=f"F_tar at {name}_o, {label}")
+                        zorder=4, label=f"F_tar at {tname}_o, {label}")
         ax.autoscale_view()
-        ax.set_xlabel("phase s" if xi == 0 else f"task parameter {name}")
+        if xi == 0:
+            ax.set_xlim(-0.05, 1.05)  # the phase range; outlines of wide components leave it
+        ax.set_xlabel("phase s" if xi == 0 else f"task parameter {tname}"
+                      + (f" ({unit.strip()})" if unit else ""))
         ax.set_ylabel(f_label)
-        ax.set_title(head, fontsize=10)
+        ax.set_title(f"{name}\n{head}", fontsize=9)
         ax.grid(alpha=0.3)
         handles, _ = ax.get_legend_handles_labels()
         handles.append(Patch(facecolor="0.8", edgecolor="0.3", label=ell))
-        ax.legend(handles=handles, fontsize=7, loc="best")
+        ax.legend(handles=handles, fontsize=6.5, loc="upper right")
     if span := float(np.ptp(Td[:, task_dim])):
         lo, hi = float(Td[:, task_dim].min()), float(Td[:, task_dim].max())
         axes[2].set_xlim(lo - 1.5 * span, hi + 1.5 * span)
+    if residual:
+        Fr, _, _, _ = _mixture_data(model, dof, task_dim)
+        scale = float(np.asarray(model.forcing_scale_)[dof])
+        rmax = scale * float(np.max(np.abs(Fr)))
+        axes[2].text(0.02, 0.5, f"the mixture models the residual r of the linear prior:\n"
+                     f"|sigma_F r| <= {rmax:.2g}{unit} here, so its components lie\n"
+                     "on the curves (a, b) and on the prior's trend in T (c)",
+                     transform=axes[2].transAxes, fontsize=7, va="center",
+                     bbox={"facecolor": "white", "alpha": 0.8, "lw": 0, "pad": 1.5})
     ax = axes[3]
     beyond = Td[int(np.argmax(Td[:, task_dim]))].copy()
     beyond[task_dim] += 0.5 * (float(np.ptp(Td[:, task_dim])) or 1.0)
@@ -803,16 +780,94 @@ def plot_forcing_mixture(
             m_b, sd_b = mean[:, dof], np.sqrt(var[:, dof])
             ax.fill_between(s, m_b - n_std * sd_b, m_b + n_std * sd_b, color=c, alpha=0.2, lw=0)
             ax.plot(s, m_b, color=c, lw=1.6, ls="-" if o < M else "--",
-                    label=f"E[F | s, {name} = {Tq[task_dim]:.4g}] ({who})")
+                    label=f"E[F | s, {tname} = {Tq[task_dim]:.4g}{unit}] ({who})")
             if o < M:
                 ax.plot(s, F[o], color="k", ls=":", lw=1.4, zorder=DEMO_ZORDER,
                         label="F_tar of the demos" if o == 0 else None)
+    ax.set_xlim(-0.05, 1.05)
     ax.set_xlabel("phase s")
     ax.set_ylabel(f_label)
-    ax.set_title(f"(d) the mixture conditioned on {name}: GMR mean +- {n_std:g} sd", fontsize=10)
+    ax.set_title(f"{name}\n(d) the mixture conditioned on {tname} (GMR mean +- {n_std:g} sd)",
+                 fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.suptitle(title or f"Mixture of GMMs, DOF {dof}, over the forcing targets: "
+    ax.legend(fontsize=6.5, loc="upper right")
+
+
+def plot_forcing_mixture(
+    models: Any, dof: int = 1, task_dim: int = 0, n_std: float = 2.0, title: str | None = None,
+    dof_name: str | None = None, units: str | None = None,
+) -> Figure:
+    r"""The mixture of GMMs of one DOF over the forcing targets, in ``(s, F)`` and ``(T, F)``.
+
+    What the paper's Fig. 6b-6c shows, in the forcing term's own units (``F`` has the units of
+    the DOF: the transformation system adds ``s k F`` to ``k (g - x)``), one row per model:
+
+    (a) the per-demo GMMs (before DAEM) over ``(s, F)`` with each demo's forcing targets
+        ``F_tar`` (Fig. 6b);
+    (b) the transformed (post-DAEM) components over ``(s, F)`` (Fig. 6c);
+    (c) the transformed components over ``(T, F)``, the data as marks at each demo's ``T``;
+    (d) the mixture conditioned on each demonstrated ``T`` (the GMR forcing term
+        ``E[F | s, T]`` with ``+- n_std`` of its standard deviation) over the forcing targets,
+        and conditioned on one ``T`` beyond the demonstrations (extrapolation, grey, dashed).
+
+    Each component's ``n_std``-sigma ellipse (of its marginal over the two plotted dims) is
+    mapped point by point from the mixture's coordinates (standardized ``z(T)``, the residual
+    ``r`` of the prior divided by the forcing scale) through ``F = sigma_F r + P(s, T) + C(s, T)``
+    (:func:`_forcing_outline`): for the paper's model (:data:`tpdmp.PAPER_MODEL`), where this
+    map is the identity, it is the ellipse; for the library's default, whose mixture models only
+    the residual of its linear prior, a band along the prior, and a note gives the residual's
+    size (with two demonstrations the prior interpolates them exactly: the residual is zero and
+    the components lie on the curves). Draw the paper's model beside the default to see a
+    mixture that carries the forcing term (what ``tpdmp bench obstacle`` does).
+
+    Parameters
+    ----------
+    models : TPDMP or mapping of str -> TPDMP
+        Fitted models exposing ``initial_mixture_``, ``mixture_`` (means (B, M, K, D),
+        covariances (B, M, K, D, D), dims ``(s, T..., [g], F)``), ``s_`` (n,),
+        ``forcing_targets_`` (M, n, B), ``task_params_`` (M, D_T) and ``predict_forcing``;
+        one row per model, titled by its key (a single model: by its class name).
+    dof : int
+        DOF index (1 = y in the obstacle task).
+    task_dim : int
+        Task dimension of panel (c) and of the extrapolated value in (d); the other task
+        dimensions are held at each demo's values.
+    n_std : float
+        Ellipse and band half-width in standard deviations.
+    title : str, optional
+    dof_name : str, optional
+        Name of the DOF in the axis labels (default ``DOF {dof}``).
+    units : str, optional
+        Unit of the DOF (and of ``F``), e.g. ``'m'``; also used for the task values.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    named = dict(models) if isinstance(models, Mapping) else {type(models).__name__: models}
+    if not named:
+        raise ValueError("models must not be empty")
+    for name, model in named.items():
+        for attr in ("initial_mixture_", "mixture_", "s_", "forcing_targets_", "task_params_"):
+            if not hasattr(model, attr):
+                raise ValueError(f"models[{name!r}] must be a fitted TPDMP (missing {attr!r})")
+        B = model.mixture_.means.shape[0]
+        if not 0 <= dof < B:
+            raise ValueError(f"dof must be in [0, {B}), got {dof}")
+        D_T = np.asarray(model.task_params_).shape[1]
+        if not 0 <= task_dim < D_T:
+            raise ValueError(f"task_dim must be in [0, {D_T}), got {task_dim}")
+    check_positive(n_std, "n_std")
+    if units is not None and (not isinstance(units, str) or not units.strip()):
+        raise ValueError(f"units must be a non-empty string or None, got {units!r}")
+    unit = f" {units}" if units else ""
+    who = dof_name or f"DOF {dof}"
+    f_label = f"forcing term F of {who}" + (f" ({units})" if units else "")
+    fig, axes = _figure(4 * len(named), ncols=4, panel=(5.0, 4.0))
+    for r, (name, model) in enumerate(named.items()):
+        _forcing_mixture_row(axes[4 * r : 4 * r + 4], name, model, dof, task_dim, n_std,
+                             f_label, unit)
+    fig.suptitle(title or f"Mixture of GMMs of {who} over the forcing targets: "
                  f"{n_std:g}-sigma ellipses of the components under the data they model")
     return fig
 
@@ -1200,12 +1255,14 @@ def plot_errors(result: ObstacleResult, methods: Sequence[str] | None = None,
 # ------------------------------------------------------------------------------------------------
 def save_obstacle_figures(
     result: ObstacleResult, out_dir: str | os.PathLike[str], dpi: int = 110,
-    mixture_methods: Sequence[str] = ("GMR1S",),
+    mixture_methods: Sequence[str] = ("GMR1S (paper procedure)", "GMR1S"),
 ) -> dict[str, Path]:
     """Write all obstacle figures of one family as PNG files into ``out_dir``.
 
-    Files: ``{family}_demos.png``, ``{family}_mixture_{method}.png`` (for each name in
-    ``mixture_methods`` whose model exposes a mixture), ``{family}_surfaces.png``,
+    Files: ``{family}_demos.png``, ``{family}_mixture_GMR1S.png`` (one row per name in
+    ``mixture_methods`` whose model exposes a mixture, :func:`plot_forcing_mixture`: the paper's
+    model, whose mixture carries the forcing term, above the library default, whose mixture
+    models the residual of its linear prior), ``{family}_surfaces.png``,
     ``{family}_trajectories.png``, ``{family}_varying.png`` (if the varying run exists) and
     ``{family}_errors.png``.
 
@@ -1226,12 +1283,13 @@ def save_obstacle_figures(
     out.mkdir(parents=True, exist_ok=True)
     fam = result.family
     figs: dict[str, Figure] = {"demos": plot_obstacle_demos(result)}
-    for name in mixture_methods:
-        model = result.models.get(name)
-        if model is not None and hasattr(model, "mixture_"):
-            figs["mixture_" + _slug(name)] = plot_forcing_mixture(
-                model, dof=1, title=f"{name}: mixture of GMMs for the y DOF over the forcing "
-                f"targets ({fam} demos; Figs. 6b, 6c)")
+    mixtures = {name: result.models[name] for name in mixture_methods
+                if hasattr(result.models.get(name), "mixture_")}
+    if mixtures:
+        figs["mixture_GMR1S"] = plot_forcing_mixture(
+            mixtures, dof=1, dof_name="y", units="m",
+            title=f"Mixture of GMMs for the y DOF over the forcing targets ({fam} demos; "
+            "Figs. 6b, 6c), one row per model")
     dmp_models = {n: result.models[n] for n in result.methods
                   if n in result.models and hasattr(result.models[n], "predict_forcing")}
     if dmp_models:
@@ -1498,6 +1556,8 @@ COINCIDE_MM = 2.0
 #: markers and line styles of the methods in :func:`plot_landing_errors`
 METHOD_MARKERS = ("o", "s", "D", "^", "P", "v", "X", "*", "h", "<")
 METHOD_STYLES = ("-", "--", "-.", ":")
+#: share of the smallest target spacing over which :func:`plot_landing_errors` dodges the methods
+DODGE_SHARE = 0.8
 
 
 def _coinciding(errors: Mapping[str, np.ndarray], tol: float) -> dict[str, list[str]]:
@@ -1527,12 +1587,13 @@ def plot_landing_errors(
     """Signed landing error along the target line against the target, per method.
 
     Each method has its own colour, marker and line style; a filled marker is a success, a
-    hollow one a failure. A strike with no landing (NaN error) is not an error of 0: it is a
-    downward triangle on the top edge of the panel (in axes coordinates), in the method's
-    colour. Methods whose curves coincide (within :data:`COINCIDE_MM` at every target) are
-    named together in the legend and drawn side by side, shifted along ``x`` by a small
-    fraction of the target spacing (the shift is stated in the legend), so that none hides
-    another.
+    hollow one a failure. The methods are dodged along ``x``: method ``i`` of ``n`` is drawn at
+    ``target + (i - (n - 1) / 2) * d`` with ``d`` = :data:`DODGE_SHARE` of the smallest target
+    spacing divided by ``n`` (stated in the x label), and the first methods are drawn on top, so
+    that no curve hides another even where they agree. Methods whose curves coincide (within
+    :data:`COINCIDE_MM` at every target) are named together in the legend. A strike with no
+    landing (NaN error) is not an error of 0: it is drawn in a strip above the error panel, one
+    row per method, with the method's marker, and counted in the legend.
 
     Parameters
     ----------
@@ -1551,9 +1612,10 @@ def plot_landing_errors(
     _mpl()
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
-    from matplotlib.transforms import blended_transform_factory
 
     names = list(errors)
+    if not names:
+        raise ValueError("errors must name at least one method")
     xs = {n: as_finite_array(targets[n], "targets", ndim=1) for n in names}
     es = {n: 1e3 * np.asarray(errors[n], dtype=float) for n in names}
     oks = {n: np.asarray(success[n], dtype=bool) for n in names}
@@ -1563,49 +1625,56 @@ def plot_landing_errors(
     same = _coinciding(es, COINCIDE_MM)
     spacing = min((float(np.min(np.diff(np.sort(v)))) for v in xs.values() if v.size > 1),
                   default=0.0)
-    shift = 0.12 * spacing
-    fig = Figure(figsize=(10.0, 5.6), layout="constrained")
-    ax = fig.add_subplot()
-    top = blended_transform_factory(ax.transData, ax.transAxes)
-    seen: list[str] = []
+    step = DODGE_SHARE * spacing / len(names)
+    gone_names = [n for n in names if np.any(~np.isfinite(es[n]))]
+    fig = Figure(figsize=(10.0, 7.2), layout="constrained")
+    if gone_names:
+        ax_gone, ax = fig.subplots(2, 1, sharex=True, gridspec_kw={
+            "height_ratios": [0.6 + 0.35 * len(gone_names), 8.0]})
+    else:
+        ax_gone, ax = None, fig.add_subplot()
     for i, name in enumerate(names):
-        group = [n for n in names if n == name or n in same[name]]
-        rank = group.index(name)
-        dx = (rank - 0.5 * (len(group) - 1)) * shift
+        dx = (i - 0.5 * (len(names) - 1)) * step
         x, e, ok = xs[name] + dx, es[name], oks[name]
         color, marker = f"C{i % 10}", METHOD_MARKERS[i % len(METHOD_MARKERS)]
         ls = METHOD_STYLES[i % len(METHOD_STYLES)]
+        z = 3.0 + len(names) - i  # the first methods on top
         label = name
-        if len(group) > 1:
-            others = ", ".join(n for n in group if n != name)
-            label += f" (= {others} within {COINCIDE_MM:g} mm; shifted {1e3 * dx:+.1f} mm in x)"
-        ax.plot(x, e, color=color, ls=ls, lw=1.3, marker=marker, ms=6, mfc="none",
-                markevery=np.flatnonzero(~ok & np.isfinite(e)).tolist(), label=label)
-        ax.plot(x[ok], e[ok], ls="none", marker=marker, ms=6, color=color)
+        if same[name]:
+            label += f" (= {', '.join(same[name])} within {COINCIDE_MM:g} mm)"
         gone = ~np.isfinite(e)
         if gone.any():
-            ax.plot(x[gone], np.full(gone.sum(), 0.975), ls="none", marker="v", ms=8,
-                    color=color, mec="k", mew=0.5, transform=top, clip_on=False, zorder=5,
-                    gid="no landing")
-            seen.append(name)
+            label += f"; {int(gone.sum())} without landing"
+        ax.plot(x, e, color=color, ls=ls, lw=1.2, marker=marker, ms=6, mfc="white",
+                markevery=np.flatnonzero(~ok & ~gone).tolist(), label=label, zorder=z)
+        ax.plot(x[ok], e[ok], ls="none", marker=marker, ms=6, color=color, zorder=z)
+        if ax_gone is not None and gone.any():
+            row = len(gone_names) - 1 - gone_names.index(name)
+            ax_gone.plot(x[gone], np.full(int(gone.sum()), row), ls="none", marker=marker, ms=6,
+                         color=color, gid="no landing")
+    if ax_gone is not None:
+        ax_gone.set_ylim(-0.7, len(gone_names) - 0.3)
+        ax_gone.set_yticks(range(len(gone_names)), gone_names[::-1], fontsize=7)
+        ax_gone.set_title("no landing (the ball never reached the floor near the line)",
+                          fontsize=8, loc="left")
+        ax_gone.grid(alpha=0.3, axis="x")
+        ax_gone.tick_params(labelbottom=False)
     ax.axhspan(-1e3 * tolerance, 1e3 * tolerance, color="tab:green", alpha=0.12, lw=0,
                label=f"success band +-{1e3 * tolerance:.0f} mm")
-    for xd in demo_targets:
-        ax.axvline(xd, color="k", ls="--", lw=0.8)
-    ax.set_xlabel("target x (m); dashed: demonstrated targets")
+    for a in (ax, ax_gone):
+        for xd in demo_targets if a is not None else ():
+            a.axvline(xd, color="k", ls="--", lw=0.8)
+    ax.set_xlabel(f"target x (m); dashed: demonstrated targets; methods dodged by "
+                  f"{1e3 * step:.1f} mm each along x so none hides another")
     ax.set_ylabel("landing error along the line (mm)")
     ax.set_ylim(-300, 300)
     ax.grid(alpha=0.3)
     handles, _ = ax.get_legend_handles_labels()
     handles += [Line2D([], [], ls="none", marker="o", color="0.3", label="filled: success"),
-                Line2D([], [], ls="none", marker="o", mfc="none", color="0.3",
+                Line2D([], [], ls="none", marker="o", mfc="white", color="0.3",
                        label="hollow: failure")]
-    if seen:
-        handles.append(Line2D([], [], ls="none", marker="v", color="0.6", mec="k", mew=0.5,
-                              label="no landing (top edge): " + ", ".join(seen)))
-    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-              borderaxespad=0.0)
-    ax.set_title(title + "\n(errors beyond +-300 mm leave the panel)", fontsize=10)
+    fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
+    fig.suptitle(title + "\n(errors beyond +-300 mm leave the panel)", fontsize=10)
     return fig
 
 

@@ -326,7 +326,8 @@ def _render_frames(result: ExperimentResult, out_dir: str) -> list[Path]:
     captions = ["start"] + [""] * (len(frames) - 2) + [
         "at rest, trash " + ("in the dustpan" if outcome.success else "not in the dustpan")]
     title = (f"{name} sweeps the trash at ({grid[i][0]:.3f}, {grid[i][1]:.3f}) m, nearer the "
-             f"robot than any demonstration (extrapolation): {motion:.2f} s of motion, then rest")
+             f"robot than any demonstration (extrapolation): {motion:.2f} s of motion, then rest"
+             "\n(red puck: the trash; blue: the dustpan; the broom is held by the arm)")
     fig = plot_sweep_frames(frames, title, captions[: len(frames)])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
