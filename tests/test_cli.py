@@ -278,3 +278,31 @@ def test_an_output_that_is_a_directory_is_refused_before_any_work(fitted, workdi
         # click's own check (usage error, 2) or ours (1): either way before any work
         assert r.exit_code in (1, 2) and "is a directory" in r.output, r.output
         assert "fitted" not in r.output
+
+
+def test_plot_labels_carry_units_without_dof_names(fitted, tmp_path, monkeypatch):
+    """Without --dof-names the labels say the values are in the file's units (they had no unit);
+    --units names the unit; with --dof-names the given labels are used as they are."""
+    from tpdmp import plot
+
+    seen = []
+    real = plot.plot_reproductions
+
+    def keep(*args, **kwargs):
+        fig = real(*args, **kwargs)
+        seen.append(fig)
+        return fig
+
+    monkeypatch.setattr(plot, "plot_reproductions", keep)
+    for extra, want in (([], "x (demo units)"), (["--units", "m"], "x (m)"),
+                        (["--dof-names", "a [m],b [m],c [m]"], "a [m]")):
+        r = run("plot", str(fitted), "-o", str(tmp_path / "r.png"), "--force", *extra)
+        assert r.exit_code == 0, r.output
+        ax = seen[-1].axes[0]
+        assert ax.get_ylabel() == want
+        legend = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert legend and all("max error" in t for t in legend)
+        if extra[:1] == ["--units"]:
+            assert all(t.endswith(" m") for t in legend)
+    r = run("plot", str(fitted), "-o", str(tmp_path / "r.png"), "--force", "--units", " ")
+    assert r.exit_code == 1 and "--units" in r.stderr

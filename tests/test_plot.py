@@ -327,3 +327,184 @@ def test_mixture_figure_draws_the_data_in_the_mixtures_coordinates(obstacle_resu
     marks = [ln for ln in ax_t.get_lines() if str(ln.get_label()).startswith("data")]
     np.testing.assert_allclose([float(ln.get_xdata()[0]) for ln in marks], [-1.0, 1.0])
     assert "residual" in ax_s.get_ylabel() and "standardized" in ax_t.get_xlabel()
+
+
+# --- what a reader sees (issue 17 point 3): nothing cut, units, order, distinct marks ---------------
+def _text_boxes(fig):
+    """Window extents of every title, axis label, suptitle, figure text and legend of ``fig``
+    (after a draw on an Agg canvas, as savefig does), as ``(text, bbox)``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    r = canvas.get_renderer()
+    items = [(fig._suptitle.get_text(), fig._suptitle)] if fig._suptitle is not None else []
+    items += [(t.get_text(), t) for t in fig.texts]
+    for ax in fig.axes:
+        items += [(t.get_text(), t) for t in (ax.title, ax._left_title, ax._right_title,
+                                              ax.xaxis.label, ax.yaxis.label)]
+        if hasattr(ax, "zaxis"):
+            items.append((ax.zaxis.label.get_text(), ax.zaxis.label))
+        if ax.get_legend() is not None:
+            items.append(("legend", ax.get_legend()))
+    items += [("legend", lg) for lg in fig.legends]
+    return [(s, a.get_window_extent(r)) for s, a in items if s and a.get_visible()]
+
+
+def assert_nothing_cut(fig):
+    """Every title, label, footnote and legend lies inside the figure (to 1 pixel)."""
+    W, H = fig.bbox.width, fig.bbox.height
+    for s, bb in _text_boxes(fig):
+        assert bb.x0 >= -1 and bb.y0 >= -1 and bb.x1 <= W + 1 and bb.y1 <= H + 1, (s, bb, W, H)
+
+
+def test_obstacle_figures_cut_no_title_label_or_legend(obstacle_results):
+    """The demos figure's title was one line of 85 characters, cut at 'T = max he'."""
+    r = obstacle_results["bump"]
+    assert_nothing_cut(plot.plot_obstacle_demos(r))
+    assert_nothing_cut(plot.plot_errors(r))
+    assert_nothing_cut(plot.plot_trajectories(r))
+
+
+def test_three_dof_path_panel_keeps_its_z_label_in_the_figure():
+    t = np.linspace(0.0, 1.5, 50)
+    q = [np.outer(np.sin(t), np.arange(1, 8)) * 0.1 + k for k in (0.0, 0.1)]
+    p = [np.c_[-0.15 + 0.2 * t, 0.55 + 0.1 * t, 0.1 + 0.2 * t ** 2] + k for k in (0.0, 0.01)]
+    fig = plot.plot_striking_motions(t, q, p, {"x = -0.5": (q[0] + 0.05, p[0] + 0.02)}, "strike")
+    ax3 = next(a for a in fig.axes if hasattr(a, "zaxis"))
+    assert ax3.zaxis.label.get_text() == "z (m)"
+    assert_nothing_cut(fig)
+
+
+def _landing(nan_at=(1, 3)):
+    x = np.linspace(-0.8, -0.4, 5)
+    e = np.array([0.01, 0.02, -0.03, 0.04, 0.05])
+    e_nan = e.copy()
+    e_nan[list(nan_at)] = np.nan
+    targets = {"A": x, "B": x, "C": x}
+    errors = {"A": e_nan, "B": e.copy(), "C": e + 0.1}  # B equals A where A lands
+    success = {k: np.abs(np.nan_to_num(v, nan=1.0)) < 0.04 for k, v in errors.items()}
+    return targets, errors, success
+
+
+def test_no_landing_is_marked_apart_from_the_errors_not_at_zero():
+    targets, errors, success = _landing()
+    fig = plot.plot_landing_errors(targets, errors, success, [-0.7, -0.5], 0.04, "strike")
+    strip, main = fig.axes[:2]
+    gone = [ln for ln in strip.get_lines() if ln.get_gid() == "no landing"]
+    assert len(gone) == 1 and len(gone[0].get_xdata()) == 2  # A's two strikes without landing
+    assert not [ln for ln in main.get_lines() if ln.get_gid() == "no landing"]
+    for ln in (ln for ln in main.get_lines() if ln.get_marker() not in ("None", "", None)):
+        # no method has a point at 0 error (none of the errors is 0)
+        y = np.asarray(ln.get_ydata(), dtype=float)
+        assert not np.any(y[np.isfinite(y)] == 0.0), ln.get_label()
+    assert "no landing" in strip.get_title(loc="left")
+    assert_nothing_cut(fig)
+
+
+def test_landing_methods_are_dodged_and_the_first_is_on_top():
+    targets, errors, success = _landing(nan_at=())
+    errors["B"] = errors["A"].copy()  # A and B coincide everywhere
+    fig = plot.plot_landing_errors(targets, errors, success, [-0.7, -0.5], 0.04, "strike")
+    ax = fig.axes[0]
+    curves = {ln.get_label(): ln for ln in ax.get_lines() if not ln.get_label().startswith("_")}
+    a = next(v for k, v in curves.items() if k.startswith("A"))
+    b = next(v for k, v in curves.items() if k.startswith("B"))
+    step = plot.DODGE_SHARE * 0.1 / 3  # the target spacing is 0.1 m, 3 methods
+    np.testing.assert_allclose(np.asarray(b.get_xdata()) - np.asarray(a.get_xdata()), step,
+                               rtol=1e-9)
+    assert a.get_zorder() > b.get_zorder()
+    assert "= B within" in a.get_label() and "= A within" in b.get_label()
+    markers = {ln.get_marker() for ln in curves.values()}
+    assert len(markers) == 3
+
+
+def test_dof_labels_and_legend_errors_carry_units(models):
+    m = models[(3, 1)]
+    fig = plot.plot_reproductions(m, units="mm")
+    labels = [a.get_ylabel() for a in panels(fig)]
+    assert labels[:2] == ["DOF 0 (mm)", "DOF 1 (mm)"]
+    legend = [t.get_text() for t in panels(fig)[0].get_legend().get_texts()]
+    assert len(legend) == m.n_demos_ and all(t.endswith(" mm") for t in legend)
+    fig = plot.plot_reproductions(m)  # no units given: the errors say they are in the DOFs' units
+    legend = [t.get_text() for t in panels(fig)[0].get_legend().get_texts()]
+    assert all("DOFs' units" in t for t in legend)
+    with pytest.raises(ValueError, match="units"):
+        plot.plot_reproductions(m, units=" ")
+
+
+def test_demonstrations_are_drawn_on_top_of_the_motions(models):
+    m = models[(3, 1)]
+    for fig in (plot.plot_reproductions(m), plot.plot_generated(m, [[0.15], [0.25]])):
+        for ax in panels(fig)[:2]:
+            demo = [ln.get_zorder() for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+            other = [ln.get_zorder() for ln in ax.get_lines() if ln.get_linestyle() != "--"]
+            assert demo and other and min(demo) > max(other)
+
+
+def test_forcing_mixture_outlines_are_the_components_ellipses(obstacle_results):
+    """For the paper's model the map to the forcing term is the identity: every outline point is
+    at Mahalanobis distance n_std of its component (closed form); for the default the outline,
+    taken back through F = sigma_F r + prior + correction, is the same ellipse of (s, r)."""
+    from tpdmp import PAPER_MODEL
+    from tpdmp.experiments import obstacle_demos
+
+    r = obstacle_results["bump"]
+    demos, T = obstacle_demos("bump", r.task_values), np.asarray(r.task_values)[:, None]
+    paper = TPDMP(**{**PAPER_MODEL, "n_components": 3, "n_input_components": 5}).fit(demos, T)
+    default = r.models["GMR1S"]
+    for model in (paper, default):
+        mean, cov = model.mixture_.means[1, 0, 0], model.mixture_.covariances[1, 0, 0]
+        xy = plot._forcing_outline(model, 1, 0, mean, cov, 0, 2.0)
+        Z = np.broadcast_to(mean[1:2], (xy.shape[0], 1))
+        outer = model._outer_forcing(np.clip(xy[:, 0], model.s_.min(), 1.0), Z)[:, 1]
+        rr = (xy[:, 1] - outer) / model.forcing_scale_[1]
+        d = np.stack([xy[:, 0] - mean[0], rr - mean[-1]])
+        S = cov[np.ix_([0, -1], [0, -1])]
+        maha = np.sqrt(np.einsum("in,ij,jn->n", d, np.linalg.inv(S), d))
+        # eigh + the 2-sigma circle in double precision; the default's F - outer cancels to
+        # |F| eps relative: the residual components sit at the floor (var 1e-6), so 1e-6 of 2
+        np.testing.assert_allclose(maha, 2.0, rtol=1e-6)
+    fig = plot.plot_forcing_mixture({"paper": paper, "default": default}, dof=1, dof_name="y",
+                                    units="m")
+    axes = panels(fig)
+    assert len(axes) == 8
+    assert all(a.get_ylabel() == "forcing term F of y (m)" for a in axes if a.get_xlabel() ==
+               "phase s")
+    ftar = [ln for ln in axes[0].get_lines() if str(ln.get_label()).startswith("F_tar")]
+    for o, ln in enumerate(ftar):  # the paper's model: the forcing targets themselves
+        np.testing.assert_array_equal(ln.get_ydata(), paper.forcing_targets_[o, :, 1])
+    note = " ".join(t.get_text() for a in axes[4:] for t in a.texts)
+    assert "residual" in note  # the default's row says its mixture models the prior's residual
+    with pytest.raises(ValueError, match="models"):
+        plot.plot_forcing_mixture({})
+    assert_nothing_cut(fig)
+
+
+def test_sweeping_scene_labels_the_dustpan_and_the_broom_ends():
+    from tpdmp.datasets.sweeping import COLLECTION, START
+
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    ax = fig.add_subplot()
+    details = {"grid": [[0.0, -0.5], [0.0, -0.6]], "interp": [True, False],
+               "demo_trash": [[0.01, -0.5]]}
+    plot._sweeping_scene_panel(ax, details)
+    texts = {t.get_text(): t for t in ax.texts}
+    assert "dustpan" in texts
+    assert tuple(texts["start"].xy) == tuple(START) and tuple(texts["end"].xy) == tuple(COLLECTION)
+    labels = ax.get_legend_handles_labels()[1]
+    assert {"dustpan", "broom start", "broom end (collection point)"} <= set(labels)
+
+
+def test_sweep_frames_are_captioned_with_their_times():
+    img = np.zeros((40, 60, 3), dtype=np.uint8)
+    fig = plot.plot_sweep_frames([(0.0, img), (2.5, img)], "sweep", ["start", "at rest"])
+    titles = [a.get_title() for a in fig.axes]
+    assert titles == ["(a) t = 0.00 s: start", "(b) t = 2.50 s: at rest"]
+    assert_nothing_cut(fig)
+    with pytest.raises(ValueError, match="captions"):
+        plot.plot_sweep_frames([(0.0, img)], "sweep", ["a", "b"])
+    with pytest.raises(ValueError, match="frames"):
+        plot.plot_sweep_frames([], "sweep")
