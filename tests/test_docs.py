@@ -325,3 +325,41 @@ def test_the_section_check_finds_a_one_line_docstring():
 
     assert _missing_sections(one_line) == ["Parameters", "Returns"]
     assert _missing_sections(documented) == _missing_sections(no_result) == []
+
+
+# -- the user pages of issue 17: parameter guide, troubleshooting, the class reference -----------
+DOCS = API.parent
+
+
+def test_parameter_guide_and_class_reference_cover_every_tpdmp_parameter():
+    """A constructor parameter added without a line in docs/parameters.rst or in the class
+    docstring's Parameters section fails here."""
+    from numpydoc.docscrape import ClassDoc
+
+    from tpdmp import TPDMP
+
+    params = [p for p in inspect.signature(TPDMP.__init__).parameters if p != "self"]
+    guide = (DOCS / "parameters.rst").read_text()
+    assert [p for p in params if f"``{p}``" not in guide] == []
+    documented = {n.strip() for p in ClassDoc(TPDMP)["Parameters"] for n in p.name.split(",")}
+    assert [p for p in params if p not in documented] == []
+
+
+def test_troubleshooting_page_has_a_section_per_warning_class():
+    import tpdmp._warnings as w
+
+    classes = [n for n, c in vars(w).items() if isinstance(c, type) and issubclass(c, Warning)]
+    assert classes  # ReproductionWarning, ConvergenceWarning
+    page = (DOCS / "troubleshooting.rst").read_text()
+    for name in classes:
+        # a heading line followed by its underline
+        assert re.search(rf"^{name}\n=+\n", page, re.M), name
+        section = page.split(f"{name}\n")[1]
+        assert "**Cause.**" in section and "**What to do.**" in section, name
+
+
+def test_user_pages_are_in_the_docs_index():
+    index = (DOCS / "index.rst").read_text()
+    for page in ("parameters", "troubleshooting", "changelog", "method"):
+        assert re.search(rf"^   {page}$", index, re.M), page
+        assert (DOCS / f"{page}.rst").exists()

@@ -104,159 +104,101 @@ PAPER_PROCEDURE: dict[str, Any] = {
 class TPDMP(BaseTaskDMP):
     r"""Task-parameterized DMP with a mixture of GMMs, DAEM and incomplete data (GMR1S).
 
-    The paper's model (Sect. 3.1): the forcing term of each DOF is the GMR of a mixture of
-    per-demonstration GMMs over ``(s, T, F)``::
+    One DMP per DOF (docs/method.rst §1)::
+
+        tau s' = -alpha_s s
+        tau v' = k (g - x) - d v - k (g - x0) s + s k F(s, T),   tau x' = v
+
+    The paper's model (Sect. 3.1, :data:`PAPER_MODEL`): the forcing term is the GMR of a
+    mixture of per-demonstration GMMs over ``(s, T, F)``::
 
         p(s, T, F) = sum_o phi_o sum_m pi_{o,m} N((s, T, F); mu_{o,m}, Sigma_{o,m})
-        F(s, T)    = sum_{o,m} v_{o,m}(s, T) [mu^F + Sigma^{F,I} (Sigma^{I,I})^-1 ((s, T) - mu^I)]
+        F(s, T)    = E[F | s, T]
 
-    with ``mu, pi`` from the per-demo GMMs and ``phi, Sigma`` from deterministic-annealing EM over
-    ``betas`` with the incomplete-data GMM (Sect. 4, Appendix; equations in :mod:`tpdmp.mixture`).
-    :data:`PAPER_MODEL` / :data:`PAPER_PROCEDURE` give exactly this model.
+    with ``mu, pi`` from the per-demo GMMs and ``phi, Sigma`` from deterministic-annealing EM
+    over ``betas`` with the incomplete-data GMM (Sect. 4).
 
-    **Library defaults (not in the paper).** By default the mixture models only what a linear
-    function of the task parameters does not, and the demos are given back exactly
-    (:mod:`tpdmp._prior`)::
+    The library default (not in the paper; docs/method.rst §11.1) adds a linear prior ``P`` and
+    a demo correction ``C_o``, so that every demonstration is given back exactly::
 
         F(s, T) = P(s, T) + sigma_F GMR_r(s, z(T)) + sum_o w_o(T) C_o(s)
 
-    * ``standardize``: the mixture sees ``z = (T - mean) / std`` over the demos and the forcing
-      term divided by its spread ``sigma_F`` per DOF (goals likewise), so ``eps`` is relative and
-      the model does not depend on units;
-    * ``prior='linear'``: ``P(s, T) = a(s) + B(s) z(T)``, least squares over the demos at each
-      sample of the common phase grid (matched phase); the mixture ``GMR_r`` is fitted to the
-      residual ``F_o - P(., T_o)``. Goals learned as task variables get the same linear prior;
-    * ``demo_correction``: ``C_o = F_o - [P + sigma_F GMR_r](., T_o)`` on the sample grid, weighted
-      by a partition of unity exact at the demos (:func:`tpdmp._prior.partition_of_unity`: hat
-      functions clamped at the ends for one task dim, inverse squared distances otherwise), so
-      :meth:`reproduction_errors` is at the integration error;
-    * ``n_components='auto'``: the smallest ``K`` of :data:`K_LADDER` (at most
-      ``K_BUDGET / n_demos``) whose per-demo GMMs, rolled out alone, reproduce every demo's
-      residual within ``reproduction_tol`` of the DOF's range, else the one that comes closest
-      (noisy demos); the chosen ``K`` is in ``n_components_``; ``n_input_components='auto'`` is
-      ``clip(ceil(2.5 K), 10, n_steps)`` (the paper's obstacle ratio 15 / 6);
-    * ``extrapolation='auto'``: beyond the demonstrated box (per task dim) the forcing term (and a
-      learned goal) of DOF ``b`` is blended between the model's own extrapolation and the value
-      at ``z_c``, the nearest point of the box::
-
-          F_b(s, z) = F^_b(s, z_c) + lambda_b [F^_b(s, z) - F^_b(s, z_c)],   lambda_b in [0, 1]
-
-      (``F^`` the three-part model above; inside the box nothing changes). ``lambda_b`` is chosen
-      by leave-one-demo-out on the cheap sub-model *prior + demo correction*: every demo outside
-      the others' box whose others determine a linear trend is predicted both ways
-      (:func:`tpdmp._prior.leave_one_out_extrapolation`), the errors are rolled out through the
-      DMP, and ``lambda_b`` is their least-squares blend clipped to ``[0, 1]``
-      (:func:`tpdmp._prior.shrink_factor`): 1 keeps the linear trend (tasks linear in ``T``), 0
-      holds the motion of the nearest demonstrated task (tasks that change non-monotonically
-      with ``T``). Without such evidence (two demos, demos on the corners of a grid)
-      ``lambda_b = 1``. The weights are in ``extrapolation_weight_``.
+    with ``z`` the standardized task parameters and the mixture fitted to the residual; beyond
+    the demonstrated box the forcing term is blended towards the nearest demonstrated task
+    (``extrapolation``), and every motion ends at its goal at rest (``terminal_correction``).
+    Each parameter is explained, with when to change it, in the parameter guide
+    (docs/parameters.rst); the warnings in docs/troubleshooting.rst.
 
     Parameters
     ----------
     n_components : int or 'auto'
-        ``K``, components per demonstration GMM (paper: 6 for the obstacle task).
+        ``K``, components per demonstration GMM; ``'auto'``: the smallest of :data:`K_LADDER`
+        that reproduces the demos within ``reproduction_tol``.
     n_input_components : int or 'auto'
-        ``W``, components of the IDGMM over ``s`` (paper: 15 for the obstacle task).
+        ``W``, components of the input-data GMM over ``s``; ``'auto'``: ``clip(ceil(2.5 K),
+        10, n_steps)``.
     betas : sequence of float, optional
-        DAEM temperatures; default the paper's ``0.1, 0.2, ..., 1.0``. ``[1.0]`` is the
-        "no DAEM" ablation (Fig. 7a).
+        DAEM temperatures in (0, 1]; default ``0.1, 0.2, ..., 1.0``.
     eps : float
-        Eigenvalue floor after every M-step (paper: 1e-6; 1e-4 in the striking task); in the
-        standardized coordinates when ``standardize`` (then relative to the data's spread).
+        Eigenvalue floor of the covariances (relative when ``standardize``).
     eps_task : float, optional
-        Initial variance of the task dims in the embedded covariances (paper: equal to ``eps``,
-        docs/method.rst §8, the two roles of eps).
+        Initial variance of the task dims (default ``eps``).
     incomplete_data : bool
-        Use the IDGMM (Sect. 4). ``False`` is the "no incomplete data" ablation (Sect. 3.1).
+        Use the input-data GMM (Sect. 4).
     idgmm_weight : float
-        The IDGMM stands for ``idgmm_weight * N`` virtual points (paper: 1).
+        Virtual points of the input-data GMM, as a multiple of the data points.
     tol, min_iter, max_iter : float, int, int
-        EM at each temperature stops when the change in ``phi`` and relative change in ``Sigma``
-        is below ``tol`` (docs/method.rst §3.3; default 1e-3; 1e-4 in
-        :data:`PAPER_PROCEDURE`). At mid temperatures the cap ``max_iter`` is usually reached.
+        EM stopping rule per temperature when ``iters_per_beta=None``.
     iters_per_beta : int or None
-        Run exactly this many EM iterations per temperature (docs/method.rst §11, not in the
-        paper; default 20: on the tuning families as accurate as the stopping rule and 3x
-        faster, docs/sensitivity.md §5); ``None`` uses the stopping rule (the paper).
+        Fixed EM iterations per temperature (default 20); ``None``: the stopping rule.
     init : {'time', 'kmeans'}
-        Initialization of the per-demo GMMs and the IDGMM's ``s``-GMM: equal time segments
-        (paper Sect. 6) or k-means (docs/method.rst §11, not in the paper).
+        Initialization of the GMMs.
     projection : bool
-        After DAEM, reset each component's ``(s, F) | T`` covariance to the per-demo one while
-        keeping its task slope (docs/method.rst §11, not in the paper).
+        Reset the ``(s, F) | T`` covariances to the per-demo ones after DAEM.
     task_gating : float
-        After DAEM (and the projection), scale every component's task covariance by this factor
-        while keeping its conditional ``p(s, [g], F | T)`` (:func:`tpdmp.mixture.sharpen_task`;
-        *not in the paper*, default 1 = off; docs/sensitivity.md §3b).
+        Factor in (0, 1] on the task covariances after DAEM (1: off).
     goal_in_idgmm : bool
-        With goals as task variables: treat the goal as an observed IDGMM dim (variant B of
-        docs/method.rst §4.5) instead of a missing one (variant A, the literal reading).
+        With goals as task variables, the goal is observed in the input-data GMM.
     prior : {'linear', 'none'}
-        Linear-in-T prior at matched phase with the mixture on the residual (default, not in the
-        paper) or the mixture alone (the paper).
+        Linear-in-``T`` prior with the mixture on its residual, or the mixture alone.
     demo_correction : bool
-        Add each demo's remaining residual, weighted by a partition of unity in T that is exact
-        at the demos (default, not in the paper).
+        Add each demo's remaining residual, exact at the demos.
     standardize : bool
-        Fit the mixture in standardized coordinates (default, not in the paper).
+        Fit the mixture in standardized coordinates.
     extrapolation : 'auto' or float in [0, 1]
-        Weight ``lambda`` of the model's own extrapolation beyond the demonstrated box (see
-        above; not in the paper): ``'auto'`` chooses it per DOF from the demos (default), 1 is
-        the model's own extrapolation (the paper, :data:`PAPER_MODEL`), 0 holds the forcing term
-        and goal of the nearest point of the box.
+        Weight of the model's own extrapolation beyond the demonstrated box (0: hold the
+        nearest demonstrated task; ``'auto'``: chosen per DOF by leave-one-demo-out).
     reproduction_tol : float
-        ``fit`` emits :class:`tpdmp.ReproductionWarning` when a demo is missed at its own task
-        parameters by more than this fraction of the DOF's range (default 0.5 %); also the
-        target of ``n_components='auto'``.
+        Fraction of a DOF's range: ``fit`` warns (:class:`tpdmp.ReproductionWarning`) when a
+        demo is missed by more at its own task parameters.
     gmm_tol, gmm_max_iter : float, int
-        Stopping rule of the per-demo and IDGMM EM (mean log-likelihood gain).
+        Stopping rule of the per-demo and input-data GMM fits.
     alpha_s, k, d : float
-        DMP constants. The paper does not state them; the defaults ``alpha_s = ln 100`` and
-        ``k = 1000`` (``d = 2 sqrt(k)``) were chosen on the tuning families and the obstacle
-        task (docs/sensitivity.md §5); :data:`PAPER_MODEL` keeps the sweep's ``3`` and ``100``,
-        :data:`PAPER_PROCEDURE` docs/method.rst's ``ln 100`` and ``156.25``.
+        DMP constants (default ``ln 100``, 1000, critical damping ``2 sqrt(k)``).
     gating : bool
-        Gradual activation ``(1 - s**10)`` of the forcing term (paper Sect. 6.2.2).
+        Gradual activation ``(1 - s**10)`` of the forcing term.
     smoothing : {'auto', 'always', None}
-        Smoothing of noisy demonstrations before the forcing targets, shared by every
-        estimator (:class:`tpdmp.base.BaseTaskDMP`, :func:`tpdmp.dmp.smooth_demos`; not in the
-        paper, default ``'auto'``: only where sensor noise is detected).
+        Smoothing of noisy demonstrations before the forcing targets.
     terminal_correction : bool
-        Make every generated motion end exactly at its goal at rest at ``t = tau`` (default,
-        not in the paper): for fixed task parameters the rollout is linear in the forcing
-        term, so two late-phase shapes (:func:`tpdmp.dmp.terminal_basis`, the last 10 % of
-        the motion) are added with the weights that cancel the end position and velocity error
-        (:func:`tpdmp.dmp.terminal_coefficients`). With task parameters that change, each
-        sample uses the weights of its own task value held fixed (:meth:`step` caches them per
-        value; a value first seen in the last 10 % of the motion costs one sum of the mixture's
-        GMR over the time grid, no rollout: docs/method.rst §11.1).
-        After ``tau`` (``t_end``) the forcing term is ``g - x0``, so the motion rests at its
-        goal. Applied only to demonstrations that end at rest (``terminal_correction_``, decided
-        by ``fit``): stopping a demo that still moves would cost about its end speed times the
-        window. ``False`` is the paper's rollout.
+        End every motion at its goal at rest at ``t = tau`` (demos that end at rest only).
     random_state : int
-        Seed (k-means only; everything else is deterministic).
+        Seed of the k-means initialization.
 
     Attributes
     ----------
     n_components_, n_input_components_ : int
-        The ``K`` and ``W`` used (chosen from the data when ``'auto'``).
-    mixture_ : Mixture
-        Fitted mixture (standardized coordinates when ``standardize``), leading axis ``n_dofs``.
-    initial_mixture_ : Mixture
-        The embedded per-demo GMMs before DAEM.
+        The ``K`` and ``W`` used.
+    mixture_, initial_mixture_ : Mixture
+        The mixture after and before DAEM, leading axis ``n_dofs``.
     idgmm_ : IDGMM or None
     trace_ : DAEMTrace
-        Iterations per temperature and the log-likelihood trace.
+        Iterations and log-likelihood per temperature.
     reproduction_errors_ : ndarray, shape (n_demos, n_dofs)
         :meth:`reproduction_errors` at the end of ``fit``.
     extrapolation_weight_ : ndarray, shape (n_dofs,)
-        ``lambda`` of each DOF (the ``extrapolation`` parameter, or the one chosen by ``'auto'``).
+        The extrapolation weight of each DOF.
     terminal_correction_ : bool
-        Whether the demonstrations end at rest (:func:`tpdmp.dmp.ends_at_rest`: every demo's
-        end speed times the correction window within ``reproduction_tol`` of the DOF's range);
-        the terminal correction applies only then (and only with ``terminal_correction``), so
-        demos that end moving are reproduced as by ``terminal_correction=False``.
+        Whether the demos end at rest, so that the terminal correction applies.
     """
 
     #: fitted arrays besides the mixture that prediction needs (saved by :mod:`tpdmp.io`)
