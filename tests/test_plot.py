@@ -482,9 +482,9 @@ def test_forcing_mixture_outlines_are_the_components_ellipses(obstacle_results):
 
 
 def test_sweeping_scene_labels_the_dustpan_and_the_broom_ends():
-    from tpdmp.datasets.sweeping import COLLECTION, START
-
     from matplotlib.figure import Figure
+
+    from tpdmp.datasets.sweeping import COLLECTION, START
 
     fig = Figure()
     ax = fig.add_subplot()
@@ -508,3 +508,7 @@ def test_sweep_frames_are_captioned_with_their_times():
         plot.plot_sweep_frames([(0.0, img)], "sweep", ["a", "b"])
     with pytest.raises(ValueError, match="frames"):
         plot.plot_sweep_frames([], "sweep")
+    from tpdmp.sim.sweeping import sweep_frames
+
+    with pytest.raises(ValueError, match="times"):  # refused before any simulation
+        sweep_frames(np.zeros((5, 3)), [0.0, -0.5], times=(0.0, 1.5))

@@ -935,7 +935,7 @@ def _extend(Z: np.ndarray, lo: float, hi: float) -> str:
 def plot_regression_surfaces(
     models: Mapping[str, Any], grid: Any, dof: int = 1, task_values: Any = None,
     n_interp: int | None = None, n_s: int = 120, task_dim: int = 0, task_fixed: Any = None,
-    title: str | None = None,
+    title: str | None = None, f_label: str | None = None,
 ) -> Figure:
     r"""Learned regression surfaces ``F(s, T)`` of one DOF per method (paper Figs. 6d, 7).
 
@@ -964,6 +964,9 @@ def plot_regression_surfaces(
     task_fixed : array_like, shape (n_task_dims,), optional
         Values of the other task dimensions; default the mean demonstrated ones of each model.
     title : str, optional
+    f_label : str, optional
+        Colour-bar label (default ``forcing term F (DOF dof)``; give the unit, e.g.
+        ``'forcing term F of y (m)'``).
 
     Returns
     -------
@@ -1020,7 +1023,7 @@ def plot_regression_surfaces(
         ax.set_xlabel("phase s")
         ax.set_ylabel(f"task parameter T{task_dim if models[name].n_task_dims_ > 1 else ''}")
         ax.set_title(f"{name}\n{dmp_constants(models[name])}", fontsize=9)
-    fig.colorbar(mesh, ax=axes, label=f"forcing term F (DOF {dof})", shrink=0.9,
+    fig.colorbar(mesh, ax=axes, label=f_label or f"forcing term F (DOF {dof})", shrink=0.9,
                  extend=_extend(allz, lo, hi))
     note = "; dotted: interpolation | extrapolation" if b is not None else ""
     fig.suptitle(title or f"Regression surfaces F(s, T), DOF {dof} (Figs. 6d, 7); dashed: "
@@ -1295,7 +1298,7 @@ def save_obstacle_figures(
     if dmp_models:
         figs["surfaces"] = plot_regression_surfaces(
             dmp_models, result.grid, dof=1, task_values=result.task_values,
-            n_interp=result.n_interp,
+            n_interp=result.n_interp, f_label="forcing term F of y (m)",
             title=f"Regression surfaces F(s, T) of the y DOF ({fam} demos; Figs. 6d, 7); dashed: "
             "demonstrated T, dotted: interpolation | extrapolation")
     figs["trajectories"] = plot_trajectories(result)

@@ -193,8 +193,8 @@ def run_sweep(path: Any, trash: Any, dt: float = 0.01, settle: float = SETTLE,
 
 
 #: free camera of the sweeping frames: the whole arm, the broom, the trash and the dustpan
-SWEEP_CAMERA = {"lookat": (-0.10, -0.30, 0.35), "distance": 1.45, "azimuth": 70.0,
-                "elevation": -30.0}
+SWEEP_CAMERA: dict[str, Any] = {"lookat": (-0.10, -0.30, 0.35), "distance": 1.45,
+                                "azimuth": 70.0, "elevation": -30.0}
 
 
 def sweep_frames(path: Any, trash: Any, times: Any = (0.0, 0.35, 0.6, 1.0), width: int = 480,
