@@ -1658,7 +1658,7 @@ def plot_landing_errors(
     if ax_gone is not None:
         ax_gone.set_ylim(-0.7, len(gone_names) - 0.3)
         ax_gone.set_yticks(range(len(gone_names)), gone_names[::-1], fontsize=7)
-        ax_gone.set_title("no landing (the ball never reached the floor near the line)",
+        ax_gone.set_title("no landing (no landing point: the ball did not fly free to the floor)",
                           fontsize=8, loc="left")
         ax_gone.grid(alpha=0.3, axis="x")
         ax_gone.tick_params(labelbottom=False)
