@@ -44,12 +44,12 @@ fig = plot.plot_generated(model, new, dof_names=["x (m)", "y (m)"])
 # bound, ``'independent'`` steps the lower one. Fitting the paper's model warns
 # (``ReproductionWarning``) that it misses its own demonstrations by more than 10 % of the height.
 from tpdmp import PAPER_MODEL  # noqa: E402
-from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
+from tpdmp.uncertainty import forcing_variance_band  # noqa: E402
 
 paper = TPDMP(**PAPER_MODEL).fit(demos, heights)
 for name, m in (("default", model), ("PAPER_MODEL", paper)):
     for corr in ("independent", "full"):
-        _, _, sd = trajectory_uncertainty(m, [0.22], correlation=corr)
+        _, _, sd = forcing_variance_band(m, [0.22], correlation=corr)
         print(f"{name:11s} {corr:11s}: largest SD of y at T = 0.22: {sd[:, 1].max() * 1e3:.2f} mm")
 fig = plot.plot_generated(paper, new, uncertainty="full", dof_names=["x (m)", "y (m)"],
                           title="PAPER_MODEL: +-2 SD bands, fully correlated forcing errors")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tpdmp import TPDMP, dmp
-from tpdmp.uncertainty import forcing_response, trajectory_uncertainty
+from tpdmp.uncertainty import forcing_response, forcing_variance_band, trajectory_uncertainty
 
 matplotlib = pytest.importorskip("matplotlib")
 matplotlib.use("Agg")
@@ -189,7 +189,7 @@ def test_rollout_is_affine_in_the_forcing_samples():
 def test_uncertainty_equals_monte_carlo_sampling_of_the_forcing_term(models, correlation):
     m = models[(3, 1)]
     T = [0.35]  # extrapolation: a visible variance
-    t, mean, sd = trajectory_uncertainty(m, T, correlation=correlation)
+    t, mean, sd = forcing_variance_band(m, T, correlation=correlation)
     _, x = m.generate(T)
     np.testing.assert_allclose(mean, x, rtol=0, atol=1e-12)
     s = dmp.phase(t, m.duration_, m.alpha_s)
@@ -225,8 +225,8 @@ def test_uncertainty_equals_monte_carlo_sampling_of_the_forcing_term(models, cor
 
 def test_independent_band_is_below_the_fully_correlated_one(models):
     m = models[(7, 1)]
-    _, _, sd_i = trajectory_uncertainty(m, [0.25], correlation="independent")
-    _, _, sd_f = trajectory_uncertainty(m, [0.25], correlation="full")
+    _, _, sd_i = forcing_variance_band(m, [0.25], correlation="independent")
+    _, _, sd_f = forcing_variance_band(m, [0.25], correlation="full")
     assert np.all(sd_i <= sd_f + 1e-15)  # Cauchy-Schwarz
     assert sd_f.max() > 2 * sd_i.max()
 
@@ -242,7 +242,9 @@ def test_uncertainty_rejects_bad_input(models):
     demos, T = synthetic_demos(2, 1)
     lin = Linear2S().fit(demos, T)
     with pytest.raises(ValueError, match="variance"):
-        trajectory_uncertainty(lin, [0.2])
+        trajectory_uncertainty(lin, [0.2], kind="gmr")
+    with pytest.raises(ValueError, match="variance"):
+        forcing_variance_band(lin, [0.2])
     with pytest.raises(ValueError, match="correlation"):
         plot.plot_generated(m, [0.2], uncertainty="bogus")
 

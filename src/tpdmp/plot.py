@@ -434,7 +434,7 @@ def plot_generated(
             from .uncertainty import trajectory_uncertainty
 
             t, x, sd = trajectory_uncertainty(model, Ti, start, goal, duration,
-                                              correlation=uncertainty)
+                                              correlation=uncertainty, kind="gmr")
         series.append(_Series(t, x, colors[i], _task_label(Ti), sd=sd))
     band = "" if uncertainty is None else f"; bands: +-{n_std:g} sd ({uncertainty} steps)"
     fig, axes = _trajectory_figure(

@@ -1,4 +1,58 @@
-r"""Trajectory uncertainty: the GMR variance of the forcing term carried through the DMP.
+r"""Trajectory uncertainty: a calibrated predictive band, and the GMR forcing variance.
+
+*Not in the paper* (Pervez & Lee 2018 use only the GMR mean).
+
+The calibrated band (:func:`trajectory_uncertainty`, every estimator)
+---------------------------------------------------------------------
+What the demonstrations leave undetermined is measured on the demonstrations themselves, by
+leave-one-demo-out. For a fitted model with demos ``o = 1..M`` (task values ``T_o``, resampled
+positions ``x_o(t)``, starts and goals):
+
+* **distance.** Each task dimension is divided by its spread ``r_d`` (the range of the demos'
+  values); ``d(T) = min_o |(T - T_o) / r|`` is the Euclidean distance to the *nearest demo* in
+  these units: 0 at every demo's own ``T``, growing between the demos and outside them.
+* **leave-one-out error.** For every demo ``o`` the same estimator (same parameters, the same
+  resampled data, smoothing off because it was already applied) is fitted on the other demos and
+  generates at ``T_o`` from ``x_o(0)``, with ``o``'s goal given and with the goal left to the
+  model (predicted where goals are learned, else the mean goal of the others):
+  ``e_o(t) = x^(-o)(t; T_o) - x_o(t)``, at distance ``d_o = d_{-o}(T_o)`` from the others.
+  With ``M = 2`` no estimator can be fitted on one demo: ``e_o`` is then the error of
+  **holding the other demo**, the model itself at the other demo's ``T_p`` with ``o``'s start
+  (and goal), and ``d_o = |(T_o - T_p) / r|`` (= 1 for one task dimension): the band says the
+  motion may change by as much per spread as the two demos differ. The same fall-back applies to
+  a demo whose refit is refused (the others do not vary along a task dimension).
+* **scale.** Per sample and DOF, ``a(t) = sqrt(mean_o (e_o(t) / d_o)^2)`` (the error per unit
+  distance, RMS over the demos), separately for the two goal modes.
+* **band.**
+
+  .. math::
+
+      \mathrm{sd}(t, T) = \sqrt{(\kappa\, a(t)\, d(T))^2 + r(t)^2 + \nu^2},
+
+  with ``r(t)`` the RMS over the demos of the model's own error at their own ``T`` (0 for a
+  model that reproduces its demos: the band is then 0 there; Linear2S or TP-GMM, which do not,
+  keep their own error), ``nu = 0.5 noise_std_`` on DOFs the model smoothed (the part of the
+  sensor noise a smoothing spline leaves; 0 elsewhere) and ``kappa`` =
+  :data:`tpdmp._calibration.KAPPA` = 0.5, fixed on the tuning half of
+  :mod:`tpdmp.datasets.families` by the rule in ``benchmarks/coverage.py``. The goal mode of
+  the call decides which ``a`` and ``r``: with ``goal`` given the goal's error is not part of
+  the band; without it the model's own goal's error (its leave-one-out error where goals are
+  learned) is. Other grids (``duration``, ``n_steps``) use ``a`` and ``r`` at equal normalized
+  time ``t / duration``.
+
+``sd`` is a standard deviation in the sense that ``mean +- 2 sd`` is meant to hold the true
+motion about 95 % of the time; the coverage measured on the families (both halves) is in
+``benchmarks/results/coverage.md``. The band is linear in the distance; errors that grow
+faster outside the demos (strongly nonlinear families) are under-covered far out, and with two
+demos the band is wide (nothing says how the motion bends between or beyond them). The
+calibration costs ``M`` refits of the estimator on the first call (none for ``M = 2``) and is
+kept in the fitted state; later calls cost about one ``generate``. The GMR variance is *not*
+part of the band: with the default model it is not an error measure (at its own demos the model
+is exact while the residual mixture's variance reaches 7 mm on the wave4 family) and the
+leave-one-out error already measures the whole model.
+
+The GMR forcing variance (:func:`forcing_variance_band`, ``kind='gmr'``)
+-----------------------------------------------------------------------
 
 *Not in the paper* (Pervez & Lee 2018 use only the GMR mean). GMR gives, for every phase ``s``
 and task value ``T``, the predictive variance ``Var[F | s, T]`` of the forcing term (paper
@@ -100,14 +154,109 @@ def forcing_response(
     return x
 
 
+KINDS = ("calibrated", "gmr")
+
+
 def trajectory_uncertainty(
+    model: Any, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
+    n_steps: Any = None, correlation: str | None = None, kind: str = "calibrated",
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Mean trajectory and its calibrated predictive standard deviation.
+
+    See the module docstring for the equations (``sd(t, T)`` from the leave-one-demo-out errors
+    and the distance of ``T`` from the demos, plus the GMR forcing variance where the model has
+    one). The first call on a fitted model computes its calibration (``n_demos`` refits of the
+    same estimator on the other demos; none with two demos) and stores it in the fitted state;
+    later calls cost about one ``generate``.
+
+    Parameters
+    ----------
+    model : fitted estimator
+        Any tpdmp estimator (:class:`tpdmp.TPDMP` and every baseline) for
+        ``kind='calibrated'``; a model whose ``predict_forcing`` supports ``return_cov=True``
+        (:class:`tpdmp.TPDMP`) for ``kind='gmr'``.
+    task_params : array_like, shape (n_task_dims,)
+        Fixed task parameters.
+    start, goal, duration, n_steps :
+        As in :meth:`tpdmp.BaseTaskDMP.generate`. With ``goal`` given the band is the one
+        calibrated with the goal given (the goal's own error is then not part of it); without,
+        the model's own goal's error is.
+    correlation : {'independent', 'full'}, optional
+        ``kind='gmr'`` only (default 'independent'): correlation of the GMR forcing term between
+        samples (see :func:`forcing_variance_band`). Refused with ``kind='calibrated'``, which
+        has no such choice.
+    kind : {'calibrated', 'gmr'}
+        ``'calibrated'`` (default): the predictive band; ``'gmr'``: only the GMR forcing
+        variance propagated through the DMP, :func:`forcing_variance_band` (the output of this
+        function before the calibrated band existed).
+
+    Returns
+    -------
+    times : ndarray, shape (n_steps,)
+    mean : ndarray, shape (n_steps, n_dofs)
+        Equal to ``model.generate(task_params, ...)``.
+    sd : ndarray, shape (n_steps, n_dofs)
+        Standard deviation of each position (zero at ``t = 0`` and, where the model reproduces
+        its demos, at their own task parameters).
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    if correlation is not None and correlation not in CORRELATIONS:
+        raise ValueError(f"correlation must be one of {CORRELATIONS}, got {correlation!r}")
+    if kind == "gmr":
+        return forcing_variance_band(model, task_params, start, goal, duration, n_steps,
+                                     "independent" if correlation is None else correlation)
+    if correlation is not None:
+        raise ValueError("correlation applies to kind='gmr' only (the GMR forcing variance); "
+                         "the calibrated band has no correlation choice")
+    from ._calibration import calibrated_sd
+
+    if not all(hasattr(model, a) for a in ("generate", "get_params", "_check_fitted")):
+        raise ValueError(f"model must be a tpdmp estimator, got {type(model).__name__}")
+    model = snapshot(model)  # one model throughout, even if another thread re-fits it
+    model._check_fitted()
+    T = _fixed_task(task_params)
+    t, mean = model.generate(T, start=start, goal=goal, duration=duration, n_steps=n_steps)
+    tau = float(model.duration_ if duration is None else duration)
+    return t, mean, calibrated_sd(model, T, t, tau, goal is not None)
+
+
+def _fixed_task(task_params: Any) -> FloatArray:
+    T = np.asarray(task_params, dtype=float)
+    if T.ndim > 1 or callable(task_params):
+        raise ValueError("task_params must be one fixed task vector of shape (n_task_dims,)")
+    return T
+
+
+def _gmr_sd(model: Any, T: FloatArray, t: FloatArray, tau: float, correlation: str,
+            ) -> FloatArray:
+    """The GMR forcing variance of ``model`` at ``T`` propagated to the positions on ``t``."""
+    s = dmp.phase(t, tau, model.alpha_s)
+    try:
+        _, var = model.predict_forcing(s, T, return_cov=True)
+    except ValueError as exc:
+        raise ValueError(f"{type(model).__name__} gives no forcing-term variance: {exc}") from exc
+    key = (t.shape[0], tau, float(t[1] - t[0]), model.k, model.d_, model.alpha_s, model.gating,
+           model._terminal_active())
+    cache = model.__dict__.get("_response_cache")  # read once: another thread may replace it
+    if cache is None or cache[0] != key:
+        cache = model._response_cache = (key, forcing_response(*key))  # one tuple, whole
+    J = cache[1]
+    var = np.maximum(np.asarray(var, dtype=float), 0.0)
+    if correlation == "independent":
+        return np.sqrt((J * J) @ var)
+    return np.abs(J @ np.sqrt(var))
+
+
+def forcing_variance_band(
     model: Any, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
     n_steps: Any = None, correlation: str = "independent",
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Mean trajectory and its standard deviation from the GMR forcing variance.
+    """Mean trajectory and its standard deviation from the GMR forcing variance only.
 
-    See the module docstring for the propagation (exact, through the linear rollout) and the two
-    ``correlation`` choices.
+    See the module docstring ("The GMR forcing variance") for the propagation (exact, through
+    the linear rollout) and the two ``correlation`` choices. This is *not* a predictive band: it
+    does not grow away from the demos (:func:`trajectory_uncertainty` is).
 
     Parameters
     ----------
@@ -135,21 +284,7 @@ def trajectory_uncertainty(
         raise ValueError(f"model must be a DMP-based estimator, got {type(model).__name__}")
     model = snapshot(model)  # one model throughout, even if another thread re-fits it
     model._check_fitted()
-    T = np.asarray(task_params, dtype=float)
-    if T.ndim > 1 or callable(task_params):
-        raise ValueError("task_params must be one fixed task vector of shape (n_task_dims,)")
+    T = _fixed_task(task_params)
     t, mean = model.generate(T, start=start, goal=goal, duration=duration, n_steps=n_steps)
     tau = float(model.duration_ if duration is None else duration)
-    s = dmp.phase(t, tau, model.alpha_s)
-    try:
-        _, var = model.predict_forcing(s, T, return_cov=True)
-    except ValueError as exc:
-        raise ValueError(f"{type(model).__name__} gives no forcing-term variance: {exc}") from exc
-    J = forcing_response(t.shape[0], tau, float(t[1] - t[0]), model.k, model.d_,
-                         model.alpha_s, model.gating, model._terminal_active())
-    var = np.maximum(np.asarray(var, dtype=float), 0.0)
-    if correlation == "independent":
-        sd = np.sqrt((J * J) @ var)
-    else:
-        sd = np.abs(J @ np.sqrt(var))
-    return t, mean, sd
+    return t, mean, _gmr_sd(model, T, t, tau, correlation)

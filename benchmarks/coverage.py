@@ -1,0 +1,280 @@
+"""Coverage of the calibrated band (issue 18 item 5) on the families of tpdmp.datasets.families.
+
+For every family (both halves, reported separately) it fits the default ``TPDMP`` and
+``Linear2S`` exactly as ``benchmarks/generalization.py`` does (goals learned where the family
+says so; Linear2S with 10 basis functions), and for every evaluation task generates
+``trajectory_uncertainty(model, T, start=true start, goal=true goal)`` (the goal left to the
+model where goals are learned: the protocol of :func:`tpdmp.datasets.families.evaluate`). It
+reports, over the (sample, DOF) pairs of the interpolation tasks and of the extrapolation tasks
+separately (sample 0, the given start, left out):
+
+* **coverage**: the fraction with ``|x - x_true| <= 2 sd`` (plus ``1e-9`` of the DOF's range, so
+  that the samples both pin exactly, e.g. a given goal, count as covered despite rounding);
+* **sharpness**: ``median(2 sd) / median(|x - x_true|)`` (1 = as wide as the typical error);
+* **own-T sd**: the largest ``sd / own_tolerance`` at the demos' own task values (target <= 1);
+* the cost: the first call (the calibration: ``n_demos`` refits) and a later call in units of
+  one ``generate``.
+
+Targets (issue 18), per half, as the median over the families: coverage 80-99 % inside and
+outside, sharpness <= 4 outside, own-T sd within the tolerance.
+
+The rule for the one constant, ``tpdmp._calibration.KAPPA`` (fixed on the 'tune' half, written
+here and committed before the 'validate' half was run)::
+
+    python benchmarks/coverage.py --tune
+
+evaluates the default TPDMP on the tune families for every kappa of KAPPA_GRID and picks the
+smallest kappa for which the median coverage over the tune families reaches the nominal 95 % of
+a Gaussian +-2 sd band both inside and outside (the largest of the grid if none does). Linear2S
+and the validate half play no part in it. The chosen value is then written into ``KAPPA`` by
+hand, and ``python benchmarks/coverage.py --half validate`` run once.
+
+Usage::
+
+    python benchmarks/coverage.py [--half tune|validate] [--families a,b] [--tune]
+
+writes ``benchmarks/results/coverage[_HALF].md`` and ``.json`` and prints the Markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+# this file's directory must not be on the path: its name would shadow the 'coverage' package
+# (numba imports it); generalization.py is loaded from its file instead
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+_spec = importlib.util.spec_from_file_location("_generalization", _HERE / "generalization.py")
+assert _spec is not None and _spec.loader is not None
+_generalization = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_generalization)
+methods = _generalization.methods
+
+from tpdmp import _calibration  # noqa: E402
+from tpdmp.datasets.families import Family, _on_grid, families, get_family  # noqa: E402
+from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
+
+RESULTS = _HERE / "results"
+METHODS = ("GMR1S", "Linear2S")  # the default TPDMP and Linear2S (generalization's names)
+KAPPA_GRID = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 3.0)
+NOMINAL = 0.95
+PIN = 1e-9  # of the DOF range: both pinned (|error| and sd at rounding level) counts as covered
+
+
+def band_parts(model: Any, family: Family) -> dict[str, Any]:
+    """Errors and the band's parts on every evaluation task and at the demos' own T.
+
+    ``sd(kappa)^2 = kappa^2 L^2 + R^2`` with ``L`` the leave-one-out part at kappa = 1 and ``R``
+    the rest (own residual, noise): both from :func:`tpdmp._calibration.calibrated_sd`.
+    """
+    u = np.linspace(0.0, 1.0, len(family.truth_times))
+    t0 = time.perf_counter()
+    trajectory_uncertainty(model, family.eval_task[0])  # computes and caches the calibration
+    first = time.perf_counter() - t0
+    err, loo2, rest2 = [], [], []
+    for T, xs in zip(family.eval_task, family.truth, strict=True):
+        goal = None if family.goal_as_task_param else xs[-1]
+        t, x, sd = trajectory_uncertainty(model, T, start=xs[0], goal=goal)
+        tau = float(t[-1])
+        sd1 = _calibration.calibrated_sd(model, T, t, tau, goal is not None, kappa=1.0)
+        k = _calibration.KAPPA  # the parts reproduce the public band at the library's kappa
+        np.testing.assert_allclose(sd, _calibration.calibrated_sd(
+            model, T, t, tau, goal is not None, kappa=k), rtol=0, atol=0)
+        sd0 = _calibration.calibrated_sd(model, T, t, tau, goal is not None, kappa=0.0)
+        err.append(np.abs(_on_grid(t, x, u) - xs)[1:])
+        loo2.append(_on_grid(t, np.maximum(sd1**2 - sd0**2, 0.0), u)[1:])
+        rest2.append(_on_grid(t, sd0**2, u)[1:])
+    own = []
+    for o in range(model.n_demos_):
+        goal = None if family.goal_as_task_param else model.goals_[o]
+        _, _, sd = trajectory_uncertainty(model, model.task_params_[o], start=model.starts_[o],
+                                          goal=goal)
+        own.append(sd.max(axis=0) / family.own_tolerance)
+    T = family.eval_task[0]
+    cost = {}
+    for name, call in (("band", lambda: trajectory_uncertainty(model, T)),
+                       ("generate", lambda: model.generate(T))):
+        laps = []
+        for _ in range(21):  # the median of 21 single calls: robust to the shared machine's load
+            t1 = time.perf_counter()
+            call()
+            laps.append(time.perf_counter() - t1)
+        cost[name] = float(np.median(laps))
+    return {"err": np.array(err), "loo2": np.array(loo2), "rest2": np.array(rest2),
+            "own_sd_over_tol": float(np.max(own)), "first_call_s": first,
+            "call_over_generate": cost["band"] / max(cost["generate"], 1e-12),
+            "basis": _calibration.calibration(model).basis}
+
+
+def scores(parts: dict[str, Any], family: Family, kappa: float) -> dict[str, float]:
+    """Coverage and sharpness inside / outside for one kappa."""
+    sd = np.sqrt(kappa**2 * parts["loo2"] + parts["rest2"])
+    err = parts["err"]
+    pin = PIN * family.dof_ranges
+    out: dict[str, float] = {}
+    for kind, mask in (("in", family.interp), ("out", family.extrap)):
+        e, s = err[mask], sd[mask]
+        out[f"coverage_{kind}"] = float(np.mean(e <= 2.0 * s + pin))
+        med_e = float(np.median(e))
+        out[f"median_err_{kind}"] = med_e
+        out[f"median_2sd_{kind}"] = float(np.median(2.0 * s))
+        out[f"sharpness_{kind}"] = float(np.median(2.0 * s) / med_e) if med_e > 0 else float("inf")
+    return out
+
+
+def fit(family: Family, method: str) -> tuple[Any, float]:
+    m = methods(family)[method]
+    model = m()
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(family.demos, family.task, family.times, **dict(m.fit_kwargs))
+    return model, time.perf_counter() - t0
+
+
+def run(names: list[str], meths: tuple[str, ...]) -> list[dict[str, Any]]:
+    rows = []
+    for name in names:
+        f = get_family(name)
+        for meth in meths:
+            model, fit_s = fit(f, meth)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                parts = band_parts(model, f)
+            rows.append({"family": name, "half": f.half, "method": meth, "fit_s": fit_s,
+                         "n_demos": f.n_demos, "parts": parts})
+            print(f"# {name} {meth} done", file=sys.stderr, flush=True)
+    return rows
+
+
+def tune(rows: list[dict[str, Any]]) -> tuple[float, list[str]]:
+    """The rule of the module docstring; returns kappa and the table of the grid."""
+    lines = ["| kappa | median coverage in | median coverage out |", "|---|---|---|"]
+    chosen = None
+    for k in KAPPA_GRID:
+        sc = [scores(r["parts"], get_family(r["family"]), k) for r in rows
+              if r["method"] == "GMR1S"]
+        med_in = float(np.median([s["coverage_in"] for s in sc]))
+        med_out = float(np.median([s["coverage_out"] for s in sc]))
+        lines.append(f"| {k:g} | {100 * med_in:.1f} % | {100 * med_out:.1f} % |")
+        if chosen is None and min(med_in, med_out) >= NOMINAL:
+            chosen = k
+    return KAPPA_GRID[-1] if chosen is None else chosen, lines
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def markdown(rows: list[dict[str, Any]], kappa: float, command: str, wall: float) -> str:
+    unit = 1e3
+    out = [f"# Coverage of the calibrated band (issue 18 item 5), kappa = {kappa:g}", "",
+           f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
+           f"- command: `{command}`",
+           f"- commit: `{_commit()}`; wall time {wall:.0f} s",
+           "- protocol and rule: benchmarks/coverage.py docstring. *cov* = fraction of (sample, "
+           "DOF) of the true motion inside mean +- 2 sd; *sharp* = median 2 sd / median |error|; "
+           "*2sd* and *err* medians in mm (mrad); *own sd* = max sd / own tolerance at the demos' "
+           "own T; *first s* = the first call (calibration); *call/gen* = a later call in units "
+           "of one generate; *basis* = leave-one-out (>= 3 demos) or other-demo (2 demos).", ""]
+    for half in ("tune", "validate"):
+        hr = [r for r in rows if r["half"] == half]
+        if not hr:
+            continue
+        out += [f"## Half: {half}", "",
+                "| family | method | demos | basis | cov in | cov out | sharp in | sharp out | "
+                "2sd / err in | 2sd / err out | own sd | first s | call/gen |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in hr:
+            s, p = r["scores"], r["parts"]
+            out.append(
+                f"| {r['family']} | {r['method']} | {r['n_demos']} | {p['basis']} | "
+                f"{100 * s['coverage_in']:.1f} | {100 * s['coverage_out']:.1f} | "
+                f"{s['sharpness_in']:.2f} | {s['sharpness_out']:.2f} | "
+                f"{unit * s['median_2sd_in']:.3g} / {unit * s['median_err_in']:.3g} | "
+                f"{unit * s['median_2sd_out']:.3g} / {unit * s['median_err_out']:.3g} | "
+                f"{p['own_sd_over_tol']:.3g} | {p['first_call_s']:.1f} | "
+                f"{p['call_over_generate']:.1f} |")
+        out += ["", "Median over the families (targets: coverage 80-99 %, sharpness out <= 4, "
+                "own sd <= 1):", "",
+                "| method | cov in | cov out | sharp in | sharp out | own sd (max) | own sd "
+                "(median) | call/gen (max) |", "|---|---|---|---|---|---|---|---|"]
+        for meth in METHODS:
+            mr = [r for r in hr if r["method"] == meth]
+            if not mr:
+                continue
+
+            def med(key: str, rows_: list[dict[str, Any]] = mr) -> float:
+                return float(np.median([r["scores"][key] for r in rows_]))
+
+            own = [r["parts"]["own_sd_over_tol"] for r in mr]
+            cost = max(r["parts"]["call_over_generate"] for r in mr)
+            out.append(f"| {meth} | {100 * med('coverage_in'):.1f} | "
+                       f"{100 * med('coverage_out'):.1f} | {med('sharpness_in'):.2f} | "
+                       f"{med('sharpness_out'):.2f} | {max(own):.3g} | "
+                       f"{float(np.median(own)):.3g} | {cost:.1f} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--half", choices=("tune", "validate"))
+    ap.add_argument("--families", help="comma-separated subset")
+    ap.add_argument("--tune", action="store_true", help="apply the kappa rule on the tune half")
+    args = ap.parse_args(argv)
+    command = "python benchmarks/coverage.py " + " ".join(argv if argv is not None
+                                                          else sys.argv[1:])
+    t0 = time.perf_counter()
+    if args.tune:
+        names = [f.name for f in families("tune")]
+        rows = run(names, ("GMR1S",))
+        kappa, lines = tune(rows)
+        print("\n".join(lines))
+        print(f"rule picks kappa = {kappa:g} (KAPPA in tpdmp._calibration is "
+              f"{_calibration.KAPPA:g})")
+        return 0
+    if args.families:
+        names = args.families.split(",")
+    else:
+        names = [f.name for f in families(args.half)]
+    rows = run(names, METHODS)
+    kappa = _calibration.KAPPA
+    for r in rows:
+        r["scores"] = scores(r["parts"], get_family(r["family"]), kappa)
+    text = markdown(rows, kappa, command, time.perf_counter() - t0)
+    tag = f"_{args.half}" if args.half else ""
+    if args.families:
+        tag += "_subset"
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / f"coverage{tag}.md").write_text(text + "\n")
+    payload = [{k: v for k, v in r.items() if k != "parts"}
+               | {k: v for k, v in r["parts"].items() if k not in ("err", "loo2", "rest2")}
+               for r in rows]
+    (RESULTS / f"coverage{tag}.json").write_text(json.dumps(
+        {"kappa": kappa, "command": command, "commit": _commit(), "rows": payload}, indent=1))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
