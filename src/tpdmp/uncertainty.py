@@ -52,7 +52,7 @@ is exact while the residual mixture's variance reaches 7 mm on the wave4 family)
 leave-one-out error already measures the whole model.
 
 The GMR forcing variance (:func:`forcing_variance_band`, ``kind='gmr'``)
------------------------------------------------------------------------
+------------------------------------------------------------------------
 
 *Not in the paper* (Pervez & Lee 2018 use only the GMR mean). GMR gives, for every phase ``s``
 and task value ``T``, the predictive variance ``Var[F | s, T]`` of the forcing term (paper
