@@ -243,3 +243,19 @@ def test_bad_input_is_refused_and_leaves_the_model_unchanged():
         trajectory_uncertainty(Linear2S(), [0.2])
     assert m.__dict__.keys() == before.keys()
     assert all(m.__dict__[k] is v for k, v in before.items())
+
+
+@pytest.mark.parametrize("name", ["TPDMP", "Linear2S", "TPGMM"])
+def test_a_loaded_model_gives_the_same_band(name, tmp_path):
+    # the calibration is not saved: the loaded model refits on the same saved data, so the
+    # same operations on the same inputs give the same band, bit for bit
+    from tpdmp import load
+
+    demos, T = synthetic(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = ESTIMATORS[name]().fit(demos, T)
+    _, _, sd = trajectory_uncertainty(m, [0.45])
+    m.save(tmp_path / "m.npz")
+    _, _, sd_loaded = trajectory_uncertainty(load(tmp_path / "m.npz"), [0.45])
+    np.testing.assert_array_equal(sd_loaded, sd)
