@@ -15,11 +15,12 @@ baselines LWR2S, GPR1S, GPR2S and TP-GMM, and the check of issue 7 item 3 per fa
 default's extrapolation error ``<= 1.25 x`` the best baseline's and strictly below LWR2S,
 GPR1S, GPR2S and TP-GMM.
 
-Methods that learn goals (``family.goal_as_task_param``): ``TPDMP.fit(...,
-goal_as_task_param=True)``, the DMP baselines with ``predict_goal=True``. TP-GMM does not learn
-goals: it reproduces with the mean demonstrated goal and three frames (start, goal, and a task
-frame at ``start + S T`` with ``S`` the least-squares slope in ``T`` of the demos' positions at
-mid-motion; for the obstacle task this is the paper's frame at the desired height). The methods
+Methods that learn goals (``family.goal_as_task_param``): ``fit(..., goal_as_task_param=True)``
+for TPDMP and the DMP baselines (``False`` otherwise, as before ``'auto'`` became the default).
+TP-GMM does not learn goals (``goal_as_task_param=False``): it reproduces with the mean
+demonstrated goal and three frames (start, goal, and a task frame at ``start + S T`` with ``S``
+the least-squares slope in ``T`` of the demos' positions at mid-motion; for the obstacle task
+this is the paper's frame at the desired height). The methods
 come from the harness registry (``tpdmp.experiments._harness.base_methods``) with the obstacle
 experiment's settings, except for GPR1S's cost (the exact GP is ``O(N^3)`` in the ``N`` samples
 of all demos): its ML-II hyper-parameters are fitted on :data:`GPR1S_POINTS` evenly subsampled
@@ -65,6 +66,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from tpdmp import PAPER_MODEL, TPDMP  # noqa: E402
+from tpdmp._distance import quiet  # noqa: E402
 from tpdmp.datasets.families import (  # noqa: E402
     FAMILY_NAMES,
     Family,
@@ -123,23 +125,23 @@ def methods(family: Family) -> dict[str, Method]:
     :class:`TaskFrames`; plus ``TPDMP(**PAPER_MODEL)``.
     """
     reg = base_methods()
-    g = family.goal_as_task_param
-    dmp_baseline = {"predict_goal": g}
-    gpr1s = reg["GPR1S"].with_params(max_fit_points=GPR1S_POINTS, **dmp_baseline)
+    goal = {"goal_as_task_param": family.goal_as_task_param}  # fit option of every DMP method
+    gpr1s = reg["GPR1S"].with_params(max_fit_points=GPR1S_POINTS)
     if family.upsample > 1:
         gpr1s = Method("GPR1S", partial(OnRecording, reg["GPR1S"].factory, step=family.upsample,
-                                        max_fit_points=GPR1S_POINTS, **dmp_baseline),
-                       paper_name="GPR1S")
+                                        max_fit_points=GPR1S_POINTS), paper_name="GPR1S")
     out = [
-        reg[DEFAULT].with_fit_options(goal_as_task_param=g),
+        reg[DEFAULT].with_fit_options(**goal),
         Method("GMR1S (paper model)", partial(TPDMP, **PAPER_MODEL), in_paper=False)
-        .with_fit_options(goal_as_task_param=g),
-        reg["GMR1S (paper procedure)"].with_fit_options(goal_as_task_param=g),
-        reg["Linear2S"].with_params(n_basis=10, **dmp_baseline),
-        reg["LWR2S"].with_params(n_basis=10, n_task_kernels=5, **dmp_baseline),
-        gpr1s,
-        reg["GPR2S"].with_params(n_basis=10, **dmp_baseline),
-        reg["TP-GMM"].with_params(n_components=4, frames=TaskFrames(mid_motion_slope(family))),
+        .with_fit_options(**goal),
+        reg["GMR1S (paper procedure)"].with_fit_options(**goal),
+        reg["Linear2S"].with_params(n_basis=10).with_fit_options(**goal),
+        reg["LWR2S"].with_params(n_basis=10, n_task_kernels=5).with_fit_options(**goal),
+        gpr1s.with_fit_options(**goal),
+        reg["GPR2S"].with_params(n_basis=10).with_fit_options(**goal),
+        # TP-GMM keeps the mean demonstrated goal (its frames are the family's, see above)
+        reg["TP-GMM"].with_params(n_components=4, frames=TaskFrames(mid_motion_slope(family)))
+        .with_fit_options(goal_as_task_param=False),
     ]
     return {m.name: m for m in out}
 
@@ -162,7 +164,8 @@ def run_one(family_name: str, method: str, log: Path | None = None,
             model.fit(f.demos, f.task, f.times, **dict(m.fit_kwargs))
             out["fit_time"] = time.perf_counter() - t0
             t1 = time.perf_counter()
-            out.update(summarize(evaluate(model, f), f))
+            with quiet():  # the families extrapolate on purpose: no ExtrapolationWarning
+                out.update(summarize(evaluate(model, f), f))
             out["eval_time"] = time.perf_counter() - t1
             out["cpu_time"] = time.process_time() - c0  # fit + evaluation, this process
             for attr in ("n_components_", "n_input_components_"):  # K, W chosen from the data

@@ -18,6 +18,7 @@ from click.testing import CliRunner  # noqa: E402
 
 import tpdmp  # noqa: E402
 from tpdmp.cli import build_cli  # noqa: E402
+from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
 
 FAST = ["-p", "betas=[0.5,1.0]"]  # two temperatures: the CLI plumbing, not the method, is tested
 
@@ -306,3 +307,107 @@ def test_plot_labels_carry_units_without_dof_names(fitted, tmp_path, monkeypatch
             assert all(t.endswith(" m") for t in legend)
     r = run("plot", str(fitted), "-o", str(tmp_path / "r.png"), "--force", "--units", " ")
     assert r.exit_code == 1 and "--units" in r.stderr
+
+
+# -- issue 18: the extrapolation warning, goals 'auto', uncertainty options that do not apply -----
+def test_extrapolation_warning_is_one_line_on_stderr(fitted):
+    """The demos' T spans 0.10 .. 0.20 (spread 0.1): 0.3 is 1 spread outside, 0.15 inside."""
+    r = run("generate", str(fitted), "--task", "0.3")
+    assert r.exit_code == 0
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "warning: ExtrapolationWarning: the task parameters are 1 demonstrated spreads outside")
+    r = run("generate", str(fitted), "--task", "0.15")
+    assert r.exit_code == 0 and r.stderr == ""
+
+
+def _moving_goal_csv(path) -> None:
+    """Three 1-DOF demos ending at 1 + T (T = 0, 1, 2): goals that differ."""
+    lines = ["demo,x,T"]
+    for o, T in enumerate((0.0, 1.0, 2.0)):
+        u = np.linspace(0, 1, 40)
+        lines += [f"{o},{(1 + T) * (10 * v**3 - 15 * v**4 + 6 * v**5):.8f},{T}" for v in u]
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("method", ["linear2s", "lwr2s", "gmr1s"])
+def test_goals_as_task_defaults_to_auto(method, tmp_path):
+    """Goals 1 + T: the default (auto) learns them, as --goals-as-task yes does; 'no' aims at
+    the mean demonstrated goal 2 and the fit says the demos are missed."""
+    _moving_goal_csv(tmp_path / "g.csv")
+    ends = {}
+    for choice in (None, "yes", "no"):
+        out = tmp_path / f"{choice}.npz"
+        opt = [] if choice is None else ["--goals-as-task", choice]
+        r = run("fit", str(tmp_path / "g.csv"), "-o", str(out), "-m", method, *opt,
+                *(FAST if method == "gmr1s" else []))
+        assert r.exit_code == 0, r.output
+        assert ("goals differ by 2 in DOF 0" in r.stderr) is (choice == "no")
+        r = run("generate", str(out), "--task", "1.5")
+        ends[choice] = float(r.stdout.splitlines()[-1].split(",")[1])
+    assert ends[None] == ends["yes"] and abs(ends["yes"] - 2.5) < 0.05
+    assert abs(ends["no"] - 2.0) < 0.05
+    r = run("fit", str(tmp_path / "g.csv"), "-o", str(tmp_path / "x.npz"), "--goals-as-task",
+            "maybe")
+    assert r.exit_code == 2 and "maybe" in r.stderr
+
+
+def test_generate_sd_writes_the_sd_columns(fitted, tmp_path):
+    model = tpdmp.load(fitted)
+    for extra, kw in (([], {}), (["--sd-kind", "gmr-independent"],
+                                 {"kind": "gmr", "correlation": "independent"})):
+        out = tmp_path / f"{len(extra)}.csv"
+        r = run("generate", str(fitted), "--task", "0.15", "--sd", *extra, "-o", str(out))
+        assert r.exit_code == 0, r.output
+        assert out.read_text().splitlines()[0] == "t,x,y,z,sd_x,sd_y,sd_z"
+        t, x, sd = trajectory_uncertainty(model, [0.15], **kw)
+        data = np.loadtxt(out, delimiter=",", skiprows=1)
+        # 9 significant digits in the CSV
+        np.testing.assert_allclose(data, np.column_stack([t, x, sd]), rtol=1e-8, atol=1e-12)
+        assert np.any(sd > 0)
+
+
+def test_uncertainty_options_that_do_not_apply_are_refused(fitted, workdir, tmp_path):
+    lin = tmp_path / "lin.npz"
+    assert run("fit", str(workdir / "demos.csv"), "-o", str(lin), "-m", "linear2s").exit_code == 0
+    fig, csv = tmp_path / "f.png", tmp_path / "m.csv"
+    cases = [
+        (("plot", str(lin), "-o", str(fig), "--task", "0.15", "--uncertainty", "full"),
+         "the GMR forcing-variance band is not available for Linear2S"),
+        (("plot", str(fitted), "-o", str(fig), "--uncertainty", "calibrated"),
+         "generated motions only (--task), not around reproductions"),
+        (("plot", str(workdir / "demos.csv"), "-o", str(fig), "--uncertainty", "independent"),
+         "not around demos"),
+        (("generate", str(lin), "--task", "0.15", "--sd", "--sd-kind", "gmr-full", "-o",
+          str(csv)), "the GMR forcing-variance band is not available for Linear2S"),
+        (("generate", str(fitted), "--task", "0.15", "--sd-kind", "calibrated", "-o", str(csv)),
+         "--sd-kind applies only with --sd"),
+        (("generate", str(fitted), "--task", "0.15", "--sd", "--t-end", "2", "-o", str(csv)),
+         "cannot be combined with --t-end"),
+    ]
+    for args, message in cases:
+        r = run(*args)
+        assert r.exit_code == 1 and message in r.stderr, (args, r.stderr)
+    assert not fig.exists() and not csv.exists()
+    # the calibrated band applies to every method
+    r = run("generate", str(lin), "--task", "0.15", "--sd", "-o", str(csv))
+    assert r.exit_code == 0 and csv.read_text().splitlines()[0].endswith("sd_x,sd_y,sd_z")
+    r = run("plot", str(lin), "-o", str(fig), "--task", "0.15", "--uncertainty", "calibrated")
+    assert r.exit_code == 0, r.stderr
+
+
+def test_plot_title_says_what_the_band_is(fitted):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from tpdmp import plot
+
+    model = tpdmp.load(fitted)
+    for uncertainty, end in (
+            ("full", "bands: +-2 sd (full steps), GMR variance of the residual mixture, not a "
+                     "predictive band"),
+            ("calibrated", "bands: +-2 sd, calibrated predictive band (leave-one-demo-out)")):
+        fig = plot.plot_generated(model, [[0.15]], uncertainty=uncertainty)
+        assert fig._suptitle.get_text().endswith(end)
+    with pytest.raises(ValueError, match="uncertainty must be None, 'calibrated'"):
+        plot.plot_generated(model, [[0.15]], uncertainty="gmr")

@@ -373,8 +373,12 @@ def test_tpdmp_flags_goal_as_task_param_and_callback_are_checked(fitted, demos):
     for flag in ("terminal_correction", "standardize", "demo_correction", "incomplete_data"):
         with pytest.raises(ValueError, match=f"{flag} must be True or False"):
             copy.deepcopy(est).set_params(**{flag: "yes"}).fit(demos, T_DEMO)
-    with pytest.raises(ValueError, match="goal_as_task_param must be True or False, got 'no'"):
+    # 'auto' is a valid value since it became the default: the message names all three
+    with pytest.raises(ValueError,
+                       match="goal_as_task_param must be 'auto', True or False, got 'no'"):
         est.fit(demos, T_DEMO, goal_as_task_param="no")
+    with pytest.raises(ValueError, match="goal_as_task_param must be 'auto', True or False"):
+        est.fit(demos, T_DEMO, goal_as_task_param=1)
     with pytest.raises(ValueError, match="callback must be callable"):
         est.fit(demos, T_DEMO, callback=3)
     _assert_same_state(before, _state(est))

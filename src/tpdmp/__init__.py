@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import dmp, gmm, mixture
 from ._backend import get_backend, get_num_threads, set_backend, set_num_threads
-from ._warnings import ConvergenceWarning, ReproductionWarning
+from ._warnings import ConvergenceWarning, ExtrapolationWarning, ReproductionWarning
 from .base import BaseTaskDMP, DMPState
 from .model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
 from .validation import OutOfRangeError
@@ -23,7 +23,8 @@ _FROM_IO = ("DemoFileError", "ModelFileError", "load", "read_demos", "save", "wr
 
 __all__ = [
     "PAPER_MODEL", "PAPER_PROCEDURE", "TPDMP", "BaseTaskDMP", "ConvergenceWarning", "DMPState",
-    "DemoFileError", "ModelFileError", "OutOfRangeError", "ReproductionWarning", "dmp",
+    "DemoFileError", "ExtrapolationWarning", "ModelFileError", "OutOfRangeError",
+    "ReproductionWarning", "dmp",
     "get_backend", "get_num_threads", "gmm", "load", "mixture", "read_demos", "save",
     "set_backend", "set_num_threads", "write_demos",
 ]

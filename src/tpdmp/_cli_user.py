@@ -100,7 +100,14 @@ def check_output(path: str, force: bool, inputs: tuple[str, ...] = ()) -> None:
         raise CLIError(f"cannot write {path!r}: directory {directory!r} is not writable")
 
 
-def build_estimator(method: str, params: dict[str, Any], goals_as_task: bool,
+#: ``generate --sd-kind`` -> ``trajectory_uncertainty(kind=..., correlation=...)``
+SD_KINDS = {"calibrated": ("calibrated", None), "gmr-independent": ("gmr", "independent"),
+            "gmr-full": ("gmr", "full")}
+#: ``--goals-as-task`` -> ``fit(goal_as_task_param=...)``
+GOALS_AS_TASK = {"auto": "auto", "yes": True, "no": False}
+
+
+def build_estimator(method: str, params: dict[str, Any], goals_as_task: str,
                     paper: str | None) -> tuple[Any, dict[str, Any]]:
     """The estimator of ``--method`` with ``params`` and the keyword arguments of its ``fit``."""
     cls = estimator_class(METHODS[method])
@@ -121,13 +128,10 @@ def build_estimator(method: str, params: dict[str, Any], goals_as_task: bool,
     if "frames" in params:
         raise CLIError("frames cannot be set from the command line")
     est.set_params(**params)
-    if goals_as_task:
-        if method == "gmr1s":
-            fit_kw["goal_as_task_param"] = True
-        elif "predict_goal" in valid:
-            est.set_params(predict_goal=True)
-        else:
-            raise CLIError(f"{method} cannot learn goals as task variables")
+    if goals_as_task not in GOALS_AS_TASK:
+        raise CLIError(f"--goals-as-task must be one of {', '.join(GOALS_AS_TASK)}, got "
+                       f"{goals_as_task!r}")
+    fit_kw["goal_as_task_param"] = GOALS_AS_TASK[goals_as_task]
     return est, fit_kw
 
 
@@ -306,8 +310,11 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
     @click.option("--task-params", "-t", multiple=True,
                   help="Task parameters of one demo, comma-separated; repeat once per demo "
                        "(default: the file's).")
-    @click.option("--goals-as-task", is_flag=True,
-                  help="Learn the goal from the task parameters (paper Sect. 6.2.2).")
+    @click.option("--goals-as-task", type=click.Choice(list(GOALS_AS_TASK)), default="auto",
+                  is_flag=False, flag_value="yes", show_default=True,
+                  help="Learn the goal from the task parameters (yes; alone: yes), use the "
+                       "mean demonstrated goal (no), or decide from the demos (auto: learned "
+                       "when their goals differ by more than 0.5 % of a DOF's range).")
     @click.option("-K", "--n-components", help="gmr1s: components per demo GMM (int or auto).")
     @click.option("-W", "--n-input-components", help="gmr1s: IDGMM components (int or auto).")
     @click.option("--eps", type=float, help="gmr1s, tpgmm: eigenvalue floor.")
@@ -323,7 +330,7 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
     @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
     @force
     def fit_cmd(demos_path: str, output: str, method: str, task_params: tuple[str, ...],
-                goals_as_task: bool, params: tuple[str, ...], paper_procedure: bool,
+                goals_as_task: str, params: tuple[str, ...], paper_procedure: bool,
                 paper_model: bool, as_json: bool, force: bool, **shortcuts: Any) -> None:
         def go() -> None:
             from .io import read_demos
@@ -383,11 +390,19 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
     @click.option("-o", "--output", "--csv", "out", type=click.Path(dir_okay=False),
                   help="CSV file to write (default: standard output).")
     @click.option("--dof-names", help="Column names of the DOFs, comma-separated.")
+    @click.option("--sd", "with_sd", is_flag=True,
+                  help="Also write sd_NAME columns: the standard deviation of each position, "
+                       "by default of the calibrated predictive band (every method; "
+                       "tpdmp.uncertainty.trajectory_uncertainty).")
+    @click.option("--sd-kind", type=click.Choice(list(SD_KINDS)),
+                  help="With --sd: 'calibrated' (default), or the GMR variance of the forcing "
+                       "term with independent or fully correlated steps (gmr1s only; not a "
+                       "predictive band).")
     @force
     def generate_cmd(model_path: str, task: tuple[str, ...], start: str | None, goal: str | None,
                      duration: float | None, t_end: float | None, n_steps: int | None,
-                     velocities: bool, out: str | None, dof_names: str | None,
-                     force: bool) -> None:
+                     velocities: bool, out: str | None, dof_names: str | None, with_sd: bool,
+                     sd_kind: str | None, force: bool) -> None:
         def go() -> None:
             from .io import load
 
@@ -396,8 +411,18 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
             if len(task) > 1:
                 raise CLIError(f"--task given {len(task)} times ({', '.join(map(repr, task))}); "
                                "give it once, with the values of all task dims comma-separated")
+            if sd_kind is not None and not with_sd:
+                raise CLIError("--sd-kind applies only with --sd")
+            band_kind, correlation = SD_KINDS[sd_kind or "calibrated"]
+            if with_sd and t_end is not None:
+                raise CLIError("--sd covers the motion up to its duration: it cannot be combined "
+                               "with --t-end")
             T = parse_numbers(task[0], "--task")
             model = load(model_path)
+            if with_sd:
+                from .uncertainty import check_supported
+
+                check_supported(model, band_kind)
             kw: dict[str, Any] = {"duration": duration, "t_end": t_end, "n_steps": n_steps}
             if start is not None:
                 kw["start"] = parse_numbers(start, "--start")
@@ -405,11 +430,19 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                 kw["goal"] = parse_numbers(goal, "--goal")
             if "t_end" in kw and kw["t_end"] is None:
                 del kw["t_end"]
-            res = model.generate(T, return_velocities=velocities, **kw)
             names = dof_names.split(",") if dof_names else _names(model)
-            if len(names) != res[1].shape[1]:
-                raise CLIError(f"--dof-names needs {res[1].shape[1]} names, got {len(names)}")
+            if len(names) != model.n_dofs_:
+                raise CLIError(f"--dof-names needs {model.n_dofs_} names, got {len(names)}")
+            res = model.generate(T, return_velocities=velocities, **kw)
             header = ["t", *names] + ([f"v_{n}" for n in names] if velocities else [])
+            if with_sd:
+                from .uncertainty import trajectory_uncertainty
+
+                _, _, sd = trajectory_uncertainty(
+                    model, T, kw.get("start"), kw.get("goal"), duration, n_steps,
+                    correlation=correlation, kind=band_kind)
+                res = (*res, sd)
+                header += [f"sd_{n}" for n in names]
             dup = sorted({h for h in header if header.count(h) > 1})
             if dup:
                 raise CLIError(f"--dof-names gives the CSV duplicate columns {dup} (the time "
@@ -494,9 +527,14 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                   "comma-separated; repeat for several motions.")
     @click.option("--kind", type=click.Choice(["auto", "demos", "reproductions", "generated"]),
                   default="auto", show_default=True)
-    @click.option("--uncertainty", type=click.Choice(["none", "independent", "full"]),
+    @click.option("--uncertainty",
+                  type=click.Choice(["none", "calibrated", "independent", "full"]),
                   default="none", show_default=True,
-                  help="Bands from the GMR forcing variance (gmr1s only).")
+                  help="+-2 sd bands around generated motions (--task): 'calibrated', the "
+                       "predictive band (every method); 'independent' / 'full', the GMR "
+                       "variance of the forcing term (gmr1s only; not a predictive band, it "
+                       "does not grow outside the demonstrated range). The title says which. "
+                       "Refused where it does not apply.")
     @click.option("--duration", type=float, help="Duration of the generated motions.")
     @click.option("--dof-names", help="Axis labels of the DOFs, comma-separated.")
     @click.option("--units", help="Unit of the DOFs, added to the axis labels and to the errors "
@@ -523,6 +561,15 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
             style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only,
                                      "units": units or (None if names else PLOT_UNITS)}
             model, ds = load_model_or_demos(path)
+            what = kind if kind != "auto" else ("generated" if tasks and ds is None else
+                                                "demos" if ds is not None else "reproductions")
+            if uncertainty != "none":
+                if what != "generated":
+                    raise CLIError(f"--uncertainty draws bands around generated motions only "
+                                   f"(--task), not around {what}")
+                from .uncertainty import check_supported
+
+                check_supported(model, "calibrated" if uncertainty == "calibrated" else "gmr")
             if ds is not None:
                 if kind not in ("auto", "demos") or tasks:
                     raise CLIError(f"{path!r} is a demo file: only its demonstrations can be "
@@ -531,7 +578,6 @@ def add_user_commands(cli: Any, click: Any, console_cls: Any) -> None:
                 fig = plot.plot_demonstrations(ds.demos, tp, times=ds.times,
                                                **{**style, "dof_names": names or ds.dof_names})
             else:
-                what = kind if kind != "auto" else ("generated" if tasks else "reproductions")
                 style["dof_names"] = names or _names(model)
                 if what == "demos":
                     fig = plot.plot_demonstrations(list(model.positions_), model.task_params_,

@@ -35,6 +35,10 @@ DATA = ("positions_", "task_params_", "goals_")
 FITTED = ("n_demos_", "n_dofs_", "n_task_dims_", "n_steps_", "duration_")
 #: what ``fit`` found about the recordings (``smoothing``), per DOF; absent in older files
 PREPROCESSED = ("noise_std_", "smoothed_dofs_")
+#: every estimator's fitted flag: whether the goals are learned from the task parameters
+#: (``fit(..., goal_as_task_param=)``); absent in files written before it (then the baselines'
+#: ``predict_goal`` parameter, else False)
+GOAL_FLAG = "goal_as_task_param_"
 #: metadata keys every estimator may have besides its own
 COMMON_META = ("version", "fitted", "dof_names")
 
@@ -244,6 +248,8 @@ def check_params(cls: type, params: Any, callables: Mapping[str, tuple[str, Any]
         if k in callables:
             ok = v == callables[k][0]
             out[k] = callables[k][1]
+        elif k == "predict_goal":  # the baselines' deprecated spelling: None, or a bool (old)
+            ok = v is None or isinstance(v, bool)
         elif isinstance(d, bool):
             ok = isinstance(v, bool)
         else:  # plain data
@@ -329,8 +335,13 @@ def new_estimator(cls: type[_E], params: Any, meta: Mapping[str, Any],
         From :func:`check_fitted`.
     """
     check_keys(meta, COMMON_META + own_meta)
-    model = cls(**check_params(cls, params, callables))
+    params = check_params(cls, params, callables)
+    # whether the goals are learned: the fitted flag of every estimator; files written before
+    # it existed have only the baselines' predict_goal (now a deprecated alias, kept as saved)
+    extra = {GOAL_FLAG: bool(params.get("predict_goal")), **(extra or {})}
+    model = cls(**params)
     fitted = check_fitted(meta, extra)
+    model.goal_as_task_param_ = fitted[GOAL_FLAG]  # type: ignore[attr-defined]
     check_constants = getattr(model, "_check_dmp_constants", None)
     if check_constants is not None:
         check_constants()
@@ -397,6 +408,7 @@ def dmp_state(model: Any) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[s
     params = {k: jsonable(v) for k, v in model.get_params().items()}
     arrays = {k: np.asarray(getattr(model, k), dtype=float) for k in DATA}
     fitted: dict[str, Any] = {k: jsonable(getattr(model, k)) for k in FITTED}
+    fitted[GOAL_FLAG] = bool(model.goal_as_task_param_)
     fitted.update({k: jsonable(getattr(model, k)) for k in PREPROCESSED if hasattr(model, k)})
     meta: dict[str, Any] = {"fitted": fitted}
     names = getattr(model, "dof_names_", None)  # optional DOF labels (set by the CLI)

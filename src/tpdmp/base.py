@@ -15,21 +15,24 @@ goal ``g(T)``); this base class does the rest the same way for all of them, so c
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import dmp
+from . import _distance, dmp
 from ._numerics import TINY
 from ._shared import SharedModel, swap_params
 from ._shared import transactional as transactional  # re-exported: estimators import it here
 from ._state import Saveable
+from ._warnings import ReproductionWarning
 from .validation import (
     MAX_SAMPLES,
     FloatArray,
     OutOfRangeError,
     as_finite_array,
+    check_bool,
     check_demos,
     check_finite_result,
     check_flags,
@@ -44,7 +47,12 @@ from .validation import (
 )
 
 TaskInput = Any  # (n_task_dims,) | (n_steps, n_task_dims) | Callable[[float], array]
-
+#: ``fit`` warns (:class:`tpdmp.ReproductionWarning`) when a demo is missed by more than this
+#: fraction of the DOF's range; ``goal_as_task_param='auto'`` learns goals that differ by more
+#: (:class:`tpdmp.TPDMP` has it as the constructor parameter ``reproduction_tol``)
+REPRODUCTION_TOL = 0.005
+#: accepted values of ``fit(..., goal_as_task_param=)``
+GOAL_CHOICES = ("auto", True, False)
 
 class DMPState(NamedTuple):
     """State of an online rollout (see :meth:`BaseTaskDMP.step`).
@@ -79,7 +87,136 @@ class DMPState(NamedTuple):
     fixed_goal: bool
 
 
-class BaseTaskDMP(SharedModel, Saveable):
+class DemoChecks(SharedModel):
+    """What every estimator (:class:`BaseTaskDMP` and :class:`tpdmp.baselines.TPGMM`) decides
+    and checks about its demonstrations the same way: whether the goals are learned
+    (``goal_as_task_param``), the reproduction check of ``fit`` and the distance of a query from
+    the demonstrated set. Needs the fitted ``positions_``, ``goals_``, ``task_params_``,
+    ``n_task_dims_``, :meth:`get_params`, :meth:`reproduction_errors` and :meth:`_check_fitted`.
+    """
+
+    #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
+    learns_goal_: bool = False
+    #: see :data:`REPRODUCTION_TOL` (a constructor parameter of :class:`tpdmp.TPDMP`)
+    reproduction_tol: float = REPRODUCTION_TOL
+    #: fitted: whether the goals are learned from the task parameters (``fit``'s
+    #: ``goal_as_task_param``, ``'auto'`` decided from the demos); False for old model files
+    goal_as_task_param_: bool = False
+    positions_: FloatArray
+    goals_: FloatArray
+    task_params_: FloatArray
+    n_task_dims_: int
+
+    def get_params(self) -> dict[str, Any]:  # pragma: no cover - defined by the estimators
+        raise NotImplementedError
+
+    def reproduction_errors(self) -> FloatArray:  # pragma: no cover - defined by the estimators
+        raise NotImplementedError
+
+    def _check_fitted(self) -> None:  # pragma: no cover - defined by the estimators
+        raise NotImplementedError
+
+    def _goal_choice(self, goal_as_task_param: Any) -> bool:
+        """``fit``'s ``goal_as_task_param`` resolved to a bool (after ``_preprocess``).
+
+        ``'auto'``: True when the demos' goals differ by more than ``reproduction_tol`` of the
+        DOF's range (:meth:`_dof_ranges`) in some DOF. A constructor parameter
+        ``predict_goal`` that is not None is the deprecated spelling (``DeprecationWarning``);
+        it must not contradict an explicit ``goal_as_task_param``.
+        """
+        if isinstance(goal_as_task_param, str):
+            if goal_as_task_param != "auto":
+                raise ValueError(f"goal_as_task_param must be 'auto', True or False, got "
+                                 f"{goal_as_task_param!r}")
+        else:
+            try:
+                goal_as_task_param = check_bool(goal_as_task_param, "goal_as_task_param")
+            except ValueError:
+                raise ValueError(f"goal_as_task_param must be 'auto', True or False, got "
+                                 f"{goal_as_task_param!r}") from None
+        alias = self.get_params().get("predict_goal")  # the baselines' old spelling
+        if alias is not None:
+            alias = check_bool(alias, "predict_goal")
+            warnings.warn(f"{type(self).__name__}(predict_goal=...) is deprecated and will be "
+                          "removed in the next release; use fit(..., goal_as_task_param=True / "
+                          "False / 'auto') as for every estimator", DeprecationWarning,
+                          stacklevel=4)
+            if goal_as_task_param != "auto" and goal_as_task_param != alias:
+                raise ValueError(f"predict_goal={alias} contradicts goal_as_task_param="
+                                 f"{goal_as_task_param}; give only goal_as_task_param")
+            goal_as_task_param = alias
+        if goal_as_task_param == "auto":
+            return bool(np.any(self._goal_spread() > self.reproduction_tol * self._dof_ranges()))
+        return bool(goal_as_task_param)
+
+    def _goal_spread(self) -> FloatArray:
+        """How much the demos' goals differ, per DOF: ``max - min``, shape (n_dofs,)."""
+        return np.ptp(self.goals_, axis=0)
+
+    def _dof_ranges(self) -> FloatArray:
+        """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
+        X = self.positions_
+        r = X.max(axis=(0, 1)) - X.min(axis=(0, 1))
+        return np.where(r > 0, r, np.maximum(np.abs(X).max(axis=(0, 1)), 1.0) * 1e-12)
+
+    def _check_reproduction(self) -> None:
+        """``reproduction_errors_``, and :class:`tpdmp.ReproductionWarning` for the worst demo and
+        DOF beyond ``reproduction_tol`` of the DOF's range."""
+        errs = self.reproduction_errors()
+        self.reproduction_errors_ = errs
+        rel = errs / self._dof_ranges()
+        o, b = np.unravel_index(int(np.argmax(rel)), rel.shape)
+        if rel[o, b] > self.reproduction_tol:
+            hint = self._goal_hint() + self._reproduction_hint(float(errs[o, b]), int(o), int(b))
+            warnings.warn(
+                f"demo {o} is reproduced at its own task parameters with error {errs[o, b]:.3g} "
+                f"in DOF {b} ({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
+                f"{100 * self.reproduction_tol:g} %). {hint}", ReproductionWarning, stacklevel=4)
+
+    def _goal_hint(self) -> str:
+        """What to say when the goal is fixed but the demos' goals differ (the DOF where they
+        differ most, relative to its range)."""
+        rel = self._goal_spread() / self._dof_ranges()
+        b = int(np.argmax(rel))
+        if self.learns_goal_ or rel[b] <= self.reproduction_tol:
+            return ""
+        return (f"The demos' goals differ by {self._goal_spread()[b]:.3g} in DOF {b} and every "
+                "motion aims at their mean: fit with goal_as_task_param=True (or the default "
+                "'auto'). ")
+
+    def _reproduction_hint(self, err: float, o: int, b: int) -> str:
+        """What to try when the demos are missed (estimators override this)."""
+        return (f"{type(self).__name__} does not fit these demonstrations closer; try more basis "
+                "functions or another estimator (tpdmp.TPDMP reproduces its demos)")
+
+    def task_distance(self, task_params: Any) -> float | FloatArray:
+        """Distance of task parameters from the demonstrated set, in demonstrated spreads.
+
+        0 inside the convex hull of the demos' task parameters (for one task dimension: their
+        interval), else the Euclidean distance to it with every task dimension divided by the
+        demos' range in it (:mod:`tpdmp._distance`). Beyond
+        :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` ``generate`` and the ``predict_*``
+        methods emit :class:`tpdmp.ExtrapolationWarning`; ``step`` never does, so a control
+        loop checks this once instead.
+
+        Parameters
+        ----------
+        task_params : array_like, shape (n_task_dims,) or (n, n_task_dims)
+
+        Returns
+        -------
+        distance : float, or ndarray of shape (n,) for rows
+        """
+        self._check_fitted()
+        return _distance.model_task_distance(self, task_params)
+
+    def _warn_extrapolation(self, T: FloatArray) -> None:
+        """One :class:`tpdmp.ExtrapolationWarning` if a row of ``T`` (n, n_task_dims) is beyond
+        the threshold (attributed to the caller outside tpdmp)."""
+        _distance.warn_extrapolation(_distance.worst_distance(self.task_params_, T))
+
+
+class BaseTaskDMP(DemoChecks, Saveable):
     """Base class: DMP constants, preprocessing, generation and online stepping.
 
     A fitted estimator may be shared by threads (:mod:`tpdmp._shared`): ``fit`` and
@@ -115,14 +252,14 @@ class BaseTaskDMP(SharedModel, Saveable):
         The DOFs that were smoothed, set by ``fit``.
     """
 
-    #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
-    learns_goal_: bool = False
     #: add the terminal correction (:func:`tpdmp.dmp.terminal_coefficients`) in ``generate``
     #: and ``step``; a constructor parameter of :class:`tpdmp.TPDMP`, off for the baselines
     terminal_correction: bool = False
     #: fitted: whether the terminal correction applies to this fit (:class:`tpdmp.TPDMP` sets it
     #: from :func:`tpdmp.dmp.ends_at_rest`); True for model files written before it existed
     terminal_correction_: bool = True
+    #: ``predict_forcing(..., return_cov=True)`` gives a variance (:mod:`tpdmp.uncertainty`)
+    has_forcing_variance: bool = False
 
     def __init__(
         self, alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
@@ -242,7 +379,7 @@ class BaseTaskDMP(SharedModel, Saveable):
 
     @transactional
     def fit(self, demos: Any, task_params: Any, times: Any = None, *, goals: Any = None,
-            ) -> BaseTaskDMP:
+            goal_as_task_param: bool | str = "auto") -> BaseTaskDMP:
         """Learn from demonstrations.
 
         Transactional: if it raises, the estimator is exactly as before the call. Fitting one
@@ -258,13 +395,26 @@ class BaseTaskDMP(SharedModel, Saveable):
             Time stamps; default: each demo spans one second.
         goals : array_like, shape (n_demos, n_dofs), optional
             Goal of each demonstration; default its last sample.
+        goal_as_task_param : {'auto', True, False}
+            Learn the goal from the task parameters (True), use the mean demonstrated goal
+            (False), or decide from the demos (``'auto'``, default: learned when the demos'
+            goals differ by more than :data:`REPRODUCTION_TOL` of a DOF's range). The
+            decision is in ``goal_as_task_param_``.
 
         Returns
         -------
         self
+
+        Warns
+        -----
+        ReproductionWarning
+            A demo is missed at its own task parameters by more than :data:`REPRODUCTION_TOL`
+            of a DOF's range (:meth:`reproduction_errors`).
         """
         self._preprocess(demos, task_params, times, goals)
+        self.goal_as_task_param_ = self._goal_choice(goal_as_task_param)
         self._fit_forcing()
+        self._check_reproduction()
         return self
 
     def _fit_forcing(self) -> None:  # pragma: no cover - abstract
@@ -339,12 +489,20 @@ class BaseTaskDMP(SharedModel, Saveable):
         Returns
         -------
         F : ndarray, shape (n, n_dofs)
+        Warns
+        -----
+        ExtrapolationWarning
+            Once per call, when a task value is farther than
+            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
+            (:meth:`task_distance`).
         """
         self._check_fitted()
         if return_cov:
             raise ValueError(f"{type(self).__name__} does not provide a forcing-term variance")
         sv = self._phases(s)
-        F = self._predict_forcing(sv, self._task_matrix(task_params, sv.shape[0]))
+        T = self._task_matrix(task_params, sv.shape[0])
+        self._warn_extrapolation(T)
+        F = self._predict_forcing(sv, T)
         return check_finite_result(F, "the predicted forcing term")
 
     # -- generation -------------------------------------------------------------------------------
@@ -418,6 +576,12 @@ class BaseTaskDMP(SharedModel, Saveable):
         times : ndarray, shape (n_steps,)
         positions : ndarray, shape (n_steps, n_dofs)
         velocities : ndarray, shape (n_steps, n_dofs), if ``return_velocities``
+        Warns
+        -----
+        ExtrapolationWarning
+            Once per call, when a task value is farther than
+            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
+            (:meth:`task_distance`).
         """
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
@@ -427,6 +591,7 @@ class BaseTaskDMP(SharedModel, Saveable):
         s = dmp.phase(t, tau, self.alpha_s)
         Ti = T[:-1]
         fixed = bool(np.all(Ti == Ti[:1]))
+        self._warn_extrapolation(Ti[:1] if fixed else Ti)
         if fixed:
             F = self._predict_forcing(s, np.broadcast_to(Ti[0], (n, self.n_task_dims_)))
             F0, F1 = F[:-1], F[1:]
@@ -558,8 +723,9 @@ class BaseTaskDMP(SharedModel, Saveable):
         -------
         errors : ndarray, shape (n_demos, n_dofs)
             ``max_t |x(t) - x_demo(t)|`` per demo and DOF, for ``generate(task_params_[o],
-            start=starts_[o], goal=goals_[o])`` on the resampled demonstration grid (for models
-            that learn goals, the goal is predicted instead).
+            start=starts_[o])`` on the resampled demonstration grid: the goal is the model's
+            default (learned, or the mean demonstrated goal when the goals are not learned), as
+            ``generate`` gives it for the demo's task parameters.
         """
         self._check_fitted()
         return demo_reproduction_errors(self)
@@ -625,7 +791,8 @@ class BaseTaskDMP(SharedModel, Saveable):
         state : DMPState
             From :meth:`initial_state` or a previous :meth:`step`.
         task_params : array_like, shape (n_task_dims,)
-            Task parameters now; they may change at every step.
+            Task parameters now; they may change at every step. Never warns about extrapolation (a
+            control loop): check :meth:`task_distance` once where it matters.
 
         Returns
         -------
@@ -691,8 +858,10 @@ class BaseTaskDMP(SharedModel, Saveable):
 def demo_reproduction_errors(model: Any) -> FloatArray:
     """``max_t |x(t) - x_demo(t)|`` of a fitted estimator on its own demonstrations.
 
-    Each demo is generated at its own task parameters, start and goal (the goal predicted if the
-    model learns goals), on its resampled time grid.
+    Each demo is generated as ``generate(task_params_[o], start=starts_[o])`` on its resampled
+    time grid: the goal is the model's default (learned from ``T``, or the mean demonstrated
+    goal), what a user gets for the demo's own task; the start is the demo's own (a motion
+    starts where the robot is).
 
     Parameters
     ----------
@@ -706,8 +875,7 @@ def demo_reproduction_errors(model: Any) -> FloatArray:
     """
     out = np.empty((model.n_demos_, model.n_dofs_))
     for o in range(model.n_demos_):
-        goal = None if getattr(model, "learns_goal_", False) else model.goals_[o]
-        _, x = model.generate(model.task_params_[o], start=model.starts_[o], goal=goal)
+        _, x = model.generate(model.task_params_[o], start=model.starts_[o])
         out[o] = np.abs(x - model.positions_[o]).max(axis=0)
     return out
 

@@ -7,12 +7,14 @@ Commands (``tpdmp COMMAND --help`` for the options)::
                      [experiment options, e.g. obstacle: --family bump|shape|both]
     tpdmp demos obstacle OUT.npz|OUT.csv [--family bump|shape]
     tpdmp fit DEMOS.npz|DEMOS.csv -o MODEL.npz [--method gmr1s|linear2s|lwr2s|gpr1s|gpr2s|tpgmm]
-              [--task-params 0.09 --task-params 0.16] [--goals-as-task] [-K N] [-W N] [--eps E]
-              [-p NAME=VALUE ...] [--json] [--force]
+              [--task-params 0.09 --task-params 0.16] [--goals-as-task auto|yes|no]
+              [-K N] [-W N] [--eps E] [-p NAME=VALUE ...] [--json] [--force]
     tpdmp generate MODEL.npz --task 0.2 [--start X --goal X --duration S --t-end S]
-              [-o OUT.csv] [--velocities] [--force]
+              [-o OUT.csv] [--velocities] [--sd [--sd-kind calibrated|gmr-independent|gmr-full]]
+              [--force]
     tpdmp inspect MODEL.npz [--json]
-    tpdmp plot MODEL.npz|DEMOS -o FIG.png [--task 0.1 --task 0.2] [--kind ...] [--uncertainty]
+    tpdmp plot MODEL.npz|DEMOS -o FIG.png [--task 0.1 --task 0.2] [--kind ...]
+              [--uncertainty calibrated|independent|full]
     tpdmp --version
 
 The user-data verbs (demos, fit, generate, inspect, plot) are in :mod:`tpdmp._cli_user`.

@@ -27,7 +27,7 @@ from . import _components, _predict, _prior, _step, _tpdmp_state, dmp
 from ._components import K_BUDGET as K_BUDGET  # re-exported: documented constants
 from ._components import K_LADDER as K_LADDER
 from ._state import state_hook
-from ._warnings import ConvergenceWarning, ReproductionWarning
+from ._warnings import ConvergenceWarning
 from .base import BaseTaskDMP
 from .gmm import (
     GMM,
@@ -47,7 +47,6 @@ from .mixture import (
 )
 from .validation import (
     FloatArray,
-    check_bool,
     check_finite_result,
     check_int,
     check_positive,
@@ -206,6 +205,8 @@ class TPDMP(BaseTaskDMP):
                      "forcing_table_", "goal_table_", "n_components_", "n_input_components_",
                      "extrapolation_weight_")
 
+    has_forcing_variance = True  # GMR (tpdmp.uncertainty)
+
     def __init__(
         self,
         n_components: int | str = "auto",
@@ -313,7 +314,8 @@ class TPDMP(BaseTaskDMP):
                                  f"{self.extrapolation!r}")
 
     def fit(
-        self, demos: Any, task_params: Any, times: Any = None, goal_as_task_param: bool = False,
+        self, demos: Any, task_params: Any, times: Any = None,
+        goal_as_task_param: bool | str = "auto",
         callback: Callable[[dict[str, Any]], None] | None = None, goals: Any = None,
     ) -> TPDMP:
         """Learn the skill from demonstrations.
@@ -327,9 +329,12 @@ class TPDMP(BaseTaskDMP):
         task_params : array_like, shape (n_demos, n_task_dims)
         times : list of array_like, each shape (n_steps_o,), optional
             Time stamps; default each demo spans one second.
-        goal_as_task_param : bool
+        goal_as_task_param : {'auto', True, False}
             Learn each DOF's goal as an extra task variable and predict it from the task
-            parameters (paper Sect. 6.2.2).
+            parameters (True, paper Sect. 6.2.2), use the mean demonstrated goal (False), or
+            decide from the demos (``'auto'``, default, not in the paper: learned when the demos'
+            goals differ by more than ``reproduction_tol`` of a DOF's range). The decision is in
+            ``goal_as_task_param_``.
         callback : callable, optional
             Progress report, called with a dict after the component selection
             (``{'stage': 'components', 'n_components', 'n_input_components'}``) and after each
@@ -349,12 +354,11 @@ class TPDMP(BaseTaskDMP):
         ConvergenceWarning
             EM at the last temperature (``beta = 1``) stopped at ``max_iter``.
         """
-        check_bool(goal_as_task_param, "goal_as_task_param")
         if callback is not None and not callable(callback):
             raise ValueError(f"callback must be callable or None, got {type(callback).__name__}")
         self._preprocess(demos, task_params, times, goals)
-        self.goal_as_task_param_ = bool(goal_as_task_param)
         self._validate_params()
+        self.goal_as_task_param_ = self._goal_choice(goal_as_task_param)
         self.terminal_correction_ = dmp.ends_at_rest(
             self.positions_, self.duration_, self.reproduction_tol * self._dof_ranges())
         self._fit_forcing(callback)
@@ -493,24 +497,6 @@ class TPDMP(BaseTaskDMP):
     def _blend(self, V: FloatArray, Vc: FloatArray) -> FloatArray:
         """:func:`tpdmp._prior.blend` with this model's weights (values (..., n_dofs))."""
         return _prior.blend(V, Vc, self.extrapolation_weight_, self._lam_one)
-
-    def _dof_ranges(self) -> FloatArray:
-        """Range of every DOF over all demos, shape (n_dofs,) (positive)."""
-        X = self.positions_
-        r = X.max(axis=(0, 1)) - X.min(axis=(0, 1))
-        return np.where(r > 0, r, np.maximum(np.abs(X).max(axis=(0, 1)), 1.0) * 1e-12)
-
-    def _check_reproduction(self) -> None:
-        errs = self.reproduction_errors()
-        self.reproduction_errors_ = errs
-        rel = errs / self._dof_ranges()
-        o, b = np.unravel_index(int(np.argmax(rel)), rel.shape)
-        if rel[o, b] > self.reproduction_tol:
-            hint = self._reproduction_hint(float(errs[o, b]), int(o), int(b))
-            warnings.warn(
-                f"demo {o} is reproduced at its own task parameters with error {errs[o, b]:.3g} "
-                f"in DOF {b} ({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
-                f"{100 * self.reproduction_tol:g} %). {hint}", ReproductionWarning, stacklevel=3)
 
     def _reproduction_hint(self, err: float, o: int, b: int) -> str:
         """What to try, for the options that are not already set (measured for the terminal
@@ -746,10 +732,17 @@ class TPDMP(BaseTaskDMP):
         -------
         mean : ndarray, shape (n, n_dofs)
         var : ndarray, shape (n, n_dofs), if ``return_cov``
+        Warns
+        -----
+        ExtrapolationWarning
+            Once per call, when a task value is farther than
+            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
+            (:meth:`task_distance`).
         """
         self._check_fitted()
         sv = self._phases(s)
         T = self._task_matrix(task_params, sv.shape[0])
+        self._warn_extrapolation(T)
         what = "the predicted forcing term"
         if not return_cov:
             return check_finite_result(self._predict_forcing(sv, T), what)
@@ -786,11 +779,18 @@ class TPDMP(BaseTaskDMP):
         Returns
         -------
         goal : ndarray, shape (n_dofs,)
+        Warns
+        -----
+        ExtrapolationWarning
+            Once per call, when a task value is farther than
+            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
+            (:meth:`task_distance`).
         """
         self._check_fitted()
         if not self.learns_goal_:
             raise ValueError("goals were not learned: fit with goal_as_task_param=True")
         T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
+        self._warn_extrapolation(T[None])
         return check_finite_result(self._predict_goal(T[None])[0], "the predicted goal")
 
     def conditional_gmms(self, task_params: Any) -> list[GMM]:

@@ -10,7 +10,8 @@ Any task:
 * :func:`plot_demonstrations`: demonstrations, one time plot per DOF and the path of 2-3 DOFs.
 * :func:`plot_reproductions`: each demo and the model's reproduction at its own task parameters.
 * :func:`plot_generated`: motions for a list of task values, optionally with uncertainty bands
-  from the GMR covariance (:mod:`tpdmp.uncertainty`; not in the paper).
+  (the calibrated predictive band, or the GMR covariance: :mod:`tpdmp.uncertainty`; not in the
+  paper).
 * :func:`plot_regression_surfaces`: ``F(s, T_d)`` of one DOF per method over one task dimension
   (the others held fixed); :func:`plot_task_surface`: ``F`` over two task dimensions.
 * :func:`plot_mixture`: per-demo GMMs and the transformed (post-DAEM) GMMs of one DOF as 2-sigma
@@ -399,10 +400,14 @@ def plot_generated(
         One motion per row.
     start, goal, duration : optional
         As in :meth:`tpdmp.BaseTaskDMP.generate`.
-    uncertainty : {None, 'independent', 'full'}
-        Draw ``mean +- n_std sd`` bands from the GMR forcing variance propagated through the DMP
-        (:func:`tpdmp.uncertainty.trajectory_uncertainty`; models with a forcing variance only).
-        On the 2-D path they are ellipses at 11 instants.
+    uncertainty : {None, 'calibrated', 'independent', 'full'}
+        Draw ``mean +- n_std sd`` bands: ``'calibrated'`` the predictive band of
+        :func:`tpdmp.uncertainty.trajectory_uncertainty` (every estimator); ``'independent'`` /
+        ``'full'`` the GMR forcing variance propagated through the DMP with that correlation
+        between steps (:func:`tpdmp.uncertainty.forcing_variance_band`; models with a forcing
+        variance only, ValueError for the others). The title says what the band is
+        (:func:`tpdmp.uncertainty.band_label`). On the 2-D path they are ellipses at 11
+        instants.
     n_std : float
         Band half-width in standard deviations.
     show_demos : bool
@@ -421,6 +426,16 @@ def plot_generated(
     _fitted(model)
     T = _query_rows(task_values, model.n_task_dims_)
     check_positive(n_std, "n_std")
+    band = ""
+    if uncertainty is not None:
+        from .uncertainty import CORRELATIONS, band_label
+
+        if uncertainty != "calibrated" and uncertainty not in CORRELATIONS:
+            raise ValueError(f"uncertainty must be None, 'calibrated' or a correlation of the GMR "
+                             f"band {CORRELATIONS}, got {uncertainty!r}")
+        kind = "calibrated" if uncertainty == "calibrated" else "gmr"
+        steps = "" if kind == "calibrated" else f" ({uncertainty} steps)"
+        band = f"; bands: +-{n_std:g} sd{steps}, {band_label(model, kind)}"
     colors, norm = _task_colors(T)
     series = []
     if show_demos:
@@ -433,10 +448,12 @@ def plot_generated(
         else:
             from .uncertainty import trajectory_uncertainty
 
-            t, x, sd = trajectory_uncertainty(model, Ti, start, goal, duration,
-                                              correlation=uncertainty, kind="gmr")
+            if uncertainty == "calibrated":
+                t, x, sd = trajectory_uncertainty(model, Ti, start, goal, duration)
+            else:
+                t, x, sd = trajectory_uncertainty(model, Ti, start, goal, duration,
+                                                  correlation=uncertainty, kind="gmr")
         series.append(_Series(t, x, colors[i], _task_label(Ti), sd=sd))
-    band = "" if uncertainty is None else f"; bands: +-{n_std:g} sd ({uncertainty} steps)"
     fig, axes = _trajectory_figure(
         series, dof_names, path, n_std=n_std, time_panels=time_panels, units=units,
         title=title or f"{type(model).__name__}: {T.shape[0]} generated motions{band}")

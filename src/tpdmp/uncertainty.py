@@ -102,6 +102,7 @@ from typing import Any
 import numpy as np
 
 from . import dmp
+from ._distance import model_task_distance, quiet, warn_extrapolation
 from ._shared import snapshot
 from .validation import FloatArray, check_bool, check_int
 
@@ -198,6 +199,12 @@ def trajectory_uncertainty(
     sd : ndarray, shape (n_steps, n_dofs)
         Standard deviation of each position (zero at ``t = 0`` and, where the model reproduces
         its demos, at their own task parameters).
+
+    Warns
+    -----
+    ExtrapolationWarning
+        Once, when ``task_params`` is beyond :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD`
+        (``model.task_distance``); never from the calibration's refits.
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -216,9 +223,13 @@ def trajectory_uncertainty(
     model = snapshot(model)  # one model throughout, even if another thread re-fits it
     model._check_fitted()
     T = _fixed_task(task_params)
-    t, mean = model.generate(T, start=start, goal=goal, duration=duration, n_steps=n_steps)
-    tau = float(model.duration_ if duration is None else duration)
-    return t, mean, calibrated_sd(model, T, t, tau, goal is not None)
+    distance = float(model_task_distance(model, T))  # validates T; one warning per call
+    with quiet():  # generate and the leave-one-out refits would warn again
+        t, mean = model.generate(T, start=start, goal=goal, duration=duration, n_steps=n_steps)
+        tau = float(model.duration_ if duration is None else duration)
+        sd = calibrated_sd(model, T, t, tau, goal is not None)
+    warn_extrapolation(distance)
+    return t, mean, sd
 
 
 def _fixed_task(task_params: Any) -> FloatArray:
@@ -277,14 +288,75 @@ def forcing_variance_band(
         Equal to ``model.generate(task_params, ...)``.
     sd : ndarray, shape (n_steps, n_dofs)
         Standard deviation of each position (zero at ``t = 0``).
+
+    Warns
+    -----
+    ExtrapolationWarning
+        Once, when ``task_params`` is beyond :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD`
+        (``model.task_distance``).
     """
     if correlation not in CORRELATIONS:
         raise ValueError(f"correlation must be one of {CORRELATIONS}, got {correlation!r}")
-    if not hasattr(model, "predict_forcing") or not hasattr(model, "k"):
-        raise ValueError(f"model must be a DMP-based estimator, got {type(model).__name__}")
+    check_supported(model, "gmr")
     model = snapshot(model)  # one model throughout, even if another thread re-fits it
     model._check_fitted()
     T = _fixed_task(task_params)
-    t, mean = model.generate(T, start=start, goal=goal, duration=duration, n_steps=n_steps)
-    tau = float(model.duration_ if duration is None else duration)
-    return t, mean, _gmr_sd(model, T, t, tau, correlation)
+    distance = float(model_task_distance(model, T))  # validates T; one warning per call
+    with quiet():  # generate and predict_forcing would warn again
+        t, mean = model.generate(T, start=start, goal=goal, duration=duration, n_steps=n_steps)
+        tau = float(model.duration_ if duration is None else duration)
+        sd = _gmr_sd(model, T, t, tau, correlation)
+    warn_extrapolation(distance)
+    return t, mean, sd
+
+
+def check_supported(model: Any, kind: str = "calibrated") -> None:
+    """Refuse a model a band does not apply to (before any work).
+
+    Parameters
+    ----------
+    model : estimator
+    kind : {'calibrated', 'gmr'}
+        The band (:func:`trajectory_uncertainty`): the calibrated band applies to every tpdmp
+        estimator, the GMR forcing variance to models that have one (:class:`tpdmp.TPDMP`).
+
+    Raises
+    ------
+    ValueError
+        ``model`` is not a tpdmp estimator, or has no forcing-term variance for ``'gmr'``.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    if not all(hasattr(model, a) for a in ("generate", "get_params", "_check_fitted")):
+        raise ValueError(f"model must be a tpdmp estimator, got {type(model).__name__}")
+    if kind == "gmr" and (not getattr(model, "has_forcing_variance", False)
+                          or not hasattr(model, "k")):
+        raise ValueError(
+            f"the GMR forcing-variance band is not available for {type(model).__name__}: only "
+            "TPDMP (gmr1s) has a forcing-term variance (the calibrated band applies to every "
+            "estimator)")
+
+
+def band_label(model: Any, kind: str = "calibrated") -> str:
+    """What the ``sd`` of :func:`trajectory_uncertainty` is for ``model``, in a few words (figure
+    titles and the CLI).
+
+    Parameters
+    ----------
+    model : estimator
+        One :func:`check_supported` accepts for ``kind``.
+    kind : {'calibrated', 'gmr'}
+
+    Returns
+    -------
+    str
+        ``'calibrated predictive band (leave-one-demo-out)'``, or for ``'gmr'`` e.g.
+        ``'GMR variance of the residual mixture, not a predictive band'`` (the default
+        :class:`tpdmp.TPDMP`: the linear prior and the demo correction carry no variance).
+    """
+    check_supported(model, kind)
+    if kind == "calibrated":
+        return "calibrated predictive band (leave-one-demo-out)"
+    what = ("the paper's mixture" if model.get_params().get("prior") == "none"
+            else "the residual mixture")
+    return f"GMR variance of {what}, not a predictive band"

@@ -11,12 +11,13 @@ with centres equally spaced in time, ``c_i = exp(-alpha_s (i-1)/(K_bf-1))``, wid
 minimizing ``J = sum_t (F_tar(s_t) - Phi(s_t)^T omega)^2`` by least squares with the tiny ridge
 ``1e-8 tr(Phi^T Phi) / K_bf``. The per-demo parameter vector is
 ``theta_o = (omega_{o,1}, ..., omega_{o,n_dofs}[, g_o])``; the goals ``g_o`` are appended when
-``predict_goal=True`` (striking task, paper Sect. 6.2.2: "goal positions predicted in the first
-step along with the DMP parameters").
+they are learned (``fit(..., goal_as_task_param=True)``, or the default ``'auto'`` where they
+differ; striking task, paper Sect. 6.2.2: "goal positions predicted in the first step along
+with the DMP parameters").
 
 Step 2 learns a regressor ``T -> theta`` (subclasses: LWR, GP, linear). Reproduction runs the DMP
 of :class:`tpdmp.base.BaseTaskDMP` with ``F(s, T) = Phi(s)^T omega(T)`` and, with
-``predict_goal``, the goal ``g(T)``. When ``T`` changes during execution, ``theta`` is
+learned goals, the goal ``g(T)``. When ``T`` changes during execution, ``theta`` is
 recomputed immediately (docs/method.rst §6.2, §7.2); the DMP state stays continuous.
 """
 
@@ -95,8 +96,10 @@ class TwoStepDMP(BaseTaskDMP):
     ----------
     n_basis : int
         RBF basis functions per DOF (``K_bf``: 10 obstacle, 60 sweeping, 100 striking).
-    predict_goal : bool
-        Append the demo goals to ``theta`` and predict the goal from ``T`` (striking task).
+    predict_goal : bool or None
+        Deprecated (removed in the next release): use ``fit(..., goal_as_task_param=...)``,
+        the keyword of every estimator (default ``'auto'``). True / False are that keyword's
+        True / False: append the demo goals to ``theta`` and predict the goal from ``T``, or not.
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator, see :func:`fit_demo_weights`.
     alpha_s, k, d, gating, smoothing :
@@ -109,11 +112,11 @@ class TwoStepDMP(BaseTaskDMP):
     demo_weights_ : ndarray, shape (n_demos, n_dofs, n_basis)
         Step-1 weights ``omega_o``.
     demo_params_ : ndarray, shape (n_demos, n_params)
-        ``theta_o``: flattened weights (DOF-major) and, with ``predict_goal``, the goals.
+        ``theta_o``: flattened weights (DOF-major) and, with learned goals, the goals.
     """
 
     def __init__(
-        self, n_basis: int = 10, predict_goal: bool = False, weight_fit: str = "ls",
+        self, n_basis: int = 10, predict_goal: bool | None = None, weight_fit: str = "ls",
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
         smoothing: str | None = "auto",
@@ -142,12 +145,12 @@ class TwoStepDMP(BaseTaskDMP):
         M, n_dofs = W.shape[0], W.shape[1]
         parts = [W.reshape(M, n_dofs * n_basis)]
         groups = [slice(j * n_basis, (j + 1) * n_basis) for j in range(n_dofs)]
-        if self.predict_goal:
+        if self.goal_as_task_param_:
             parts.append(self.goals_)
             groups.append(slice(n_dofs * n_basis, n_dofs * (n_basis + 1)))
         self.demo_params_ = np.hstack(parts)
         self.output_groups_ = groups
-        self.learns_goal_ = bool(self.predict_goal)
+        self.learns_goal_ = bool(self.goal_as_task_param_)
         self._cache: tuple[bytes, FloatArray] | None = None
 
     # -- model files (tpdmp.io frames them) -------------------------------------------------------
@@ -282,7 +285,7 @@ class TwoStepDMP(BaseTaskDMP):
         Returns
         -------
         theta : ndarray, shape (n, n_params)
-            Flattened weights (DOF-major, ``n_dofs * n_basis``) and, with ``predict_goal``,
+            Flattened weights (DOF-major, ``n_dofs * n_basis``) and, with learned goals,
             the ``n_dofs`` goals.
         """
         self._check_fitted()

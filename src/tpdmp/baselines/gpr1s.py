@@ -76,9 +76,10 @@ class GPR1S(BaseTaskDMP):
     ``alpha = (K + sigma_n^2 I)^{-1} y``, and the forcing term is the posterior mean
     ``F(x*) = k(x*, X) alpha`` (cheap enough for the online ``step``).
 
-    With ``predict_goal`` (striking task, paper Sect. 6.2.2) a separate GP per DOF maps
-    ``(s, T)`` to the (constant-per-demo) goal and is evaluated at every step: the goal is
-    time-varying, held on each sample interval at its value at the interval's start.
+    With learned goals (``fit(..., goal_as_task_param=True)``, or ``'auto'``; striking task,
+    paper Sect. 6.2.2) a separate GP per DOF maps ``(s, T)`` to the (constant-per-demo) goal and
+    is evaluated at every step: the goal is time-varying, held on each sample interval at its
+    value at the interval's start.
 
     Parameters
     ----------
@@ -100,8 +101,10 @@ class GPR1S(BaseTaskDMP):
     standardize_inputs : bool
         Variant beyond the paper (clearly not the literal baseline): z-score ``s`` and each task
         dimension before the isotropic kernel.
-    predict_goal : bool
-        Learn the time-varying goal GP.
+    predict_goal : bool or None
+        Deprecated (removed in the next release): use ``fit(..., goal_as_task_param=...)``,
+        the keyword of every estimator (default ``'auto'``). True / False are that keyword's
+        True / False: learn the time-varying goal GP, or not.
     alpha_s, k, d, gating, smoothing :
         DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
 
@@ -110,7 +113,7 @@ class GPR1S(BaseTaskDMP):
     gps_ : list of GPPosterior
         Forcing-term GP of each DOF (inputs in the possibly standardized space).
     goal_gps_ : list of GPPosterior
-        Goal GP of each DOF (empty without ``predict_goal``).
+        Goal GP of each DOF (empty unless the goals are learned).
     hyperparameters_ : list of GPHyperparameters
         Forcing GPs' hyper-parameters, then the goal GPs'.
     input_mean_, input_scale_ : ndarray, shape (1 + n_task_dims,)
@@ -119,7 +122,7 @@ class GPR1S(BaseTaskDMP):
 
     def __init__(
         self, nu: float = 1.5, max_fit_points: int = 1000, n_restarts: int = 1,
-        random_state: int = 0, standardize_inputs: bool = False, predict_goal: bool = False,
+        random_state: int = 0, standardize_inputs: bool = False, predict_goal: bool | None = None,
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
         smoothing: str | None = "auto",
@@ -146,11 +149,11 @@ class GPR1S(BaseTaskDMP):
         self._set_posteriors([fit_one(i, Y[:, i]) for i in range(Y.shape[1])])
 
     def _targets(self) -> FloatArray:
-        """Training targets (N, n_gps): each DOF's forcing targets, then (``predict_goal``)
+        """Training targets (N, n_gps): each DOF's forcing targets, then (learned goals)
         each DOF's goal repeated over the samples of its demo."""
         B, n = self.n_dofs_, self.n_steps_
         cols = [self.forcing_targets_[:, :, j].ravel() for j in range(B)]
-        if self.predict_goal:
+        if self.goal_as_task_param_:
             cols += [np.repeat(self.goals_[:, j], n) for j in range(B)]
         return np.column_stack(cols)
 
@@ -159,7 +162,7 @@ class GPR1S(BaseTaskDMP):
         self.gps_ = gps[:B]
         self.goal_gps_: list[GPPosterior] = gps[B:]
         self.hyperparameters_: list[GPHyperparameters] = [gp.hyper for gp in gps]
-        self.learns_goal_ = bool(self.predict_goal)
+        self.learns_goal_ = bool(self.goal_as_task_param_)
 
     def _training_inputs(self) -> tuple[float, FloatArray, tuple[float, float], np.ndarray]:
         """Checked ``nu``, the (standardized) training inputs (N, 1 + n_task_dims), the
@@ -202,7 +205,7 @@ class GPR1S(BaseTaskDMP):
         """
         model, fitted = new_estimator(cls, params, meta, ("gp_hyperparameters",))
         N = fitted["n_demos_"] * fitted["n_steps_"]
-        n_gps = fitted["n_dofs_"] * (1 + bool(model.predict_goal))
+        n_gps = fitted["n_dofs_"] * (1 + bool(model.goal_as_task_param_))
         shapes = data_shapes(fitted)
         if meta["version"] >= 3:
             shapes["fit.alpha_"] = (n_gps, N)
@@ -252,7 +255,8 @@ class GPR1S(BaseTaskDMP):
         return self._eval(self.gps_, s, T)
 
     def goal_at(self, s: Any, task_params: Any) -> FloatArray:
-        """Time-varying goal ``g(s, T)`` of the goal GPs (``predict_goal=True`` only).
+        """Time-varying goal ``g(s, T)`` of the goal GPs (goals learned only: ``fit(...,
+        goal_as_task_param=True)``, or ``'auto'`` where the demos' goals differ).
 
         Parameters
         ----------
@@ -263,12 +267,19 @@ class GPR1S(BaseTaskDMP):
         Returns
         -------
         goal : ndarray, shape (n, n_dofs)
+
+        Warns
+        -----
+        ExtrapolationWarning
+            Once, beyond :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` (:meth:`task_distance`).
         """
         self._check_fitted()
         if not self.learns_goal_:
-            raise ValueError("goal_at needs a model fitted with predict_goal=True")
+            raise ValueError("goal_at needs a model fitted with goal_as_task_param=True")
         sv = self._phases(s)
-        G = self._eval(self.goal_gps_, sv, self._task_matrix(task_params, sv.shape[0]))
+        T = self._task_matrix(task_params, sv.shape[0])
+        self._warn_extrapolation(T)
+        G = self._eval(self.goal_gps_, sv, T)
         return check_finite_result(G, "the predicted goal")
 
     def _predict_goal(self, T: FloatArray) -> FloatArray:
@@ -285,7 +296,7 @@ class GPR1S(BaseTaskDMP):
     ) -> tuple[FloatArray, ...]:
         """Generate a trajectory; see :meth:`tpdmp.base.BaseTaskDMP.generate`.
 
-        With ``predict_goal`` and no given ``goal`` the goal GP is evaluated on every sample
+        With learned goals and no given ``goal`` the goal GP is evaluated on every sample
         interval at ``(s_j, T_j)`` (time-varying goal, docs/method.rst §6.4).
 
         Parameters
@@ -307,6 +318,7 @@ class GPR1S(BaseTaskDMP):
         dt, t = self._time_grid(tau, n, t_end)
         n = t.shape[0]
         Ti = self._task_sequence(task_params, t)[:-1]
+        self._warn_extrapolation(Ti)
         s = dmp.phase(t, tau, self.alpha_s)
         F01 = self._predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
         goals = self._eval(self.goal_gps_, s[:-1], Ti)

@@ -391,7 +391,7 @@ class GPR2S(TwoStepDMP):
     r"""Two-step DMP: RBF weights per demo, then zero-mean GPs ``T -> theta`` (docs/method.rst §6.3).
 
     Step 1 (docs/method.rst §6.1): per-demo weights ``theta_o``. Step 2: for each DOF ``j`` one GP
-    with the ``n_basis`` weights ``omega_j`` as outputs (and, with ``predict_goal``, one more GP
+    with the ``n_basis`` weights ``omega_j`` as outputs (and, with learned goals, one more GP
     for the goals), kernel::
 
         k(T, T') = sigma_f^2 (1 + sqrt3 r / ell) exp(-sqrt3 r / ell) + sigma_n^2 [T = T'],
@@ -414,8 +414,10 @@ class GPR2S(TwoStepDMP):
         Optimizer restarts.
     random_state : int
         Seed of the restarts.
-    predict_goal : bool
-        Also regress the goals (their own GP and hyper-parameters).
+    predict_goal : bool or None
+        Deprecated (removed in the next release): use ``fit(..., goal_as_task_param=...)``,
+        the keyword of every estimator (default ``'auto'``). True / False are that keyword's
+        True / False: regress the goals (their own GP and hyper-parameters), or not.
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
     alpha_s, k, d, gating, smoothing :
@@ -431,7 +433,7 @@ class GPR2S(TwoStepDMP):
 
     def __init__(
         self, n_basis: int = 10, nu: float = 1.5, n_restarts: int = 5, random_state: int = 0,
-        predict_goal: bool = False, weight_fit: str = "ls",
+        predict_goal: bool | None = None, weight_fit: str = "ls",
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
         smoothing: str | None = "auto",

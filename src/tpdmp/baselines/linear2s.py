@@ -35,8 +35,10 @@ class Linear2S(TwoStepDMP):
     ----------
     n_basis : int
         RBF basis functions per DOF.
-    predict_goal : bool
-        Also regress the goals (affine in ``T``).
+    predict_goal : bool or None
+        Deprecated (removed in the next release): use ``fit(..., goal_as_task_param=...)``,
+        the keyword of every estimator (default ``'auto'``). True / False are that keyword's
+        True / False: regress the goals (affine in ``T``), or not.
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
     alpha_s, k, d, gating, smoothing :
@@ -49,7 +51,7 @@ class Linear2S(TwoStepDMP):
     """
 
     def __init__(
-        self, n_basis: int = 10, predict_goal: bool = False, weight_fit: str = "ls",
+        self, n_basis: int = 10, predict_goal: bool | None = None, weight_fit: str = "ls",
         alpha_s: float = dmp.ALPHA_S_DEFAULT, k: float = dmp.K_DEFAULT,
         d: float | None = None, gating: bool = False,
         smoothing: str | None = "auto",

@@ -85,8 +85,10 @@ class LWR2S(TwoStepDMP):
         RBF basis functions per DOF (paper: 10 obstacle, 60 sweeping, 100 striking).
     n_task_kernels : int
         Task kernels per task dimension (paper: 5); ``n_task_kernels ** n_task_dims`` in all.
-    predict_goal : bool
-        Also regress the goals (striking task).
+    predict_goal : bool or None
+        Deprecated (removed in the next release): use ``fit(..., goal_as_task_param=...)``,
+        the keyword of every estimator (default ``'auto'``). True / False are that keyword's
+        True / False: regress the goals, or not.
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
     alpha_s, k, d, gating, smoothing :
@@ -101,7 +103,7 @@ class LWR2S(TwoStepDMP):
     """
 
     def __init__(
-        self, n_basis: int = 10, n_task_kernels: int = 5, predict_goal: bool = False,
+        self, n_basis: int = 10, n_task_kernels: int = 5, predict_goal: bool | None = None,
         weight_fit: str = "ls", alpha_s: float = dmp.ALPHA_S_DEFAULT,
         k: float = dmp.K_DEFAULT, d: float | None = None, gating: bool = False,
         smoothing: str | None = "auto",

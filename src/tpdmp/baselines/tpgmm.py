@@ -15,7 +15,6 @@ import numpy as np
 from .. import dmp, gmm
 from .._errors import ModelFileError
 from .._numerics import logsumexp
-from .._shared import SharedModel
 from .._state import (
     MAX_LEGACY_EM_WORK,
     Saveable,
@@ -29,7 +28,14 @@ from .._state import (
     state_hook,
     take,
 )
-from ..base import BaseTaskDMP, check_state, demo_reproduction_errors, set_params, transactional
+from ..base import (
+    BaseTaskDMP,
+    DemoChecks,
+    check_state,
+    demo_reproduction_errors,
+    set_params,
+    transactional,
+)
 from ..validation import (
     FloatArray,
     as_finite_array,
@@ -152,9 +158,12 @@ class TPGMMState(NamedTuple):
     xd : ndarray, shape (n_dofs,)
         Backward-difference velocity (zero at ``j = 0``).
     start, goal : ndarray, shape (n_dofs,)
-        Start and goal used to place the frames.
+        Start and goal used to place the frames (``goal`` re-placed each step when goals are
+        learned and none was given).
     duration, dt : float
         Movement duration and control period.
+    fixed_goal : bool
+        Whether ``goal`` stays as it is (given, or goals not learned).
     """
 
     index: int  # type: ignore[assignment]  # same field name as DMPState
@@ -165,9 +174,10 @@ class TPGMMState(NamedTuple):
     goal: FloatArray
     duration: float
     dt: float
+    fixed_goal: bool = True
 
 
-class TPGMM(SharedModel, Saveable):
+class TPGMM(DemoChecks, Saveable):
     r"""Task-parameterized GMM with time-driven GMR (docs/method.rst §6.5; Calinon 2016).
 
     Data ``xi_t = (t, x_t)`` of every demo are seen from ``P`` frames ``{A_j, b_j}`` given by
@@ -212,6 +222,12 @@ class TPGMM(SharedModel, Saveable):
         Per-frame covariances.
     log_likelihood_ : ndarray, shape (n_iter,)
         Mean log-likelihood before each M-step.
+    goal_as_task_param_ : bool
+        Whether the goal frame follows the task: placed at the goal affine in ``T`` (least
+        squares over the demos, ``goal_coef_``) when no goal is given (``fit``'s
+        ``goal_as_task_param``, as for every estimator).
+    goal_coef_ : ndarray, shape (1 + n_task_dims, n_dofs)
+        Intercept and slopes of that goal (learned goals only).
     """
 
     def __init__(
@@ -274,7 +290,7 @@ class TPGMM(SharedModel, Saveable):
     # -- fitting ----------------------------------------------------------------------------------
     @transactional
     def fit(self, demos: Any, task_params: Any, times: Any = None, *, goals: Any = None,
-            ) -> TPGMM:
+            goal_as_task_param: bool | str = "auto") -> TPGMM:
         """Learn from demonstrations (transactional: if it raises, nothing changes).
 
         Parameters
@@ -286,10 +302,21 @@ class TPGMM(SharedModel, Saveable):
             Time stamps; default each demo spans one second.
         goals : array_like, shape (n_demos, n_dofs), optional
             Goal of each demonstration (placement of the goal frame); default its last sample.
+        goal_as_task_param : {'auto', True, False}
+            Place the goal frame, when no goal is given, at a goal learned from ``T`` (affine,
+            least squares) or at the mean demonstrated goal; ``'auto'`` (default) learns it when
+            the demos' goals differ by more than :data:`tpdmp.base.REPRODUCTION_TOL` of a DOF's
+            range (:meth:`tpdmp.BaseTaskDMP.fit`).
 
         Returns
         -------
         self
+
+        Warns
+        -----
+        ReproductionWarning
+            A demo is missed at its own task parameters by more than
+            :data:`tpdmp.base.REPRODUCTION_TOL` of a DOF's range.
         """
         demo_list, time_list = check_demos(demos, times)
         T = check_task_params(task_params, len(demo_list))
@@ -299,13 +326,17 @@ class TPGMM(SharedModel, Saveable):
             G = check_max_abs(as_finite_array(goals, "goals", ndim=2), "goals")
             if G.shape != (X.shape[0], X.shape[2]):
                 raise ValueError(f"goals must have shape {(X.shape[0], X.shape[2])}, got {G.shape}")
-        return self._fit_resampled(X, T, duration, G)
+        self._fit_resampled(X, T, duration, G, goal_as_task_param)
+        self._check_reproduction()
+        return self
 
     def _fit_resampled(
         self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None,
+        goal_as_task_param: bool | str = False,
     ) -> TPGMM:
         """Fit on demos resampled to ``linspace(0, duration, n)`` (validated), X (M, n, B)."""
-        t, K, eps, tol, min_iter, max_iter = self._set_data(X, T, duration, goals)
+        t, K, eps, tol, min_iter, max_iter = self._set_data(X, T, duration, goals,
+                                                            goal_as_task_param)
         M = X.shape[0]
         w, mu, S, trace = fit_tpgmm_em(self.frame_data_, np.tile(t, M), K, eps, tol, min_iter,
                                        max_iter)
@@ -322,6 +353,7 @@ class TPGMM(SharedModel, Saveable):
             raise ValueError("TPGMM.fit produced non-finite parameters; check eps and the data")
 
     def _set_data(self, X: FloatArray, T: FloatArray, duration: float, goals: FloatArray | None,
+                  goal_as_task_param: bool | str = False,
                   ) -> tuple[FloatArray, int, float, float, int, int]:
         """Everything of a fit before EM: the checked hyper-parameters (returned with the
         time grid), the data, the frames of every demo and the data in them."""
@@ -344,6 +376,11 @@ class TPGMM(SharedModel, Saveable):
         self.goals_ = X[:, -1].copy() if goals is None else np.array(goals, dtype=float)
         self.task_bounds_ = task_bounds(T)
         self.start_, self.goal_ = self.starts_.mean(axis=0), self.goals_.mean(axis=0)
+        self.goal_as_task_param_ = self._goal_choice(goal_as_task_param)
+        self.learns_goal_ = self.goal_as_task_param_
+        if self.learns_goal_:
+            design = np.hstack([np.ones((M, 1)), T])
+            self.goal_coef_ = np.linalg.lstsq(design, self.goals_, rcond=None)[0]
         frames = [self._frames(T[o], self.starts_[o], self.goals_[o], D) for o in range(M)]
         P = frames[0][0].shape[0]
         if any(f[0].shape[0] != P for f in frames):
@@ -357,6 +394,10 @@ class TPGMM(SharedModel, Saveable):
                 Xf[j, o * n:(o + 1) * n] = np.linalg.solve(A[j], (xi - b[j]).T).T
         self.frame_data_ = Xf
         return t, K, eps, tol, min_iter, max_iter
+
+    def _reproduction_hint(self, err: float, o: int, b: int) -> str:
+        return ("TPGMM does not fit these demonstrations closer; try more components "
+                "(n_components) or another estimator (tpdmp.TPDMP reproduces its demos)")
 
     def reproduction_errors(self) -> FloatArray:
         """How far the model is from its own demonstrations at their own task parameters.
@@ -405,9 +446,11 @@ class TPGMM(SharedModel, Saveable):
                                      "with the tpdmp that wrote it and save it again")
         X, T, G = read_data(arrays, fitted)
         if meta["version"] < 3:
-            return restore_common(model._fit_resampled(X, T, float(fitted["duration_"]), G),
+            return restore_common(model._fit_resampled(X, T, float(fitted["duration_"]), G,
+                                                       fitted["goal_as_task_param_"]),
                                   meta, fitted)
-        t, K, eps, _, min_iter, max_iter = model._set_data(X, T, float(fitted["duration_"]), G)
+        t, K, eps, _, min_iter, max_iter = model._set_data(X, T, float(fitted["duration_"]), G,
+                                                           fitted["goal_as_task_param_"])
         P, D = model.n_frames_, B + 1
         w = take(arrays, "fit.weights_", (K,))
         mu = take(arrays, "fit.means_", (P, K, D))
@@ -460,9 +503,20 @@ class TPGMM(SharedModel, Saveable):
         self._check_fitted()
         T = self._in_range(check_query_task(task_params, self.n_task_dims_))
         x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
-        g = self.goal_ if goal is None else check_vector(goal, self.n_dofs_, "goal")
+        g = self._goal_of(T) if goal is None else check_vector(goal, self.n_dofs_, "goal")
         mu, S = self._product(T, x0, g)
         return gmm.GMM(self.weights_, mu, S)
+
+    def _goal_of(self, T: FloatArray) -> FloatArray:
+        """The goal (n_dofs,) of the goal frame for ``T`` (n_task_dims,) when none is given."""
+        if not self.learns_goal_:
+            return np.asarray(self.goal_)
+        return check_finite_result(self.goal_coef_[0] + T @ self.goal_coef_[1:],
+                                   "the predicted goal")
+
+    def _predict_goal(self, T: FloatArray) -> FloatArray:
+        """Goal for every row of ``T`` (n, n_task_dims) -> (n, n_dofs) (as the DMP estimators)."""
+        return np.array([self._goal_of(row) for row in T])
 
     def _product(
         self, T: FloatArray, start: FloatArray, goal: FloatArray
@@ -491,9 +545,10 @@ class TPGMM(SharedModel, Saveable):
 
     def _resolve(
         self, start: Any, goal: Any, duration: Any, n_steps: Any
-    ) -> tuple[FloatArray, FloatArray, float, int]:
+    ) -> tuple[FloatArray, FloatArray | None, float, int]:
+        """Start, goal (None: from the task, :meth:`_goal_of`), duration and samples."""
         x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
-        g = self.goal_ if goal is None else check_vector(goal, self.n_dofs_, "goal")
+        g = None if goal is None else check_vector(goal, self.n_dofs_, "goal")
         tau = self.duration_ if duration is None else check_positive(duration, "duration")
         n = self.n_steps_ if n_steps is None else check_n_steps(n_steps)
         return x0, g, tau, n
@@ -532,7 +587,8 @@ class TPGMM(SharedModel, Saveable):
             sample interval is used for the sample at its end (sample 0 uses the first value);
             when it changes the frames move and the output may jump.
         start, goal : array_like, shape (n_dofs,), optional
-            Frame placement; default the mean demonstrated start / goal.
+            Frame placement; default the mean demonstrated start, and the goal learned from
+            ``T`` (``goal_as_task_param_``) or else the mean demonstrated goal.
         duration : float, optional
             Duration; the GMR time input is rescaled to the demonstrated duration.
         n_steps : int, optional
@@ -557,13 +613,15 @@ class TPGMM(SharedModel, Saveable):
         n = t.shape[0]
         T = self._task_sequence(task_params, t)
         Tq = np.vstack([T[:1], T[:-1]])  # sample j uses the value of interval j - 1
+        self._warn_extrapolation(Tq)
         t_model = np.minimum(t, tau) * (self.duration_ / tau)
         x = np.empty((n, self.n_dofs_))
         uniq, inv = np.unique(Tq, axis=0, return_inverse=True)
         inv = np.asarray(inv).reshape(-1)
         for u in range(uniq.shape[0]):
             sel = inv == u
-            x[sel] = self._gmr(self._terms(uniq[u], x0, g), t_model[sel])
+            gu = self._goal_of(uniq[u]) if g is None else g
+            x[sel] = self._gmr(self._terms(uniq[u], x0, gu), t_model[sel])
         check_finite_result(x, "the generated trajectory")
         if not return_velocities:
             return t, x
@@ -592,12 +650,16 @@ class TPGMM(SharedModel, Saveable):
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
         dt, _ = dmp.check_times_grid(tau, n)
         x = x0.copy()
+        fixed = g is not None or not self.learns_goal_
         if task_params is not None:
             T = self._in_range(check_query_task(task_params, self.n_task_dims_))
+            g = self._goal_of(T) if g is None else g
             x = check_finite_result(self._gmr(self._terms(T, x0, g), np.zeros(1))[0],
                                     "the initial GMR output")
+        g = self.goal_ if g is None else g
         # copies: editing the state must never edit the model (its start_ / goal_)
-        return TPGMMState(0, 0.0, x, np.zeros(self.n_dofs_), x0.copy(), g.copy(), tau, dt)
+        return TPGMMState(0, 0.0, x, np.zeros(self.n_dofs_), x0.copy(), np.array(g, dtype=float),
+                          tau, dt, fixed)
 
     def step(self, state: TPGMMState, task_params: Any) -> TPGMMState:
         """Advance one control period: ``x_{j+1} = E[x | t_{j+1}]`` for the current frames
@@ -616,10 +678,12 @@ class TPGMM(SharedModel, Saveable):
         check_state(state, self.n_dofs_)
         T = self._in_range(check_query_task(task_params, self.n_task_dims_))
         t1 = (state.index + 1) * state.dt
-        x = self._gmr(self._terms(T, state.start, state.goal),
+        goal = state.goal if state.fixed_goal else self._goal_of(T)
+        x = self._gmr(self._terms(T, state.start, goal),
                       np.array([min(t1, state.duration) * self.duration_ / state.duration]))[0]
         check_finite_result(x, "the state after this step")
-        return state._replace(index=state.index + 1, t=t1, x=x, xd=(x - state.x) / state.dt)
+        return state._replace(index=state.index + 1, t=t1, x=x, xd=(x - state.x) / state.dt,
+                              goal=goal)
 
 
 def init_time_bins(

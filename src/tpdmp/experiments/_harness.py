@@ -74,6 +74,7 @@ from typing import Any
 
 import numpy as np
 
+from .._distance import quiet
 from ..validation import FloatArray
 from ._runner import BACKENDS, Job, ProgressFn, run_jobs
 
@@ -692,7 +693,8 @@ def fit_and_evaluate(
             run.fit_time = time.perf_counter() - t0
             out.model = model
             run.params = _params(model)
-            cases, arrays = evaluate(model)
+            with quiet():  # the experiments extrapolate on purpose: no ExtrapolationWarning
+                cases, arrays = evaluate(model)
             out.cases = [dataclasses.replace(c, method=method.name, group=group) for c in cases]
             out.arrays = dict(arrays)
         except Exception as exc:  # a failing method is reported, not fatal for the experiment

@@ -156,7 +156,7 @@ class TPGMMPredictedEnd:
                             frames=partial(start_end_frames, t_final=duration))
         self.tpgmm_.fit(demos, T, times)
         # the goal GP of GPR2S (one implementation): fitted on the demos' final configurations
-        self.goal_model_ = GPR2S(n_basis=2, predict_goal=True).fit(demos, T, times)
+        self.goal_model_ = GPR2S(n_basis=2).fit(demos, T, times, goal_as_task_param=True)
         self.goals_ = np.array(ends)
         return self
 
@@ -276,14 +276,14 @@ def striking_methods(paper: bool = False) -> dict[str, Method]:
                     paper_name="GMR1S")
         out += [gp, gp.with_params(goal_in_idgmm=True).renamed(GMR1S_PAPER_B)]
     out += [gmr.renamed(GMR1S_DEFAULT), gmr.with_params(goal_in_idgmm=True).renamed(GMR1S_DEFAULT_B)]
-    two = {"n_basis": 100, "predict_goal": True, "gating": True}
+    two = {"n_basis": 100, "gating": True}
     out += [
-        base["LWR2S"].with_params(**two),
-        Method("GPR1S", partial(OnRecording, base["GPR1S"].factory, predict_goal=True,
-                                gating=True), paper_name="GPR1S"),
-        base["GPR2S"].with_params(**two),
+        base["LWR2S"].with_params(**two).with_fit_options(**goal),
+        Method("GPR1S", partial(OnRecording, base["GPR1S"].factory, gating=True), goal,
+               paper_name="GPR1S"),
+        base["GPR2S"].with_params(**two).with_fit_options(**goal),
         Method("TP-GMM", partial(TPGMMPredictedEnd, n_components=4), paper_name="TP-GMM"),
-        base["Linear2S"].with_params(**two),
+        base["Linear2S"].with_params(**two).with_fit_options(**goal),
         Method(BLEND, DemoBlend, in_paper=False),
     ]
     return method_set(*out)
