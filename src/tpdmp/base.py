@@ -810,7 +810,9 @@ class BaseTaskDMP(DemoChecks, Saveable):
         s0 = state.s
         s1 = s0 * disc.decay
         F = self._step_forcing(s0, s1, T)
-        goal = state.goal if state.fixed_goal else self._step_goal(T)
+        # the state's goal unless it follows the task (a state of a model that learns goals
+        # stepped by one that does not keeps its goal)
+        goal = state.goal if state.fixed_goal or not self.learns_goal_ else self._step_goal(T)
         if self.terminal_correction and self.terminal_correction_:  # _terminal_active, inline
             F = self._step_terminal(state, T, goal, s0, s1, F)
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,

@@ -347,7 +347,7 @@ class GPR1S(BaseTaskDMP):
             The state one period later.
         """
         T = self._step_task(state, task_params)
-        if state.fixed_goal:
+        if state.fixed_goal or not self.learns_goal_:
             return super().step(state, task_params)
         disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
         F = self._predict_forcing(np.array([state.s, state.s * disc.decay]), np.vstack([T, T]))
