@@ -18,6 +18,18 @@ import pytest
 # MuJoCo picks its GL backend when first imported: offscreen EGL (no display needed)
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from tpdmp import TPDMP  # noqa: E402
+from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S  # noqa: E402
+
+#: small, fast settings of every estimator (name -> factory of an unfitted estimator)
+FACTORIES = {
+    "TPDMP": lambda: TPDMP(n_components=3, n_input_components=5, betas=[0.5, 1.0]),
+    "Linear2S": lambda: Linear2S(),
+    "LWR2S": lambda: LWR2S(),
+    "GPR2S": lambda: GPR2S(n_restarts=0),
+    "GPR1S": lambda: GPR1S(max_fit_points=60, n_restarts=0),
+    "TPGMM": lambda: TPGMM(),
+}
 #: demonstrated heights of the paper's obstacle experiment
 OBSTACLE_T = (0.0903, 0.1598)
 DURATION = 1.0

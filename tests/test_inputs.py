@@ -20,23 +20,15 @@ import numpy as np
 import pytest
 
 import tpdmp
-from tpdmp import TPDMP, OutOfRangeError
-from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
+from conftest import FACTORIES
+from tpdmp import OutOfRangeError
+from tpdmp.baselines import Linear2S
 from tpdmp.experiments.obstacle import obstacle_demos
 from tpdmp.io import DemoFileError, ModelFileError, SpecialFileError, read_demos, write_demos
 from tpdmp.validation import MAX_DOFS, MAX_FILE_BYTES, MAX_SAMPLES
 
 T_DEMO = np.array([[0.0903], [0.1598]])
 
-#: small, fast settings of every estimator
-FACTORIES = {
-    "TPDMP": lambda: TPDMP(n_components=3, n_input_components=5, betas=[0.5, 1.0]),
-    "Linear2S": lambda: Linear2S(),
-    "LWR2S": lambda: LWR2S(),
-    "GPR2S": lambda: GPR2S(n_restarts=0),
-    "GPR1S": lambda: GPR1S(max_fit_points=60, n_restarts=0),
-    "TPGMM": lambda: TPGMM(),
-}
 #: the library's ``tpdmp`` command, in a fresh interpreter (a hang ends at the timeout)
 CLI = [sys.executable, "-m", "tpdmp.cli"]
 

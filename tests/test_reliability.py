@@ -15,21 +15,13 @@ import numpy as np
 import pytest
 
 import tpdmp
+from conftest import FACTORIES
 from tpdmp import TPDMP, OutOfRangeError
-from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
+from tpdmp.baselines import Linear2S
 from tpdmp.experiments.obstacle import obstacle_demos
 
 T_DEMO = np.array([[0.0903], [0.1598]])
 
-#: small, fast settings of every estimator
-FACTORIES = {
-    "TPDMP": lambda: TPDMP(n_components=3, n_input_components=5, betas=[0.5, 1.0]),
-    "Linear2S": lambda: Linear2S(),
-    "LWR2S": lambda: LWR2S(),
-    "GPR2S": lambda: GPR2S(n_restarts=0),
-    "GPR1S": lambda: GPR1S(max_fit_points=60, n_restarts=0),
-    "TPGMM": lambda: TPGMM(),
-}
 #: a hyper-parameter value each estimator rejects only after the data were preprocessed
 BAD_LATE = {
     "TPDMP": {"n_components": 500},

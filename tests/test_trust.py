@@ -13,20 +13,12 @@ import pytest
 from scipy.optimize import nnls
 
 import tpdmp
+from conftest import FACTORIES
 from tpdmp import TPDMP, ExtrapolationWarning, ReproductionWarning
 from tpdmp._distance import EXTRAPOLATION_THRESHOLD, task_distance, worst_distance
-from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
+from tpdmp.baselines import GPR1S, GPR2S, LWR2S, Linear2S
 from tpdmp.uncertainty import band_label, forcing_variance_band, trajectory_uncertainty
 
-#: small, fast settings of every estimator
-FACTORIES = {
-    "TPDMP": lambda: TPDMP(n_components=3, n_input_components=5, betas=[0.5, 1.0]),
-    "Linear2S": lambda: Linear2S(),
-    "LWR2S": lambda: LWR2S(),
-    "GPR2S": lambda: GPR2S(n_restarts=0),
-    "GPR1S": lambda: GPR1S(max_fit_points=60, n_restarts=0),
-    "TPGMM": lambda: TPGMM(),
-}
 DMP_BASED = [k for k in FACTORIES if k != "TPGMM"]
 T_DEMO = np.array([[0.1], [0.2], [0.3]])  # spread 0.2
 

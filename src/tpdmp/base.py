@@ -489,12 +489,11 @@ class BaseTaskDMP(DemoChecks, Saveable):
         Returns
         -------
         F : ndarray, shape (n, n_dofs)
+
         Warns
         -----
         ExtrapolationWarning
-            Once per call, when a task value is farther than
-            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
-            (:meth:`task_distance`).
+            Once per call beyond the threshold of :meth:`task_distance`.
         """
         self._check_fitted()
         if return_cov:
@@ -576,12 +575,11 @@ class BaseTaskDMP(DemoChecks, Saveable):
         times : ndarray, shape (n_steps,)
         positions : ndarray, shape (n_steps, n_dofs)
         velocities : ndarray, shape (n_steps, n_dofs), if ``return_velocities``
+
         Warns
         -----
         ExtrapolationWarning
-            Once per call, when a task value is farther than
-            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
-            (:meth:`task_distance`).
+            Once per call beyond the threshold of :meth:`task_distance`.
         """
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)

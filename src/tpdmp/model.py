@@ -732,12 +732,11 @@ class TPDMP(BaseTaskDMP):
         -------
         mean : ndarray, shape (n, n_dofs)
         var : ndarray, shape (n, n_dofs), if ``return_cov``
+
         Warns
         -----
         ExtrapolationWarning
-            Once per call, when a task value is farther than
-            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
-            (:meth:`task_distance`).
+            Once per call beyond the threshold of :meth:`task_distance`.
         """
         self._check_fitted()
         sv = self._phases(s)
@@ -779,12 +778,11 @@ class TPDMP(BaseTaskDMP):
         Returns
         -------
         goal : ndarray, shape (n_dofs,)
+
         Warns
         -----
         ExtrapolationWarning
-            Once per call, when a task value is farther than
-            :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` from the demonstrated set
-            (:meth:`task_distance`).
+            Once per call beyond the threshold of :meth:`task_distance`.
         """
         self._check_fitted()
         if not self.learns_goal_:
