@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -107,14 +107,10 @@ class DemoChecks(SharedModel):
     task_params_: FloatArray
     n_task_dims_: int
 
-    def get_params(self) -> dict[str, Any]:  # pragma: no cover - defined by the estimators
-        raise NotImplementedError
-
-    def reproduction_errors(self) -> FloatArray:  # pragma: no cover - defined by the estimators
-        raise NotImplementedError
-
-    def _check_fitted(self) -> None:  # pragma: no cover - defined by the estimators
-        raise NotImplementedError
+    if TYPE_CHECKING:  # defined by the estimators
+        def get_params(self) -> dict[str, Any]: ...
+        def reproduction_errors(self) -> FloatArray: ...
+        def _check_fitted(self) -> None: ...
 
     def _goal_choice(self, goal_as_task_param: Any) -> bool:
         """``fit``'s ``goal_as_task_param`` resolved to a bool (after ``_preprocess``).
