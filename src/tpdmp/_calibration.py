@@ -17,7 +17,7 @@ import numpy as np
 from .validation import FloatArray
 
 #: Multiplier of the leave-one-out scale. Chosen on the 'tune' half of
-#: :mod:`tpdmp.datasets.families` only, by the rule of benchmarks/coverage.py (the smallest kappa
+#: :mod:`tpdmp.datasets.families` only, by the rule of benchmarks/band_coverage.py (the smallest kappa
 #: of its grid whose median coverage of the +-2 sd band over the tune families reaches 95 %
 #: inside and outside: 0.5 gives 99.0 % / 95.1 %, 0.35 gives 98.6 % / 89.7 %).
 KAPPA = 0.5

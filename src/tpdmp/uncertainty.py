@@ -34,7 +34,7 @@ positions ``x_o(t)``, starts and goals):
   keep their own error), ``nu = 0.5 noise_std_`` on DOFs the model smoothed (the part of the
   sensor noise a smoothing spline leaves; 0 elsewhere) and ``kappa`` =
   :data:`tpdmp._calibration.KAPPA` = 0.5, fixed on the tuning half of
-  :mod:`tpdmp.datasets.families` by the rule in ``benchmarks/coverage.py``. The goal mode of
+  :mod:`tpdmp.datasets.families` by the rule in ``benchmarks/band_coverage.py``. The goal mode of
   the call decides which ``a`` and ``r``: with ``goal`` given the goal's error is not part of
   the band; without it the model's own goal's error (its leave-one-out error where goals are
   learned) is. Other grids (``duration``, ``n_steps``) use ``a`` and ``r`` at equal normalized

@@ -21,17 +21,17 @@ outside, sharpness <= 4 outside, own-T sd within the tolerance.
 The rule for the one constant, ``tpdmp._calibration.KAPPA`` (fixed on the 'tune' half, written
 here and committed before the 'validate' half was run)::
 
-    python benchmarks/coverage.py --tune
+    python benchmarks/band_coverage.py --tune
 
 evaluates the default TPDMP on the tune families for every kappa of KAPPA_GRID and picks the
 smallest kappa for which the median coverage over the tune families reaches the nominal 95 % of
 a Gaussian +-2 sd band both inside and outside (the largest of the grid if none does). Linear2S
 and the validate half play no part in it. The chosen value is then written into ``KAPPA`` by
-hand, and ``python benchmarks/coverage.py --half validate`` run once.
+hand, and ``python benchmarks/band_coverage.py --half validate`` run once.
 
 Usage::
 
-    python benchmarks/coverage.py [--half tune|validate] [--families a,b] [--tune]
+    python benchmarks/band_coverage.py [--half tune|validate] [--families a,b] [--tune]
 
 writes ``benchmarks/results/coverage[_HALF].md`` and ``.json`` and prints the Markdown.
 """
@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib.util
 import json
 import os
 import subprocess
@@ -54,22 +53,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import numpy as np  # noqa: E402
-
-# this file's directory must not be on the path: its name would shadow the 'coverage' package
-# (numba imports it); generalization.py is loaded from its file instead
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-_spec = importlib.util.spec_from_file_location("_generalization", _HERE / "generalization.py")
-assert _spec is not None and _spec.loader is not None
-_generalization = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_generalization)
-methods = _generalization.methods
+from generalization import methods  # noqa: E402  (this script's directory is on the path)
 
 from tpdmp import _calibration  # noqa: E402
 from tpdmp.datasets.families import Family, _on_grid, families, get_family  # noqa: E402
 from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
 
-RESULTS = _HERE / "results"
+RESULTS = Path(__file__).resolve().parent / "results"
 METHODS = ("GMR1S", "Linear2S")  # the default TPDMP and Linear2S (generalization's names)
 KAPPA_GRID = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 3.0)
 NOMINAL = 0.95
@@ -191,7 +181,7 @@ def markdown(rows: list[dict[str, Any]], kappa: float, command: str, wall: float
            f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
            f"- command: `{command}`",
            f"- commit: `{_commit()}`; wall time {wall:.0f} s",
-           "- protocol and rule: benchmarks/coverage.py docstring. *cov* = fraction of (sample, "
+           "- protocol and rule: benchmarks/band_coverage.py docstring. *cov* = fraction of (sample, "
            "DOF) of the true motion inside mean +- 2 sd; *sharp* = median 2 sd / median |error|; "
            "*2sd* and *err* medians in mm (mrad); *own sd* = max sd / own tolerance at the demos' "
            "own T; *first s* = the first call (calibration); *call/gen* = a later call in units "
@@ -242,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--families", help="comma-separated subset")
     ap.add_argument("--tune", action="store_true", help="apply the kappa rule on the tune half")
     args = ap.parse_args(argv)
-    command = "python benchmarks/coverage.py " + " ".join(argv if argv is not None
+    command = "python benchmarks/band_coverage.py " + " ".join(argv if argv is not None
                                                           else sys.argv[1:])
     t0 = time.perf_counter()
     if args.tune:
