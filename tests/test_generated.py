@@ -112,3 +112,17 @@ def test_bad_arguments_are_refused():
         generated_families(gen.SEED, 0)
     with pytest.raises(ValueError, match="name"):
         gen.shape("cubic", np.zeros(2))
+
+
+def test_nonlinear_laws_are_not_affine_over_the_demos():
+    """No symmetry hides the nonlinearity: the demos' motions are not affine in T where the
+    demos over-determine an affine law (the first generator's odd shapes about a symmetric
+    layout were, so leave-one-demo-out saw no error there)."""
+    u = np.linspace(0.0, 1.0, 60)
+    for f in FAMS:
+        if "nonlinear" not in f.properties or f.n_demos <= f.n_task_dims + 1:
+            continue
+        X = np.stack([f.generator(T, u).ravel() for T in f.task])
+        A = np.hstack([np.ones((f.n_demos, 1)), f.task])
+        resid = X - A @ np.linalg.lstsq(A, X, rcond=None)[0]
+        assert np.abs(resid).max() > 1e-3 * f.dof_ranges.min(), f.name

@@ -13,9 +13,10 @@ the rule under test and the split were committed (``benchmarks/results/sealed/RE
 The law of a family
 -------------------
 With ``m = mj(u)`` the minimum-jerk profile (:func:`tpdmp.datasets.families.minimum_jerk`) and
-``z = c . (T - T_c) / h`` a task coordinate (``T_c`` the centre and ``h`` the half-range per
-dimension of the demos' task values, ``c`` a random unit vector; over the demos ``|z| <= 1``
-for one task dimension, ``<= sqrt(n_task_dims)`` otherwise)::
+``z = c . (T - T_c) / h + z0`` a task coordinate (``T_c`` the centre and ``h`` the half-range
+per dimension of the demos' task values, ``c`` a random unit vector, ``z0`` uniform in
+``[-0.5, 0.5]``; over the demos ``|z - z0| <= 1`` for one task dimension, ``<= sqrt(n_task_dims)``
+otherwise)::
 
     x(u; T) = x0 + (g(T) - x0) m + sum_k A_k (b_k + f(z_k)) phi_k(m)
     g(T)    = g0 + G f_g(z_g)            (G = 0: the goal is fixed)
@@ -28,6 +29,12 @@ independent of ``T``. The shapes ``f`` (forcing) and ``f_g`` (goal) are one of
 * ``quadratic``: ``z + 0.6 z^2`` (monotone over the demos in 1-D, turning below ``z = -0.83``);
 * ``tanh``: ``tanh(1.5 z)`` (saturating);
 * ``sin``: ``sin(2.2 z)`` (non-monotone: turns at ``|z| = 0.71``, inside the demos).
+
+The shift ``z0`` breaks a symmetry the first version of this generator had (``z0 = 0``): with
+the demos placed symmetrically about their centre (a box's corners, a 3x2 grid) an odd shape
+(linear, tanh, sin) satisfies ``f(z) + f(-z) = 0``, so every demo is the affine combination of the
+others that a linear model predicts, and a leave-one-demo-out error is zero however nonlinear the
+law is beyond the demos (found on the tune half: ``results/sealed/tune_generator_v1.md``).
 
 A family is **nonlinear in T** (tag ``'nonlinear'``) when its forcing or its goal shape is not
 linear, else ``'linear'``.
@@ -126,6 +133,8 @@ class Law:
         One of :data:`SHAPES`, or 'fixed'.
     goal_dir : ndarray, shape (n_task_dims,)
         Unit vector ``c`` of the goal's task coordinate.
+    goal_shift : float
+        ``z0`` of the goal's task coordinate.
     forcing_shape : str
         One of :data:`SHAPES`.
     amp : ndarray, shape (n_terms, n_dofs)
@@ -134,6 +143,8 @@ class Law:
         ``b_k``.
     dirs : ndarray, shape (n_terms, n_task_dims)
         Unit vectors of the forcing terms' task coordinates.
+    shifts : ndarray, shape (n_terms,)
+        Their ``z0``.
     centre, half_range : ndarray, shape (n_task_dims,)
         ``T_c`` and ``h``.
     """
@@ -143,10 +154,12 @@ class Law:
     G: FloatArray
     goal_shape: str
     goal_dir: FloatArray
+    goal_shift: float
     forcing_shape: str
     amp: FloatArray
     offset: FloatArray
     dirs: FloatArray
+    shifts: FloatArray
     centre: FloatArray
     half_range: FloatArray
 
@@ -155,11 +168,12 @@ class Law:
         s = (np.asarray(T, dtype=float) - self.centre) / self.half_range
         m = minimum_jerk(np.asarray(u, dtype=float))
         g = self.g0 if self.goal_shape == "fixed" else (
-            self.g0 + self.G * shape(self.goal_shape, np.asarray(self.goal_dir @ s)))
+            self.g0 + self.G * shape(self.goal_shape, np.asarray(self.goal_dir @ s + self.goal_shift)))
         x = self.x0 + (g - self.x0) * m[:, None]
         bases = (np.sin(np.pi * m) ** 2, np.sin(2.0 * np.pi * m) * np.sin(np.pi * m))
         for k in range(len(self.amp)):
-            a = self.offset[k] + shape(self.forcing_shape, np.asarray(self.dirs[k] @ s))
+            a = self.offset[k] + shape(self.forcing_shape,
+                                            np.asarray(self.dirs[k] @ s + self.shifts[k]))
             x = x + self.amp[k] * a * bases[k][:, None]
         return x
 
@@ -235,6 +249,7 @@ def _draw(i: int, rng: np.random.Generator) -> tuple[_Spec, Law]:
         amp=rng.choice([-1.0, 1.0], (n_terms, n_dofs)) * rng.uniform(0.1, 0.4, (n_terms, n_dofs))
         * scale, offset=rng.uniform(-0.5, 0.5, n_terms),
         dirs=np.array([_unit(rng, d) for _ in range(n_terms)]),
+        goal_shift=float(rng.uniform(-0.5, 0.5)), shifts=rng.uniform(-0.5, 0.5, n_terms),
         centre=(lo + hi) / 2, half_range=(hi - lo) / 2)
     props = ["linear" if forcing == goal == "linear" or (forcing == "linear" and goal == "fixed")
              else "nonlinear", f"forcing-{forcing}", f"goal-{goal}",
