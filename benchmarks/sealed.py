@@ -10,7 +10,7 @@ the reference, both with the library's defaults and ``goal_as_task_param='auto'`
 
 Errors come from :func:`tpdmp.datasets.families.evaluate` / ``summarize`` (own-demo, interpolation
 and extrapolation error: the mean over the tasks of the worst deviation over the motion), the
-coverage, sharpness and own-T sd from ``benchmarks/coverage.py`` (``band_parts`` and ``scores``).
+coverage, sharpness and own-T sd from ``benchmarks/band_coverage.py`` (``band_parts`` and ``scores``).
 The families' interp / extrap labels are the hull distance (:mod:`tpdmp.datasets.generated`).
 
 Printed (and only this): the summary over the half's families, with the targets of issue 18 and
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib.util
 import json
 import os
 import platform
@@ -43,30 +42,16 @@ from typing import Any
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import band_coverage as _coverage  # noqa: E402  (this script's directory is on the path)
+import generalization as _generalization  # noqa: E402
 import numpy as np  # noqa: E402
-
-# this directory must not be on the path (coverage.py would shadow the 'coverage' package):
-# the two benchmarks are loaded from their files
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-
-
-def _load(name: str) -> Any:
-    spec = importlib.util.spec_from_file_location(f"_{name}", _HERE / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_generalization = _load("generalization")
-_coverage = _load("coverage")
 
 from tpdmp import _calibration  # noqa: E402
 from tpdmp._distance import quiet  # noqa: E402
 from tpdmp.datasets.families import Family, evaluate, summarize  # noqa: E402
 from tpdmp.datasets.generated import GEN_HALVES, SEED, generated  # noqa: E402
 
+_HERE = Path(__file__).resolve().parent
 RESULTS = _HERE / "results" / "sealed"
 RULE, REFERENCE = "GMR1S", "Linear2S"
 #: issue 18's targets (item 4 for the errors, item 5 for the band)
