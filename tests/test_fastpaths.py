@@ -824,3 +824,162 @@ def test_default_goal_equals_the_generic_gmr(kind):
     assert rel_err(model._predict_goal(tasks), ref) < 1e-12
     np.testing.assert_allclose(model._predict_goal(model.task_params_), model.goals_,
                                rtol=0, atol=1e-12 * np.abs(model.goals_).max())
+
+
+# ----------------------------------------------------------------------------------------------
+# gmm.GMM.predict / condition: the compiled row kernel against the NumPy reference (gmm.gmr)
+# ----------------------------------------------------------------------------------------------
+
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba not installed")
+
+
+def random_gmr_case(seed, K, D, zero_weight):
+    """A GMM with covariances of condition number <= 100 and means of spread 2 (the scale of
+    tests/test_gmm.py's random_gmm), optionally with one weight exactly 0."""
+    rng = np.random.default_rng(seed)
+    w = rng.dirichlet(np.ones(K) * 2)
+    if zero_weight and K > 1:
+        w[0] = 0.0
+        w /= w.sum()
+    Q, _ = np.linalg.qr(rng.normal(size=(K, D, D)))
+    lam = np.exp(rng.uniform(-np.log(100.0), 0.0, size=(K, D)))
+    C = np.exp(rng.uniform(-1, 1, size=(K, 1, 1))) * (Q * lam[:, None, :]) @ np.swapaxes(Q, -1, -2)
+    return rng, w, rng.normal(scale=2.0, size=(K, D)), 0.5 * (C + np.swapaxes(C, -1, -2))
+
+
+def gmr_rounding_bound(w, m, C, ii, X):
+    """First-order bounds on |compiled - reference| of GMR's mean (n, Do) and covariance
+    (n, Do, Do), from the reference's own quantities. The two paths share the conditional terms
+    and differ in the order of operations only; with u the unit roundoff and per component:
+
+    * ``q = |L^-1 d|^2`` (``d = x - mu^I``): forward substitution is backward stable, so each
+      path's z has relative error <= (Di + 1) u kappa (``kappa = || |L^-1| |L| ||_inf``, Skeel)
+      and q <= (2 sqrt(Di) (Di + 1) kappa + Di) u q; twice for the difference of two paths;
+    * the log-weight ``l = log w - (q + log det + Di log 2 pi) / 2`` adds 4 u (|log w| +
+      |log det| + Di log 2 pi) + 2 u |l| (the constants are grouped differently): ``delta``;
+    * normalized weights ``h = exp(l - LSE)``: relative error ``eps = delta + sum_j h_j delta_j
+      + 2 u |l - LSE| + (K + 8) u`` (exp of both libraries within 2 ulp, the sum of K terms);
+    * conditional means ``m = mu^O + R d``: ``dm = 2 (Di + 2) u (|mu^O| + |R| |d|)``;
+    * mean: ``sum_k h_k (|m_k| (eps_k + K u) + dm_k)``; covariance ``sum_k h_k (S_k + dev dev^T)``:
+      ``sum_k h_k ((eps_k + (K + 4) u) (|S_k| + |dev||dev|^T) + |Ddev| |dev|^T + |dev| |Ddev|^T)``
+      with ``|Ddev| <= dm + tol_mean``.
+    """
+    from scipy.linalg import solve_triangular
+
+    from tpdmp._numerics import LOG_2PI, chol_logdet, logsumexp
+
+    u = np.finfo(float).eps / 2
+    K, D = m.shape
+    Di = len(ii)
+    oo = [i for i in range(D) if i not in ii]
+    t = conditional_terms(w, m, C, ii, oo)
+    d = X[:, None, :] - t.mean_in[None]  # (n, K, Di)
+    z = np.stack([solve_triangular(t.chol_in[k], d[:, k].T, lower=True).T for k in range(K)], 1)
+    q = np.sum(z * z, axis=-1)  # (n, K)
+    kappa = np.array([np.max(np.sum(np.abs(np.linalg.inv(L)) @ np.abs(L), axis=1))
+                      for L in t.chol_in])
+    logdet = chol_logdet(t.chol_in)
+    with np.errstate(divide="ignore"):
+        log_w = np.log(w)
+    lp = log_w - 0.5 * (q + logdet + Di * LOG_2PI)
+    lse = logsumexp(lp, axis=-1, keepdims=True)
+    h = np.exp(lp - lse)
+    live = h > 0  # a zero weight: both paths give exactly 0
+    delta = np.where(live, u * ((4 * np.sqrt(Di) * (Di + 1) * kappa + 2 * Di) * q
+                                + 4 * (np.abs(np.where(live, log_w, 0.0)) + np.abs(logdet)
+                                       + Di * LOG_2PI) + 2 * np.abs(np.where(live, lp, 0.0))), 0.0)
+    eps = (delta + np.sum(h * delta, axis=-1, keepdims=True)
+           + 2 * u * np.abs(np.where(live, lp - lse, 0.0)) + (K + 8) * u)
+    mk = t.mean_out[None] + np.einsum("koi,nki->nko", t.regression, d)
+    dm = 2 * (Di + 2) * u * (np.abs(t.mean_out)[None]
+                             + np.einsum("koi,nki->nko", np.abs(t.regression), np.abs(d)))
+    mean = np.einsum("nk,nko->no", h, mk)
+    tol_mean = np.einsum("nk,nko->no", h, np.abs(mk) * (eps + K * u)[..., None] + dm)
+    dev = np.abs(mk - mean[:, None, :])
+    ddev = dm + tol_mean[:, None, :]
+    S = np.abs(t.cond_cov)[None] + dev[..., :, None] * dev[..., None, :]  # (n, K, Do, Do)
+    tol_cov = np.einsum("nk,nkoe->noe", h, (eps + (K + 4) * u)[..., None, None] * S
+                        + ddev[..., :, None] * dev[..., None, :] + dev[..., :, None] * ddev[..., None, :])
+    return tol_mean, tol_cov, h, eps, dm
+
+
+def backend_predict(backend, g, ii, X):
+    from tpdmp import _backend
+
+    before = _backend.get_backend()
+    try:
+        _backend.set_backend(backend)
+        mean, cov = g.predict(ii, X, return_cov=True)
+        return mean, cov, g.predict(ii, X), (g.condition(ii, X[0]) if len(X) else None)
+    finally:
+        _backend.set_backend(before)
+
+
+@needs_numba
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), K=st.integers(1, 12), D=st.integers(2, 5),
+       n=st.integers(0, 200), scale=st.sampled_from([0.5, 2.0, 8.0]), zero_weight=st.booleans(),
+       data=st.data())
+def test_compiled_gmm_predict_and_condition_equal_the_reference(seed, K, D, n, scale, zero_weight,
+                                                                data):
+    """GMM.predict (mean, covariance) and GMM.condition on the compiled kernel == the NumPy
+    reference (gmm.gmr / gmm.condition) within the derived rounding bound, for any input/output
+    split (inputs in any order) and any number of rows (blocks of 64 and their remainders)."""
+    from tpdmp import gmm
+
+    ii = data.draw(st.permutations(range(D)).map(lambda p: p[: data.draw(st.integers(1, D - 1))]))
+    rng, w, m, C = random_gmr_case(seed, K, D, zero_weight)
+    X = m[rng.integers(K, size=n)][:, ii] + rng.normal(scale=scale, size=(n, len(ii)))
+    g = gmm.GMM(w, m, C)
+    ref_mean, ref_cov, ref_mean_only, ref_cond = backend_predict("numpy", g, ii, X)
+    mean, cov, mean_only, cond = backend_predict("numba", g, ii, X)
+    assert mean.shape == ref_mean.shape == (n, D - len(ii)) and cov.shape == ref_cov.shape
+    np.testing.assert_array_equal(mean_only, mean)  # the mean does not depend on return_cov
+    tol_mean, tol_cov, h, eps, dm = gmr_rounding_bound(w, m, C, ii, X)
+    assert np.all(np.abs(mean - ref_mean) <= tol_mean)
+    assert np.all(np.abs(cov - ref_cov) <= tol_cov)
+    np.testing.assert_array_equal(cov, np.swapaxes(cov, -1, -2))
+    if n:
+        assert np.all(np.abs(cond.weights - ref_cond.weights) <= h[0] * eps[0])
+        assert np.all(np.abs(cond.means - ref_cond.means) <= dm[0])
+        np.testing.assert_array_equal(cond.covariances, ref_cond.covariances)  # shared terms
+        # the bound is tight enough to mean something: below 1e-7 of the output's scale
+        assert np.all(tol_mean <= 1e-7 * (1 + np.abs(ref_mean)))
+
+
+@needs_numba
+def test_compiled_gmm_predict_blocks_and_threads_give_the_same_bits(monkeypatch):
+    """Each row of the compiled GMR is computed alone: rows predicted one by one, in a
+    different order, or split over threads (work n K above PARALLEL_MIN_WORK) give the same
+    bits as one call; far queries (up to MAX_ABS_VALUE) stay finite as on the reference."""
+    from tpdmp import _backend, gmm
+    from tpdmp.validation import MAX_ABS_VALUE
+
+    rng, w, m, C = random_gmr_case(3, 40, 4, True)
+    g = gmm.GMM(w, m, C)
+    X = rng.normal(scale=3.0, size=(_backend.PARALLEL_MIN_WORK // 40 + 77, 2))
+    before = _backend.get_backend()
+    try:
+        _backend.set_backend("numba")
+        monkeypatch.setattr(gmm, "gmr", None)  # the compiled path must not call the reference
+        _backend.set_num_threads(1)
+        one = g.predict([3, 1], X, return_cov=True)
+        _backend.set_num_threads(2)
+        assert len(_backend.batch_blocks(len(X), len(X) * 40)) == 4
+        two = g.predict([3, 1], X, return_cov=True)
+        perm = rng.permutation(len(X))[:300]
+        rows = [g.predict([3, 1], X[i : i + 1], return_cov=True) for i in perm[:20]]
+        shuffled = g.predict([3, 1], X[perm], return_cov=True)
+        far = g.predict([0], [[MAX_ABS_VALUE], [-MAX_ABS_VALUE]], return_cov=True)
+    finally:
+        _backend.set_num_threads(None)
+        _backend.set_backend(before)
+    for a, b in zip(one, two, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(one, shuffled, strict=True):
+        np.testing.assert_array_equal(a[perm], b)
+    for i, r in zip(perm[:20], rows, strict=True):
+        np.testing.assert_array_equal(r[0][0], one[0][i])
+        np.testing.assert_array_equal(r[1][0], one[1][i])
+    assert np.all(np.isfinite(far[0])) and np.all(np.isfinite(far[1]))

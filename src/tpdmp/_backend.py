@@ -3,9 +3,11 @@
 The GMM EM of :func:`tpdmp.gmm.fit_em` and the DAEM iteration of :func:`tpdmp.mixture.fit_daem`
 have two implementations that compute the same thing (equal to rounding; tested): NumPy
 (always available) and compiled loops in :mod:`tpdmp._daem_numba` (needs numba, the ``fast``
-extra), several times faster on the small arrays of this model. ``"auto"`` (default) uses the
-compiled one when numba is installed. The environment variable ``TPDMP_BACKEND`` sets the
-initial choice (e.g. ``TPDMP_BACKEND=numpy`` to run everything on the fallback).
+extra), several times faster on the small arrays of this model; the GMR of
+:meth:`tpdmp.gmm.GMM.predict` / :meth:`~tpdmp.gmm.GMM.condition` follows the same choice.
+``"auto"`` (default) uses the compiled one when numba is installed. The environment variable
+``TPDMP_BACKEND`` sets the initial choice (e.g. ``TPDMP_BACKEND=numpy`` to run everything on the
+fallback).
 
 EM on the mixture amplifies rounding differences over hundreds of iterations
 (docs/sensitivity.md), so each backend is reproducible bit for bit, but the two may give

@@ -5,7 +5,9 @@
 corrected A blocks of docs/method.rst §4.4, eigenvalue floor, exact ``phi`` normalization) as
 loops over components and points, without NumPy's per-call overhead. It is imported only when
 numba is installed; :mod:`tpdmp.mixture` falls back to the NumPy kernel otherwise, and the
-tests compare the two to rounding.
+tests compare the two to rounding. :func:`gmr_rows` / :func:`gmr_components` are the GMR of
+:meth:`tpdmp.gmm.GMM.predict` / :meth:`tpdmp.gmm.GMM.condition` (the NumPy reference is
+:func:`tpdmp.gmm.gmr` / :func:`tpdmp.gmm.condition`).
 
 Differences in rounding only: the Cholesky factorizations and triangular solves are written
 out; the eigenvalue floor first tests ``Sigma - eps I`` with a Cholesky factorization and calls
@@ -953,3 +955,174 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
             for k in range(K):
                 new_w[p, k] /= s
     return new_w, new_m, new_c, ll, 0
+
+
+# ----------------------------------------------------------------------------------------------
+# GMR of tpdmp.gmm.GMM (predict / condition)
+# ----------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, error_model="numpy")
+def _row_weights(x, c, mean_in, L, rdiag, h, d, z):
+    """Unnormalized posterior weights ``h_k = exp(l_k - max_j l_j)`` of one query ``x`` (Di,)
+    into ``h`` (K,), ``l_k = c_k - |L_k^-1 (x - mu_k)|^2 / 2``; returns ``sum_k h_k``."""
+    K, Di = mean_in.shape
+    top = -np.inf
+    for k in range(K):
+        for j in range(Di):
+            d[j] = x[j] - mean_in[k, j]
+        v = c[k] - 0.5 * _sq_whitened(L[k], rdiag[k], d, z)
+        h[k] = v
+        if v > top:
+            top = v
+    tot = 0.0
+    for k in range(K):
+        v = math.exp(h[k] - top)
+        h[k] = v
+        tot += v
+    return tot
+
+
+@njit(cache=True, error_model="numpy")
+def _component_mean(x, k, mean_in, mean_out, reg, out):
+    """``mu^O_k + R_k (x - mu^I_k)`` into ``out`` (Do,)."""
+    Do, Di = reg.shape[1], reg.shape[2]
+    for o in range(Do):
+        s = mean_out[k, o]
+        for j in range(Di):
+            s += reg[k, o, j] * (x[j] - mean_in[k, j])
+        out[o] = s
+
+
+#: query rows per block of :func:`gmr_rows` (scratch O(K Do _GMR_BLOCK))
+_GMR_BLOCK = 64
+#: ``exp`` of a log-weight this far below a row's largest is exactly 0 in double precision
+_EXP_ZERO = -746.0
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def gmr_rows(X, c, mean_in, L, mean_out, reg, cond_cov, mean, cov):  # noqa: C901
+    """GMR ``E[x_O | x_I]`` (and ``Cov``) of one GMM at the rows of ``X``, as
+    :func:`tpdmp.gmm.gmr` (equal to rounding).
+
+    Parameters
+    ----------
+    X : (n, Di) queries; c : (K,) ``log w_k - log det(Sigma_k^II) / 2 - Di log(2 pi) / 2``;
+    mean_in : (K, Di); L : (K, Di, Di) Cholesky factors of ``Sigma^II``; mean_out : (K, Do);
+    reg : (K, Do, Di) ``Sigma^OI (Sigma^II)^-1``; cond_cov : (K, Do, Do) Schur complements;
+    mean : (n, Do) output; cov : (n, Do, Do) output, or shape (0, Do, Do) for no covariance.
+
+    Rows are processed in blocks of :data:`_GMR_BLOCK`, component by component, with the loops
+    over the rows of a block innermost (they vectorize); every row goes through the same
+    operations whatever the block, so its result does not depend on the other rows. Per row:
+    ``l_k = c_k - |z_k|^2 / 2`` with ``z_k = L_k^-1 (x - mu^I_k)`` by forward substitution,
+    ``h_k = exp(l_k - max_j l_j)`` (not evaluated, exactly 0, more than 746 below the largest),
+    ``E = sum_k h_k m_k / sum_k h_k`` with ``m_k = mu^O_k + R_k (x - mu^I_k)``, and
+    ``Cov = sum_k (h_k S_k + (h_k (m_k - E)) (m_k - E)^T) / sum_k h_k``. Memory: O(K Do _GMR_BLOCK)
+    scratch besides the outputs, for any ``n``.
+    """
+    n, Di = X.shape
+    K = c.shape[0]
+    Do = mean_out.shape[1]
+    want_cov = cov.shape[0] == n and n > 0
+    BLK = _GMR_BLOCK
+    rdiag = np.empty((K, Di))
+    for k in range(K):
+        for j in range(Di):
+            rdiag[k, j] = 1.0 / L[k, j, j]
+    xb = np.empty((Di, BLK))
+    zb = np.empty((Di, BLK))
+    lp = np.empty((K, BLK))
+    top = np.empty(BLK)
+    tot = np.empty(BLK)
+    q = np.empty(BLK)
+    mv = np.empty(BLK)
+    acc = np.empty((Do, BLK))
+    mk = np.empty((K, Do, BLK)) if want_cov else np.empty((0, Do, BLK))
+    for i0 in range(0, n, BLK):
+        nb = min(BLK, n - i0)
+        for j in range(Di):
+            for i in range(nb):
+                xb[j, i] = X[i0 + i, j]
+        for i in range(nb):
+            top[i] = -np.inf
+        for k in range(K):  # log-weights l_k of the block's rows
+            for i in range(nb):
+                q[i] = 0.0
+            for j in range(Di):
+                mu = mean_in[k, j]
+                r = rdiag[k, j]
+                for i in range(nb):
+                    zb[j, i] = xb[j, i] - mu
+                for m in range(j):
+                    a = L[k, j, m]
+                    for i in range(nb):
+                        zb[j, i] -= a * zb[m, i]
+                for i in range(nb):
+                    v = zb[j, i] * r
+                    zb[j, i] = v
+                    q[i] += v * v
+            ck = c[k]
+            for i in range(nb):
+                v = ck - 0.5 * q[i]
+                lp[k, i] = v
+                top[i] = max(top[i], v)
+        for i in range(nb):
+            tot[i] = 0.0
+        for o in range(Do):
+            for i in range(nb):
+                acc[o, i] = 0.0
+        for k in range(K):  # weights and the weighted conditional means
+            for i in range(nb):
+                v = lp[k, i] - top[i]
+                v = math.exp(v) if v > _EXP_ZERO else 0.0
+                lp[k, i] = v
+                tot[i] += v
+            for o in range(Do):
+                for i in range(nb):
+                    mv[i] = mean_out[k, o]
+                for j in range(Di):
+                    a = reg[k, o, j]
+                    mu = mean_in[k, j]
+                    for i in range(nb):
+                        mv[i] += a * (xb[j, i] - mu)
+                for i in range(nb):
+                    acc[o, i] += lp[k, i] * mv[i]
+                if want_cov:
+                    for i in range(nb):
+                        mk[k, o, i] = mv[i]
+        for o in range(Do):
+            for i in range(nb):
+                acc[o, i] /= tot[i]
+                mean[i0 + i, o] = acc[o, i]
+        if not want_cov:
+            continue
+        for o in range(Do):
+            for e in range(o + 1):
+                for i in range(nb):
+                    q[i] = 0.0
+                for k in range(K):
+                    s_oe = cond_cov[k, o, e]
+                    for i in range(nb):  # (h dev_o) dev_e: 0 for a zero weight, however far
+                        h = lp[k, i]
+                        q[i] += h * s_oe + (h * (mk[k, o, i] - acc[o, i])) * (mk[k, e, i] - acc[e, i])
+                for i in range(nb):
+                    v = q[i] / tot[i]
+                    cov[i0 + i, o, e] = v
+                    cov[i0 + i, e, o] = v
+
+
+@njit(cache=True, error_model="numpy")
+def gmr_components(x, c, mean_in, L, mean_out, reg, h, mk):
+    """Posterior weights ``h`` (K,) (normalized) and conditional means ``mk`` (K, Do) of every
+    component at one query ``x`` (Di,): the conditional GMM of :func:`tpdmp.gmm.condition`
+    (arguments as :func:`gmr_rows`)."""
+    K, Di = mean_in.shape
+    rdiag = np.empty((K, Di))
+    for k in range(K):
+        for j in range(Di):
+            rdiag[k, j] = 1.0 / L[k, j, j]
+    tot = _row_weights(x, c, mean_in, L, rdiag, h, np.empty(Di), np.empty(Di))
+    for k in range(K):
+        h[k] /= tot
+        _component_mean(x, k, mean_in, mean_out, reg, mk[k])

@@ -594,6 +594,35 @@ def _gmr_rows(
     return mean, cov
 
 
+def _compiled_terms(t: ConditionalTerms) -> tuple[FloatArray, ...]:
+    """The arguments ``(c, mean_in, L, mean_out, reg, cond_cov)`` of the compiled GMR kernels
+    (:func:`tpdmp._daem_numba.gmr_rows`) for one GMM's conditional terms, C-contiguous."""
+    Di = t.mean_in.shape[-1]
+    c = t.log_w - 0.5 * (chol_logdet(t.chol_in) + Di * LOG_2PI)
+    return tuple(np.ascontiguousarray(a, dtype=np.float64)
+                 for a in (c, t.mean_in, t.chol_in, t.mean_out, t.regression, t.cond_cov))
+
+
+def _gmr_compiled(
+    kern: Any, t: ConditionalTerms, X: FloatArray, return_cov: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`gmr` of one GMM (no batch dims) by the compiled row kernel, equal to rounding.
+
+    Memory: the outputs and O(K Do) scratch per thread, for any number of rows. Rows are split
+    into contiguous blocks run on threads (:func:`tpdmp._backend.run_blocks`) when the work
+    ``n K`` is large; each row is computed alone, so the result does not depend on the split.
+    """
+    n = X.shape[0]
+    K, Do = t.mean_out.shape
+    a = _compiled_terms(t)
+    Xc = np.ascontiguousarray(X, dtype=np.float64)
+    mean = np.empty((n, Do))
+    cov = np.empty((n if return_cov else 0, Do, Do))
+    run_blocks(lambda b: kern.gmr_rows(Xc[b], *a, mean[b], cov[b] if return_cov else cov),
+               batch_blocks(n, n * K))
+    return mean, cov if return_cov else None
+
+
 def condition(
     weights: FloatArray, means: FloatArray, covs: FloatArray,
     in_idx: Sequence[int], x_in: FloatArray,
@@ -731,13 +760,23 @@ class GMM:
         Returns
         -------
         GMM
-            Over the remaining ``n_features - len(in_idx)`` features, in their order.
+            Over the remaining ``n_features - len(in_idx)`` features, in their order. Its
+            weights and means come from the compiled kernel when numba is installed (equal to
+            :func:`condition` to rounding, as :meth:`predict`).
         """
         idx = self._check_idx(in_idx, "in_idx", leave_output=True)
         xv = check_max_abs(as_finite_array(x_in, "x_in", ndim=1), "x_in")
         if xv.shape != (len(idx),):
             raise ValueError(f"x_in must have shape ({len(idx)},), got {xv.shape}")
-        return GMM(*condition(self.weights, self.means, self.covariances, idx, xv))
+        kern = compiled_kernels()
+        if kern is None:
+            return GMM(*condition(self.weights, self.means, self.covariances, idx, xv))
+        out = [i for i in range(self.n_features) if i not in set(idx)]
+        t = conditional_terms(self.weights, self.means, self.covariances, idx, out)
+        a = _compiled_terms(t)
+        h, mk = np.empty(self.n_components), np.empty((self.n_components, len(out)))
+        kern.gmr_components(np.ascontiguousarray(xv), *a[:5], h, mk)
+        return GMM(h, mk, t.cond_cov)
 
     def marginal(self, idx: Sequence[int]) -> GMM:
         """The marginal GMM over features ``idx``.
@@ -773,6 +812,14 @@ class GMM:
         -------
         mean : ndarray, shape (n, n_out)
         cov : ndarray, shape (n, n_out, n_out), if ``return_cov``
+
+        Notes
+        -----
+        With numba installed (the ``fast`` extra; :func:`tpdmp.set_backend`) the rows run
+        through the compiled kernel :func:`tpdmp._daem_numba.gmr_rows` (blocks of rows, memory
+        O(K n_out) beyond the outputs, threads for large ``n K``); without it through
+        :func:`gmr` (NumPy, chunks of rows). The two agree to rounding (tests/test_fastpaths.py);
+        each is deterministic, and a row's result does not depend on the other rows.
         """
         idx = self._check_idx(in_idx, "in_idx", leave_output=True)
         Xa = check_max_abs(as_finite_array(X_in, "X_in", ndim=(1, 2)), "X_in")
@@ -782,7 +829,11 @@ class GMM:
             raise ValueError(f"X_in must have {len(idx)} columns, got {Xa.shape[1]}")
         out = [i for i in range(self.n_features) if i not in set(idx)]
         t = conditional_terms(self.weights, self.means, self.covariances, idx, out)
-        mean, cov = gmr(t, Xa, return_cov)
+        kern = compiled_kernels()
+        if kern is None:
+            mean, cov = gmr(t, Xa, return_cov)
+        else:
+            mean, cov = _gmr_compiled(kern, t, Xa, return_cov)
         return (mean, cov) if return_cov else mean  # type: ignore[return-value]
 
     def sample(self, n_samples: int, random_state: int = 0) -> FloatArray:
