@@ -983,3 +983,33 @@ def test_compiled_gmm_predict_blocks_and_threads_give_the_same_bits(monkeypatch)
         np.testing.assert_array_equal(r[0][0], one[0][i])
         np.testing.assert_array_equal(r[1][0], one[1][i])
     assert np.all(np.isfinite(far[0])) and np.all(np.isfinite(far[1]))
+
+
+@needs_numba
+def test_vectorized_exp_of_the_gmr_kernel_is_within_one_ulp_of_numpy():
+    """_exp_block (the weights of gmr_rows): relative error <= 2^-52 (1 ulp at 1) against
+    numpy.exp on (-708, 0] (Taylor truncation < 5e-18, Horner and the reduction r = v - k ln 2
+    a few half-ulps, numpy's own exp < 1 ulp), 0 at and below -708, including -inf."""
+    from tpdmp._daem_numba import _exp_block
+
+    rng = np.random.default_rng(0)
+    v = np.concatenate([-rng.uniform(0.0, 708.0, 200_000), -rng.uniform(0.0, 1.0, 20_000),
+                        -np.arange(0, 709) * np.log(2.0), [0.0, -1e-300, -707.999, -708.0,
+                                                          -708.5, -1e300, -np.inf]])
+    top = rng.normal(size=v.shape) * 10.0
+    lp = v + top
+    v = lp - top  # the kernel's own difference
+    got = np.empty_like(v)
+    B = 64
+    tb, sb = np.empty(B), np.empty(B, dtype=np.int64)
+    for i0 in range(0, len(v), B):
+        nb = min(B, len(v) - i0)
+        seg = lp[i0 : i0 + nb].copy()
+        _exp_block(seg, top[i0 : i0 + nb], nb, np.empty(B), tb, tb.view(np.int64), sb,
+                   sb.view(np.float64))
+        got[i0 : i0 + nb] = seg
+    inside = v > -708.0
+    ref = np.exp(v[inside])
+    assert np.max(np.abs(got[inside] - ref) / ref) <= np.finfo(float).eps
+    assert np.all(got[~inside] == 0.0) and np.any(~inside)
+    assert got[np.flatnonzero(v == 0.0)].tolist() == [1.0] * int(np.sum(v == 0.0))

@@ -996,8 +996,54 @@ def _component_mean(x, k, mean_in, mean_out, reg, out):
 
 #: query rows per block of :func:`gmr_rows` (scratch O(K Do _GMR_BLOCK))
 _GMR_BLOCK = 64
-#: ``exp`` of a log-weight this far below a row's largest is exactly 0 in double precision
-_EXP_ZERO = -746.0
+#: :func:`_exp_block` gives 0 at and below this (``e^-708 < 3.4e-308``, near the smallest
+#: normal double; the factor ``2^k`` below stays a normal number above it)
+_EXP_MIN = -708.0
+_LOG2E = 1.4426950408889634
+_LN2_HI = 0.6931471803691238  # ln 2 to 32 bits: k _LN2_HI is exact for |k| < 2^20
+_LN2_LO = 1.9082149292705877e-10  # ln 2 - _LN2_HI
+_SHIFT = 6755399441055744.0  # 1.5 2^52: v + _SHIFT rounds v to an integer in the low bits
+_SHIFT_BITS = int(np.array(_SHIFT).view(np.int64))
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (
+    1.0 / math.factorial(j) for j in range(2, 14))
+
+
+@njit(cache=True, error_model="numpy")
+def _exp_block(lp, top, nb, vb, tb, tbi, sbi, sbf):
+    """``lp[i] <- exp(lp[i] - top[i])`` for ``i < nb``, in loops that vectorize (``math.exp``
+    is a scalar library call, ~80 % of :func:`gmr_rows` with it); 0 at or below
+    :data:`_EXP_MIN`. ``vb``, ``tb``, ``sbi`` are scratch of length ``>= nb``, ``tbi`` and
+    ``sbf`` views of ``tb`` and ``sbi`` as int64 and float64.
+
+    ``exp(v) = 2^k exp(r)``, ``k = round(v / ln 2)`` (by adding :data:`_SHIFT`),
+    ``r = v - k ln 2`` (two-part ``ln 2``, ``|r| <= 0.347``), ``exp(r)`` by its Taylor
+    polynomial of degree 13 in Horner form (truncation ``< 0.347^14 / 14! < 5e-18``), and
+    ``2^k`` built from its exponent bits. Within 1 ulp of ``numpy.exp`` on ``(-708, 0]``
+    (tests/test_fastpaths.py).
+    """
+    for i in range(nb):
+        v = max(lp[i] - top[i], _EXP_MIN)
+        vb[i] = v
+        tb[i] = v * _LOG2E + _SHIFT
+    for i in range(nb):
+        sbi[i] = (tbi[i] - _SHIFT_BITS + 1023) << 52  # the bits of 2^k
+    for i in range(nb):
+        kf = tb[i] - _SHIFT
+        r = (vb[i] - kf * _LN2_HI) - kf * _LN2_LO
+        p = _E13 * r + _E12
+        p = p * r + _E11
+        p = p * r + _E10
+        p = p * r + _E9
+        p = p * r + _E8
+        p = p * r + _E7
+        p = p * r + _E6
+        p = p * r + _E5
+        p = p * r + _E4
+        p = p * r + _E3
+        p = p * r + _E2
+        p = p * r + 1.0
+        p = p * r + 1.0
+        lp[i] = p * sbf[i] if lp[i] - top[i] > _EXP_MIN else 0.0
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -1016,7 +1062,8 @@ def gmr_rows(X, c, mean_in, L, mean_out, reg, cond_cov, mean, cov):  # noqa: C90
     over the rows of a block innermost (they vectorize); every row goes through the same
     operations whatever the block, so its result does not depend on the other rows. Per row:
     ``l_k = c_k - |z_k|^2 / 2`` with ``z_k = L_k^-1 (x - mu^I_k)`` by forward substitution,
-    ``h_k = exp(l_k - max_j l_j)`` (not evaluated, exactly 0, more than 746 below the largest),
+    ``h_k = exp(l_k - max_j l_j)`` by :func:`_exp_block` (0 more than 708 below the largest:
+    such a weight, < 3.4e-308 of the largest, changes nothing above rounding),
     ``E = sum_k h_k m_k / sum_k h_k`` with ``m_k = mu^O_k + R_k (x - mu^I_k)``, and
     ``Cov = sum_k (h_k S_k + (h_k (m_k - E)) (m_k - E)^T) / sum_k h_k``. Memory: O(K Do _GMR_BLOCK)
     scratch besides the outputs, for any ``n``.
@@ -1039,6 +1086,11 @@ def gmr_rows(X, c, mean_in, L, mean_out, reg, cond_cov, mean, cov):  # noqa: C90
     mv = np.empty(BLK)
     acc = np.empty((Do, BLK))
     mk = np.empty((K, Do, BLK)) if want_cov else np.empty((0, Do, BLK))
+    vb = np.empty(BLK)
+    tb = np.empty(BLK)
+    tbi = tb.view(np.int64)
+    sbi = np.empty(BLK, dtype=np.int64)
+    sbf = sbi.view(np.float64)
     for i0 in range(0, n, BLK):
         nb = min(BLK, n - i0)
         for j in range(Di):
@@ -1073,11 +1125,9 @@ def gmr_rows(X, c, mean_in, L, mean_out, reg, cond_cov, mean, cov):  # noqa: C90
             for i in range(nb):
                 acc[o, i] = 0.0
         for k in range(K):  # weights and the weighted conditional means
+            _exp_block(lp[k], top, nb, vb, tb, tbi, sbi, sbf)
             for i in range(nb):
-                v = lp[k, i] - top[i]
-                v = math.exp(v) if v > _EXP_ZERO else 0.0
-                lp[k, i] = v
-                tot[i] += v
+                tot[i] += lp[k, i]
             for o in range(Do):
                 for i in range(nb):
                     mv[i] = mean_out[k, o]
