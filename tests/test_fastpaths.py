@@ -1013,3 +1013,62 @@ def test_vectorized_exp_of_the_gmr_kernel_is_within_one_ulp_of_numpy():
     assert np.max(np.abs(got[inside] - ref) / ref) <= np.finfo(float).eps
     assert np.all(got[~inside] == 0.0) and np.any(~inside)
     assert got[np.flatnonzero(v == 0.0)].tolist() == [1.0] * int(np.sum(v == 0.0))
+
+
+#: run in a child before tpdmp's kernels are imported: numba may write no directory outside the
+#: temp dir (what a read-only install under a user without a writable home gives numba)
+_READ_ONLY_INSTALL = """
+import tempfile, numba.core.caching as c
+_ensure = c._CacheLocator.ensure_cache_path
+def _refuse(self):
+    if not self.get_cache_path().startswith(tempfile.gettempdir()):
+        raise PermissionError(13, "read-only file system", self.get_cache_path())
+    return _ensure(self)
+c._CacheLocator.ensure_cache_path = _refuse
+import json, warnings
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from tpdmp import _daem_numba as dn
+from numba.core import config
+out = {"cache": dn._CACHE, "cache_dir": config.CACHE_DIR, "warnings": [str(w.message) for w in caught]}
+if dn._CACHE:
+    dn.compiled_constants()
+    out["path"] = dn.compiled_constants.stats.cache_path
+    out["hits"] = sum(dn.compiled_constants.stats.cache_hits.values())
+print(json.dumps(out))
+"""
+
+
+@needs_numba
+@pytest.mark.skipif(not hasattr(__import__("os"), "getuid"), reason="POSIX user ids")
+def test_kernels_without_a_writable_cache_directory_use_a_private_one(tmp_path):
+    """numba raises RuntimeError at the decoration of a cache=True kernel when no cache
+    directory is writable (importing the kernels failed: every fit and GMM.predict raised).
+    The kernels are then cached in a per-user 0700 directory of the temp dir (a second process
+    loads them from there), numba's own setting is restored, and a directory others may write
+    is not used (compiled per process, with a warning)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    import tpdmp
+
+    env = {**os.environ, "TMPDIR": str(tmp_path), "NUMBA_CACHE_DIR": "",
+           "PYTHONPATH": os.path.dirname(os.path.dirname(tpdmp.__file__))}
+
+    def child():
+        res = subprocess.run([sys.executable, "-c", _READ_ONLY_INSTALL], env=env,
+                             capture_output=True, text=True, check=True)
+        return json.loads(res.stdout.strip().splitlines()[-1])
+
+    first, second = child(), child()
+    private = tmp_path / f"tpdmp-numba-cache-{os.getuid()}"
+    for r in (first, second):
+        assert r["cache"] and r["cache_dir"] == "" and r["warnings"] == []
+        assert r["path"].startswith(str(private))
+    assert (first["hits"], second["hits"]) == (0, 1)
+    assert private.stat().st_mode & 0o777 == 0o700
+    private.chmod(0o777)  # writable by others: cache files are pickles, not loaded from there
+    third = child()
+    assert not third["cache"] and "NUMBA_CACHE_DIR" in third["warnings"][0]

@@ -18,9 +18,13 @@ one fails; a component whose eigenvalues are all ``>= eps`` is returned unchange
 from __future__ import annotations
 
 import math
+import os
+import tempfile
+import warnings
 
 import numpy as np
 from numba import njit
+from numba.core import config as _numba_config
 
 # numba freezes these module globals into the compiled code as constants, and its on-disk cache
 # is invalidated by edits of this file only: after changing one of them in _numerics, delete
@@ -28,18 +32,70 @@ from numba import njit
 # compiled_constants() against _numerics.
 from ._numerics import DEAD, FLOOR, LOG_2PI, LOG_TINY
 
+
+def _private_cache_dir() -> str | None:
+    """A per-user directory for numba's cache under the temp dir (mode 0700, owned by this
+    user), or None if it cannot be made so: cache files are pickles, so a directory that
+    others may write is not used."""
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    name = f"tpdmp-numba-cache-{uid if uid is not None else 'user'}"
+    path = os.path.join(tempfile.gettempdir(), name)
+    try:
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        st = os.stat(path)
+        if (uid is not None and st.st_uid != uid) or st.st_mode & 0o022:
+            return None
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return None
+    return path
+
+
+def _cache_setup() -> tuple[bool, str | None]:
+    """Where numba caches this module's kernels: ``(cache, previous NUMBA_CACHE_DIR)``.
+
+    numba looks for a writable directory (``NUMBA_CACHE_DIR``, the package's ``__pycache__``,
+    the user cache directory) when a ``cache=True`` function is *decorated*, and raises
+    ``RuntimeError`` if there is none (a read-only install under a user without a writable
+    home): importing this module would fail. Then this module's kernels are cached in
+    :func:`_private_cache_dir` (``NUMBA_CACHE_DIR`` set for the decorations below and restored
+    at the end of the module; each kernel keeps the directory it was given); if that is
+    impossible too, they are compiled in every process (~20 s for a fit), with a warning.
+    """
+    def probe() -> int:  # decorated only (never compiled): numba's locators for this file
+        return 0
+
+    try:
+        njit(cache=True)(probe)
+        return True, None
+    except RuntimeError:
+        pass
+    path = _private_cache_dir()
+    if path is None:
+        warnings.warn("numba finds no writable cache directory for tpdmp's compiled kernels: "
+                      "they are compiled in every process (~20 s for the first fit); set "
+                      "NUMBA_CACHE_DIR to a writable directory", RuntimeWarning, stacklevel=3)
+        return False, None
+    previous = _numba_config.CACHE_DIR  # type: ignore[attr-defined]
+    _numba_config.CACHE_DIR = path  # type: ignore[attr-defined]
+    return True, previous
+
+
+_CACHE, _PREVIOUS_CACHE_DIR = _cache_setup()
+
+
 _SKIP = -80.0
 #: points per chunk of the E-step's candidate bound (see :func:`_complete_moments`)
 _CHUNK = 32
 
 
-@njit(cache=True)
+@njit(cache=_CACHE)
 def compiled_constants():
     """``(LOG_TINY, FLOOR, DEAD, LOG_2PI)`` as compiled into (and cached with) the kernels."""
     return LOG_TINY, FLOOR, DEAD, LOG_2PI
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _chol(A, L):
     """Lower Cholesky factor of A (D, D) into L; False if A is not positive definite."""
     D = A.shape[0]
@@ -59,7 +115,7 @@ def _chol(A, L):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _factor(S, L, rdiag):
     """Cholesky factor of S into L, ``1 / diag(L)`` into rdiag; returns ``log det S`` (NaN if S
     is not positive definite)."""
@@ -72,7 +128,7 @@ def _factor(S, L, rdiag):
     return logdet
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _sq_whitened(L, rdiag, d, z):
     """``|z|^2`` with ``z = L^-1 d`` by forward substitution (``rdiag = 1 / diag(L)``); z (D,) out."""
     q = 0.0
@@ -86,7 +142,7 @@ def _sq_whitened(L, rdiag, d, z):
     return q
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _jacobi_eigh(A, V):
     """Eigen-decomposition of the symmetric A (D, D) in place by cyclic Jacobi rotations.
 
@@ -141,7 +197,7 @@ def _jacobi_eigh(A, V):
             break
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _floor(S, work, eps):
     """Eigenvalue floor of the symmetric S (D, D) in place (as :func:`tpdmp.gmm.eigen_floor`).
 
@@ -176,7 +232,7 @@ def _floor(S, work, eps):
             S[j, i] = s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _candidates(U, thr, n, cand):
     """Write into ``cand`` the indices ``k < n`` with ``U[k] >= thr`` (all of them if ``thr`` is
     not finite); return how many. The chunk skip of both EM kernels."""
@@ -189,7 +245,7 @@ def _candidates(U, thr, n, cand):
     return nc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _pair_terms(L, rdiag, mean, mids, av, bv, o_H, o_G, o_C, ck):
     """Constants of one component for the structured E-step of :func:`daem_iteration`.
 
@@ -237,7 +293,7 @@ def _pair_terms(L, rdiag, mean, mids, av, bv, o_H, o_G, o_C, ck):
     return A, alpha
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _complete_moments(s, F, beta, ms, mF, Ak, alk, rF, H, Gm, Cc, mom):  # noqa: C901
     """E-step over the complete data of one DOF: weighted moments per (group, component).
 
@@ -373,7 +429,7 @@ def _complete_moments(s, F, beta, ms, mF, Ak, alk, rF, H, Gm, Cc, mom):  # noqa:
     return total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _moment_scatter(mom, mids, mean, scatter):
     """Lower triangle of ``sum_i q (x_i - mu)(x_i - mu)^T`` of one component from its moments.
 
@@ -399,7 +455,7 @@ def _moment_scatter(mom, mids, mean, scatter):
     return tot
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _task_rows_constant(idg_means, idg_vars):
     """Whether every IDGMM component has the same mean and variance on the dims after ``s``
     (as :func:`tpdmp.mixture.build_idgmm` makes them: the task sample statistics)."""
@@ -410,7 +466,7 @@ def _task_rows_constant(idg_means, idg_vars):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _idgmm_log_terms_shared(covs, lw, means_obs, idg_means, idg_vars, ellc):
     """``ellc[w, k] = log N(mu_w; mu_k^O, Sigma_w + Sigma_k^OO) + lw[k]`` when the IDGMM
     components differ only in ``s`` (dim 0), with one factorization per component.
@@ -462,7 +518,7 @@ def _idgmm_log_terms_shared(covs, lw, means_obs, idg_means, idg_vars, ellc):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _shared_sd(d, mean_obs, idg_means, idg_vars, Sd):
     """``S_d = sum_w d_w (diag(v_w) + delta_w delta_w^T)`` into ``Sd`` (Do, Do) when the IDGMM
     components differ only in ``s``: with ``delta_w = (e_w, c)`` (``c`` the same for all ``w``)
@@ -489,7 +545,7 @@ def _shared_sd(d, mean_obs, idg_means, idg_vars, Sd):
     return s0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta,  # noqa: C901
                    scatter, total):
     """Incomplete-data E-step and the corrected A blocks of one DOF (docs/method.rst §4.4).
@@ -616,7 +672,7 @@ def _idgmm_scatter(covs, L, lw, G, means_obs, idg_means, idg_vars, log_piN, beta
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _m_step(covs, scatter, total, K, eps, n_data, denom, new, new_log_phi):
     """Covariances (symmetric, eigenvalue floor; a component without responsibility keeps its
     own) and the exactly normalized ``log phi`` of one DOF."""
@@ -653,7 +709,7 @@ def _m_step(covs, scatter, total, K, eps, n_data, denom, new, new_log_phi):
         new_log_phi[m] -= lse
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _daem_member(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, log_pi,
                  log_phi, covs, beta, eps, n_data, denom, use_idgmm, new, new_log_phi):
     """One DAEM iteration of one DOF (arguments as :func:`daem_iteration` without the DOF
@@ -699,7 +755,7 @@ def _daem_member(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, 
     return obj / (F.shape[0] * F.shape[1]), 0
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@njit(cache=_CACHE, error_model="numpy", nogil=True)
 def daem_iteration(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN, log_pi,
                    log_phi, covs, beta, eps, n_data, denom, use_idgmm):
     """One DAEM EM iteration for all DOFs; the computation of
@@ -740,7 +796,7 @@ def daem_iteration(s, F, mids, means, G, means_obs, idg_means, idg_vars, log_piN
     return new, new_log_phi, ll, 0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def change_statistic(old_log_phi, new_log_phi, old_covs, new_covs):
     """:func:`tpdmp.mixture.change` of flattened arrays: (P,) log-phi and (C, D, D) covariances."""
     out = 0.0
@@ -763,7 +819,7 @@ def change_statistic(old_log_phi, new_log_phi, old_covs, new_covs):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
     """E-step of one GMM: responsibilities into ``resp`` (K, n), which must be zero on entry
     (only the non-zero ones, above ``e^_SKIP`` of a point's largest, are written);
@@ -859,7 +915,7 @@ def _gmm_e_step(X, c, means, L, rdiag, resp, first, last):  # noqa: C901
     return acc
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@njit(cache=_CACHE, error_model="numpy", nogil=True)
 def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
     """One EM iteration of :func:`tpdmp.gmm.fit_em` for a batch of full-covariance GMMs.
 
@@ -962,7 +1018,7 @@ def gmm_em_iteration(X, weights, means, covs, eps):  # noqa: C901
 # ----------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _row_weights(x, c, mean_in, L, rdiag, h, d, z):
     """Unnormalized posterior weights ``h_k = exp(l_k - max_j l_j)`` of one query ``x`` (Di,)
     into ``h`` (K,), ``l_k = c_k - |L_k^-1 (x - mu_k)|^2 / 2``; returns ``sum_k h_k``."""
@@ -983,7 +1039,7 @@ def _row_weights(x, c, mean_in, L, rdiag, h, d, z):
     return tot
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _component_mean(x, k, mean_in, mean_out, reg, out):
     """``mu^O_k + R_k (x - mu^I_k)`` into ``out`` (Do,)."""
     Do, Di = reg.shape[1], reg.shape[2]
@@ -1008,7 +1064,7 @@ _E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (
     1.0 / math.factorial(j) for j in range(2, 14))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _exp_block(lp, top, nb, vb, tb, tbi, sbi, sbf):
     """``lp[i] <- exp(lp[i] - top[i])`` for ``i < nb``, in loops that vectorize (``math.exp``
     is a scalar library call, ~80 % of :func:`gmr_rows` with it); 0 at or below
@@ -1046,7 +1102,7 @@ def _exp_block(lp, top, nb, vb, tb, tbi, sbi, sbf):
         lp[i] = p * sbf[i] if lp[i] - top[i] > _EXP_MIN else 0.0
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@njit(cache=_CACHE, error_model="numpy", nogil=True)
 def gmr_rows(X, c, mean_in, L, mean_out, reg, cond_cov, mean, cov):  # noqa: C901
     """GMR ``E[x_O | x_I]`` (and ``Cov``) of one GMM at the rows of ``X``, as
     :func:`tpdmp.gmm.gmr` (equal to rounding).
@@ -1162,7 +1218,7 @@ def gmr_rows(X, c, mean_in, L, mean_out, reg, cond_cov, mean, cov):  # noqa: C90
                     cov[i0 + i, e, o] = v
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def gmr_components(x, c, mean_in, L, mean_out, reg, h, mk):
     """Posterior weights ``h`` (K,) (normalized) and conditional means ``mk`` (K, Do) of every
     component at one query ``x`` (Di,): the conditional GMM of :func:`tpdmp.gmm.condition`
@@ -1176,3 +1232,7 @@ def gmr_components(x, c, mean_in, L, mean_out, reg, h, mk):
     for k in range(K):
         h[k] /= tot
         _component_mean(x, k, mean_in, mean_out, reg, mk[k])
+
+
+if _PREVIOUS_CACHE_DIR is not None:  # every kernel above has its cache directory: restore
+    _numba_config.CACHE_DIR = _PREVIOUS_CACHE_DIR  # type: ignore[attr-defined]
