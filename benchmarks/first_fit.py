@@ -23,9 +23,10 @@ README's fit row) and ``robot`` (7 DOFs, 4 demos x 500 samples, 2 task dims,
   one) before tpdmp's kernels are imported; run twice (the second run shows whether the first
   left a usable cache).
 
-A second child measures where the first fit's extra time goes: ``import numba``, numba's first
-compiled call (its typing and target contexts, on the tiny ``change_statistic``), and the
-first call of each kernel in the first fit (loading it from the cache). Medians over
+``bench_speed.first_call_costs`` (fresh children) measures where the first fit's extra time
+goes: ``import numba``, numba's first compiled call (its typing and target contexts, on the
+tiny ``change_statistic``), and the first call of each kernel in the first fit (loading it
+from the cache). Medians over
 ``--repeat`` children; the load average is recorded. Writes ``OUT.md`` / ``OUT.json``.
 """
 
@@ -38,7 +39,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import datetime  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import statistics  # noqa: E402
@@ -46,6 +46,8 @@ import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 from typing import Any  # noqa: E402
+
+from _report import load_text, loadavg, run_facts  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -83,41 +85,6 @@ for _ in range(3):
 print(json.dumps({{"import": t_import, "fits": fits, "backend": tpdmp.get_backend(),
                    "numba_loaded": "numba" in sys.modules}}))
 """
-
-_BREAKDOWN = """
-import json, sys, time
-import numpy as np
-sys.path.insert(0, {here!r})
-from _workloads import joint_demos
-import tpdmp
-t0 = time.perf_counter()
-import tpdmp._daem_numba as dn  # imports numba
-t1 = time.perf_counter()
-z = np.zeros(1)
-dn.change_statistic(z, z, np.ones((1, 1, 1)), np.ones((1, 1, 1)))  # numba's first call
-t2 = time.perf_counter()
-first = {{}}
-def timed(name, f):
-    def g(*a):
-        if name in first:
-            return f(*a)
-        t = time.perf_counter()
-        r = f(*a)
-        first[name] = time.perf_counter() - t
-        return r
-    return g
-for name in ("gmm_em_iteration", "daem_iteration"):
-    setattr(dn, name, timed(name, getattr(dn, name)))
-demos, T = joint_demos(n_demos=4, n_steps=500, n_dofs=7, n_task=2)
-t3 = time.perf_counter()
-tpdmp.TPDMP().fit(demos, T, goal_as_task_param=True)
-t4 = time.perf_counter()
-tpdmp.TPDMP().fit(demos, T, goal_as_task_param=True)
-t5 = time.perf_counter()
-print(json.dumps({{"import_numba": t1 - t0, "numba_first_call": t2 - t1, "first_call": first,
-                   "first_fit_after": t4 - t3, "second_fit": t5 - t4}}))
-"""
-
 
 def child(code: str, env: dict[str, str] | None = None, cwd: str | None = None) -> dict[str, Any]:
     """Run ``code`` in a fresh interpreter; its last stdout line is JSON (or the error)."""
@@ -166,7 +133,7 @@ def main() -> None:
     p.add_argument("--out", default="benchmarks/results/first_fit")
     p.add_argument("--skip-compile", action="store_true", help="skip the empty-cache cases")
     a = p.parse_args()
-    load0 = os.getloadavg()
+    load0 = loadavg()
     res: dict[str, Any] = {}
     for setup in ("obstacle", "robot"):
         child(_CHILD.format(here=HERE, setup=setup, prelude=""))  # populate the cache if needed
@@ -174,9 +141,11 @@ def main() -> None:
         res[f"{setup}, numpy"] = fits(setup, a.repeat, {"TPDMP_BACKEND": "numpy"})
         print(setup, {k: (v.get("ratio"), v.get("error")) for k, v in res.items()},
               file=sys.stderr, flush=True)
-    bd = [child(_BREAKDOWN.format(here=HERE)) for _ in range(a.repeat)]
+    from bench_speed import ROBOT, first_call_costs
+
+    bd = [first_call_costs(ROBOT) for _ in range(a.repeat)]
     breakdown = {k: statistics.median(b[k] for b in bd) for k in
-                 ("import_numba", "numba_first_call", "first_fit_after", "second_fit")}
+                 ("import_numba", "numba_first_call", "first_fit", "second_fit")}
     breakdown["first_call"] = {k: statistics.median(b["first_call"][k] for b in bd)
                                for k in bd[0]["first_call"]}
     if not a.skip_compile:
@@ -193,14 +162,10 @@ def main() -> None:
             for run in ("1st", "2nd"):
                 res[f"robot, numba, no writable cache ({run} process)"] = fits(
                     "robot", 1, env, prelude=_NO_WRITABLE_CACHE, cwd=tmp)
-    load1 = os.getloadavg()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, check=False).stdout.strip()
-    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    cmd = "nice -n 5 python benchmarks/first_fit.py " + " ".join(sys.argv[1:])
+    date, commit, cmd = run_facts("first_fit.py")
+    load1 = loadavg()
     lines = ["# First fit in a fresh process vs a warm one", "",
-             f"{date}, commit {commit}, `{cmd}`; load average (1/5/15 min) before "
-             f"{'/'.join(f'{v:.2f}' for v in load0)}, after {'/'.join(f'{v:.2f}' for v in load1)}.",
+             f"{date}, commit {commit}, `{cmd}`; {load_text(load0, load1)}.",
              "", f"Medians over {a.repeat} fresh processes (1 for the cache cases); warm = the "
              "faster of the 2nd and 3rd fit in the same process. Target (issue 20): first <= 2x "
              "warm.", "",
@@ -217,7 +182,7 @@ def main() -> None:
               f"{breakdown['import_numba']:.3f} s, numba's first compiled call "
               f"{breakdown['numba_first_call']:.3f} s, first calls "
               + ", ".join(f"{k} {v:.3f} s" for k, v in breakdown["first_call"].items())
-              + f"; the first fit after these {breakdown['first_fit_after']:.2f} s, the second "
+              + f"; the first fit after these {breakdown['first_fit']:.2f} s, the second "
               f"{breakdown['second_fit']:.2f} s."]
     text = "\n".join(lines) + "\n"
     print(text)

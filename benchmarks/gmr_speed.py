@@ -33,16 +33,15 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import datetime  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _report import load_text, loadavg, run_facts  # noqa: E402
 
 from tpdmp import get_num_threads, set_backend, set_num_threads  # noqa: E402
 from tpdmp import gmm as tg  # noqa: E402
@@ -121,15 +120,12 @@ def main() -> None:
     import gmr
     import numba
 
-    load0 = os.getloadavg()
+    load0 = loadavg()
     t0 = time.time()
     rows = [run_case(*c, a.repeat) for c in CASES]
-    load1 = os.getloadavg()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, check=False).stdout.strip()
-    facts = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-             "commit": commit, "command": "nice -n 5 python benchmarks/gmr_speed.py "
-             + " ".join(sys.argv[1:]), "python": platform.python_version(),
+    date, commit, cmd = run_facts("gmr_speed.py")
+    load1 = loadavg()
+    facts = {"date": date, "commit": commit, "command": cmd, "python": platform.python_version(),
              "numpy": np.__version__, "numba": numba.__version__, "gmr": gmr.__version__,
              "cpus": os.cpu_count(), "load_before": load0, "load_after": load1,
              "elapsed_s": time.time() - t0}
@@ -138,8 +134,7 @@ def main() -> None:
         "",
         f"{facts['date']}, commit {commit}, `{facts['command']}`; Python {facts['python']}, "
         f"numpy {facts['numpy']}, numba {facts['numba']}, gmr {facts['gmr']}, "
-        f"{facts['cpus']} CPUs (shared); load average (1/5/15 min) before "
-        f"{'/'.join(f'{v:.2f}' for v in load0)}, after {'/'.join(f'{v:.2f}' for v in load1)}.",
+        f"{facts['cpus']} CPUs (shared); {load_text(load0, load1)}.",
         "",
         f"Minimum of {a.repeat} calls (3 at n = 100k if fewer were asked) after a warm-up; mean "
         "only unless `+cov`; the first `Di` features are the inputs, the rest the outputs. "
