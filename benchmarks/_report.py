@@ -24,3 +24,15 @@ def load_text(before: tuple[float, ...], after: tuple[float, ...]) -> str:
 
 def loadavg() -> tuple[float, ...]:
     return tuple(os.getloadavg())
+
+
+def write_results(out: str, lines: list[str], payload: dict) -> None:
+    """Print the Markdown ``lines`` and write them to ``OUT.md``, ``payload`` to ``OUT.json``."""
+    import json
+
+    text = "\n".join(lines) + "\n"
+    print(text)
+    with open(out + ".md", "w") as f:
+        f.write(text)
+    with open(out + ".json", "w") as f:
+        json.dump(payload, f, indent=1)

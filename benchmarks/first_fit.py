@@ -47,7 +47,7 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 from typing import Any  # noqa: E402
 
-from _report import load_text, loadavg, run_facts  # noqa: E402
+from _report import load_text, loadavg, run_facts, write_results  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -184,14 +184,9 @@ def main() -> None:
               + ", ".join(f"{k} {v:.3f} s" for k, v in breakdown["first_call"].items())
               + f"; the first fit after these {breakdown['first_fit']:.2f} s, the second "
               f"{breakdown['second_fit']:.2f} s."]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(a.out + ".md", "w") as f:
-        f.write(text)
-    with open(a.out + ".json", "w") as f:
-        json.dump({"date": date, "commit": commit, "command": cmd, "load_before": load0,
-                   "load_after": load1, "cases": res, "breakdown": breakdown,
-                   "breakdown_runs": bd}, f, indent=1)
+    write_results(a.out, lines, {"date": date, "commit": commit, "command": cmd,
+                                 "load_before": load0, "load_after": load1, "cases": res,
+                                 "breakdown": breakdown, "breakdown_runs": bd})
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ import tempfile  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _report import load_text, loadavg, run_facts  # noqa: E402
+from _report import load_text, loadavg, run_facts, write_results  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -111,13 +111,8 @@ def main() -> None:
                   f"{slope(x, [r['peak_rss_mib'] for r in rows]):.2f}. Ratio of the last to the "
                   f"previous: wall {rows[-1]['wall_s'] / rows[-2]['wall_s']:.2f}x (target <= 2.5x "
                   f"for 50 vs 25 demos, and <= 30 s wall)."]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(a.out + ".md", "w") as f:
-        f.write(text)
-    with open(a.out + ".json", "w") as f:
-        json.dump({"date": date, "commit": commit, "command": cmd, "load_before": load0,
-                   "load_after": load1, "rows": rows}, f, indent=1)
+    write_results(a.out, lines, {"date": date, "commit": commit, "command": cmd,
+                                 "load_before": load0, "load_after": load1, "rows": rows})
 
 
 if __name__ == "__main__":

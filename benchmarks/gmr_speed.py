@@ -33,7 +33,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -41,7 +40,7 @@ from collections.abc import Callable  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _report import load_text, loadavg, run_facts  # noqa: E402
+from _report import load_text, loadavg, run_facts, write_results  # noqa: E402
 
 from tpdmp import get_num_threads, set_backend, set_num_threads  # noqa: E402
 from tpdmp import gmm as tg  # noqa: E402
@@ -150,12 +149,7 @@ def main() -> None:
             f"{fmt(r['tpdmp_1thread_s'])} | {fmt(r['tpdmp_s'])} ({r['threads']}) | "
             f"{fmt(r['tpdmp_cov_s'])} | {fmt(r['numpy_ref_s'])} | {r['ratio_1thread']:.1f}x | "
             f"**{r['ratio']:.1f}x** | {r['ratio_numpy_ref']:.1f}x | {r['max_rel_error_vs_gmr']:.1e} |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(a.out + ".md", "w") as f:
-        f.write(text)
-    with open(a.out + ".json", "w") as f:
-        json.dump({"facts": facts, "rows": rows}, f, indent=1)
+    write_results(a.out, lines, {"facts": facts, "rows": rows})
 
 
 if __name__ == "__main__":
