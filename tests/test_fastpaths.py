@@ -863,7 +863,11 @@ def gmr_rounding_bound(w, m, C, ii, X):
     * conditional means ``m = mu^O + R d``: ``dm = 2 (Di + 2) u (|mu^O| + |R| |d|)``;
     * mean: ``sum_k h_k (|m_k| (eps_k + K u) + dm_k)``; covariance ``sum_k h_k (S_k + dev dev^T)``:
       ``sum_k h_k ((eps_k + (K + 4) u) (|S_k| + |dev||dev|^T) + |Ddev| |dev|^T + |dev| |Ddev|^T)``
-      with ``|Ddev| <= dm + tol_mean``.
+      with ``|Ddev| <= dm + tol_mean``;
+    * results in the subnormal range (a weight ~1e-314) have an absolute, not relative, rounding
+      error of half a subnormal spacing per operation: each bound also allows ``4 (K + 1)``
+      spacings (``2^-1074``). Returned: the bounds of the mean, covariance, weights, h, eps and
+      the bound of the conditional means.
     """
     from scipy.linalg import solve_triangular
 
@@ -901,7 +905,8 @@ def gmr_rounding_bound(w, m, C, ii, X):
     S = np.abs(t.cond_cov)[None] + dev[..., :, None] * dev[..., None, :]  # (n, K, Do, Do)
     tol_cov = np.einsum("nk,nkoe->noe", h, (eps + (K + 4) * u)[..., None, None] * S
                         + ddev[..., :, None] * dev[..., None, :] + dev[..., :, None] * ddev[..., None, :])
-    return tol_mean, tol_cov, h, eps, dm
+    sub = 4 * (K + 1) * np.finfo(float).smallest_subnormal
+    return tol_mean + sub, tol_cov + sub, h * eps + sub, h, eps, dm + sub
 
 
 def backend_predict(backend, g, ii, X):
@@ -936,12 +941,12 @@ def test_compiled_gmm_predict_and_condition_equal_the_reference(seed, K, D, n, s
     mean, cov, mean_only, cond = backend_predict("numba", g, ii, X)
     assert mean.shape == ref_mean.shape == (n, D - len(ii)) and cov.shape == ref_cov.shape
     np.testing.assert_array_equal(mean_only, mean)  # the mean does not depend on return_cov
-    tol_mean, tol_cov, h, eps, dm = gmr_rounding_bound(w, m, C, ii, X)
+    tol_mean, tol_cov, tol_w, h, eps, dm = gmr_rounding_bound(w, m, C, ii, X)
     assert np.all(np.abs(mean - ref_mean) <= tol_mean)
     assert np.all(np.abs(cov - ref_cov) <= tol_cov)
     np.testing.assert_array_equal(cov, np.swapaxes(cov, -1, -2))
     if n:
-        assert np.all(np.abs(cond.weights - ref_cond.weights) <= h[0] * eps[0])
+        assert np.all(np.abs(cond.weights - ref_cond.weights) <= tol_w[0])
         assert np.all(np.abs(cond.means - ref_cond.means) <= dm[0])
         np.testing.assert_array_equal(cond.covariances, ref_cond.covariances)  # shared terms
         # the bound is tight enough to mean something: below 1e-7 of the output's scale
