@@ -34,6 +34,19 @@ Usage::
     python benchmarks/band_coverage.py [--half tune|validate] [--families a,b] [--tune]
 
 writes ``benchmarks/results/coverage[_HALF].md`` and ``.json`` and prints the Markdown.
+
+The coverage curve (issue 18 item 6, the figure of docs/trust.md)::
+
+    python benchmarks/coverage.py --curve [--figure-only]
+
+runs both halves with the library's kappa (nothing is tuned) and computes, per family, method
+and inside / outside, the observed coverage of ``mean +- z sd`` at the nominal levels
+:data:`tpdmp.uncertainty.COVERAGE_LEVELS` (50 %, 68.3 % = 1 sd, 80 %, 90 %, 95.4 % = 2 sd, 99 %;
+``z`` the Gaussian quantile, the same ``1e-9`` pin as above) with
+:func:`tpdmp.uncertainty.observed_coverage`. It writes ``benchmarks/results/coverage_curve.md``
+and ``.json`` (the per-family values and their medians; the 2 sd column equals the tables'
+coverage) and draws ``docs/images/coverage_curve.png`` (:func:`tpdmp.plot.plot_coverage`);
+``--figure-only`` redraws the figure from the JSON. The other result files are left alone.
 """
 
 from __future__ import annotations
@@ -57,7 +70,11 @@ from generalization import methods  # noqa: E402  (this script's directory is on
 
 from tpdmp import _calibration  # noqa: E402
 from tpdmp.datasets.families import Family, _on_grid, families, get_family  # noqa: E402
-from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
+from tpdmp.uncertainty import (  # noqa: E402
+    COVERAGE_LEVELS,
+    observed_coverage,
+    trajectory_uncertainty,
+)
 
 RESULTS = Path(__file__).resolve().parent / "results"
 METHODS = ("GMR1S", "Linear2S")  # the default TPDMP and Linear2S (generalization's names)
@@ -125,6 +142,15 @@ def scores(parts: dict[str, Any], family: Family, kappa: float) -> dict[str, flo
         out[f"median_2sd_{kind}"] = float(np.median(2.0 * s))
         out[f"sharpness_{kind}"] = float(np.median(2.0 * s) / med_e) if med_e > 0 else float("inf")
     return out
+
+
+def curve(parts: dict[str, Any], family: Family, kappa: float) -> dict[str, list[float]]:
+    """Observed coverage at every level of COVERAGE_LEVELS, inside and outside, for one kappa."""
+    sd = np.sqrt(kappa**2 * parts["loo2"] + parts["rest2"])
+    pin = PIN * family.dof_ranges
+    return {kind: observed_coverage(parts["err"][mask], sd[mask], COVERAGE_LEVELS,
+                                    atol=pin).tolist()
+            for kind, mask in (("in", family.interp), ("out", family.extrap))}
 
 
 def fit(family: Family, method: str) -> tuple[Any, float]:
@@ -226,14 +252,119 @@ def markdown(rows: list[dict[str, Any]], kappa: float, command: str, wall: float
     return "\n".join(out)
 
 
+CURVE = RESULTS / "coverage_curve"
+FIGURE = _HERE.parent / "docs" / "images" / "coverage_curve.png"
+LABELS = {"GMR1S": "default TPDMP", "Linear2S": "Linear2S"}
+
+
+def curve_markdown(payload: dict[str, Any]) -> str:
+    levels = payload["levels"]
+    head = " | ".join(f"{100 * p:.1f} %" for p in levels)
+    out = [f"# Coverage curve of the calibrated band (issue 18 item 6), kappa = "
+           f"{payload['kappa']:g}", "",
+           f"- date: {payload['date']}", f"- command: `{payload['command']}`",
+           f"- commit: `{payload['commit']}`; wall time {payload['wall_s']:.0f} s",
+           "- observed coverage (%) of mean +- z sd, z the Gaussian quantile of each nominal "
+           "level (68.3 % = 1 sd, 95.4 % = 2 sd: the coverage tables' band); per family, then "
+           "the median over the families of the half. Figure: docs/images/coverage_curve.png.",
+           ""]
+    for half in ("tune", "validate"):
+        rows = [r for r in payload["rows"] if r["half"] == half]
+        out += [f"## Half: {half}", "", f"| family | method | where | {head} |",
+                "|---|---|---|" + "---|" * len(levels)]
+        for r in rows:
+            for kind in ("in", "out"):
+                vals = " | ".join(f"{100 * v:.1f}" for v in r["curve"][kind])
+                out.append(f"| {r['family']} | {r['method']} | {kind}side | {vals} |")
+        out += ["", f"Median over the {len({r['family'] for r in rows})} families:", "",
+                f"| method | where | {head} |", "|---|---|" + "---|" * len(levels)]
+        for meth in METHODS:
+            for kind in ("in", "out"):
+                med = np.median([r["curve"][kind] for r in rows if r["method"] == meth], axis=0)
+                vals = " | ".join(f"{100 * v:.1f}" for v in med)
+                out.append(f"| {meth} | {kind}side | {vals} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def curve_figure(payload: dict[str, Any], path: Path = FIGURE) -> None:
+    """docs/images/coverage_curve.png from the curve JSON (tpdmp.plot.plot_coverage)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from tpdmp.plot import plot_coverage
+
+    styles = {}
+    observed: dict[str, dict[str, Any]] = {}
+    for half in ("tune", "validate"):
+        rows = [r for r in payload["rows"] if r["half"] == half]
+        n = len({r["family"] for r in rows})
+        panel = observed.setdefault(f"{half} half ({n} families)", {})
+        for meth in METHODS:
+            for kind, color in (("in", "tab:blue"), ("out", "tab:orange")):
+                label = f"{LABELS[meth]}, {kind}side"
+                values = np.array([r["curve"][kind] for r in rows if r["method"] == meth])
+                if meth == "GMR1S":  # all families: the median line and the quartiles shaded
+                    panel[label] = values
+                    styles[label] = {"color": color}
+                else:  # the baseline's median only, thin and dashed
+                    panel[label] = np.median(values, axis=0)
+                    styles[label] = {"color": color, "ls": "--", "lw": 1.0, "marker": "s",
+                                     "ms": 3}
+    fig = plot_coverage(payload["levels"], observed, styles=styles, title=(
+        f"Calibrated band (kappa = {payload['kappa']:g}): observed against nominal coverage\n"
+        "median over the families (shaded: the default's quartiles over the families)"))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"figure -> {path}")
+
+
+def run_curve(command: str) -> int:
+    t0 = time.perf_counter()
+    names = [f.name for f in families("tune")] + [f.name for f in families("validate")]
+    rows = run(names, METHODS)
+    kappa = _calibration.KAPPA
+    out = []
+    for r in rows:
+        f = get_family(r["family"])
+        out.append({"family": r["family"], "half": r["half"], "method": r["method"],
+                    "curve": curve(r["parts"], f, kappa),
+                    "coverage_2sd": {k: scores(r["parts"], f, kappa)[f"coverage_{k}"]
+                                     for k in ("in", "out")}})
+    payload = {"kappa": kappa, "levels": list(COVERAGE_LEVELS), "command": command,
+               "commit": _commit(), "wall_s": time.perf_counter() - t0,
+               "date": f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
+               "rows": out}
+    RESULTS.mkdir(exist_ok=True)
+    CURVE.with_suffix(".json").write_text(json.dumps(payload, indent=1))
+    text = curve_markdown(payload)
+    CURVE.with_suffix(".md").write_text(text + "\n")
+    print(text)
+    curve_figure(payload)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--half", choices=("tune", "validate"))
     ap.add_argument("--families", help="comma-separated subset")
     ap.add_argument("--tune", action="store_true", help="apply the kappa rule on the tune half")
+    ap.add_argument("--curve", action="store_true",
+                    help="the coverage curve of both halves and its figure")
+    ap.add_argument("--figure-only", action="store_true",
+                    help="with --curve: redraw the figure from the curve JSON")
     args = ap.parse_args(argv)
     command = "python benchmarks/band_coverage.py " + " ".join(argv if argv is not None
                                                           else sys.argv[1:])
+    if args.figure_only and not args.curve:
+        ap.error("--figure-only applies with --curve")
+    if args.curve:
+        if args.half or args.families or args.tune:
+            ap.error("--curve runs both halves: no --half, --families or --tune")
+        if args.figure_only:
+            curve_figure(json.loads(CURVE.with_suffix(".json").read_text()))
+            return 0
+        return run_curve(command)
     t0 = time.perf_counter()
     if args.tune:
         names = [f.name for f in families("tune")]

@@ -406,8 +406,10 @@ def test_plot_title_says_what_the_band_is(fitted):
     for uncertainty, end in (
             ("full", "bands: +-2 sd (full steps), GMR variance of the residual mixture, not a "
                      "predictive band"),
-            ("calibrated", "bands: +-2 sd, calibrated predictive band (leave-one-demo-out)")):
+            ("calibrated", "bands: 95 % predictive band (+-2 sd, calibrated by "
+                           "leave-one-demo-out)")):
         fig = plot.plot_generated(model, [[0.15]], uncertainty=uncertainty)
-        assert fig._suptitle.get_text().endswith(end)
+        # the title is broken into lines that fit the figure: compare it as one line
+        assert fig._suptitle.get_text().replace("\n", " ").endswith(end)
     with pytest.raises(ValueError, match="uncertainty must be None, 'calibrated'"):
         plot.plot_generated(model, [[0.15]], uncertainty="gmr")

@@ -514,3 +514,48 @@ def test_sweep_frames_are_captioned_with_their_times():
 
     with pytest.raises(ValueError, match="times"):  # refused before any simulation
         sweep_frames(np.zeros((5, 3)), [0.0, -0.5], times=(0.0, 1.5))
+
+
+# --- the coverage figure (issue 18 item 6) and the band's title --------------------------------
+def test_coverage_figure_draws_the_diagonal_and_one_curve_per_group():
+    levels = [0.5, 0.8, 0.95]
+    per_family = np.array([[0.4, 0.7, 0.9], [0.6, 0.9, 1.0], [0.5, 0.8, 0.97]])
+    fig = plot.plot_coverage(levels, {
+        "tune": {"inside": per_family, "outside": [0.3, 0.5, 0.7]},
+        "validate": {"inside": [0.5, 0.8, 0.95]}}, styles={"outside": {"ls": "--"}})
+    axes = fig.axes
+    assert [a.get_title() for a in axes] == ["tune", "validate"]
+    for ax, groups in zip(axes, (["inside", "outside"], ["inside"]), strict=True):
+        lines = ax.get_lines()
+        assert len(lines) == 1 + len(groups)
+        diag = lines[0]  # observed = nominal, in percent
+        np.testing.assert_array_equal(diag.get_xdata(), diag.get_ydata())
+        assert str(diag.get_label()).startswith("calibrated")
+        assert [ln.get_label() for ln in lines[1:]] == groups
+        for ln in lines[1:]:
+            np.testing.assert_allclose(ln.get_xdata(), [50, 80, 95])
+    tune = axes[0].get_lines()
+    # a (families, levels) group: the median over the families, its quartiles shaded
+    np.testing.assert_allclose(tune[1].get_ydata(), [50, 80, 97])
+    np.testing.assert_allclose(tune[2].get_ydata(), [30, 50, 70])
+    assert tune[2].get_linestyle() == "--"
+    assert len(axes[0].collections) == 1 and len(axes[1].collections) == 0
+    assert_nothing_cut(fig)
+    for bad, match in (({"tune": {"in": [0.5, 0.8]}}, "3 per row"),
+                       ({"tune": {"in": [0.5, 0.8, 1.2]}}, "fractions in"),
+                       ({"tune": {}}, "non-empty mapping of groups"),
+                       ({}, "non-empty mapping")):
+        with pytest.raises(ValueError, match=match):
+            plot.plot_coverage(levels, bad)
+    with pytest.raises(ValueError, match="levels"):
+        plot.plot_coverage([0.8, 0.5], {"tune": {"in": [0.5, 0.8]}})
+
+
+def test_one_dof_band_title_fits_the_figure(models):
+    """The calibrated band's title (about 90 characters) was one line, cut on both sides of a
+    one-DOF figure (4.2 in wide); it is now broken into lines that fit."""
+    fig = plot.plot_generated(models[(1, 1)], [[0.15], [0.4]], uncertainty="calibrated")
+    text = fig._suptitle.get_text()
+    assert "\n" in text and text.replace("\n", " ").endswith(
+        "95 % predictive band (+-2 sd, calibrated by leave-one-demo-out)")
+    assert_nothing_cut(fig)

@@ -17,7 +17,14 @@ from conftest import FACTORIES
 from tpdmp import TPDMP, ExtrapolationWarning, ReproductionWarning
 from tpdmp._distance import EXTRAPOLATION_THRESHOLD, task_distance, worst_distance
 from tpdmp.baselines import GPR1S, GPR2S, LWR2S, Linear2S
-from tpdmp.uncertainty import band_label, forcing_variance_band, trajectory_uncertainty
+from tpdmp.uncertainty import (
+    COVERAGE_LEVELS,
+    band_label,
+    forcing_variance_band,
+    nominal_level,
+    observed_coverage,
+    trajectory_uncertainty,
+)
 
 DMP_BASED = [k for k in FACTORIES if k != "TPGMM"]
 T_DEMO = np.array([[0.1], [0.2], [0.3]])  # spread 0.2
@@ -301,8 +308,9 @@ def test_goal_decision_survives_save_and_load(name, tmp_path):
 
 # -- what the user sees: the band's label ------------------------------------------------------
 def test_band_label_and_refusal(fitted):
-    for name in FACTORIES:
-        assert band_label(fitted[name]) == "calibrated predictive band (leave-one-demo-out)"
+    for name in FACTORIES:  # three demos: leave-one-out; the level from n_std (erf(2 / sqrt 2))
+        assert (band_label(fitted[name])
+                == "95 % predictive band (+-2 sd, calibrated by leave-one-demo-out)")
     assert (band_label(fitted["TPDMP"], "gmr")
             == "GMR variance of the residual mixture, not a predictive band")
     paper = TPDMP(**{**tpdmp.PAPER_MODEL, "n_components": 2, "n_input_components": 3,
@@ -316,3 +324,82 @@ def test_band_label_and_refusal(fitted):
                 forcing_variance_band(fitted[name], [0.2])
     with pytest.raises(ValueError, match="kind must be one of"):
         band_label(fitted["TPDMP"], "other")
+
+
+def test_band_label_names_the_level_and_the_two_demo_basis(fitted):
+    """The nominal level is the Gaussian mass within +-n_std (68.27 % for 1 sd, 99.73 % for 3,
+    99.99994 % for 5, shown 99.9999: digits until it is not rounded to 100); with two demos the
+    band is the other demo's difference (basis 'other-demo') and the label says so."""
+    m = fitted["Linear2S"]
+    assert band_label(m, n_std=1).startswith("68 % predictive band (+-1 sd, ")
+    assert band_label(m, n_std=3).startswith("99.7 % predictive band (+-3 sd, ")
+    assert band_label(m, n_std=5).startswith("99.9999 % predictive band (+-5 sd, ")
+    with pytest.raises(ValueError, match="n_std"):
+        band_label(m, n_std=0)
+    two = Linear2S().fit(reach(T_DEMO.ravel()[:2]), T_DEMO[:2])
+    assert (band_label(two)
+            == "95 % predictive band (+-2 sd, calibrated by holding the other demo)")
+    with pytest.raises(ValueError, match="fitted"):
+        band_label(Linear2S())
+
+
+# -- the coverage curve: nominal against observed -------------------------------------------
+def test_nominal_level_is_the_gaussian_mass_within_n_std():
+    # erf(1 / sqrt 2), erf(sqrt 2), erf(3 / sqrt 2) to 16 digits (tables of the normal law)
+    np.testing.assert_allclose(nominal_level([1.0, 2.0, 3.0]),
+                               [0.6826894921370859, 0.9544997361036416, 0.9973002039367398],
+                               rtol=1e-15)
+    assert COVERAGE_LEVELS[1] == nominal_level(1.0) and COVERAGE_LEVELS[4] == nominal_level(2.0)
+    with pytest.raises(ValueError, match="n_std"):
+        nominal_level(-1.0)
+
+
+def test_observed_coverage_closed_form_on_placed_errors():
+    """Errors placed at the quantiles |e| / sd = Phi^-1((1 + q_k) / 2), q_k = (k + 1/2) / N:
+    inside the band of level p are exactly the k with q_k <= p, i.e. round(p N) of N (no q_k
+    lies within 1 / (2 N) of the levels used)."""
+    from scipy.special import ndtri
+
+    N = 1000
+    q = (np.arange(N) + 0.5) / N
+    sd = np.random.default_rng(3).uniform(0.1, 10.0, N)
+    err = sd * ndtri(0.5 * (1 + q)) * np.where(np.arange(N) % 2, 1.0, -1.0)  # sign is ignored
+    levels = [0.5, 0.8, 0.9, 0.95, 0.99]
+    got = observed_coverage(err.reshape(50, 20), sd.reshape(50, 20), levels)
+    np.testing.assert_array_equal(got, np.round(np.array(levels) * N) / N)
+
+
+def test_observed_coverage_of_a_gaussian_sample_is_its_level():
+    """Errors drawn from N(0, sd^2) (seeded, n = 200000): every level within 5 binomial standard
+    deviations sqrt(p (1 - p) / n) <= 0.0011 of the nominal one."""
+    rng = np.random.default_rng(11)
+    n = 200_000
+    sd = rng.uniform(0.5, 2.0, n)
+    err = rng.normal(0.0, sd)
+    p = np.array(COVERAGE_LEVELS)
+    got = observed_coverage(err, sd)
+    assert np.all(np.abs(got - p) <= 5 * np.sqrt(p * (1 - p) / n)), got - p
+    # a band half as wide covers the mass within z / 2: erf(z / (2 sqrt 2))
+    from scipy.special import erf, ndtri
+
+    half = observed_coverage(err, 0.5 * sd, p)
+    expect = erf(ndtri(0.5 * (1 + p)) / (2 * np.sqrt(2)))
+    assert np.all(np.abs(half - expect) <= 5 * np.sqrt(expect * (1 - expect) / n))
+
+
+def test_observed_coverage_atol_and_refusals():
+    err = np.array([[0.0, 1e-15], [0.5, 3.0]])
+    sd = np.array([[0.0, 0.0], [1.0, 1.0]])  # two pinned entries: covered only with the allowance
+    np.testing.assert_array_equal(observed_coverage(err, sd, [0.5, 0.99]), [0.5, 0.5])
+    np.testing.assert_array_equal(observed_coverage(err, sd, [0.5, 0.99], atol=[1e-12, 1e-12]),
+                                  [0.75, 0.75])
+    for kwargs, match in (({"sd": sd[:1]}, "sd must have the shape"),
+                          ({"sd": -sd}, "sd must be >= 0"),
+                          ({"levels": [0.5, 1.0]}, "levels"),
+                          ({"levels": []}, "levels"),
+                          ({"atol": -1.0}, "atol must be >= 0"),
+                          ({"atol": [1.0, 2.0, 3.0]}, "atol must broadcast"),
+                          ({"errors": [[np.nan, 0], [0, 0]]}, "errors")):
+        args = {"errors": err, "sd": sd, "levels": [0.5], **kwargs}
+        with pytest.raises(ValueError, match=match):
+            observed_coverage(**args)

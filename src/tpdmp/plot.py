@@ -12,6 +12,8 @@ Any task:
 * :func:`plot_generated`: motions for a list of task values, optionally with uncertainty bands
   (the calibrated predictive band, or the GMR covariance: :mod:`tpdmp.uncertainty`; not in the
   paper).
+* :func:`plot_coverage`: observed against nominal coverage of a predictive band (the
+  calibration check of :func:`tpdmp.uncertainty.observed_coverage`; not in the paper).
 * :func:`plot_regression_surfaces`: ``F(s, T_d)`` of one DOF per method over one task dimension
   (the others held fixed); :func:`plot_task_surface`: ``F`` over two task dimensions.
 * :func:`plot_mixture`: per-demo GMMs and the transformed (post-DAEM) GMMs of one DOF as 2-sigma
@@ -216,8 +218,21 @@ def _trajectory_figure(
         ax.grid(alpha=0.3)
     if pdofs:
         axes[-1] = _path_panel(fig, axes[-1], series, pdofs, names, n_std)
-    fig.suptitle(title)
+    fig.suptitle(_wrap_title(title, fig))
     return fig, axes
+
+
+#: average width of a character of the suptitle (12 pt DejaVu Sans: about 0.6 em), in points
+TITLE_CHAR_PT = 7.2
+
+
+def _wrap_title(title: str, fig: Figure) -> str:
+    """``title`` broken at spaces into lines that fit the figure's width (a one-DOF figure is
+    4.2 in wide: about 40 characters)."""
+    import textwrap
+
+    width = max(20, int(0.95 * fig.get_figwidth() * 72.0 / TITLE_CHAR_PT))
+    return "\n".join(textwrap.fill(line, width) for line in title.split("\n"))
 
 
 def _path_panel(fig: Figure, ax: Any, series: Sequence[_Series], pdofs: tuple[int, ...],
@@ -433,9 +448,10 @@ def plot_generated(
         if uncertainty != "calibrated" and uncertainty not in CORRELATIONS:
             raise ValueError(f"uncertainty must be None, 'calibrated' or a correlation of the GMR "
                              f"band {CORRELATIONS}, got {uncertainty!r}")
-        kind = "calibrated" if uncertainty == "calibrated" else "gmr"
-        steps = "" if kind == "calibrated" else f" ({uncertainty} steps)"
-        band = f"; bands: +-{n_std:g} sd{steps}, {band_label(model, kind)}"
+        if uncertainty == "calibrated":  # the label says the level and the half-width
+            band = f"; bands: {band_label(model, 'calibrated', n_std)}"
+        else:
+            band = f"; bands: +-{n_std:g} sd ({uncertainty} steps), {band_label(model, 'gmr')}"
     colors, norm = _task_colors(T)
     series = []
     if show_demos:
@@ -545,6 +561,79 @@ def plot_task_surface(
 # Mixture, regression surfaces and the obstacle experiment
 # ------------------------------------------------------------------------------------------------
 #: share of a 2-D Gaussian's mass inside its n-sigma ellipse: 1 - exp(-n^2 / 2)
+def plot_coverage(
+    levels: Any, observed: Mapping[str, Mapping[str, Any]],
+    styles: Mapping[str, Mapping[str, Any]] | None = None, title: str | None = None,
+) -> Figure:
+    """Observed against nominal coverage of a predictive band (a reliability diagram).
+
+    One panel per entry of ``observed`` (e.g. a half of a benchmark), with the diagonal
+    (observed = nominal: a calibrated band) and one curve per group (e.g. inside / outside the
+    demonstrated range). A curve below the diagonal is a band that is too narrow. Not in the
+    paper; the values come from :func:`tpdmp.uncertainty.observed_coverage`.
+
+    Parameters
+    ----------
+    levels : array_like, shape (n_levels,)
+        Nominal levels in (0, 1), increasing.
+    observed : mapping of str to mapping of str to array_like
+        ``{panel title: {group label: values}}``; ``values`` of shape (n_levels,) draws one line;
+        of shape (n_members, n_levels) (e.g. one row per family) the median over the members as
+        the line and the range between their quartiles shaded.
+    styles : mapping of str to mapping, optional
+        Matplotlib line keywords per group label (``color``, ``ls``, ``marker``, ...).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    p = as_finite_array(levels, "levels", ndim=1)
+    if p.size == 0 or np.any((p <= 0) | (p >= 1)) or np.any(np.diff(p) <= 0):
+        raise ValueError("levels must be increasing values in (0, 1)")
+    if not isinstance(observed, Mapping) or not observed:
+        raise ValueError("observed must be a non-empty mapping of panel titles to groups")
+    data: dict[str, dict[str, np.ndarray]] = {}
+    for panel, groups in observed.items():
+        if not isinstance(groups, Mapping) or not groups:
+            raise ValueError(f"observed[{panel!r}] must be a non-empty mapping of groups")
+        data[panel] = {}
+        for label, values in groups.items():
+            v = as_finite_array(values, f"observed[{panel!r}][{label!r}]", ndim=(1, 2))
+            if v.shape[-1] != p.size or v.size == 0 or np.any((v < 0) | (v > 1)):
+                raise ValueError(f"observed[{panel!r}][{label!r}] must hold fractions in "
+                                 f"[0, 1], {p.size} per row (one per level), got shape {v.shape}")
+            data[panel][label] = v
+    styles = dict(styles or {})
+    fig, axes = _figure(len(data), ncols=len(data), panel=(4.4, 4.2))
+    _mpl()
+    import matplotlib
+
+    colors = matplotlib.colormaps["tab10"]
+    lo = max(0.0, 100.0 * float(p[0]) - 10.0)
+    for ax, (panel, groups) in zip(axes, data.items(), strict=True):
+        ax.plot([0, 100], [0, 100], color="k", lw=1.0, ls=":",
+                label="calibrated (observed = nominal)")
+        for i, (label, v) in enumerate(groups.items()):
+            kw = {"color": colors(i % 10), "marker": "o", "ms": 4, "lw": 1.6,
+                  **dict(styles.get(label, {}))}
+            line = v if v.ndim == 1 else np.median(v, axis=0)
+            (drawn,) = ax.plot(100 * p, 100 * line, label=label, **kw)
+            if v.ndim == 2 and v.shape[0] > 1:
+                q1, q3 = np.percentile(v, [25, 75], axis=0)
+                ax.fill_between(100 * p, 100 * q1, 100 * q3, color=drawn.get_color(),
+                                alpha=0.15, lw=0)
+        ax.set_xlim(lo, 100)
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("nominal coverage (%)")
+        ax.set_ylabel("observed coverage (%)")
+        ax.set_title(panel, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(title or "Observed against nominal coverage of the band")
+    return fig
+
+
 def _ellipse_mass(n_std: float) -> float:
     return 1.0 - math.exp(-0.5 * n_std * n_std)
 

@@ -104,7 +104,7 @@ import numpy as np
 from . import dmp
 from ._distance import model_task_distance, quiet, warn_extrapolation
 from ._shared import snapshot
-from .validation import FloatArray, check_bool, check_int
+from .validation import FloatArray, as_finite_array, check_bool, check_int, check_positive
 
 CORRELATIONS = ("independent", "full")
 
@@ -337,7 +337,87 @@ def check_supported(model: Any, kind: str = "calibrated") -> None:
             "estimator)")
 
 
-def band_label(model: Any, kind: str = "calibrated") -> str:
+def nominal_level(n_std: Any) -> float:
+    """Probability mass of a Gaussian within ``+- n_std`` standard deviations.
+
+    Parameters
+    ----------
+    n_std : float or array_like
+        Half-widths in standard deviations (> 0).
+
+    Returns
+    -------
+    float or ndarray
+        ``erf(n_std / sqrt(2))``: 0.6827 for 1, 0.9545 for 2.
+    """
+    from scipy.special import erf
+
+    z = as_finite_array(n_std, "n_std")
+    if np.any(z <= 0):
+        raise ValueError(f"n_std must be > 0, got {n_std!r}")
+    out = erf(z / np.sqrt(2.0))
+    return float(out) if out.ndim == 0 else out
+
+
+#: Nominal levels of the coverage curve (:func:`observed_coverage`): 50 %, 1 sd, 80 %, 90 %,
+#: 2 sd (the +-2 sd band of the coverage tables) and 99 %.
+COVERAGE_LEVELS = (0.5, float(nominal_level(1.0)), 0.8, 0.9, float(nominal_level(2.0)), 0.99)
+
+
+def observed_coverage(
+    errors: Any, sd: Any, levels: Any = COVERAGE_LEVELS, atol: Any = 0.0,
+) -> FloatArray:
+    """Observed coverage of Gaussian bands ``+- z sd`` at nominal levels (a calibration check).
+
+    For every nominal level ``p`` the half-width is ``z_p = Phi^-1((1 + p) / 2)`` standard
+    deviations (1.96 for 95 %, 1 for 68.27 %); the observed coverage is the fraction of entries
+    with ``|errors| <= z_p sd + atol``. A calibrated Gaussian band gives ``observed = p``: plotted
+    against ``p`` (:func:`tpdmp.plot.plot_coverage`) the curve lies on the diagonal, below it
+    where the band is too narrow.
+
+    Parameters
+    ----------
+    errors : array_like, shape (...)
+        Errors of the predicted mean against the truth (e.g. ``mean - x_true``, any shape).
+    sd : array_like, same shape as ``errors``
+        The predicted standard deviations (>= 0).
+    levels : array_like, shape (n_levels,)
+        Nominal levels in (0, 1).
+    atol : float or array_like broadcastable to ``errors``
+        Added to every half-width (>= 0): e.g. a rounding allowance so that entries both pin
+        exactly (error and sd at rounding level) count as covered.
+
+    Returns
+    -------
+    observed : ndarray, shape (n_levels,)
+        Fraction of the entries inside each band.
+    """
+    from scipy.special import ndtri
+
+    e = np.abs(as_finite_array(errors, "errors"))
+    s = as_finite_array(sd, "sd")
+    if s.shape != e.shape:
+        raise ValueError(f"sd must have the shape of errors {e.shape}, got {s.shape}")
+    if e.size == 0:
+        raise ValueError("errors must not be empty")
+    if np.any(s < 0):
+        raise ValueError("sd must be >= 0")
+    p = as_finite_array(levels, "levels", ndim=1)
+    if p.size == 0 or np.any((p <= 0) | (p >= 1)):
+        raise ValueError(f"levels must be a non-empty sequence in (0, 1), got {levels!r}")
+    tol = as_finite_array(atol, "atol")
+    if np.any(tol < 0):
+        raise ValueError("atol must be >= 0")
+    try:
+        tol = np.broadcast_to(tol, e.shape)
+    except ValueError:
+        raise ValueError(f"atol must broadcast to the shape of errors {e.shape}, got "
+                         f"{tol.shape}") from None
+    z = ndtri(0.5 * (1.0 + p))
+    return np.array([np.mean(e <= zi * s + tol) for zi in z])
+
+
+def band_label(model: Any, kind: str = "calibrated", n_std: float = 2.0) -> str:
     """What the ``sd`` of :func:`trajectory_uncertainty` is for ``model``, in a few words (figure
     titles and the CLI).
 
@@ -346,17 +426,35 @@ def band_label(model: Any, kind: str = "calibrated") -> str:
     model : estimator
         One :func:`check_supported` accepts for ``kind``.
     kind : {'calibrated', 'gmr'}
+    n_std : float
+        Half-width of the drawn band in sd: its nominal level for ``'calibrated'``
+        (:func:`nominal_level`, e.g. 95 % for 2).
 
     Returns
     -------
     str
-        ``'calibrated predictive band (leave-one-demo-out)'``, or for ``'gmr'`` e.g.
+        e.g. ``'95 % predictive band (+-2 sd, calibrated by leave-one-demo-out)'`` (``'...
+        calibrated by holding the other demo'`` with two demos, :class:`tpdmp._calibration.Calibration`'s
+        ``basis``; the calibration is computed here if it was not), or for ``'gmr'`` e.g.
         ``'GMR variance of the residual mixture, not a predictive band'`` (the default
         :class:`tpdmp.TPDMP`: the linear prior and the demo correction carry no variance).
     """
     check_supported(model, kind)
     if kind == "calibrated":
-        return "calibrated predictive band (leave-one-demo-out)"
+        from ._calibration import calibration
+
+        level = 100.0 * nominal_level(check_positive(n_std, "n_std"))
+        digits = 0
+        while digits < 6 and f"{level:.{digits}f}" == "100" + ("." + "0" * digits if digits else ""):
+            digits += 1
+        model = snapshot(model)
+        model._check_fitted()
+        with quiet():  # the leave-one-out refits generate outside their own demos
+            basis = calibration(model).basis
+        how = ("holding the other demo" if basis == "other-demo" else
+               "leave-one-demo-out" if basis == "leave-one-out" else basis.replace(
+                   "leave-one-out", "leave-one-demo-out"))
+        return f"{level:.{digits}f} % predictive band (+-{n_std:g} sd, calibrated by {how})"
     what = ("the paper's mixture" if model.get_params().get("prior") == "none"
             else "the residual mixture")
     return f"GMR variance of {what}, not a predictive band"
