@@ -37,7 +37,7 @@ writes ``benchmarks/results/coverage[_HALF].md`` and ``.json`` and prints the Ma
 
 The coverage curve (issue 18 item 6, the figure of docs/trust.md)::
 
-    python benchmarks/coverage.py --curve [--figure-only]
+    python benchmarks/band_coverage.py --curve [--figure-only]
 
 runs both halves with the library's kappa (nothing is tuned) and computes, per family, method
 and inside / outside, the observed coverage of ``mean +- z sd`` at the nominal levels
