@@ -253,7 +253,7 @@ def markdown(rows: list[dict[str, Any]], kappa: float, command: str, wall: float
 
 
 CURVE = RESULTS / "coverage_curve"
-FIGURE = _HERE.parent / "docs" / "images" / "coverage_curve.png"
+FIGURE = RESULTS.parent.parent / "docs" / "images" / "coverage_curve.png"
 LABELS = {"GMR1S": "default TPDMP", "Linear2S": "Linear2S"}
 
 

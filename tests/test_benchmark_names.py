@@ -33,3 +33,33 @@ def test_the_libraries_import_with_the_benchmarks_directory_first_on_the_path():
     run = subprocess.run([sys.executable, "-c", code, str(BENCH)], capture_output=True,
                          text=True, timeout=300, cwd=BENCH)
     assert run.returncode == 0, run.stderr[-2000:]
+
+
+def test_band_coverage_curve_at_2_sd_is_the_tables_coverage(monkeypatch):
+    """benchmarks/band_coverage.py imports (its module-level names resolve) and its coverage
+    curve at the 2 sd level (tpdmp.uncertainty.observed_coverage at erf(sqrt 2)) counts the same
+    entries as its +-2 sd coverage tables, with the same rounding pin, for any kappa. Synthetic
+    band parts on a family's evaluation grid (seeded); entries pinned to 0 test the pin."""
+    monkeypatch.syspath_prepend(str(BENCH))
+    spec = importlib.util.spec_from_file_location("_band_coverage", BENCH / "band_coverage.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    import numpy as np
+
+    from tpdmp.datasets.families import get_family
+
+    f = get_family("via3d")
+    rng = np.random.default_rng(5)
+    shape = (len(f.eval_task), len(f.truth_times) - 1, len(f.dof_ranges))
+    parts = {"err": np.abs(rng.normal(0.0, 1e-3, shape)), "loo2": rng.uniform(0, 4e-6, shape),
+             "rest2": rng.uniform(0, 1e-7, shape)}
+    parts["err"][:, -5:] = 1e-16  # pinned: counted as covered by the pin only
+    parts["loo2"][:, -5:] = parts["rest2"][:, -5:] = 0.0
+    for kappa in (0.5, 1.0):
+        got = mod.curve(parts, f, kappa)
+        sc = mod.scores(parts, f, kappa)
+        for kind in ("in", "out"):
+            assert len(got[kind]) == len(mod.COVERAGE_LEVELS)
+            assert got[kind][4] == sc[f"coverage_{kind}"]
+            assert np.all(np.diff(got[kind]) >= 0)  # wider bands hold at least as much
