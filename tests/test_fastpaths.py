@@ -991,12 +991,23 @@ def test_compiled_gmm_predict_blocks_and_threads_give_the_same_bits(monkeypatch)
 
 
 @needs_numba
-def test_vectorized_exp_of_the_gmr_kernel_is_within_one_ulp_of_numpy():
-    """_exp_block (the weights of gmr_rows): relative error <= 2^-52 (1 ulp at 1) against
-    numpy.exp on (-708, 0] (Taylor truncation < 5e-18, Horner and the reduction r = v - k ln 2
-    a few half-ulps, numpy's own exp < 1 ulp), 0 at and below -708, including -inf."""
+def test_vectorized_exp_of_the_gmr_kernel_is_within_two_ulps_of_the_exact_exp():
+    """_exp_block (the weights of gmr_rows) against the exact exp on (-708, 0], 0 at and below
+    -708, including -inf.
+
+    The reference is exp in extended precision (x86's 64-bit-mantissa long double, relative error
+    ~1e-19, i.e. exact at double's scale), not numpy.exp, whose accuracy depends on the version
+    (measured here on this test's points: numpy 2.4 0.68 ulp, numpy 1.24, the oldest supported, 1.49
+    ulp, so "within 1 ulp of numpy.exp" failed there). Bound: the final ``p r + 1`` rounds (0.5 u
+    relative), ``r = v - k ln 2`` rounds once (0.5 u |r| <= 0.17 u), the Horner value ``p`` enters
+    as ``p r`` (<= 0.2 u), the Taylor truncation 5e-18 (0.02 u): a relative error <= 0.9 u, and a
+    relative error of x u is at most 2x ulps (the ulp of a double in [2^e, 2^(e+1)) is u 2^e):
+    2 ulps. Measured: 1.12 ulps.
+    """
     from tpdmp._daem_numba import _exp_block
 
+    if np.finfo(np.longdouble).eps > 1e-18:
+        pytest.skip("no extended-precision long double on this platform")
     rng = np.random.default_rng(0)
     v = np.concatenate([-rng.uniform(0.0, 708.0, 200_000), -rng.uniform(0.0, 1.0, 20_000),
                         -np.arange(0, 709) * np.log(2.0), [0.0, -1e-300, -707.999, -708.0,
@@ -1014,8 +1025,9 @@ def test_vectorized_exp_of_the_gmr_kernel_is_within_one_ulp_of_numpy():
                    sb.view(np.float64))
         got[i0 : i0 + nb] = seg
     inside = v > -708.0
-    ref = np.exp(v[inside])
-    assert np.max(np.abs(got[inside] - ref) / ref) <= np.finfo(float).eps
+    exact = np.exp(v[inside].astype(np.longdouble))
+    ulps = np.abs(got[inside].astype(np.longdouble) - exact) / np.spacing(exact.astype(float))
+    assert float(np.max(ulps)) <= 2.0
     assert np.all(got[~inside] == 0.0) and np.any(~inside)
     assert got[np.flatnonzero(v == 0.0)].tolist() == [1.0] * int(np.sum(v == 0.0))
 

@@ -1074,8 +1074,9 @@ def _exp_block(lp, top, nb, vb, tb, tbi, sbi, sbf):
     ``exp(v) = 2^k exp(r)``, ``k = round(v / ln 2)`` (by adding :data:`_SHIFT`),
     ``r = v - k ln 2`` (two-part ``ln 2``, ``|r| <= 0.347``), ``exp(r)`` by its Taylor
     polynomial of degree 13 in Horner form (truncation ``< 0.347^14 / 14! < 5e-18``), and
-    ``2^k`` built from its exponent bits. Within 1 ulp of ``numpy.exp`` on ``(-708, 0]``
-    (tests/test_fastpaths.py).
+    ``2^k`` built from its exponent bits. Within 2 ulps of the exact exp on ``(-708, 0]``
+    (measured 1.12; numpy.exp itself is 0.68 ulp off on numpy 2.4, 1.49 on numpy 1.24;
+    tests/test_fastpaths.py).
     """
     for i in range(nb):
         v = max(lp[i] - top[i], _EXP_MIN)
