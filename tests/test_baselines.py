@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
-from tpdmp import dmp, gmm
+from tpdmp import ExtrapolationWarning, dmp, gmm
 from tpdmp.baselines import (
     GPR1S,
     GPR2S,
@@ -316,6 +317,33 @@ def test_gpr1s_time_varying_goal_and_step():
         state = m.step(state, [0.12])
         xs.append(state.x)
     np.testing.assert_allclose(np.array(xs), x, atol=1e-10)
+
+
+@pytest.mark.parametrize("varying", [False, True])
+def test_gpr1s_generate_aims_at_the_goal_gp_of_each_interval(varying):
+    """With learned goals GPR1S's generate rolls out towards ``g(s_j, T_j)`` of every sample
+    interval (docs/method.rst §6.4), for fixed task parameters too: the same operations by hand
+    (forcing at the intervals' two ends, goal GP at their starts) give the same bits. A constant
+    goal (the base's ``_predict_goal``, ``g(s_end, T)``) fails it: the goal GP varies with ``s``.
+    Beyond the demos it warns once per call."""
+    demos, T = goal_demos()
+    m = GPR1S(n_restarts=0).fit(demos, T[:, None], goal_as_task_param=True)
+    n, tau = m.n_steps_, m.duration_
+    dt, t = dmp.check_times_grid(tau, n)
+    s = dmp.phase(t, tau, m.alpha_s)
+    Ti = np.linspace(0.1, 0.2, n - 1)[:, None] if varying else np.full((n - 1, 1), 0.2)
+    with pytest.warns(ExtrapolationWarning) as rec:
+        _, x, xd = m.generate(np.vstack([Ti, Ti[-1:]]), return_velocities=True)
+    assert sum(r.category is ExtrapolationWarning for r in rec) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        F = m.predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
+        goals = m.goal_at(s[:-1], Ti)
+    assert np.ptp(goals) > 1e-6  # a goal that moves with the phase, so the check has teeth
+    x_ref, xd_ref = dmp.rollout(F[: n - 1], F[n - 1 :], m.start_, goals, tau, dt, m.k, m.d_,
+                                m.alpha_s, gating=m.gating)
+    np.testing.assert_array_equal(x, x_ref)
+    np.testing.assert_array_equal(xd, xd_ref)
 
 
 # ------------------------------------------------------------------------------------------------

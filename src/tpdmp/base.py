@@ -450,6 +450,12 @@ class BaseTaskDMP(DemoChecks, Saveable):
         """Goal for task parameters ``T`` (n, n_task_dims) -> (n, n_dofs); default: mean demo goal."""
         return np.broadcast_to(self.goal_, (T.shape[0], self.n_dofs_))
 
+    def _generate_goal(self, s: FloatArray, Ti: FloatArray, fixed: bool) -> FloatArray:
+        """Learned goal of :meth:`generate`: (n_dofs,) if the task parameters are ``fixed``, else
+        one per sample interval (n - 1, n_dofs); ``s`` (n - 1,) the phases at the intervals'
+        starts, ``Ti`` (n - 1, n_task_dims) their task parameters."""
+        return self._predict_goal(Ti[:1])[0] if fixed else self._predict_goal(Ti)
+
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
         """Forcing term (2, n_dofs) at the phases ``s0, s1`` of one control period, ``T`` (D_T,)."""
         return self._predict_forcing(np.array([s0, s1]), np.vstack([T, T]))
@@ -586,18 +592,20 @@ class BaseTaskDMP(DemoChecks, Saveable):
         Ti = T[:-1]
         fixed = bool(np.all(Ti == Ti[:1]))
         self._warn_extrapolation(Ti[:1] if fixed else Ti)
+        if g is not None:
+            goal_arr: FloatArray = g
+        elif self.learns_goal_:
+            goal_arr = self._generate_goal(s[:-1], Ti, fixed)
+        else:
+            goal_arr = self.goal_
+        # a goal per interval (GPR1S: the goal GP at each phase) takes the per-interval path
+        fixed = fixed and goal_arr.ndim == 1
         if fixed:
             F = self._predict_forcing(s, np.broadcast_to(Ti[0], (n, self.n_task_dims_)))
             F0, F1 = F[:-1], F[1:]
         else:
             F01 = self._predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
             F0, F1 = F01[: n - 1], F01[n - 1 :]
-        if g is not None:
-            goal_arr: FloatArray = g
-        elif self.learns_goal_:
-            goal_arr = self._predict_goal(Ti[:1])[0] if fixed else self._predict_goal(Ti)
-        else:
-            goal_arr = self.goal_
         check_finite_result(F0, "the forcing term for these task parameters")
         check_finite_result(F1, "the forcing term for these task parameters")
         check_finite_result(goal_arr, "the predicted goal for these task parameters")

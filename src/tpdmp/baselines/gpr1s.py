@@ -23,7 +23,7 @@ from .._state import (
     state_hook,
     take,
 )
-from ..base import BaseTaskDMP, DMPState, TaskInput
+from ..base import BaseTaskDMP, DMPState
 from ..validation import FloatArray, check_finite_result, check_int
 from .gpr2s import (
     GPHyperparameters,
@@ -288,46 +288,10 @@ class GPR1S(BaseTaskDMP):
         # the goal at the end of the demonstrated phase range
         return self._eval(self.goal_gps_, np.full(T.shape[0], self.s_[-1]), T)
 
-    # -- generation with a time-varying goal ------------------------------------------------------
-    def generate(
-        self, task_params: TaskInput, start: Any = None, goal: Any = None,
-        duration: Any = None, n_steps: Any = None, return_velocities: bool = False,
-        t_end: Any = None,
-    ) -> tuple[FloatArray, ...]:
-        """Generate a trajectory; see :meth:`tpdmp.base.BaseTaskDMP.generate`.
-
-        With learned goals and no given ``goal`` the goal GP is evaluated on every sample
-        interval at ``(s_j, T_j)`` (time-varying goal, docs/method.rst §6.4).
-
-        Parameters
-        ----------
-        task_params, start, goal, duration, n_steps, return_velocities, t_end
-            As in :meth:`tpdmp.base.BaseTaskDMP.generate`.
-
-        Returns
-        -------
-        times : ndarray, shape (n_steps,)
-        positions : ndarray, shape (n_steps, n_dofs)
-        velocities : ndarray, shape (n_steps, n_dofs), if ``return_velocities``
-        """
-        self._check_fitted()
-        if not self.learns_goal_ or goal is not None:
-            return super().generate(task_params, start, goal, duration, n_steps,
-                                    return_velocities, t_end)
-        x0, _, tau, n = self._resolve(start, goal, duration, n_steps)
-        dt, t = self._time_grid(tau, n, t_end)
-        n = t.shape[0]
-        Ti = self._task_sequence(task_params, t)[:-1]
-        self._warn_extrapolation(Ti)
-        s = dmp.phase(t, tau, self.alpha_s)
-        F01 = self._predict_forcing(np.concatenate([s[:-1], s[1:]]), np.vstack([Ti, Ti]))
-        goals = self._eval(self.goal_gps_, s[:-1], Ti)
-        check_finite_result(F01, "the forcing term for these task parameters")
-        check_finite_result(goals, "the predicted goal for these task parameters")
-        x, xd = dmp.rollout(F01[: n - 1], F01[n - 1 :], x0, goals, tau, dt, self.k, self.d_,
-                            self.alpha_s, gating=self.gating)
-        check_finite_result(x, "the generated trajectory")
-        return (t, x, xd) if return_velocities else (t, x)
+    def _generate_goal(self, s: FloatArray, Ti: FloatArray, fixed: bool) -> FloatArray:
+        """The time-varying goal of :meth:`generate` (docs/method.rst §6.4): the goal GP at
+        ``(s_j, T_j)`` on every sample interval, (n - 1, n_dofs), fixed task parameters or not."""
+        return self._eval(self.goal_gps_, s, Ti)
 
     def step(self, state: DMPState, task_params: Any) -> DMPState:
         """Advance one control period; see :meth:`tpdmp.base.BaseTaskDMP.step`.
@@ -350,8 +314,10 @@ class GPR1S(BaseTaskDMP):
         if state.fixed_goal or not self.learns_goal_:
             return super().step(state, task_params)
         disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
-        F = self._predict_forcing(np.array([state.s, state.s * disc.decay]), np.vstack([T, T]))
+        F = self._step_forcing(state.s, state.s * disc.decay, T)
         goal = self._eval(self.goal_gps_, np.array([state.s]), T[None])[0]
+        # dmp.step, not the base's one-matmul kernel: they agree to rounding only (up to
+        # 2.5e-15 apart over 200 steps of joint7_goal) and this keeps step's outputs as they were
         x, v, s = dmp.step(state.x, state.xd * state.duration, state.s, F[0], F[1],
                            state.start, goal, disc, self.k, self.gating)
         check_finite_result(np.concatenate([x, v]), "the state after this step")
