@@ -198,3 +198,21 @@ def test_on_recording_keeps_the_last_sample_and_forwards_generate():
     assert x.shape == v.shape == (96, 1)  # the full grid
     t2, x2 = m.model_.generate([1.0], goal=[0.7], n_steps=96)
     np.testing.assert_array_equal(x, x2)
+
+
+def test_jsonable_of_model_files_and_of_results():
+    """One conversion, two uses: model files keep floats as they are (NaN included) and dicts
+    untouched; the results' version also maps NaN / inf to None, dict keys to str, the rest to
+    plain JSON (np.longdouble, whose item() stays NumPy, to a float)."""
+    from tpdmp._state import jsonable as file_json
+
+    d = {1: np.int64(2)}
+    v = (np.float32(0.5), np.array([1.0, np.nan]), d, np.bool_(True), np.longdouble(1.5), np.inf)
+    f = file_json(v)
+    assert f[0] == 0.5 and type(f[0]) is float and f[1][0] == 1.0 and math.isnan(f[1][1])
+    assert f[2] is d and f[3] is True and f[5] == math.inf
+    r = H.jsonable(v)
+    assert r == [0.5, [1.0, None], {"1": 2}, True, 1.5, None]
+    assert [type(x) for x in r] == [float, list, dict, bool, float, type(None)]
+    assert type(r[2]["1"]) is int
+    json.dumps(r, allow_nan=False)

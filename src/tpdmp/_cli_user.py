@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ._registry import CLI_METHODS, estimator_class
+from ._state import jsonable
 
 #: ``--method`` name -> estimator class name (the registry, :mod:`tpdmp._registry`)
 METHODS = CLI_METHODS
@@ -146,16 +147,9 @@ def _names(model: Any) -> list[str]:
     return list(names) if names else [f"x{j}" for j in range(model.n_dofs_)]
 
 
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        return v.item()
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if callable(v):
-        return getattr(v, "__name__", repr(v))
-    return v
+def _named(v: Any) -> Any:
+    """A callable as its name (a hyper-parameter such as a kernel), anything else as it is."""
+    return getattr(v, "__name__", repr(v)) if callable(v) else v
 
 
 def describe(model: Any) -> dict[str, Any]:
@@ -165,7 +159,7 @@ def describe(model: Any) -> dict[str, Any]:
     lo, hi = model.task_params_.min(axis=0), model.task_params_.max(axis=0)
     info: dict[str, Any] = {
         "class": name, "method": _METHOD_OF.get(name, name),
-        "hyper_parameters": {k: _jsonable(v) for k, v in model.get_params().items()},
+        "hyper_parameters": {k: jsonable(v, _named) for k, v in model.get_params().items()},
         "n_demos": int(model.n_demos_), "n_dofs": int(model.n_dofs_),
         "n_task_dims": int(model.n_task_dims_), "n_steps": int(model.n_steps_),
         "duration": float(model.duration_),

@@ -97,24 +97,31 @@ def state_hook(from_state: _H) -> _H:
     return wrapper  # type: ignore[return-value]
 
 
-def jsonable(value: Any) -> Any:
-    """``value`` as JSON data (arrays and NumPy scalars to lists and Python numbers).
+def jsonable(value: Any, leaf: Callable[[Any], Any] | None = None) -> Any:
+    """``value`` as JSON data: arrays and NumPy scalars to lists and Python numbers, tuples and
+    lists element by element; every other value (dicts included) through ``leaf``.
+
+    The one conversion of the package: model files (``leaf`` None), ``tpdmp inspect`` and the
+    experiments' results (:func:`tpdmp.experiments._harness.jsonable`) build on it.
 
     Parameters
     ----------
     value : object
+    leaf : callable, optional
+        Maps the remaining values, and the elements of arrays (as ``tolist`` gives them); by
+        default they are kept as they are.
 
     Returns
     -------
     object
     """
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return value.tolist() if leaf is None else jsonable(value.tolist(), leaf)
     if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    if isinstance(value, (tuple, list)):
-        return [jsonable(v) for v in value]
-    return value
+        value = value.item()
+    elif isinstance(value, (tuple, list)):
+        return [jsonable(v, leaf) for v in value]
+    return value if leaf is None else leaf(value)
 
 
 def is_int(v: Any) -> bool:

@@ -75,6 +75,7 @@ from typing import Any
 import numpy as np
 
 from .._distance import quiet
+from .._state import jsonable as state_jsonable
 from ..validation import FloatArray
 from ._runner import BACKENDS, Job, ProgressFn, run_jobs
 
@@ -604,17 +605,18 @@ def jsonable(value: Any) -> Any:
     object
         Built from dict, list, bool, int, float, str and None only.
     """
+    return state_jsonable(value, _plain)
+
+
+def _plain(value: Any) -> Any:
+    """:func:`jsonable` of a value that is no array, NumPy scalar, tuple or list."""
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
         return int(value)
-    if isinstance(value, (float, np.floating)):
+    if isinstance(value, (float, np.floating)):  # np.longdouble: item() keeps it
         v = float(value)
         return v if math.isfinite(v) else None
     if value is None or isinstance(value, str):
