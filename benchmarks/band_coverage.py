@@ -153,8 +153,12 @@ def curve(parts: dict[str, Any], family: Family, kappa: float) -> dict[str, list
             for kind, mask in (("in", family.interp), ("out", family.extrap))}
 
 
-def fit(family: Family, method: str) -> tuple[Any, float]:
+def fit(family: Family, method: str, **fit_options: Any) -> tuple[Any, float]:
+    """The method fitted on the family's demos (``fit_options`` added to its ``fit`` keywords,
+    e.g. ``goal_as_task_param='auto'`` for benchmarks/sealed.py); returns it and the fit time."""
     m = methods(family)[method]
+    if fit_options:
+        m = m.with_fit_options(**fit_options)
     model = m()
     t0 = time.perf_counter()
     with warnings.catch_warnings():

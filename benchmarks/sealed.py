@@ -43,7 +43,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import band_coverage as _coverage  # noqa: E402  (this script's directory is on the path)
-import generalization as _generalization  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tpdmp import _calibration  # noqa: E402
@@ -62,13 +61,7 @@ SHARPNESS_OUT = 4.0
 
 def fit(family: Family, method: str) -> tuple[Any, float]:
     """The method fitted on the family's demos with the defaults (``goal_as_task_param='auto'``)."""
-    m = _generalization.methods(family)[method].with_fit_options(goal_as_task_param="auto")
-    model = m()
-    t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        model.fit(family.demos, family.task, family.times, **dict(m.fit_kwargs))
-    return model, time.perf_counter() - t0
+    return _coverage.fit(family, method, goal_as_task_param="auto")
 
 
 def run_family(family: Family) -> dict[str, Any]:

@@ -80,9 +80,7 @@ def reads_one_model(method: _F) -> _F:
 
     @functools.wraps(method)
     def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
-        view = object.__new__(type(self))
-        view.__dict__ = self.__dict__
-        return method(view, *args, **kwargs)
+        return method(snapshot(self), *args, **kwargs)
 
     wrapper.__reads_one_model__ = True  # type: ignore[attr-defined]
     return wrapper  # type: ignore[return-value]
