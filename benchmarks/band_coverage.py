@@ -18,7 +18,7 @@ separately (sample 0, the given start, left out):
 Targets (issue 18), per half, as the median over the families: coverage 80-99 % inside and
 outside, sharpness <= 4 outside, own-T sd within the tolerance.
 
-The rule for the one constant, ``tpdmp._calibration.KAPPA`` (fixed on the 'tune' half, written
+The rule for the one constant, ``tpdmp.estimators._calibration.KAPPA`` (fixed on the 'tune' half, written
 here and committed before the 'validate' half was run)::
 
     python benchmarks/band_coverage.py --tune
@@ -29,7 +29,7 @@ a Gaussian +-2 sd band both inside and outside (the largest of the grid if none 
 and the validate half play no part in it. The chosen value is then written into ``KAPPA`` by
 hand, and ``python benchmarks/band_coverage.py --half validate`` run once.
 
-The rule for the growth exponent ``tpdmp._calibration.GROWTH_POWER`` (``p`` of
+The rule for the growth exponent ``tpdmp.estimators._calibration.GROWTH_POWER`` (``p`` of
 ``g = (1 + h / ell)^p`` outside the demonstrated set; written here and committed before the
 seed-19 sealed half existed; the validate halves were looked at while the law was explored)::
 
@@ -61,9 +61,9 @@ The coverage curve (issue 18 item 6, the figure of docs/trust.md)::
 
 runs both halves with the library's kappa (nothing is tuned) and computes, per family, method
 and inside / outside, the observed coverage of ``mean +- z sd`` at the nominal levels
-:data:`tpdmp.uncertainty.COVERAGE_LEVELS` (50 %, 68.3 % = 1 sd, 80 %, 90 %, 95.4 % = 2 sd, 99 %;
+:data:`tpdmp.estimators.uncertainty.COVERAGE_LEVELS` (50 %, 68.3 % = 1 sd, 80 %, 90 %, 95.4 % = 2 sd, 99 %;
 ``z`` the Gaussian quantile, the same ``1e-9`` pin as above) with
-:func:`tpdmp.uncertainty.observed_coverage`. It writes ``benchmarks/results/coverage_curve.md``
+:func:`tpdmp.estimators.uncertainty.observed_coverage`. It writes ``benchmarks/results/coverage_curve.md``
 and ``.json`` (the per-family values and their medians; the 2 sd column equals the tables'
 coverage) and draws ``docs/images/coverage_curve.png`` (:func:`tpdmp.plot.plot_coverage`);
 ``--figure-only`` redraws the figure from the JSON. The other result files are left alone.
@@ -88,10 +88,10 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 from generalization import methods  # noqa: E402  (this script's directory is on the path)
 
-from tpdmp import _calibration  # noqa: E402
-from tpdmp._distance import model_task_distance  # noqa: E402
 from tpdmp.datasets.families import Family, _on_grid, families, get_family  # noqa: E402
-from tpdmp.uncertainty import (  # noqa: E402
+from tpdmp.estimators import _calibration  # noqa: E402
+from tpdmp.estimators._distance import model_task_distance  # noqa: E402
+from tpdmp.estimators.uncertainty import (  # noqa: E402
     COVERAGE_LEVELS,
     observed_coverage,
     trajectory_uncertainty,
@@ -113,7 +113,7 @@ def band_parts(model: Any, family: Family) -> dict[str, Any]:
     ``sd(kappa, p)^2 = kappa^2 L^2 g^(2p) + R^2`` with ``L`` the leave-one-out part at
     kappa = 1 without growth, ``g = 1 + h / ell`` the growth base of each task (``h`` its hull
     distance, ``ell`` the calibration's reach; ``g = 1`` inside) and ``R`` the rest (own
-    residual, noise): from :func:`tpdmp._calibration.calibrated_sd`. ``p = GROWTH_POWER`` is the
+    residual, noise): from :func:`tpdmp.estimators._calibration.calibrated_sd`. ``p = GROWTH_POWER`` is the
     library's band (``kind='calibrated'``), ``p = 0`` the linear band (``kind='loo'``).
     """
     u = np.linspace(0.0, 1.0, len(family.truth_times))
@@ -170,7 +170,7 @@ def _sd(parts: dict[str, Any], kappa: float, power: float | None) -> Any:
 def scores(parts: dict[str, Any], family: Family, kappa: float,
            power: float | None = None) -> dict[str, float]:
     """Coverage and sharpness inside / outside for one kappa and growth exponent (``None``:
-    :data:`tpdmp._calibration.GROWTH_POWER`; 0: the linear band, ``kind='loo'``)."""
+    :data:`tpdmp.estimators._calibration.GROWTH_POWER`; 0: the linear band, ``kind='loo'``)."""
     sd = _sd(parts, kappa, power)
     err = parts["err"]
     pin = PIN * family.dof_ranges
@@ -466,7 +466,7 @@ def main(argv: list[str] | None = None) -> int:
                                                   goal_as_task_param="auto")}
         p, lines = tune_growth(groups)
         print("\n".join(lines))
-        print(f"rule picks p = {p:g} (GROWTH_POWER in tpdmp._calibration is "
+        print(f"rule picks p = {p:g} (GROWTH_POWER in tpdmp.estimators._calibration is "
               f"{_calibration.GROWTH_POWER:g})")
         return 0
     if args.tune:
@@ -474,7 +474,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = run(names, ("GMR1S",))
         kappa, lines = tune(rows)
         print("\n".join(lines))
-        print(f"rule picks kappa = {kappa:g} (KAPPA in tpdmp._calibration is "
+        print(f"rule picks kappa = {kappa:g} (KAPPA in tpdmp.estimators._calibration is "
               f"{_calibration.KAPPA:g})")
         return 0
     if args.families:

@@ -55,13 +55,13 @@ import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
 from tpdmp import PAPER_PROCEDURE, TPDMP, get_num_threads, set_backend, set_num_threads  # noqa: E402
-from tpdmp._backend import PARALLEL_MIN_WORK, compiled_kernels  # noqa: E402
+from tpdmp.core._backend import PARALLEL_MIN_WORK, compiled_kernels  # noqa: E402
+from tpdmp.estimators.model import PAPER_MODEL  # noqa: E402
 from tpdmp.experiments.obstacle import (  # noqa: E402
     OBSTACLE_TASK_VALUES,
     default_methods,
     obstacle_demos,
 )
-from tpdmp.model import PAPER_MODEL  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _workloads import joint_demos  # noqa: E402
@@ -318,7 +318,7 @@ from _workloads import joint_demos
 t0 = time.perf_counter()
 import tpdmp
 t1 = time.perf_counter()
-import tpdmp._daem_numba as dn  # imports numba
+import tpdmp.core._daem_numba as dn  # imports numba
 t2 = time.perf_counter()
 z = np.zeros(1)
 dn.change_statistic(z, z, np.ones((1, 1, 1)), np.ones((1, 1, 1)))  # numba's first call
@@ -397,7 +397,7 @@ def daem_iteration_time(setup: dict[str, int], params: dict[str, Any], repeat: i
     and CPU nanoseconds per (point, component) pair (all pairs, evaluated or skipped). With
     ``copies > 1`` every demo's points are repeated that many times (same mixture: the
     per-component work stays, the pair work grows)."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     demos, T = joint_demos(**setup)
     m = TPDMP(**{**params, "iters_per_beta": 1}).fit(demos, T, goal_as_task_param=True)
@@ -521,7 +521,7 @@ def rollout_vs_movement_primitives(quick: bool) -> dict[str, Any] | None:
         from movement_primitives.dmp import DMP
     except ImportError:
         return None
-    from tpdmp import dmp
+    from tpdmp.core import dmp
 
     n, dofs = 500, 7
     rng = np.random.default_rng(0)

@@ -18,7 +18,7 @@ import tracemalloc
 
 import numpy as np
 
-from tpdmp import mixture as mx
+from tpdmp.core import mixture as mx
 
 
 def problem(M: int, B: int, n: int, K: int, D_T: int, W: int):

@@ -1,11 +1,11 @@
 """Error against the distance from the demonstrated set (issue 18 item 2: the extrapolation
-warning's threshold, ``tpdmp._distance.EXTRAPOLATION_THRESHOLD``).
+warning's threshold, ``tpdmp.estimators._distance.EXTRAPOLATION_THRESHOLD``).
 
 For every family of the tune and validate halves (:func:`tpdmp.datasets.families.families`;
 never a sealed one) it fits the default ``TPDMP()`` and ``Linear2S()`` (goals learned where the
 family says so), evaluates them at the family's evaluation tasks
 (:func:`tpdmp.datasets.families.evaluate`) and prints, per family and method, the median over
-the tasks at each distance (``tpdmp._distance.task_distance``, in demonstrated spreads, 0
+the tasks at each distance (``tpdmp.estimators._distance.task_distance``, in demonstrated spreads, 0
 inside the convex hull) of the worst DOF's error over the motion in percent of that DOF's range.
 
 Usage::
@@ -27,9 +27,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from tpdmp import TPDMP  # noqa: E402
-from tpdmp._distance import EXTRAPOLATION_THRESHOLD, quiet, task_distance  # noqa: E402
 from tpdmp.baselines import Linear2S  # noqa: E402
 from tpdmp.datasets.families import evaluate, families  # noqa: E402
+from tpdmp.estimators._distance import EXTRAPOLATION_THRESHOLD, quiet, task_distance  # noqa: E402
 
 METHODS = {"default": TPDMP, "Linear2S": Linear2S}
 

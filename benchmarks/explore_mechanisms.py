@@ -27,11 +27,12 @@ sys.path.insert(1, str(Path(__file__).resolve().parents[1] / "tests"))  # the re
 from sensitivity import T_DEMO, evaluate, family_demos  # noqa: E402
 
 import daem_reference as ref  # noqa: E402
-import tpdmp.mixture as mx  # noqa: E402
-import tpdmp.model as tm  # noqa: E402
-from tpdmp import TPDMP, dmp  # noqa: E402
-from tpdmp._numerics import logsumexp  # noqa: E402
-from tpdmp.gmm import (  # noqa: E402
+import tpdmp.core.mixture as mx  # noqa: E402
+import tpdmp.estimators.model as tm  # noqa: E402
+from tpdmp import TPDMP  # noqa: E402
+from tpdmp.core import dmp  # noqa: E402
+from tpdmp.core._numerics import logsumexp  # noqa: E402
+from tpdmp.core.gmm import (  # noqa: E402
     cholesky,
     condition,
     conditional_terms,

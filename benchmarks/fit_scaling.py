@@ -17,7 +17,7 @@ fitted mixture (the reference ``e_step`` of ``tests/daem_reference.py`` on every
 ``--stride``-th complete-data point, at beta = 0.1 and 1): how many of the ``M K`` components
 a point keeps under the compiled kernel's skip (``beta (l - max) > -80``) and above q = 1e-6 /
 1e-3, and the components' task-dim variances (why no pair is pruned: the docstring of
-:mod:`tpdmp.mixture`). Measurement only: the fit's code is unchanged. Writes
+:mod:`tpdmp.core.mixture`). Measurement only: the fit's code is unchanged. Writes
 ``OUT.md`` / ``OUT.json``; never used in tests.
 """
 
@@ -58,7 +58,7 @@ cpu = (ru.ru_utime - base.ru_utime) + (ru.ru_stime - base.ru_stime)
 tpdmp.save(m, {path!r})
 import numpy as np
 from tpdmp import _prior
-from tpdmp.mixture import complete_data
+from tpdmp.core.mixture import complete_data
 sys.path.insert(0, {tests!r})
 from daem_reference import e_step  # the literal E-step (test-only code)
 # where the responsibilities of the fitted mixture sit (after the timings and the peak RSS):

@@ -66,7 +66,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from tpdmp import PAPER_MODEL, TPDMP  # noqa: E402
-from tpdmp._distance import quiet  # noqa: E402
 from tpdmp.datasets.families import (  # noqa: E402
     FAMILY_NAMES,
     Family,
@@ -74,6 +73,7 @@ from tpdmp.datasets.families import (  # noqa: E402
     get_family,
     summarize,
 )
+from tpdmp.estimators._distance import quiet  # noqa: E402
 from tpdmp.experiments._harness import Method, OnRecording, base_methods  # noqa: E402
 from tpdmp.experiments._runner import BACKENDS, Job, run_jobs  # noqa: E402
 
@@ -184,9 +184,10 @@ def run_one(family_name: str, method: str, log: Path | None = None,
 
 
 #: code a result depends on besides TPDMP itself; a stored row is reused only if these match
-FINGERPRINT_PATHS = ("src/tpdmp/baselines", "src/tpdmp/base.py", "src/tpdmp/dmp.py",
-                     "src/tpdmp/gmm.py", "src/tpdmp/validation.py", "src/tpdmp/_numerics.py",
-                     "src/tpdmp/_backend.py", "src/tpdmp/_daem_numba.py", "src/tpdmp/datasets",
+FINGERPRINT_PATHS = ("src/tpdmp/baselines", "src/tpdmp/estimators/base.py", "src/tpdmp/core/dmp.py",
+                     "src/tpdmp/core/gmm.py", "src/tpdmp/core/validation.py",
+                     "src/tpdmp/core/_numerics.py", "src/tpdmp/core/_backend.py",
+                     "src/tpdmp/core/_daem_numba.py", "src/tpdmp/datasets",
                      "src/tpdmp/sim", "src/tpdmp/experiments/_harness.py",
                      "benchmarks/generalization.py")
 

@@ -1,4 +1,4 @@
-"""Speed of the public GMR, ``tpdmp.gmm.GMM.predict``, against ``gmr.GMM.predict`` (issue 20).
+"""Speed of the public GMR, ``tpdmp.core.gmm.GMM.predict``, against ``gmr.GMM.predict`` (issue 20).
 
 Usage::
 
@@ -13,10 +13,10 @@ output). Times are the minimum of ``--repeat`` calls after one warm-up call (the
 kernel is loaded or compiled there), for:
 
 * ``gmr``: ``gmr.GMM(K, priors, means, covariances).predict(in_idx, X)`` (mean only);
-* ``tpdmp 1 thr`` / ``tpdmp``: ``tpdmp.gmm.GMM(w, m, C).predict(in_idx, X)`` with one thread
+* ``tpdmp 1 thr`` / ``tpdmp``: ``tpdmp.core.gmm.GMM(w, m, C).predict(in_idx, X)`` with one thread
   and with the default number (:func:`tpdmp.get_num_threads`); ``+cov``: with
   ``return_cov=True`` (default threads);
-* ``numpy ref``: the NumPy reference path (``set_backend('numpy')``, :func:`tpdmp.gmm.gmr`).
+* ``numpy ref``: the NumPy reference path (``set_backend('numpy')``, :func:`tpdmp.core.gmm.gmr`).
 
 The ratios are gmr's time over tpdmp's, side by side, from the same run. BLAS thread pools
 are pinned to one thread (as in ``bench_speed.py``). The machine's load (``os.getloadavg``)
@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 from _report import load_text, loadavg, run_facts, write_results  # noqa: E402
 
 from tpdmp import get_num_threads, set_backend, set_num_threads  # noqa: E402
-from tpdmp import gmm as tg  # noqa: E402
+from tpdmp.core import gmm as tg  # noqa: E402
 
 #: (K, D, n, Di): the issue's four sizes, K = 160 with D = 3 (acceptance), and other splits
 CASES = [(6, 3, 1_000, 2), (60, 3, 1_000, 2), (60, 3, 100_000, 2), (160, 4, 100_000, 3),
@@ -129,7 +129,7 @@ def main() -> None:
              "cpus": os.cpu_count(), "load_before": load0, "load_after": load1,
              "elapsed_s": time.time() - t0}
     lines = [
-        "# tpdmp.gmm.GMM.predict vs gmr.GMM.predict",
+        "# tpdmp.core.gmm.GMM.predict vs gmr.GMM.predict",
         "",
         f"{facts['date']}, commit {commit}, `{facts['command']}`; Python {facts['python']}, "
         f"numpy {facts['numpy']}, numba {facts['numba']}, gmr {facts['gmr']}, "

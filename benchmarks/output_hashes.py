@@ -127,7 +127,7 @@ def outputs(model: Any, calibrated: bool = False) -> Iterator[tuple[str, Any]]:
     yield "predict_forcing/rows", guarded(lambda: model.predict_forcing(s, rows))
     yield "predict_forcing_cov/rows", guarded(
         lambda: model.predict_forcing(s, rows, return_cov=True))
-    from tpdmp.uncertainty import trajectory_uncertainty
+    from tpdmp.estimators.uncertainty import trajectory_uncertainty
 
     yield "uncertainty_gmr/interior", guarded(
         lambda: trajectory_uncertainty(model, q["interior"], kind="gmr"))

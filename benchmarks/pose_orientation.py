@@ -45,14 +45,14 @@ import numpy as np  # noqa: E402
 from _report import load_text, loadavg, run_facts, write_results  # noqa: E402
 
 from tpdmp import TPDMP  # noqa: E402
-from tpdmp import _quaternion as qt  # noqa: E402
 from tpdmp.baselines import Linear2S  # noqa: E402
+from tpdmp.core import _quaternion as qt  # noqa: E402
 from tpdmp.datasets.families import (  # noqa: E402
     POSE_FAMILY_NAMES,
     evaluate_pose,
     get_pose_family,
 )
-from tpdmp.pose import PoseDMP  # noqa: E402
+from tpdmp.estimators.pose import PoseDMP  # noqa: E402
 
 
 class _Raw:

@@ -29,7 +29,7 @@ Usage::
 
     nice python benchmarks/repeated.py --half tune|validate|sealed [--align dtw] [--force]
 
-With ``--align dtw`` every fit is ``fit(..., align='dtw')`` (:mod:`tpdmp._align`; ``own_rel``
+With ``--align dtw`` every fit is ``fit(..., align='dtw')`` (:mod:`tpdmp.estimators._align`; ``own_rel``
 is then against the mean of the re-timed clean recordings, the group mean the model is fitted
 to) and the results go to ``HALF_dtw.md`` / ``.json``. ``oracle``: the timed error left after
 the best smooth monotone re-timing of each generated motion onto the truth (a perfect timing
@@ -57,13 +57,15 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 from generalization import GPR1S_POINTS, TaskFrames, mid_motion_slope  # noqa: E402
 
-from tpdmp import PAPER_MODEL, TPDMP, _align, dmp  # noqa: E402
-from tpdmp._distance import quiet  # noqa: E402
+from tpdmp import PAPER_MODEL, TPDMP  # noqa: E402
 from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S  # noqa: E402
+from tpdmp.core import dmp  # noqa: E402
 from tpdmp.datasets.families import Family  # noqa: E402
 from tpdmp.datasets.generated import GEN_HALVES  # noqa: E402
 from tpdmp.datasets.repeated import REPEAT_SEED, recorder, repeated  # noqa: E402
-from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
+from tpdmp.estimators import _align  # noqa: E402
+from tpdmp.estimators._distance import quiet  # noqa: E402
+from tpdmp.estimators.uncertainty import trajectory_uncertainty  # noqa: E402
 
 _HERE = Path(__file__).resolve().parent
 RESULTS = _HERE / "results" / "repeated"
@@ -98,7 +100,7 @@ def _path_distance(x: np.ndarray, truth: np.ndarray) -> float:
 
 def _oracle(x: np.ndarray, truth: np.ndarray) -> float:
     """The timed error of ``x`` after the best smooth monotone re-timing onto ``truth``
-    (:func:`tpdmp._align.refine_warp` from a DTW start, same grid): what a perfect timing law
+    (:func:`tpdmp.estimators._align.refine_warp` from a DTW start, same grid): what a perfect timing law
     would leave of the timed error given the generated shape."""
     u = np.linspace(0.0, 1.0, truth.shape[0])
     a = _on_u(np.linspace(0.0, 1.0, x.shape[0]), x, u)

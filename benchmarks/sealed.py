@@ -5,7 +5,7 @@ the reference, both with the library's defaults and ``goal_as_task_param='auto'`
 ``fit``; nothing is tuned here):
 
 * ``GMR1S``: ``TPDMP()`` (the registry's ``"GMR1S"``), the band
-  ``tpdmp.uncertainty.trajectory_uncertainty`` with ``tpdmp._calibration.KAPPA`` and
+  ``tpdmp.estimators.uncertainty.trajectory_uncertainty`` with ``tpdmp.estimators._calibration.KAPPA`` and
   ``GROWTH_POWER`` as committed (``kind='calibrated'``); the linear band before the growth law
   (``kind='loo'``, growth exponent 0) is reported beside it from the same parts;
 * ``Linear2S``: ``Linear2S(n_basis=10)``, as in ``benchmarks/generalization.py``.
@@ -52,10 +52,10 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import band_coverage as _coverage  # noqa: E402  (this script's directory is on the path)
 import numpy as np  # noqa: E402
 
-from tpdmp import _calibration  # noqa: E402
-from tpdmp._distance import quiet  # noqa: E402
 from tpdmp.datasets.families import Family, evaluate, summarize  # noqa: E402
 from tpdmp.datasets.generated import FRESH_SEED, GEN_HALVES, SEED, generated  # noqa: E402
+from tpdmp.estimators import _calibration  # noqa: E402
+from tpdmp.estimators._distance import quiet  # noqa: E402
 
 _HERE = Path(__file__).resolve().parent
 RESULTS = _HERE / "results" / "sealed"

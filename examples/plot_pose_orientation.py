@@ -2,7 +2,7 @@
 Poses with orientation: carrying a jug to a cup and pouring
 ===========================================================
 
-:class:`tpdmp.pose.PoseDMP` learns positions and unit-quaternion orientations with any DMP
+:class:`tpdmp.estimators.pose.PoseDMP` learns positions and unit-quaternion orientations with any DMP
 estimator. The demonstration columns are declared (``kinds="pose"``: ``x, y, z, qw, qx, qy,
 qz``); each quaternion is learned as three tangent-space DOFs, the rotation vector of the error
 to the goal (Koutras & Doulgeri 2020, see the orientation page), and the goal orientation is
@@ -19,7 +19,7 @@ import numpy as np
 
 from tpdmp import TPDMP
 from tpdmp.datasets.families import get_pose_family
-from tpdmp.pose import PoseDMP, rotation_angle
+from tpdmp.estimators.pose import PoseDMP, rotation_angle
 
 fam = get_pose_family("pour1")
 print(fam.description)

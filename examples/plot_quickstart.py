@@ -44,7 +44,7 @@ fig = plot.plot_generated(model, new, dof_names=["x (m)", "y (m)"])
 # bound, ``'independent'`` steps the lower one. Fitting the paper's model warns
 # (``ReproductionWarning``) that it misses its own demonstrations by more than 10 % of the height.
 from tpdmp import PAPER_MODEL  # noqa: E402
-from tpdmp.uncertainty import forcing_variance_band  # noqa: E402
+from tpdmp.estimators.uncertainty import forcing_variance_band  # noqa: E402
 
 paper = TPDMP(**PAPER_MODEL).fit(demos, heights)
 for name, m in (("default", model), ("PAPER_MODEL", paper)):

@@ -1,12 +1,12 @@
 """The literal DAEM iteration the fitted kernel is tested against (test-only code).
 
-:func:`e_step` and :func:`m_step` state the equations of :mod:`tpdmp.mixture` (Sects. 3.1,
+:func:`e_step` and :func:`m_step` state the equations of :mod:`tpdmp.core.mixture` (Sects. 3.1,
 4.2 and the Appendix, with the corrected A blocks of docs/method.rst §4.4) for any observed-dim
 layout, without the kernel's precomputation and chunking: one DAEM iteration of
-:func:`tpdmp.mixture.fit_daem` (``_DAEMKernel.iterate``, NumPy or compiled) equals
+:func:`tpdmp.core.mixture.fit_daem` (``_DAEMKernel.iterate``, NumPy or compiled) equals
 ``m_step(mix, X, e_step(mix, X, beta, idg), idg, eps)`` to rounding (tests/test_fastpaths.py).
-They share with the kernel only the closing update ``tpdmp.mixture._update`` (covariance
-floor, dead components, phi normalization) and :func:`tpdmp.mixture.expected_log_density`.
+They share with the kernel only the closing update ``tpdmp.core.mixture._update`` (covariance
+floor, dead components, phi normalization) and :func:`tpdmp.core.mixture.expected_log_density`.
 Benchmarks import this module with ``tests/`` on ``sys.path``.
 """
 
@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpdmp._numerics import logsumexp
-from tpdmp.gmm import chol_solve, cholesky, log_gaussian
-from tpdmp.mixture import IDGMM, Mixture, _diag, _update, expected_log_density
-from tpdmp.validation import FloatArray
+from tpdmp.core._numerics import logsumexp
+from tpdmp.core.gmm import chol_solve, cholesky, log_gaussian
+from tpdmp.core.mixture import IDGMM, Mixture, _diag, _update, expected_log_density
+from tpdmp.core.validation import FloatArray
 
 
 @dataclass
@@ -44,7 +44,7 @@ def e_step(
 ) -> EStep:
     """DAEM E-step (Sects. 3.1, 4.2) in log space: the reference of the fitted kernel.
 
-    :func:`tpdmp.mixture.fit_daem` runs the same iteration with the constant parts precomputed
+    :func:`tpdmp.core.mixture.fit_daem` runs the same iteration with the constant parts precomputed
     and the data in chunks (``_DAEMKernel``, equal to :func:`e_step` + :func:`m_step` to
     rounding); this function and :func:`m_step` state the equations literally, for any
     observed-dim layout.

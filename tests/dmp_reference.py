@@ -1,7 +1,7 @@
-"""Reference DMP integrators the tests compare :mod:`tpdmp.dmp` against (test-only code).
+"""Reference DMP integrators the tests compare :mod:`tpdmp.core.dmp` against (test-only code).
 
-* :func:`rollout_loop`: the exact recurrence of :func:`tpdmp.dmp.rollout`, one
-  :func:`tpdmp.dmp.step` at a time (a Python loop);
+* :func:`rollout_loop`: the exact recurrence of :func:`tpdmp.core.dmp.rollout`, one
+  :func:`tpdmp.core.dmp.step` at a time (a Python loop);
 * :func:`integrate_reference`: plain semi-implicit Euler with sub-steps (docs/method.rst §1.4),
   which converges to the exact rollout as the sub-steps shrink.
 """
@@ -12,14 +12,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tpdmp.dmp import (
+from tpdmp.core.dmp import (
     ALPHA_S_DEFAULT,
     K_DEFAULT,
     critical_damping,
     discretize,
     step,
 )
-from tpdmp.validation import FloatArray
+from tpdmp.core.validation import FloatArray
 
 
 def rollout_loop(
@@ -27,8 +27,8 @@ def rollout_loop(
     k: float = K_DEFAULT, d: float | None = None, alpha_s: float = ALPHA_S_DEFAULT,
     v0: FloatArray | None = None, s_init: float = 1.0, gating: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
-    """Reference for :func:`tpdmp.dmp.rollout`: the same exact recurrence, one
-    :func:`tpdmp.dmp.step` at a time.
+    """Reference for :func:`tpdmp.core.dmp.rollout`: the same exact recurrence, one
+    :func:`tpdmp.core.dmp.step` at a time.
 
     The arguments mean what they mean in :func:`rollout` (goal constant or held per interval).
 

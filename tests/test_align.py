@@ -1,4 +1,4 @@
-"""Temporal alignment of repeated recordings (issue 21 item 2, :mod:`tpdmp._align`): the warps,
+"""Temporal alignment of repeated recordings (issue 21 item 2, :mod:`tpdmp.estimators._align`): the warps,
 a known time warp undone, the group means, the identity without it, model files."""
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ import pytest
 import tpdmp
 from default_estimators import IDS, estimators, fit
 from tpdmp import TPDMP
-from tpdmp._align import (
+from tpdmp.baselines import TPGMM, Linear2S
+from tpdmp.datasets.repeated import warp
+from tpdmp.estimators._align import (
     BAND,
     align_groups,
     check_align,
@@ -19,8 +21,6 @@ from tpdmp._align import (
     group_time_maps,
     smooth_warp,
 )
-from tpdmp.baselines import TPGMM, Linear2S
-from tpdmp.datasets.repeated import warp
 
 N = 150
 U = np.linspace(0.0, 1.0, N)

@@ -515,9 +515,9 @@ def test_not_a_bag_and_too_large(tmp_path, monkeypatch):
         with pytest.raises(BagError, match=match):
             read_bag([tmp_path / name, tmp_path / name], "/t")
     paths, _, _ = joint_bags(tmp_path, "ros1")
-    import tpdmp._bags
+    import tpdmp.io._bags
 
-    monkeypatch.setattr(tpdmp._bags, "MAX_FILE_BYTES", 1000)
+    monkeypatch.setattr(tpdmp.io._bags, "MAX_FILE_BYTES", 1000)
     with pytest.raises(BagError, match="more than the limit of 1000"):
         read_bag(paths, "/joint_states")
 

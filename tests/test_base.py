@@ -1,4 +1,4 @@
-"""Tests of tpdmp.base.BaseTaskDMP through a tiny oracle subclass.
+"""Tests of tpdmp.estimators.base.BaseTaskDMP through a tiny oracle subclass.
 
 The oracle's forcing term interpolates the demonstrations' own F_tar: linearly in s within a demo
 and linearly in the (single) task parameter between the two demos, so generation at a
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from conftest import OBSTACLE_T, obstacle_demos
-from tpdmp import dmp
-from tpdmp.base import BaseTaskDMP
+from tpdmp.core import dmp
+from tpdmp.estimators.base import BaseTaskDMP
 
 
 class OracleDMP(BaseTaskDMP):

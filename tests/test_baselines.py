@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from tpdmp import ExtrapolationWarning, dmp, gmm
+from tpdmp import ExtrapolationWarning
 from tpdmp.baselines import (
     GPR1S,
     GPR2S,
@@ -20,6 +20,7 @@ from tpdmp.baselines import (
     product_of_gaussians,
 )
 from tpdmp.baselines._twostep import fit_demo_weights
+from tpdmp.core import dmp, gmm
 
 T_DEMO = np.array([0.0903, 0.1598])
 N_STEPS = 200

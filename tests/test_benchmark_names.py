@@ -29,7 +29,7 @@ def test_the_libraries_import_with_the_benchmarks_directory_first_on_the_path():
     extras, with benchmarks/ as ``sys.path[0]``."""
     pytest.importorskip("numba")
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import numba.core.lowering; "
-            "import tpdmp, tpdmp.model, tpdmp.baselines, scipy.optimize")
+            "import tpdmp, tpdmp.estimators.model, tpdmp.baselines, scipy.optimize")
     run = subprocess.run([sys.executable, "-c", code, str(BENCH)], capture_output=True,
                          text=True, timeout=300, cwd=BENCH)
     assert run.returncode == 0, run.stderr[-2000:]
@@ -37,7 +37,7 @@ def test_the_libraries_import_with_the_benchmarks_directory_first_on_the_path():
 
 def test_band_coverage_curve_at_2_sd_is_the_tables_coverage(monkeypatch):
     """benchmarks/band_coverage.py imports (its module-level names resolve) and its coverage
-    curve at the 2 sd level (tpdmp.uncertainty.observed_coverage at erf(sqrt 2)) counts the same
+    curve at the 2 sd level (tpdmp.estimators.uncertainty.observed_coverage at erf(sqrt 2)) counts the same
     entries as its +-2 sd coverage tables, with the same rounding pin, for any kappa. Synthetic
     band parts on a family's evaluation grid (seeded); entries pinned to 0 test the pin."""
     monkeypatch.syspath_prepend(str(BENCH))

@@ -1,4 +1,5 @@
-"""The calibrated predictive band (tpdmp.uncertainty.trajectory_uncertainty, tpdmp._calibration)."""
+"""The calibrated predictive band (tpdmp.estimators.uncertainty.trajectory_uncertainty,
+tpdmp.estimators._calibration)."""
 
 from __future__ import annotations
 
@@ -8,10 +9,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tpdmp import TPDMP, dmp
-from tpdmp import _calibration as cal
+from tpdmp import TPDMP
 from tpdmp.baselines import GPR1S, GPR2S, LWR2S, TPGMM, Linear2S
-from tpdmp.uncertainty import forcing_response, forcing_variance_band, trajectory_uncertainty
+from tpdmp.core import dmp
+from tpdmp.estimators import _calibration as cal
+from tpdmp.estimators.uncertainty import forcing_response, forcing_variance_band, trajectory_uncertainty
 
 N = 61
 U = np.linspace(0.0, 1.0, N)

@@ -18,7 +18,7 @@ from click.testing import CliRunner  # noqa: E402
 
 import tpdmp  # noqa: E402
 from tpdmp.cli import build_cli  # noqa: E402
-from tpdmp.uncertainty import trajectory_uncertainty  # noqa: E402
+from tpdmp.estimators.uncertainty import trajectory_uncertainty  # noqa: E402
 
 FAST = ["-p", "betas=[0.5,1.0]"]  # two temperatures: the CLI plumbing, not the method, is tested
 
@@ -182,12 +182,12 @@ def test_nothing_is_overwritten_without_force_and_the_input_never(fitted, tmp_pa
 
 
 def test_unwritable_output_is_reported_before_the_fit_runs(workdir, tmp_path, monkeypatch):
-    import tpdmp.model
+    import tpdmp.estimators.model
 
     def never(*a, **k):
         raise AssertionError("fit must not run")
 
-    monkeypatch.setattr(tpdmp.model.TPDMP, "_fit_forcing", never)
+    monkeypatch.setattr(tpdmp.estimators.model.TPDMP, "_fit_forcing", never)
     r = run("fit", str(workdir / "demos.csv"), "-o", str(tmp_path / "no" / "dir" / "m.npz"))
     assert r.exit_code == 1 and "does not exist" in r.stderr and "Traceback" not in r.output
     if os.geteuid() != 0:  # root can write anywhere
@@ -208,16 +208,16 @@ def test_demos_writes_and_names_exactly_the_given_file(tmp_path):
 
 
 def test_library_warnings_are_one_line_each_without_source(fitted, monkeypatch):
-    import tpdmp.base
+    import tpdmp.estimators.base
 
-    original = tpdmp.base.BaseTaskDMP.generate
+    original = tpdmp.estimators.base.BaseTaskDMP.generate
 
     def noisy(self, *a, **k):
         for _ in range(3):
             warnings.warn("overflow encountered in exp", RuntimeWarning, stacklevel=1)
         return original(self, *a, **k)
 
-    monkeypatch.setattr(tpdmp.base.BaseTaskDMP, "generate", noisy)
+    monkeypatch.setattr(tpdmp.estimators.base.BaseTaskDMP, "generate", noisy)
     r = run("generate", str(fitted), "--task", "0.2")
     assert r.exit_code == 0
     assert r.stderr.splitlines() == ["warning: RuntimeWarning: overflow encountered in exp"]
@@ -237,16 +237,16 @@ def test_entry_point_help_survives_a_bad_backend_variable():
 
 
 def test_bad_backend_variable_is_reported_when_a_fit_needs_it(workdir, tmp_path, monkeypatch):
-    import tpdmp._backend
+    import tpdmp.core._backend
 
-    monkeypatch.setattr(tpdmp._backend, "_backend", "nmba")
+    monkeypatch.setattr(tpdmp.core._backend, "_backend", "nmba")
     r = run("fit", str(workdir / "demos.csv"), "-o", str(tmp_path / "m.npz"))
     assert r.exit_code == 1 and "TPDMP_BACKEND" in r.stderr and "'nmba'" in r.stderr
 
 
 def test_param_flags_in_json_or_python_spelling_are_bools(workdir, tmp_path):
     """``-p gating=False`` was the truthy string 'False' (gating switched on)."""
-    from tpdmp._cli_user import parse_param
+    from tpdmp.cli._user import parse_param
 
     for raw, value in (("false", False), ("False", False), ("true", True), ("True", True),
                        ("None", None), ("null", None), ("[0.5,1]", [0.5, 1]), ("time", "time")):

@@ -1,9 +1,9 @@
-"""The choice of K and W from the data (:mod:`tpdmp._components`)."""
+"""The choice of K and W from the data (:mod:`tpdmp.estimators._components`)."""
 
 import numpy as np
 
-from tpdmp import _components as comp
-from tpdmp.gmm import fit_em
+from tpdmp.core.gmm import fit_em
+from tpdmp.estimators import _components as comp
 
 EM = {"init": "time", "tol": 1e-6, "max_iter": 200, "random_state": 0}
 

@@ -1,4 +1,4 @@
-"""Tests of tpdmp.dmp: forcing targets, exact rollout, reference integrators, RBFs, resampling.
+"""Tests of tpdmp.core.dmp: forcing targets, exact rollout, reference integrators, RBFs, resampling.
 
 Oracles are independent of the code under test: ``scipy.integrate.solve_ivp`` on the continuous
 transformation system, closed-form limits of docs/method.rst §1.2, analytic derivatives of the
@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 from conftest import OBSTACLE_T, obstacle_demos
 from dmp_reference import integrate_reference, rollout_loop
-from tpdmp import dmp
+from tpdmp.core import dmp
 
 K = dmp.K_DEFAULT
 D = dmp.critical_damping(K)

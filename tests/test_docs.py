@@ -138,7 +138,7 @@ def test_the_check_finds_what_breaks_the_build():
     _setup_docutils()
 
     def broken(x):
-        """Stopping rule max(|dphi|, ...) of :func:`tpdmp.gmm.fit_em`.
+        """Stopping rule max(|dphi|, ...) of :func:`tpdmp.core.gmm.fit_em`.
 
         An unclosed ``literal.
 
@@ -148,7 +148,7 @@ def test_the_check_finds_what_breaks_the_build():
         """
 
     def fine(x):
-        """Stopping rule ``max(|dphi|, ...)`` of :func:`tpdmp.gmm.fit_em`.
+        """Stopping rule ``max(|dphi|, ...)`` of :func:`tpdmp.core.gmm.fit_em`.
 
         Parameters
         ----------
@@ -213,8 +213,8 @@ def test_readme_quickstart_runs_and_prints_what_it_says(tmp_path, monkeypatch, c
 #: Keep this empty where possible; an entry says why.
 RULE_EXEMPT: dict[str, str] = {
     # terminal-correction helpers, being reworked in a parallel change (document them there)
-    "tpdmp.dmp.terminal_span": "terminal correction, in rework",
-    "tpdmp.dmp.EndResponse.end_state": "terminal correction, in rework",
+    "tpdmp.core.dmp.terminal_span": "terminal correction, in rework",
+    "tpdmp.core.dmp.EndResponse.end_state": "terminal correction, in rework",
 }
 
 
@@ -291,7 +291,7 @@ def _missing_sections(f) -> list[str]:
 
 def test_public_functions_have_parameters_and_returns():
     funcs = _public_functions()
-    assert "tpdmp.dmp.rollout" in funcs and "tpdmp.gmm.GMM.predict" in funcs  # the scan works
+    assert "tpdmp.core.dmp.rollout" in funcs and "tpdmp.core.gmm.GMM.predict" in funcs  # the scan works
     assert "tpdmp.get_backend" in funcs and len(funcs) > 200
     bad = [f"{name}: no {', '.join(m)}" for name, f in funcs.items()
            if name not in RULE_EXEMPT and (m := _missing_sections(f))]
@@ -344,7 +344,7 @@ def test_parameter_guide_and_class_reference_cover_every_tpdmp_parameter():
     params = [p for p in inspect.signature(TPDMP.__init__).parameters if p != "self"]
     guide = (DOCS / "parameters.rst").read_text()
     assert [p for p in params if f"``{p}``" not in guide] == []
-    from tpdmp.model import OPTIONS
+    from tpdmp.estimators.model import OPTIONS
 
     options = guide.split("\nOptions\n=======\n")[1]  # every option in the guide's section
     assert [p for p in OPTIONS if f"``{p}``" not in options] == []
@@ -353,7 +353,7 @@ def test_parameter_guide_and_class_reference_cover_every_tpdmp_parameter():
 
 
 def test_troubleshooting_page_has_a_section_per_warning_class():
-    import tpdmp._warnings as w
+    import tpdmp.core._warnings as w
 
     classes = [n for n, c in vars(w).items() if isinstance(c, type) and issubclass(c, Warning)]
     assert classes  # ReproductionWarning, ConvergenceWarning

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from tpdmp import PAPER_MODEL, TPDMP, _prior, load
+from tpdmp import PAPER_MODEL, TPDMP, load
 from tpdmp.datasets.families import minimum_jerk
+from tpdmp.forcing import _prior
 
 #: 1-D task values of the synthetic two-DOF family (unequally spaced on purpose)
 T_DEMO = np.array([1.0, 1.3, 1.7, 2.0])

@@ -1,8 +1,8 @@
 """Fast paths equal their reference implementations (to 1e-10 relative, in practice ~1e-14).
 
 Each hot-path kernel is compared with the generic, textbook code it replaces: the GMR kernels of
-``TPDMP`` against :func:`tpdmp.gmm.condition` / :func:`tpdmp.gmm.gmr`, the online step kernel
-against :func:`tpdmp.dmp.step`, the DAEM iteration against ``e_step`` + ``m_step``
+``TPDMP`` against :func:`tpdmp.core.gmm.condition` / :func:`tpdmp.core.gmm.gmr`, the online step kernel
+against :func:`tpdmp.core.dmp.step`, the DAEM iteration against ``e_step`` + ``m_step``
 (tests/daem_reference.py), and the
 eigenvalue floor's Cholesky shortcut against the eigendecomposition.
 """
@@ -19,9 +19,11 @@ from hypothesis import strategies as st
 
 import daem_reference
 from conftest import OBSTACLE_T, obstacle_demos
-from tpdmp import PAPER_MODEL, TPDMP, _predict, _prior, dmp
-from tpdmp.base import _fast_query_task, _step_kernel
-from tpdmp.gmm import condition, conditional_terms, gmr
+from tpdmp import PAPER_MODEL, TPDMP
+from tpdmp.core import dmp
+from tpdmp.core.gmm import condition, conditional_terms, gmr
+from tpdmp.estimators.base import _fast_query_task, _step_kernel
+from tpdmp.forcing import _predict, _prior
 
 RTOL = 1e-10
 
@@ -92,8 +94,8 @@ def test_direct_gmr_equals_generic(model, seed):
 
 
 def test_direct_gmr_variance_equals_generic(model):
-    """:func:`tpdmp._predict.gmr_linear_var`: the mean of :func:`gmr_linear` bit for bit and
-    the variance of the generic :func:`tpdmp.gmm.gmr`, inside and far from every component;
+    """:func:`tpdmp.forcing._predict.gmr_linear_var`: the mean of :func:`gmr_linear` bit for bit and
+    the variance of the generic :func:`tpdmp.core.gmm.gmr`, inside and far from every component;
     ``predict_forcing(return_cov=True)`` with changing task parameters uses it."""
     rng = np.random.default_rng(7)
     n = 40
@@ -222,7 +224,7 @@ BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
 @pytest.mark.parametrize("variant", ["idgmm", "no_idgmm", "goal_missing", "goal_observed"])
 @pytest.mark.parametrize("beta", [0.2, 1.0])
 def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend):
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T)
     goal_tp = variant.startswith("goal")
@@ -259,7 +261,7 @@ def test_daem_kernel_iteration_equals_e_step_m_step(variant, beta, eps, backend)
 @functools.cache
 def _small_fit(goal):
     """A small fit on the obstacle demos and its complete data (shared by the tests below)."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T)
     model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=2).fit(
@@ -272,7 +274,7 @@ def _small_fit(goal):
 def test_daem_numpy_iteration_in_chunks_equals_one_chunk(goal):
     """The NumPy DAEM iteration over the complete data in chunks of points (bounded memory)
     equals the one-chunk iteration and the reference e_step + m_step to rounding."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     model, data = _small_fit(goal)
     mix, idg = model.initial_mixture_, model.idgmm_
@@ -295,7 +297,7 @@ def test_daem_numpy_iteration_in_chunks_equals_one_chunk(goal):
 
 
 def test_daem_kernel_rejects_a_non_leading_observed_layout():
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     model, data = _small_fit(False)
     idg = model.idgmm_
@@ -308,8 +310,8 @@ def test_daem_kernel_rejects_a_non_leading_observed_layout():
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("bad_dof", [0, 1])
 def test_daem_kernel_rejects_a_non_positive_definite_covariance(backend, bad_dof, monkeypatch):
-    from tpdmp import _backend
-    from tpdmp import mixture as mx
+    from tpdmp.core import _backend
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T)
     model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=1).fit(
@@ -352,7 +354,7 @@ def joint_demos(n_dofs=3, n_steps=150):
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 def test_threaded_em_gives_the_same_bits_as_one_thread(monkeypatch):
     """DOFs (DAEM) and per-demo GMMs (EM) split over threads: every array equal to the bit."""
-    from tpdmp import _backend
+    from tpdmp.core import _backend
 
     demos, T = joint_demos()
     monkeypatch.setattr(_backend, "PARALLEL_MIN_WORK", 0)  # split even this small fit
@@ -384,7 +386,7 @@ def test_threaded_fit_in_a_forked_child():
     """A process forked after a threaded fit fits on threads too (a new pool; no hang)."""
     import multiprocessing as mp
 
-    from tpdmp import _backend
+    from tpdmp.core import _backend
 
     demos, T = joint_demos(n_steps=60)
     old = _backend.PARALLEL_MIN_WORK
@@ -406,7 +408,7 @@ def _fit_covariances(demos, T):
 
 
 def test_thread_settings(monkeypatch):
-    from tpdmp import _backend
+    from tpdmp.core import _backend
 
     for bad in (0, -1, 1.5, True, "2"):
         with pytest.raises(ValueError, match="positive integer"):
@@ -437,7 +439,7 @@ def test_thread_settings(monkeypatch):
 
 
 def test_backend_selection():
-    from tpdmp import _backend
+    from tpdmp.core import _backend
 
     with pytest.raises(ValueError, match="backend"):
         _backend.set_backend("fortran")
@@ -456,12 +458,12 @@ def test_backend_selection():
 def test_compiled_kernels_use_the_constants_of_numerics():
     """numba freezes ``_numerics``' constants into its on-disk cache, which only edits of
     ``_daem_numba.py`` invalidate: a stale cache shows here."""
-    from tpdmp import _numerics
-    from tpdmp._daem_numba import compiled_constants
+    from tpdmp.core import _numerics
+    from tpdmp.core._daem_numba import compiled_constants
 
     assert compiled_constants() == (_numerics.LOG_TINY, _numerics.FLOOR, _numerics.DEAD,
                                     _numerics.LOG_2PI), (
-        "stale numba cache: delete src/tpdmp/__pycache__/_daem_numba.*.nb[ci]")
+        "stale numba cache: delete src/tpdmp/core/__pycache__/_daem_numba.*.nb[ci]")
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
@@ -469,8 +471,8 @@ def test_compiled_kernels_use_the_constants_of_numerics():
 @pytest.mark.parametrize("D", [1, 2, 3])
 def test_compiled_gmm_em_iteration_equals_numpy(D, eps):
     """One compiled EM iteration == e_step + _moments (+ floor) on a batch of GMMs."""
-    from tpdmp import gmm
-    from tpdmp._daem_numba import gmm_em_iteration
+    from tpdmp.core import gmm
+    from tpdmp.core._daem_numba import gmm_em_iteration
 
     rng = np.random.default_rng(D)
     X = np.cumsum(rng.normal(size=(3, 120, D)), axis=1) * 0.1
@@ -487,7 +489,7 @@ def test_compiled_gmm_em_iteration_equals_numpy(D, eps):
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 def test_compiled_fit_em_keeps_the_stopping_rule_and_dead_components():
-    from tpdmp import _backend, gmm
+    from tpdmp.core import _backend, gmm
 
     rng = np.random.default_rng(0)
     X = np.stack([np.concatenate([rng.normal(0, 1, (60, 2)), rng.normal(8, 1, (60, 2))]),
@@ -511,7 +513,7 @@ def test_compiled_fit_em_keeps_the_stopping_rule_and_dead_components():
 
 def test_annealed_objective_is_the_log_likelihood_at_beta_one_and_tempered_below():
     """The trace value is mean_i (1/beta) LSE(beta l_i): >= the LL (beta < 1), == at beta = 1."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T)
     model = TPDMP(n_components=4, n_input_components=5, iters_per_beta=2).fit(
@@ -520,7 +522,7 @@ def test_annealed_objective_is_the_log_likelihood_at_beta_one_and_tempered_below
     mix = model.mixture_
     B, M, K, D = mix.shape
     lw = (mix.log_phi[..., None] + mix.log_pi).reshape(B, M * K)
-    from tpdmp.gmm import cholesky, log_gaussian
+    from tpdmp.core.gmm import cholesky, log_gaussian
     ell = log_gaussian(data, mix.means.reshape(B, M * K, D),
                        cholesky(mix.covariances.reshape(B, M * K, D, D))) + lw[:, None, :]
     from scipy.special import logsumexp as lse
@@ -536,7 +538,7 @@ def test_annealed_objective_is_the_log_likelihood_at_beta_one_and_tempered_below
 def test_daem_kernel_equals_e_step_m_step_for_more_task_dims(n_task, backend):
     """The structured kernel (residuals formed on the fly from per-demo constants) for task
     dims up to 5 with a learned goal, three demos, and an IDGMM."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("prop", (0.09, 0.12, 0.16), n_steps=80)
     rng = np.random.default_rng(n_task)
@@ -558,7 +560,7 @@ def test_daem_kernel_equals_e_step_m_step_for_more_task_dims(n_task, backend):
 
 def two_task_dim_fit():
     """A small fit with two task dims (three observed IDGMM dims) and its complete data."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("prop", (0.09, 0.12, 0.16), n_steps=80)
     T = np.column_stack([[0.09, 0.12, 0.16], [0.3, -0.5, 0.1]])
@@ -571,7 +573,7 @@ def test_daem_kernel_with_an_idgmm_whose_task_rows_differ(backend):
     """The compiled IDGMM E-step shares one factorization per component when the IDGMM's
     components differ only in s; an IDGMM whose task stats differ per component takes the
     general path, and both equal e_step + m_step."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     model, data = two_task_dim_fit()
     idg = model.idgmm_
@@ -591,7 +593,7 @@ def test_daem_kernel_with_an_idgmm_whose_task_rows_differ(backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("dim", [0, 1])  # s (the per-w entry) or a task dim (the shared block)
 def test_daem_kernel_rejects_a_non_positive_definite_idgmm_covariance(backend, dim):
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     model, data = two_task_dim_fit()
     idg = model.idgmm_
@@ -606,7 +608,7 @@ def test_daem_kernel_rejects_a_non_positive_definite_idgmm_covariance(backend, d
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_daem_kernel_on_data_without_demo_structure(backend):
     """Points whose task dims are not constant per demo (any X): still the reference iteration."""
-    from tpdmp import mixture as mx
+    from tpdmp.core import mixture as mx
 
     t, X = obstacle_demos("shape", OBSTACLE_T, n_steps=60)
     model = TPDMP(n_components=3, n_input_components=4, iters_per_beta=2).fit(
@@ -628,8 +630,8 @@ def test_daem_kernel_on_data_without_demo_structure(backend):
 def test_compiled_eigenvalue_floor_equals_eigen_floor(D):
     """The Jacobi-based floor == V diag(max(lambda, eps)) V^T from LAPACK, also for
     near-singular matrices and repeated eigenvalues."""
-    from tpdmp._daem_numba import _floor
-    from tpdmp.gmm import eigen_floor
+    from tpdmp.core._daem_numba import _floor
+    from tpdmp.core.gmm import eigen_floor
 
     rng = np.random.default_rng(D)
     work = np.empty((3, D, D))
@@ -653,7 +655,7 @@ def test_compiled_eigenvalue_floor_equals_eigen_floor(D):
 
 def test_chunked_gmr_equals_one_chunk(model, monkeypatch):
     """gmm.gmr in chunks of rows (bounded memory) == all rows at once, mean and covariance."""
-    from tpdmp import gmm
+    from tpdmp.core import gmm
 
     rng = np.random.default_rng(5)
     x = np.broadcast_to(np.column_stack([rng.uniform(0, 1, 333), rng.uniform(0, 0.3, 333)]),
@@ -670,8 +672,8 @@ def test_compiled_gmm_em_with_localized_components_equals_numpy():
     """Many narrow components along a time-ordered first coordinate: the compiled E-step
     evaluates only the components a chunk's bound cannot rule out; the iteration still equals
     e_step + _moments, and members fitted in one batch stop independently."""
-    from tpdmp import _backend, gmm
-    from tpdmp._daem_numba import gmm_em_iteration
+    from tpdmp.core import _backend, gmm
+    from tpdmp.core._daem_numba import gmm_em_iteration
 
     s = np.exp(-3.0 * np.linspace(0.0, 1.0, 400))
     X = np.stack([np.column_stack([s, np.sin(6 * s + p)]) for p in (0.0, 1.0, 2.0)])
@@ -698,7 +700,7 @@ def test_compiled_gmm_em_with_localized_components_equals_numpy():
 
 def test_chunked_direct_gmr_equals_one_chunk(model, monkeypatch):
     """ForcingTerm.direct_gmr over many queries in chunks of rows == one chunk."""
-    from tpdmp import gmm
+    from tpdmp.core import gmm
 
     rng = np.random.default_rng(6)
     s, T = rng.uniform(0, 1, 700), rng.uniform(0, 0.3, (700, 1))
@@ -717,7 +719,7 @@ def test_chunked_direct_gmr_equals_one_chunk(model, monkeypatch):
 def test_partition_point_equals_partition_of_unity(D_T):
     """The scalar partition of unity of ``step`` equals the array one: inside, at the demos
     (also duplicated ones), between them and beyond the ends."""
-    from tpdmp import _prior
+    from tpdmp.forcing import _prior
 
     rng = np.random.default_rng(5)
     Zd = rng.normal(size=(5, D_T))
@@ -785,8 +787,8 @@ def test_default_step_goal_equals_predict_goal(kind):
 
 @pytest.mark.parametrize("two_dims", [False, True])
 def test_goal_kernel_equals_the_generic_gmr(two_dims):
-    """The goal kernel (:func:`tpdmp._forcing._goal_at`: quadratic features, and far from every
-    component the exact per-query shift) == the generic :func:`tpdmp.gmm.gmr` of ``g | T``, on
+    """The goal kernel (:func:`tpdmp.forcing._term._goal_at`: quadratic features, and far from every
+    component the exact per-query shift) == the generic :func:`tpdmp.core.gmm.gmr` of ``g | T``, on
     the paper's mixture alone (the mixture is the whole goal there), inside and far outside."""
     t, X = obstacle_demos("shape", OBSTACLE_T)
     T = np.asarray(OBSTACLE_T, dtype=float)[:, None]
@@ -805,9 +807,9 @@ def test_goal_kernel_equals_the_generic_gmr(two_dims):
 
 @pytest.mark.parametrize("kind", ["goal", "2dgoal", "blendgoal"])
 def test_default_goal_equals_the_generic_gmr(kind):
-    """The goal kernel (quadratic features, :func:`tpdmp._forcing._goal_at`) against an independent
+    """The goal kernel (quadratic features, :func:`tpdmp.forcing._term._goal_at`) against an independent
     reference: the prior and the demo correction by array products, the mixture part by the
-    generic :func:`tpdmp.gmm.gmr` of the goal given ``T``, blended beyond the box by the rule
+    generic :func:`tpdmp.core.gmm.gmr` of the goal given ``T``, blended beyond the box by the rule
     ``V_c + lambda (V - V_c)``."""
     model = _default_fit(kind)
     tasks = np.vstack([_query_tasks(model, 3), model.task_params_ * 3.0 + 1.0])
@@ -874,7 +876,7 @@ def gmr_rounding_bound(w, m, C, ii, X):
     """
     from scipy.linalg import solve_triangular
 
-    from tpdmp._numerics import LOG_2PI, chol_logdet, logsumexp
+    from tpdmp.core._numerics import LOG_2PI, chol_logdet, logsumexp
 
     u = np.finfo(float).eps / 2
     K, D = m.shape
@@ -913,7 +915,7 @@ def gmr_rounding_bound(w, m, C, ii, X):
 
 
 def backend_predict(backend, g, ii, X):
-    from tpdmp import _backend
+    from tpdmp.core import _backend
 
     before = _backend.get_backend()
     try:
@@ -934,7 +936,7 @@ def test_compiled_gmm_predict_and_condition_equal_the_reference(seed, K, D, n, s
     """GMM.predict (mean, covariance) and GMM.condition on the compiled kernel == the NumPy
     reference (gmm.gmr / gmm.condition) within the derived rounding bound, for any input/output
     split (inputs in any order) and any number of rows (blocks of 64 and their remainders)."""
-    from tpdmp import gmm
+    from tpdmp.core import gmm
 
     ii = data.draw(st.permutations(range(D)).map(lambda p: p[: data.draw(st.integers(1, D - 1))]))
     rng, w, m, C = random_gmr_case(seed, K, D, zero_weight)
@@ -961,8 +963,8 @@ def test_compiled_gmm_predict_blocks_and_threads_give_the_same_bits(monkeypatch)
     """Each row of the compiled GMR is computed alone: rows predicted one by one, in a
     different order, or split over threads (work n K above PARALLEL_MIN_WORK) give the same
     bits as one call; far queries (up to MAX_ABS_VALUE) stay finite as on the reference."""
-    from tpdmp import _backend, gmm
-    from tpdmp.validation import MAX_ABS_VALUE
+    from tpdmp.core import _backend, gmm
+    from tpdmp.core.validation import MAX_ABS_VALUE
 
     rng, w, m, C = random_gmr_case(3, 40, 4, True)
     g = gmm.GMM(w, m, C)
@@ -1007,7 +1009,7 @@ def test_vectorized_exp_of_the_gmr_kernel_is_within_two_ulps_of_the_exact_exp():
     relative error of x u is at most 2x ulps (the ulp of a double in [2^e, 2^(e+1)) is u 2^e):
     2 ulps. Measured: 1.12 ulps.
     """
-    from tpdmp._daem_numba import _exp_block
+    from tpdmp.core._daem_numba import _exp_block
 
     if np.finfo(np.longdouble).eps > 1e-18:
         pytest.skip("no extended-precision long double on this platform")
@@ -1096,7 +1098,7 @@ def test_kernels_without_a_writable_cache_directory_use_a_private_one(tmp_path):
 
 def _reference_point(ft, s0, s1, T):
     """``step``'s forcing term as it was composed before it was fused into
-    :func:`tpdmp._forcing._point_forcing`: the phase rows, :func:`tpdmp._predict.gmr_points`,
+    :func:`tpdmp.forcing._term._point_forcing`: the phase rows, :func:`tpdmp.forcing._predict.gmr_points`,
     the table contracted and interpolated, and the sum, one function each (the same operations
     on the same arrays, so the same bits)."""
     import math
@@ -1158,8 +1160,8 @@ def test_fused_step_forcing_gives_the_bits_of_its_parts(kind):
 
 @pytest.mark.parametrize("kind", ["goal", "2dgoal", "blendgoal", "3dgoal", "1dof", "paper"])
 def test_batched_goal_gives_the_bits_of_the_step_goal(kind):
-    """The goal of many distinct rows (one vectorized pass, :func:`tpdmp._forcing._goal_rows`)
-    equals the goal of ``step`` (:meth:`~tpdmp._forcing.ForcingTerm.goal_point`, Python floats)
+    """The goal of many distinct rows (one vectorized pass, :func:`tpdmp.forcing._term._goal_rows`)
+    equals the goal of ``step`` (:meth:`~tpdmp.forcing._term.ForcingTerm.goal_point`, Python floats)
     bit for bit on every row: 600 random rows inside and up to twice the range beyond the box,
     the demos' own, repeated rows, and rows far from every component (the exact shift)."""
     if kind == "paper":

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tpdmp._distance import task_distance
 from tpdmp.datasets import generated as gen
 from tpdmp.datasets.generated import GEN_HALVES, SHAPES, generated, generated_families, split
+from tpdmp.estimators._distance import task_distance
 
 FAMS = generated_families()
 

@@ -1,4 +1,4 @@
-"""Tests of tpdmp.gmm: linear-algebra kernels, densities, EM, GMR and conditioning.
+"""Tests of tpdmp.core.gmm: linear-algebra kernels, densities, EM, GMR and conditioning.
 
 Oracles: scipy.linalg / scipy.stats, the ``gmr`` package (independent GMR implementation),
 closed-form Gaussian conditioning, and statistical recovery of a known GMM.
@@ -15,7 +15,7 @@ from scipy.linalg import cho_solve, solve_triangular
 from scipy.special import logsumexp
 from scipy.stats import multivariate_normal
 
-from tpdmp import gmm
+from tpdmp.core import gmm
 
 
 def random_spd(rng, D, batch=(), cond=100.0):
@@ -400,7 +400,7 @@ def test_fit_floors_degenerate_data():
 def test_gmr_far_inputs_are_finite_or_a_named_error_and_an_empty_output_is_refused():
     """Far queries follow the widest component's line (finite); beyond MAX_ABS_VALUE the squared
     distances would overflow to NaN, so they are refused, as is a query with no output left."""
-    from tpdmp.validation import MAX_ABS_VALUE
+    from tpdmp.core.validation import MAX_ABS_VALUE
 
     rng = np.random.default_rng(0)
     g = gmm.GMM.fit(rng.normal(size=(60, 2)), 2)

@@ -8,9 +8,11 @@ import warnings
 import numpy as np
 import pytest
 
-from tpdmp import PAPER_MODEL, TPDMP, _predict, dmp
+from tpdmp import PAPER_MODEL, TPDMP
 from tpdmp.baselines import Linear2S
+from tpdmp.core import dmp
 from tpdmp.datasets.families import get_family
+from tpdmp.forcing import _predict
 
 
 def _fit(name: str, **kw):

@@ -1,4 +1,4 @@
-"""Repeated task values (issue 21, :mod:`tpdmp._groups`): grouping, the group-mean fit, the
+"""Repeated task values (issue 21, :mod:`tpdmp.estimators._groups`): grouping, the group-mean fit, the
 spread, model files, and the identity with one demo per task value."""
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ import pytest
 import tpdmp
 from default_estimators import IDS, estimators, fit
 from tpdmp import TPDMP, ModelFileError
-from tpdmp._groups import (
+from tpdmp.baselines import Linear2S
+from tpdmp.core.validation import check_task_params
+from tpdmp.estimators._groups import (
     GROUP_TOL,
     DemoGroups,
     group_demos,
@@ -19,8 +21,6 @@ from tpdmp._groups import (
     pooled_sd,
     predictive_factor,
 )
-from tpdmp.baselines import Linear2S
-from tpdmp.validation import check_task_params
 
 N = 120
 U = np.linspace(0.0, 1.0, N)
@@ -149,8 +149,8 @@ def test_bit_identical_with_one_demo_per_task_value(monkeypatch):
     for make in range(7):
         new = fit(estimators()[make], demos, T)
         with monkeypatch.context() as mp:
-            # every estimator (TPGMM too) groups through tpdmp._align.aligned_groups
-            mp.setattr(tpdmp._groups, "group_demos", passthrough)
+            # every estimator (TPGMM too) groups through tpdmp.estimators._align.aligned_groups
+            mp.setattr(tpdmp.estimators._groups, "group_demos", passthrough)
             old = fit(estimators()[make], demos, T)
         assert set(new.__dict__) == set(old.__dict__)
         for name, v in new.__dict__.items():
@@ -227,8 +227,8 @@ def test_predictive_factor_gives_95_percent_for_new_recordings():
 
 
 def test_band_has_the_aleatoric_floor_only_with_repeats():
-    from tpdmp._calibration import calibrated_sd
-    from tpdmp.uncertainty import trajectory_uncertainty
+    from tpdmp.estimators._calibration import calibrated_sd
+    from tpdmp.estimators.uncertainty import trajectory_uncertainty
 
     demos, T = repeated()
     model = fit(TPDMP(), demos, T)

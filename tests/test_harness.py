@@ -204,7 +204,7 @@ def test_jsonable_of_model_files_and_of_results():
     """One conversion, two uses: model files keep floats as they are (NaN included) and dicts
     untouched; the results' version also maps NaN / inf to None, dict keys to str, the rest to
     plain JSON (np.longdouble, whose item() stays NumPy, to a float)."""
-    from tpdmp._state import jsonable as file_json
+    from tpdmp.estimators._state import jsonable as file_json
 
     d = {1: np.int64(2)}
     v = (np.float32(0.5), np.array([1.0, np.nan]), d, np.bool_(True), np.longdouble(1.5), np.inf)

@@ -1,4 +1,4 @@
-"""``infer_task``: the task parameters of a motion in progress (issue 19 item 4, tpdmp._infer)."""
+"""``infer_task``: the task parameters of a motion in progress (issue 19 item 4, tpdmp.estimators._infer)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import warnings
 import numpy as np
 import pytest
 
-from tpdmp import TPDMP, _infer
+from tpdmp import TPDMP
 from tpdmp.baselines import Linear2S
 from tpdmp.datasets.families import get_family
+from tpdmp.estimators import _infer
 from tpdmp.experiments.obstacle import obstacle_demos
 
 TASK = np.array([[0.0903], [0.1598]])

@@ -23,9 +23,9 @@ import tpdmp
 from conftest import FACTORIES
 from tpdmp import OutOfRangeError
 from tpdmp.baselines import Linear2S
+from tpdmp.core.validation import MAX_DOFS, MAX_FILE_BYTES, MAX_SAMPLES
 from tpdmp.experiments.obstacle import obstacle_demos
 from tpdmp.io import DemoFileError, ModelFileError, SpecialFileError, read_demos, write_demos
-from tpdmp.validation import MAX_DOFS, MAX_FILE_BYTES, MAX_SAMPLES
 
 T_DEMO = np.array([[0.0903], [0.1598]])
 
@@ -231,7 +231,7 @@ def test_the_number_of_dofs_is_capped(tmp_path, demos):
     with pytest.raises(ValueError, match=f"{n} degrees of freedom, more than the limit"):
         Linear2S().fit([np.zeros((5, n)), np.ones((5, n))], T_DEMO)
     ok = [np.c_[d, np.zeros((d.shape[0], MAX_DOFS - 2))] for d in demos]
-    from tpdmp.validation import check_demos
+    from tpdmp.core.validation import check_demos
 
     assert check_demos(ok)[0][0].shape == (60, MAX_DOFS)  # the limit itself is accepted
 

@@ -33,7 +33,7 @@ def test_the_length_check_finds_a_long_nested_function():
 
 def test_no_function_in_src_is_longer_than_the_limit():
     files = sorted(SRC.rglob("*.py"))
-    assert len(files) > 40 and SRC / "_cli_user.py" in files  # the scan sees the package
+    assert len(files) > 40 and SRC / "cli" / "_user.py" in files  # the scan sees the package
     bad = [f"{p.relative_to(SRC)}: {name} ({n} lines)"
            for p in files if p.name not in COMPILED
            for name, n in long_functions(p.read_text(encoding="utf-8"))]

@@ -10,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import daem_reference
-from tpdmp import mixture as mx
-from tpdmp.dmp import forcing_targets
-from tpdmp.gmm import conditional_terms, fit_em, gmr
-from tpdmp.model import PAPER_MODEL, TPDMP
+from tpdmp.core import mixture as mx
+from tpdmp.core.dmp import forcing_targets
+from tpdmp.core.gmm import conditional_terms, fit_em, gmr
+from tpdmp.estimators.model import PAPER_MODEL, TPDMP
 
 EPS = 1e-6
 
@@ -291,7 +291,7 @@ def test_projection_restores_per_demo_conditionals(setup):
 def test_task_sharpening_keeps_every_conditional_and_scales_the_task_covariance(setup, g):
     """sharpen_task: Sigma^TT -> g Sigma^TT with p(s, F | T) (slopes and Schur complement) kept;
     checked against the generic conditioning at several T, also far outside the demos."""
-    from tpdmp.gmm import condition
+    from tpdmp.core.gmm import condition
 
     mix, X, idg = setup["mix"], setup["X"], setup["idg"]
     fitted, _ = mx.fit_daem(mix, X, idg, np.linspace(0.1, 1, 10), EPS, iters_per_beta=5)

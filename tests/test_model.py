@@ -85,8 +85,8 @@ def test_default_reproduces_each_demo_at_its_own_T(fitted):
 
 def _own_gmm_peak_error(demos, K, o):
     """Peak error of demo o reproduced by its own per-demo (s, F) GMM alone (the mixture's start)."""
-    from tpdmp import dmp
-    from tpdmp.gmm import conditional_terms, gmr
+    from tpdmp.core import dmp
+    from tpdmp.core.gmm import conditional_terms, gmr
 
     with pytest.warns(tpdmp.ReproductionWarning):
         m = TPDMP(**dict(PAPER_MODEL, n_components=K, iters_per_beta=1)).fit(demos, T_DEMO)

@@ -24,8 +24,8 @@ import pytest
 
 import tpdmp
 from tpdmp import ModelFileError
-from tpdmp._registry import CLI_METHODS, ESTIMATORS, estimator_class
-from tpdmp._state import DATA
+from tpdmp.core._registry import CLI_METHODS, ESTIMATORS, estimator_class
+from tpdmp.estimators._state import DATA
 
 ROOT = Path(__file__).resolve().parents[1]
 FORMAT2 = ROOT / "tests" / "data" / "format2"
@@ -93,7 +93,7 @@ def v3_bytes(fitted, tmp_path_factory):
 
 # -- 1: one registry, io imports no estimator ----------------------------------------------------
 def test_one_registry_names_every_estimator_for_files_cli_and_harness():
-    from tpdmp._cli_user import METHODS
+    from tpdmp.cli._user import METHODS
     from tpdmp.experiments._harness import base_methods
 
     assert METHODS is CLI_METHODS and set(CLI_METHODS.values()) == set(ESTIMATORS)
@@ -107,25 +107,27 @@ def test_one_registry_names_every_estimator_for_files_cli_and_harness():
 def test_io_imports_no_estimator():
     """A fresh interpreter: importing tpdmp.io loads none of the estimator modules; loading a
     file imports only the class it names."""
-    code = ("import sys; import tpdmp.io, tpdmp._state; "
-            "est = ['tpdmp.model', 'tpdmp.baselines.gpr1s', 'tpdmp.baselines.tpgmm', "
+    code = ("import sys; import tpdmp.io, tpdmp.estimators._state; "
+            "est = ['tpdmp.estimators.model', 'tpdmp.baselines.gpr1s', 'tpdmp.baselines.tpgmm', "
             "'tpdmp.baselines.linear2s']; import tpdmp.io as io; "
             "print(sorted(m for m in est if m in sys.modules)); "
             f"io.load({str(FORMAT2 / 'linear2s.npz')!r}); "
             "print(sorted(m for m in est if m in sys.modules))")
-    src = (ROOT / "src" / "tpdmp" / "io.py").read_text()
-    assert "from .model" not in src and "from .baselines" not in src and "import_module" not in src
+    src = "".join((ROOT / "src" / "tpdmp" / "io" / name).read_text() for name in ("__init__.py",
+                                                                                "_bags.py"))
+    assert "from ..estimators" not in src and "from ..baselines" not in src
+    assert "import_module" not in src
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
     # tpdmp/__init__ imports the model (the public TPDMP); io itself adds no baseline, load
     # imports the one the file names (with its package)
     before, after = out.stdout.split("\n")[:2]
-    assert before == "['tpdmp.model']" and "tpdmp.baselines.linear2s" in after
+    assert before == "['tpdmp.estimators.model']" and "tpdmp.baselines.linear2s" in after
 
 
 def test_a_loaded_model_is_frozen_like_a_fitted_one_and_save_reads_one_snapshot(v3_bytes,
                                                                                  tmp_path):
-    """A loaded model's fitted arrays are read-only, as after ``fit`` (tpdmp._shared), so no
+    """A loaded model's fitted arrays are read-only, as after ``fit`` (tpdmp.estimators._shared), so no
     reader can edit a model another thread shares; ``save`` runs on one snapshot."""
     for case, data in v3_bytes.items():
         (tmp_path / "m.npz").write_bytes(data)
@@ -180,7 +182,7 @@ def test_loading_format3_runs_no_fit(v3_bytes, tmp_path, monkeypatch):
     import tpdmp.baselines._twostep as twostep
     import tpdmp.baselines.gpr2s as gpr2s
     import tpdmp.baselines.tpgmm as tpgmm
-    import tpdmp.model as model
+    import tpdmp.estimators.model as model
 
     def never(*a, **k):
         raise AssertionError("load must not fit")
@@ -209,7 +211,7 @@ def _resampled(members, n):
 def test_format2_gpr1s_with_a_large_positions_is_refused_before_any_gp_work(tmp_path,
                                                                             monkeypatch):
     import tpdmp.baselines.gpr2s as gpr2s
-    from tpdmp._state import MAX_LEGACY_GP_POINTS
+    from tpdmp.estimators._state import MAX_LEGACY_GP_POINTS
 
     monkeypatch.setattr(gpr2s.GPPosterior, "fit", lambda *a: pytest.fail("conditioned the GP"))
     members = _members((FORMAT2 / "gpr1s.npz").read_bytes())

@@ -1,4 +1,4 @@
-"""Tests of tpdmp._numerics: the fast log-sum-exp equals scipy's."""
+"""Tests of tpdmp.core._numerics: the fast log-sum-exp equals scipy's."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp as scipy_logsumexp
 
-from tpdmp._numerics import logsumexp
+from tpdmp.core._numerics import logsumexp
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tpdmp import TPDMP, dmp
-from tpdmp.uncertainty import forcing_response, forcing_variance_band, trajectory_uncertainty
+from tpdmp import TPDMP
+from tpdmp.core import dmp
+from tpdmp.estimators.uncertainty import forcing_response, forcing_variance_band, trajectory_uncertainty
 
 matplotlib = pytest.importorskip("matplotlib")
 matplotlib.use("Agg")

@@ -1,4 +1,4 @@
-"""tpdmp.pose.PoseDMP: unit-quaternion orientation DOFs through any DMP estimator."""
+"""tpdmp.estimators.pose.PoseDMP: unit-quaternion orientation DOFs through any DMP estimator."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from tpdmp import TPDMP, ModelFileError, load
-from tpdmp import _quaternion as qt
-from tpdmp.base import BaseTaskDMP
 from tpdmp.baselines import Linear2S
+from tpdmp.core import _quaternion as qt
 from tpdmp.datasets.families import evaluate_pose, get_pose_family
-from tpdmp.pose import PoseDMP, PoseState, rotation_angle
+from tpdmp.estimators.base import BaseTaskDMP
+from tpdmp.estimators.pose import PoseDMP, PoseState, rotation_angle
 
 # a few float64 operations on unit quaternions: rounding 1e-16, checked at 1e-12
 UNIT_TOL = 1e-12
@@ -217,7 +217,7 @@ def test_a_file_with_a_non_unit_reference_is_refused(model, tmp_path):
     with zipfile.ZipFile(path) as zf:
         members = {n: zf.read(n) for n in zf.namelist()}
     # rewrite q_ref with a non-unit quaternion and a consistent digest
-    from tpdmp import io
+    import tpdmp.io as io
 
     with np.load(path) as f:
         arrays = {k: f[k] for k in f.files if not k.startswith("__")}
@@ -290,7 +290,7 @@ def test_the_readme_pose_snippet_runs_as_written():
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S)
-                 if "from tpdmp.pose import PoseDMP" in b)
+                 if "from tpdmp.estimators.pose import PoseDMP" in b)
     ns: dict = {}
     exec(block, ns)
     assert norms_ok(ns["pose"]) and ns["vel"].shape == (201, 6)

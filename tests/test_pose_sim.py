@@ -9,9 +9,9 @@ pytest.importorskip("mujoco")
 pytest.importorskip("pybullet_data")
 
 from tpdmp import TPDMP  # noqa: E402
-from tpdmp import _quaternion as qt  # noqa: E402
+from tpdmp.core import _quaternion as qt  # noqa: E402
 from tpdmp.datasets.families import get_pose_family  # noqa: E402
-from tpdmp.pose import PoseDMP  # noqa: E402
+from tpdmp.estimators.pose import PoseDMP  # noqa: E402
 from tpdmp.sim.pose import run_pose_path  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""tpdmp._quaternion: closed forms, round trips and unit norm, near identity and near pi."""
+"""tpdmp.core._quaternion: closed forms, round trips and unit norm, near identity and near pi."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from tpdmp import _quaternion as qt
+from tpdmp.core import _quaternion as qt
 
 # rounding of a few float64 operations on numbers of size 1: 1e-12 leaves 4 orders of margin
 UNIT_TOL = 1e-12

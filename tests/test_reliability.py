@@ -88,7 +88,7 @@ def test_failed_first_fit_leaves_the_estimator_unfitted(name, demos):
 
 
 def test_any_exception_inside_fit_rolls_back(fitted, demos, monkeypatch):
-    import tpdmp.model
+    import tpdmp.estimators.model
 
     est = copy.deepcopy(fitted["TPDMP"])
     before = _state(est)
@@ -96,7 +96,7 @@ def test_any_exception_inside_fit_rolls_back(fitted, demos, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("injected")
 
-    monkeypatch.setattr(tpdmp.model, "fit_daem", boom)
+    monkeypatch.setattr(tpdmp.estimators.model, "fit_daem", boom)
     with pytest.raises(RuntimeError, match="injected"):
         est.fit([d + 0.01 for d in demos], T_DEMO)
     _assert_same_state(before, _state(est))
@@ -104,7 +104,7 @@ def test_any_exception_inside_fit_rolls_back(fitted, demos, monkeypatch):
 
 def test_numerical_failure_inside_fit_is_a_value_error_and_rolls_back(fitted, demos,
                                                                       monkeypatch):
-    import tpdmp.model
+    import tpdmp.estimators.model
 
     est = copy.deepcopy(fitted["TPDMP"])
     before = _state(est)
@@ -112,7 +112,7 @@ def test_numerical_failure_inside_fit_is_a_value_error_and_rolls_back(fitted, de
     def singular(*a, **k):
         raise np.linalg.LinAlgError("Matrix is not positive definite")
 
-    monkeypatch.setattr(tpdmp.model, "fit_daem", singular)
+    monkeypatch.setattr(tpdmp.estimators.model, "fit_daem", singular)
     with pytest.raises(ValueError, match="failed numerically"):
         est.fit(demos, T_DEMO)
     _assert_same_state(before, _state(est))
@@ -301,7 +301,7 @@ def test_huge_t_end_or_n_steps_is_refused_quickly(fitted):
 
 def test_given_goals_are_used_consistently(demos):
     """F_tar with goal g' drives the DMP like F_tar with the last sample (paper Sect. 2.1)."""
-    from tpdmp import dmp
+    from tpdmp.core import dmp
 
     last = np.array([d[-1] for d in demos])
     plain = Linear2S().fit(demos, T_DEMO)

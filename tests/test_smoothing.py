@@ -8,8 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from tpdmp import TPDMP, dmp, load
+from tpdmp import TPDMP, load
 from tpdmp.baselines import Linear2S
+from tpdmp.core import dmp
 from tpdmp.datasets.families import FAMILY_NAMES, evaluate, get_family, summarize
 from tpdmp.experiments.obstacle import obstacle_demos
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import tpdmp
-from tpdmp import TPDMP, ModelFileError, dmp
+from tpdmp import TPDMP, ModelFileError
+from tpdmp.core import dmp
 
 TASK = [[0.1], [0.15]]
 

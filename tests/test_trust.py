@@ -15,9 +15,9 @@ from scipy.optimize import nnls
 import tpdmp
 from conftest import FACTORIES
 from tpdmp import TPDMP, ExtrapolationWarning, ReproductionWarning
-from tpdmp._distance import EXTRAPOLATION_THRESHOLD, task_distance, worst_distance
 from tpdmp.baselines import GPR1S, GPR2S, LWR2S, Linear2S
-from tpdmp.uncertainty import (
+from tpdmp.estimators._distance import EXTRAPOLATION_THRESHOLD, task_distance, worst_distance
+from tpdmp.estimators.uncertainty import (
     COVERAGE_LEVELS,
     band_label,
     forcing_variance_band,

@@ -5,17 +5,32 @@ GMMs", Intelligent Service Robotics 11:61-78 (2018): DMPs whose forcing terms ar
 per-demonstration GMMs over (s, T, F), fitted by deterministic-annealing EM with incomplete data.
 """
 
+import sys
 from typing import TYPE_CHECKING, Any
 
-from . import dmp, gmm, mixture
-from ._backend import get_backend, get_num_threads, set_backend, set_num_threads
-from ._warnings import ConvergenceWarning, ExtrapolationWarning, ReproductionWarning
-from .base import BaseTaskDMP, DMPState
-from .model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
-from .validation import OutOfRangeError
+from .core import dmp, gmm, mixture, validation
+from .core._backend import get_backend, get_num_threads, set_backend, set_num_threads
+from .core._warnings import ConvergenceWarning, ExtrapolationWarning, ReproductionWarning
+from .core.validation import OutOfRangeError
+from .estimators import base, model, pose, uncertainty
+from .estimators.base import BaseTaskDMP, DMPState
+from .estimators.model import PAPER_MODEL, PAPER_PROCEDURE, TPDMP
 
 if TYPE_CHECKING:
     from .io import DemoFileError, ModelFileError, load, read_demos, save, write_demos
+
+#: The old dotted names of the public modules that moved into the subpackages (issue 16), kept
+#: as aliases: ``import tpdmp.core.gmm`` / ``from tpdmp.core.gmm import GMM`` give the very module
+#: ``tpdmp.core.gmm`` (one module object under two names in ``sys.modules``, so a
+#: ``monkeypatch`` through either name is seen by both). New code imports the new path.
+#: Private modules (``tpdmp.forcing._prior``, ...) moved without an alias.
+OLD_NAMES = {
+    "dmp": dmp, "gmm": gmm, "mixture": mixture, "validation": validation,
+    "base": base, "model": model, "pose": pose, "uncertainty": uncertainty,
+}
+for _old, _module in OLD_NAMES.items():
+    sys.modules.setdefault(f"{__name__}.{_old}", _module)
+del _old, _module
 
 #: public names of :mod:`tpdmp.io`, imported on first use (``import tpdmp`` does not need them),
 #: like ``tpdmp.io`` itself

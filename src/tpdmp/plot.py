@@ -10,10 +10,10 @@ Any task:
 * :func:`plot_demonstrations`: demonstrations, one time plot per DOF and the path of 2-3 DOFs.
 * :func:`plot_reproductions`: each demo and the model's reproduction at its own task parameters.
 * :func:`plot_generated`: motions for a list of task values, optionally with uncertainty bands
-  (the calibrated predictive band, or the GMR covariance: :mod:`tpdmp.uncertainty`; not in the
+  (the calibrated predictive band, or the GMR covariance: :mod:`tpdmp.estimators.uncertainty`; not in the
   paper).
 * :func:`plot_coverage`: observed against nominal coverage of a predictive band (the
-  calibration check of :func:`tpdmp.uncertainty.observed_coverage`; not in the paper).
+  calibration check of :func:`tpdmp.estimators.uncertainty.observed_coverage`; not in the paper).
 * :func:`plot_regression_surfaces`: ``F(s, T_d)`` of one DOF per method over one task dimension
   (the others held fixed); :func:`plot_task_surface`: ``F`` over two task dimensions.
 * :func:`plot_mixture`: per-demo GMMs and the transformed (post-DAEM) GMMs of one DOF as 2-sigma
@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .validation import as_finite_array, check_int, check_positive, check_vector
+from .core.validation import as_finite_array, check_int, check_positive, check_vector
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -417,11 +417,11 @@ def plot_generated(
         As in :meth:`tpdmp.BaseTaskDMP.generate`.
     uncertainty : {None, 'calibrated', 'independent', 'full'}
         Draw ``mean +- n_std sd`` bands: ``'calibrated'`` the predictive band of
-        :func:`tpdmp.uncertainty.trajectory_uncertainty` (every estimator); ``'independent'`` /
+        :func:`tpdmp.estimators.uncertainty.trajectory_uncertainty` (every estimator); ``'independent'`` /
         ``'full'`` the GMR forcing variance propagated through the DMP with that correlation
-        between steps (:func:`tpdmp.uncertainty.forcing_variance_band`; models with a forcing
+        between steps (:func:`tpdmp.estimators.uncertainty.forcing_variance_band`; models with a forcing
         variance only, ValueError for the others). The title says what the band is
-        (:func:`tpdmp.uncertainty.band_label`). On the 2-D path they are ellipses at 11
+        (:func:`tpdmp.estimators.uncertainty.band_label`). On the 2-D path they are ellipses at 11
         instants.
     n_std : float
         Band half-width in standard deviations.
@@ -443,7 +443,7 @@ def plot_generated(
     check_positive(n_std, "n_std")
     band = ""
     if uncertainty is not None:
-        from .uncertainty import CORRELATIONS, band_label
+        from .estimators.uncertainty import CORRELATIONS, band_label
 
         if uncertainty != "calibrated" and uncertainty not in CORRELATIONS:
             raise ValueError(f"uncertainty must be None, 'calibrated' or a correlation of the GMR "
@@ -462,7 +462,7 @@ def plot_generated(
         if uncertainty is None:
             t, x = model.generate(Ti, start=start, goal=goal, duration=duration)
         else:
-            from .uncertainty import trajectory_uncertainty
+            from .estimators.uncertainty import trajectory_uncertainty
 
             if uncertainty == "calibrated":
                 t, x, sd = trajectory_uncertainty(model, Ti, start, goal, duration)
@@ -570,7 +570,7 @@ def plot_coverage(
     One panel per entry of ``observed`` (e.g. a half of a benchmark), with the diagonal
     (observed = nominal: a calibrated band) and one curve per group (e.g. inside / outside the
     demonstrated range). A curve below the diagonal is a band that is too narrow. Not in the
-    paper; the values come from :func:`tpdmp.uncertainty.observed_coverage`.
+    paper; the values come from :func:`tpdmp.estimators.uncertainty.observed_coverage`.
 
     Parameters
     ----------

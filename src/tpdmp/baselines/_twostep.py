@@ -16,7 +16,7 @@ differ; striking task, paper Sect. 6.2.2: "goal positions predicted in the first
 with the DMP parameters").
 
 Step 2 learns a regressor ``T -> theta`` (subclasses: LWR, GP, linear). Reproduction runs the DMP
-of :class:`tpdmp.base.BaseTaskDMP` with ``F(s, T) = Phi(s)^T omega(T)`` and, with
+of :class:`tpdmp.estimators.base.BaseTaskDMP` with ``F(s, T) = Phi(s)^T omega(T)`` and, with
 learned goals, the goal ``g(T)``. When ``T`` changes during execution, ``theta`` is
 recomputed immediately (docs/method.rst §6.2, §7.2); the DMP state stays continuous.
 """
@@ -27,10 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import dmp
-from .._errors import ModelFileError
-from .._numerics import FLOOR
-from .._state import (
+from ..core import dmp
+from ..core._errors import ModelFileError
+from ..core._numerics import FLOOR
+from ..core.validation import FloatArray, as_finite_array, check_finite_result, check_int
+from ..estimators._state import (
     check_budget,
     data_shapes,
     dmp_state,
@@ -40,8 +41,7 @@ from .._state import (
     state_hook,
     take,
 )
-from ..base import BaseTaskDMP
-from ..validation import FloatArray, as_finite_array, check_finite_result, check_int
+from ..estimators.base import BaseTaskDMP
 
 WEIGHT_FITS = ("ls", "lwr")
 
@@ -59,7 +59,7 @@ def fit_demo_weights(
     forcing : ndarray, shape (n_demos, n_steps, n_dofs)
         Forcing targets ``F_tar``.
     centers, widths : ndarray, shape (n_basis,)
-        From :func:`tpdmp.dmp.rbf_centers_widths`.
+        From :func:`tpdmp.core.dmp.rbf_centers_widths`.
     method : {'ls', 'lwr'}
         ``'ls'``: global least squares on ``J`` with a tiny ridge (default, the paper's ``J``);
         ``'lwr'``: per-kernel locally weighted means ``omega_i = sum_t psi_i F / sum_t psi_i``
@@ -103,7 +103,7 @@ class TwoStepDMP(BaseTaskDMP):
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator, see :func:`fit_demo_weights`.
     alpha_s, k, d, gating, smoothing :
-        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.estimators.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -154,7 +154,7 @@ class TwoStepDMP(BaseTaskDMP):
         self._cache: tuple[bytes, FloatArray] | None = None
 
     # -- model files (tpdmp.io frames them) -------------------------------------------------------
-    #: metadata keys of the subclass's state besides :data:`tpdmp._state.COMMON_META`
+    #: metadata keys of the subclass's state besides :data:`tpdmp.estimators._state.COMMON_META`
     _STATE_META: tuple[str, ...] = ()
 
     def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:

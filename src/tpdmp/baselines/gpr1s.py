@@ -10,9 +10,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from .. import dmp
-from .._errors import ModelFileError
-from .._state import (
+from ..core import dmp
+from ..core._errors import ModelFileError
+from ..core.validation import FloatArray, check_finite_result, check_int
+from ..estimators._state import (
     MAX_LEGACY_GP_POINTS,
     check_budget,
     data_shapes,
@@ -23,8 +24,7 @@ from .._state import (
     state_hook,
     take,
 )
-from ..base import BaseTaskDMP, DMPState
-from ..validation import FloatArray, check_finite_result, check_int
+from ..estimators.base import BaseTaskDMP, DMPState
 from .gpr2s import (
     GPHyperparameters,
     GPPosterior,
@@ -106,7 +106,7 @@ class GPR1S(BaseTaskDMP):
         the keyword of every estimator (default ``'auto'``). True / False are that keyword's
         True / False: learn the time-varying goal GP, or not.
     alpha_s, k, d, gating, smoothing :
-        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.estimators.base.BaseTaskDMP`.
 
     Attributes
     ----------
@@ -201,7 +201,7 @@ class GPR1S(BaseTaskDMP):
     def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> GPR1S:
         """A new, validated model from :meth:`_get_state`'s output. Format 2 (data and
         hyper-parameters only) conditions the GPs again, ``O(N^3)``: refused above
-        :data:`tpdmp._state.MAX_LEGACY_GP_POINTS` points.
+        :data:`tpdmp.estimators._state.MAX_LEGACY_GP_POINTS` points.
         """
         model, fitted = new_estimator(cls, params, meta, ("gp_hyperparameters",))
         N = fitted["n_demos_"] * fitted["n_steps_"]
@@ -271,7 +271,7 @@ class GPR1S(BaseTaskDMP):
         Warns
         -----
         ExtrapolationWarning
-            Once, beyond :data:`tpdmp._distance.EXTRAPOLATION_THRESHOLD` (:meth:`task_distance`).
+            Once, beyond :data:`tpdmp.estimators._distance.EXTRAPOLATION_THRESHOLD` (:meth:`task_distance`).
         """
         self._check_fitted()
         if not self.learns_goal_:
@@ -294,7 +294,7 @@ class GPR1S(BaseTaskDMP):
         return self._eval(self.goal_gps_, s, Ti)
 
     def step(self, state: DMPState, task_params: Any) -> DMPState:
-        """Advance one control period; see :meth:`tpdmp.base.BaseTaskDMP.step`.
+        """Advance one control period; see :meth:`tpdmp.estimators.base.BaseTaskDMP.step`.
 
         With a learned goal it is ``g(s_j, T)`` at the current phase.
 

@@ -21,10 +21,10 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 from scipy.spatial.distance import cdist
 
-from .. import dmp
-from .._errors import ModelFileError
-from .._state import check_norms, is_number, take
-from ..validation import FloatArray, check_int
+from ..core import dmp
+from ..core._errors import ModelFileError
+from ..core.validation import FloatArray, check_int
+from ..estimators._state import check_norms, is_number, take
 from ._twostep import TwoStepDMP
 
 #: Matern smoothness values with a closed form (``inf`` is the squared-exponential kernel).
@@ -421,7 +421,7 @@ class GPR2S(TwoStepDMP):
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
     alpha_s, k, d, gating, smoothing :
-        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.estimators.base.BaseTaskDMP`.
 
     Attributes
     ----------

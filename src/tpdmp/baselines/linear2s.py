@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import dmp
-from .._errors import ModelFileError
-from .._state import take
-from ..validation import FloatArray
+from ..core import dmp
+from ..core._errors import ModelFileError
+from ..core.validation import FloatArray
+from ..estimators._state import take
 from ._twostep import TwoStepDMP
 
 
@@ -42,7 +42,7 @@ class Linear2S(TwoStepDMP):
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
     alpha_s, k, d, gating, smoothing :
-        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.estimators.base.BaseTaskDMP`.
 
     Attributes
     ----------

@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import dmp
-from .._errors import ModelFileError
-from .._numerics import logsumexp
-from .._state import MAX_FILE_BYTES, take
-from ..validation import FloatArray, check_int
+from ..core import dmp
+from ..core._errors import ModelFileError
+from ..core._numerics import logsumexp
+from ..core.validation import FloatArray, check_int
+from ..estimators._state import MAX_FILE_BYTES, take
 from ._twostep import TwoStepDMP
 
 
@@ -92,7 +92,7 @@ class LWR2S(TwoStepDMP):
     weight_fit : {'ls', 'lwr'}
         Step-1 weight estimator.
     alpha_s, k, d, gating, smoothing :
-        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.base.BaseTaskDMP`.
+        DMP constants and the demonstrations' smoothing, see :class:`tpdmp.estimators.base.BaseTaskDMP`.
 
     Attributes
     ----------

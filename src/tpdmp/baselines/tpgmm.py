@@ -12,30 +12,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .. import _align, dmp, gmm
-from .._errors import ModelFileError
-from .._numerics import logsumexp
-from .._state import (
-    MAX_LEGACY_EM_WORK,
-    Saveable,
-    check_budget,
-    check_covariances,
-    data_shapes,
-    dmp_state,
-    new_estimator,
-    read_data,
-    restore_common,
-    state_hook,
-    take,
-)
-from ..base import (
-    BaseTaskDMP,
-    DemoChecks,
-    check_state,
-    demo_reproduction_errors,
-    transactional,
-)
-from ..validation import (
+from ..core import dmp, gmm
+from ..core._errors import ModelFileError
+from ..core._numerics import logsumexp
+from ..core.validation import (
     FloatArray,
     as_finite_array,
     check_demos,
@@ -49,6 +29,27 @@ from ..validation import (
     check_task_range,
     check_vector,
     task_bounds,
+)
+from ..estimators import _align
+from ..estimators._state import (
+    MAX_LEGACY_EM_WORK,
+    Saveable,
+    check_budget,
+    check_covariances,
+    data_shapes,
+    dmp_state,
+    new_estimator,
+    read_data,
+    restore_common,
+    state_hook,
+    take,
+)
+from ..estimators.base import (
+    BaseTaskDMP,
+    DemoChecks,
+    check_state,
+    demo_reproduction_errors,
+    transactional,
 )
 
 FramesFn = Callable[[FloatArray, FloatArray, FloatArray], tuple[Any, Any]]
@@ -281,11 +282,11 @@ class TPGMM(DemoChecks, Saveable):
         goal_as_task_param : {'auto', True, False}
             Place the goal frame, when no goal is given, at a goal learned from ``T`` (affine,
             least squares) or at the mean demonstrated goal; ``'auto'`` (default) learns it when
-            the demos' goals differ by more than :data:`tpdmp.base.REPRODUCTION_TOL` of a DOF's
+            the demos' goals differ by more than :data:`tpdmp.estimators.base.REPRODUCTION_TOL` of a DOF's
             range (:meth:`tpdmp.BaseTaskDMP.fit`).
         align : {None, 'dtw'}
             Temporal alignment of repeated recordings, as in :meth:`tpdmp.BaseTaskDMP.fit`
-            (:mod:`tpdmp._align`); default None.
+            (:mod:`tpdmp.estimators._align`); default None.
 
         Returns
         -------
@@ -295,7 +296,7 @@ class TPGMM(DemoChecks, Saveable):
         -----
         ReproductionWarning
             A demo is missed at its own task parameters by more than
-            :data:`tpdmp.base.REPRODUCTION_TOL` of a DOF's range.
+            :data:`tpdmp.estimators.base.REPRODUCTION_TOL` of a DOF's range.
         """
         align = _align.check_align(align)
         demo_list, time_list = check_demos(demos, times)
@@ -395,7 +396,7 @@ class TPGMM(DemoChecks, Saveable):
         self._check_fitted()
         return demo_reproduction_errors(self)
 
-    # -- model files (tpdmp.io frames them; save: tpdmp._state.Saveable) -------------------------
+    # -- model files (tpdmp.io frames them; save: tpdmp.estimators._state.Saveable) -------------------------
     def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any]]:
         """Parameters, arrays and metadata of a model file: the data and the mixture
         (``fit.weights_``, ``fit.means_``, ``fit.covariances_``, ``fit.log_likelihood_``).
@@ -415,7 +416,7 @@ class TPGMM(DemoChecks, Saveable):
     @state_hook
     def _from_state(cls, params: Any, arrays: Any, meta: dict[str, Any]) -> TPGMM:
         """A new, validated model from :meth:`_get_state`'s output. Format 2 (data only)
-        re-runs EM: refused above :data:`tpdmp._state.MAX_LEGACY_EM_WORK`.
+        re-runs EM: refused above :data:`tpdmp.estimators._state.MAX_LEGACY_EM_WORK`.
         """
         model, fitted = new_estimator(cls, params, meta,
                                       callables={"frames": ("obstacle", obstacle_frames)})
@@ -738,8 +739,8 @@ def fit_tpgmm_em(
     """EM of a TP-GMM (shared ``pi``, per-frame ``mu``/``Sigma``) in log space (§6.5).
 
     The E-step multiplies the frames' likelihoods; the M-step is the GMM one
-    (:func:`tpdmp.gmm.m_step`) in every frame with the shared responsibilities; the loop is
-    :func:`tpdmp.gmm.em_loop`.
+    (:func:`tpdmp.core.gmm.m_step`) in every frame with the shared responsibilities; the loop is
+    :func:`tpdmp.core.gmm.em_loop`.
 
     Parameters
     ----------

@@ -768,7 +768,7 @@ def summarize(errors: dict[str, FloatArray], family: Family) -> dict[str, float]
 
 
 # ------------------------------------------------------------------------------------------------
-# pose families: positions and unit-quaternion orientations (tpdmp.pose.PoseDMP)
+# pose families: positions and unit-quaternion orientations (tpdmp.estimators.pose.PoseDMP)
 #
 # Kept out of FAMILY_NAMES (the benchmarks there compare every column as a plain DOF); they
 # joined after the split, nothing was tuned on them (half 'validate'). Columns x, y, z (m) and
@@ -779,7 +779,7 @@ _Q_TOOL = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])
 
 
 def _qexp(v: FloatArray) -> FloatArray:
-    from .. import _quaternion as qt
+    from ..core import _quaternion as qt
 
     return qt.exp(v)
 
@@ -789,7 +789,7 @@ def _pour_pose(goal: FloatArray, u: FloatArray) -> FloatArray:
     ``atan2(y, x)``, linear in ``mj``) and tilting to pour late (``beta mj^2`` about the tool's
     x axis, ``beta = 0.6 + 1.8 |goal|``), with a roll wobble ``0.15 sin(pi mj)^2`` about its y
     axis; lift ``0.08 sin(pi mj)^2``."""
-    from .. import _quaternion as qt
+    from ..core import _quaternion as qt
 
     m = minimum_jerk(u)
     pg = np.array([goal[0], goal[1], 0.25])
@@ -857,7 +857,7 @@ def evaluate_pose(model: Any, family: Family) -> dict[str, float]:
 
     Parameters
     ----------
-    model : tpdmp.pose.PoseDMP
+    model : tpdmp.estimators.pose.PoseDMP
         Fitted, layout ``'pose'``.
     family : Family
         From :func:`get_pose_family`.
@@ -869,7 +869,7 @@ def evaluate_pose(model: Any, family: Family) -> dict[str, float]:
         ``extrap_pos`` / ``extrap_rot`` (mean over the tasks of the worst sample), and the
         ``*_worst`` of the last four.
     """
-    from .. import _quaternion as qt
+    from ..core import _quaternion as qt
 
     def errs(start: FloatArray, T: FloatArray, ref: FloatArray, u: FloatArray
              ) -> tuple[float, float]:

@@ -55,7 +55,7 @@ box's corners) and their scale. Demos are sampled every 10 ms (at most 161 sampl
 Evaluation tasks: those of :mod:`tpdmp.datasets.families` for the family's task dimension
 (1-D: 9 inside, 4 per side up to half the range beyond; 2-D: the 5x5 grid reaching half the
 range beyond the box; 3-D: centroid, midpoints, and the box expanded by half the range),
-labelled by the library's **hull** distance (:func:`tpdmp._distance.task_distance`):
+labelled by the library's **hull** distance (:func:`tpdmp.estimators._distance.task_distance`):
 ``'interp'`` at distance 0, ``'extrap'`` beyond. (The hand-made families label by the box; for
 a triangle or tetrahedron of demos the box's corners are not demonstrated.) Every family's
 extrapolation tasks reach at least 0.5 spreads from the hull.
@@ -84,7 +84,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._distance import task_distance
+from ..estimators._distance import task_distance
 from .families import Family, FloatArray, _eval_1d, _eval_3d, _eval_grid, _make, minimum_jerk
 
 #: the seed of the committed families and split (its sealed half was run once, for the
@@ -202,7 +202,7 @@ class _Spec(NamedTuple):
 
 
 def hull_labels(eval_task: FloatArray, task: FloatArray) -> tuple[str, ...]:
-    """'interp' at hull distance 0 (:func:`tpdmp._distance.task_distance`), else 'extrap'.
+    """'interp' at hull distance 0 (:func:`tpdmp.estimators._distance.task_distance`), else 'extrap'.
 
     Parameters
     ----------

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import FloatArray, as_finite_array, check_int, check_positive
+from ..core.validation import FloatArray, as_finite_array, check_int, check_positive
 
 #: demonstrated heights of the paper's obstacle experiment (m)
 OBSTACLE_TASK_VALUES: tuple[float, float] = (0.0903, 0.1598)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..validation import FloatArray, as_finite_array, check_int
+from ..core.validation import FloatArray, as_finite_array, check_int
 
 #: the paper's demonstrated targets (m)
 DEMO_TARGETS: tuple[float, ...] = (-0.4891, -0.6703)

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..validation import FloatArray, as_finite_array, check_int, check_positive
+from ..core.validation import FloatArray, as_finite_array, check_int, check_positive
 from .families import minimum_jerk
 
 #: broom start and collection point (m)

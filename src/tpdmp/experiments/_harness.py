@@ -74,9 +74,9 @@ from typing import Any
 
 import numpy as np
 
-from .._distance import quiet
-from .._state import jsonable as state_jsonable
-from ..validation import FloatArray
+from ..core.validation import FloatArray
+from ..estimators._distance import quiet
+from ..estimators._state import jsonable as state_jsonable
 from ._runner import BACKENDS, Job, ProgressFn, run_jobs
 
 __all__ = [
@@ -260,7 +260,7 @@ class OnRecording:
         -------
         self
         """
-        from ..validation import check_int
+        from ..core.validation import check_int
 
         k = check_int(self.step, "step")
 
@@ -287,8 +287,8 @@ class OnRecording:
 
 
 def _base_methods() -> tuple[Method, ...]:
-    from .._registry import ESTIMATORS, estimator_class
-    from ..model import PAPER_MODEL, PAPER_PROCEDURE
+    from ..core._registry import ESTIMATORS, estimator_class
+    from ..estimators.model import PAPER_MODEL, PAPER_PROCEDURE
 
     def registered(name: str, **kwargs: Any) -> Method:
         """The estimator ``name`` of the registry under its harness name."""

@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..validation import check_int
+from ..core.validation import check_int
 
 ProgressFn = Callable[[int, int, str], None]
 #: names accepted by ``backend``
@@ -55,7 +55,7 @@ class Job:
 def _indexed(i: int, job: Job, em_backend: str | None = None) -> tuple[int, Any]:
     """Run a job in a worker, with the EM backend of the submitting process (if given) and one
     EM thread (the workers already share the CPUs)."""
-    from .. import _backend
+    from ..core import _backend
 
     if em_backend is not None and _backend.get_backend() != em_backend:
         _backend.set_backend(em_backend)
@@ -152,7 +152,7 @@ def run_jobs(
     if not jobs:
         return []
     # workers run the EM on the backend chosen here (tpdmp.set_backend), not on their own default
-    from .._backend import get_backend
+    from ..core._backend import get_backend
 
     if backend == "dask":
         stream = _dask(jobs, n_jobs, scheduler, get_backend())

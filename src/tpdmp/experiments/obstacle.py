@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.validation import FloatArray, check_int, check_positive
 from ..datasets.obstacle import (
     FAMILIES,
     GOAL,
@@ -48,7 +49,6 @@ from ..datasets.obstacle import (
     varying_initial_heights,
     varying_task_sequence,
 )
-from ..validation import FloatArray, check_int, check_positive
 from ._harness import (
     Case,
     Column,

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import FloatArray, as_finite_array, check_int
+from ..core.validation import FloatArray, as_finite_array, check_int
 from ._harness import (
     Case,
     Experiment,
@@ -270,7 +270,7 @@ def striking_methods(paper: bool = False) -> dict[str, Method]:
     gmr = base["GMR1S"].with_params(gating=True).with_fit_options(**goal)
     out = []
     if paper:
-        from ..model import PAPER_MODEL, TPDMP
+        from ..estimators.model import PAPER_MODEL, TPDMP
 
         gp = Method(GMR1S_PAPER, partial(TPDMP, **{**PAPER_MODEL, **PAPER_GMR1S}), goal,
                     paper_name="GMR1S")

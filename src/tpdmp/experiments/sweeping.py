@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.validation import FloatArray
 from ..datasets.sweeping import (
     COLLECTION,
     DURATION,
@@ -35,7 +36,6 @@ from ..datasets.sweeping import (
     sweeping_demos,
     sweeping_grid,
 )
-from ..validation import FloatArray
 from ._harness import (
     Case,
     Column,
@@ -102,7 +102,7 @@ def default_methods() -> dict[str, Method]:
     -------
     dict of str -> Method
     """
-    from ..model import PAPER_MODEL, TPDMP
+    from ..estimators.model import PAPER_MODEL, TPDMP
 
     base = base_methods()
     return method_set(

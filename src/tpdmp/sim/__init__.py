@@ -22,7 +22,7 @@ The core of tpdmp never imports this package. API (shapes: time on the first axi
   residuals and joint-limit margins reported (:class:`IKPath`).
 * :mod:`tpdmp.sim.render`: offscreen frames (``MUJOCO_GL=egl`` by default) and PNG files.
 * :mod:`tpdmp.sim.pose`: ``run_pose_path(poses, dt)`` -> ``PoseRun``: the full-pose IK of a
-  pose path (``x, y, z, qw, qx, qy, qz``, e.g. from :class:`tpdmp.pose.PoseDMP`), its servoed
+  pose path (``x, y, z, qw, qx, qy, qz``, e.g. from :class:`tpdmp.estimators.pose.PoseDMP`), its servoed
   execution and the executed site pose against the commanded one.
 * :mod:`tpdmp.sim.sweeping`: the sweeping scene (broom, trash puck, dustpan) and
   ``run_sweep(path, trash)`` -> ``SweepOutcome`` (physical success, IK residual, limit margin).

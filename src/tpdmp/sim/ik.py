@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import FloatArray, as_finite_array, check_int, check_positive
+from ..core.validation import FloatArray, as_finite_array, check_int, check_positive
 from ._mujoco import import_mujoco
 from .scene import Scene
 

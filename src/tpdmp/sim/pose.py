@@ -3,7 +3,7 @@
 :func:`run_pose_path` solves the full-pose IK of a site along the path
 (:func:`tpdmp.sim.ik.ik_path`, position and rotation), runs the joint path on the servoed arm
 (:func:`tpdmp.sim.servo.execute`) and compares the site's executed pose with the commanded one
-at the record times: what a :class:`tpdmp.pose.PoseDMP` motion becomes on the robot.
+at the record times: what a :class:`tpdmp.estimators.pose.PoseDMP` motion becomes on the robot.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import _quaternion as qt
-from ..validation import FloatArray, as_finite_array, check_positive
+from ..core import _quaternion as qt
+from ..core.validation import FloatArray, as_finite_array, check_positive
 from .ik import IKPath, ik_path
 from .scene import Scene, build_scene
 from .servo import Execution, execute
@@ -55,7 +55,7 @@ def run_pose_path(
     ----------
     poses : array_like, shape (n_steps, 7)
         ``x, y, z, qw, qx, qy, qz`` of the site in the world frame every ``dt`` seconds
-        (:class:`tpdmp.pose.PoseDMP` with ``kinds='pose'`` generates them).
+        (:class:`tpdmp.estimators.pose.PoseDMP` with ``kinds='pose'`` generates them).
     dt : float
         Sample period (s).
     scene : Scene, optional

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import check_int
+from ..core.validation import check_int
 from ._mujoco import import_mujoco
 from .scene import Scene
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import FloatArray, as_finite_array, check_positive
+from ..core.validation import FloatArray, as_finite_array, check_positive
 from ._mujoco import import_mujoco
 
 #: joint names of the arm, base to flange

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import FloatArray, as_finite_array, check_positive
+from ..core.validation import FloatArray, as_finite_array, check_positive
 from ._mujoco import import_mujoco
 from .ik import solve_ik
 from .scene import LINKS, Scene, build_scene

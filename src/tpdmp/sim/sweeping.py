@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.validation import FloatArray, as_finite_array
 from ..datasets.sweeping import COLLECTION, DUSTPAN_X, DUSTPAN_Y, START
-from ..validation import FloatArray, as_finite_array
 from ._mujoco import import_mujoco
 from .ik import ik_path, planar_rotations, solve_ik
 from .scene import Scene, build_scene

@@ -1,0 +1,466 @@
+r"""The task parameters of a motion in progress, from its first part (issue 19 item 4).
+
+*Not in the paper.* A fitted estimator maps task parameters ``T`` to a motion ``x(t; T)`` from a
+given start. Given the first part of an observed motion, times ``t_i`` and positions ``y_i``
+(``i = 0 .. n - 1``, the motion starting at ``y_0`` at ``t_0``), :func:`infer_task` returns the
+``T`` whose generated motion, from the same start, explains the observed part best in least
+squares, and its uncertainty::
+
+    T_hat = argmin_T  sum_i sum_b ((x_b(t_i - t_0; T) - y_ib) / r_b)^2
+
+with ``r_b`` the demonstrated range of DOF ``b`` (every DOF counts in relative terms, whatever
+its units). The motion is the estimator's own ``generate(T, start=y_0, goal=..., duration=...)``:
+the demonstrated duration and the goal the model aims at for ``T`` (learned, or the mean
+demonstrated goal) unless they are given.
+
+Search (in task coordinates ``z = (T - c) / w``, ``c`` the centre and ``w`` the spread of the
+demos' task values per dimension, :func:`tpdmp.estimators._distance.task_spread`):
+
+1. a coarse grid over the demonstrated box widened by ``widen`` spreads on each side
+   (:data:`GRID_POINTS` per dimension), evaluated in one batch on a coarse integration grid
+   (at most :data:`COARSE_INTERVALS` sample intervals over the observed part); equal costs
+   (to :data:`TIE_BREAK`) go to the point nearest the centre;
+2. Levenberg-Marquardt from each of the best :data:`MAX_STARTS` local minima of the grid (no
+   axis neighbour costs less) whose cost is within :data:`START_RATIO` times the best, on the
+   model's own time grid, with a forward-difference Jacobian (step :data:`FD_STEP` spreads),
+   the iterate clipped to the widened box, until a step is below :data:`XTOL` spreads; the
+   lowest cost wins.
+
+The motion of a candidate ``T`` is computed on the observed part only, for a whole batch of
+candidates at once: the forcing term from ``predict_forcing`` at the phases of the part, the goal
+as ``generate`` aims at it, and :func:`tpdmp.core.dmp.rollout` (the DMP is independent per DOF, so the
+candidates are stacked as extra DOFs), read at the observed times by cubic Hermite interpolation
+from the positions and velocities on the grid (exact at grid points). This is ``generate``'s own
+computation where the observed part lies before anything that depends on the rest of the motion;
+where it does not (the terminal correction of the last tenth of the motion, a goal that changes
+along the motion as GPR1S's), the estimate is checked: the prefix at the estimate is compared
+with ``generate``'s, and if they differ by more than :data:`CHECK_RTOL` of a DOF's range the
+whole search (grid and Levenberg-Marquardt) is repeated with ``generate`` itself for every
+candidate (slower; the result's ``path`` says which was used).
+
+Uncertainty (``cov``). At the estimate, with ``J`` the Jacobian of the weighted residuals ``r``
+(``N = n x n_dofs`` of them) with respect to ``T`` and ``J^+`` its pseudo-inverse, the residual
+of every DOF ``b`` is split into a white part (sensor noise) and a smooth part (the model's
+misfit of this motion, correlated over the whole part)::
+
+    sigma_b^2 = sum_i (r_{i+1,b} - r_{i,b})^2 / (2 (n - 1))          (first differences)
+    E_b       = max(sum_i r_{i,b} r_{i+1,b} - 2 sigma_b^2 sqrt(n - 1), 0)   (lag-1 products)
+    cov       = J^+ diag(sigma_b^2) J^+^T + (sum_b E_b) (J^T J)^-1
+
+For white noise of variance ``sigma_b^2`` the differences estimate it and the lag-1 sum is
+``0 +- sigma_b^2 sqrt(n - 1)``, so ``E_b`` is 0 but in about 2 % of cases and ``cov`` is the
+least-squares covariance with that noise in each DOF (``sigma^2 (J^T J)^-1`` if it is the
+same). For a smooth misfit the lag-1 sum is its energy ``|e|^2``; it is counted as *one*
+sample of that energy, the Cauchy-Schwarz bound ``|delta T| <= |e| / sigma_min(J)`` on the shift
+a misfit ``e`` can cause, not as ``N`` independent errors. Both parts are seen only through the
+residual, which is orthogonal to the columns of ``J``: a model error that looks exactly like a
+change of ``T`` is invisible to any fit of this kind. With ``uncertainty='calibrated'`` the
+calibrated band of :mod:`tpdmp.estimators.uncertainty` adds a model error the residual cannot show: its
+sd ``m_b(t)`` at the estimate, per DOF, taken as one error of that shape over the part (the
+same sign throughout), adds ``sum_b (J^+ m_b)(J^+ m_b)^T``. ``benchmarks/task_inference.py``
+measures how often ``T_hat +- 2 sd`` holds the truth with either. Directions of ``T`` the
+observed part does not depend on (``J`` of rank below ``n_task_dims``, to :data:`RANK_RTOL` of
+its largest singular value) get an infinite ``sd``.
+
+Why least squares on the positions, and not TPDMP's density over ``(s, T, F)``: the forcing
+values of an observed part need its second derivative, ``F = (tau^2 xdd + d tau xd - k (g - x) +
+k (g - x0) s) / (k s)``; finite differences turn sensor noise ``sigma`` into forcing noise
+``sqrt(6) sigma tau^2 / (dt^2 k s)``, 0.025 at the start and 0.39 at 60 % of the motion for 1 mm
+at 10 ms with ``tau = 1``, ``k = 1000``, ``alpha_s = ln 100``: the size of the forcing term itself
+(about ``g - x0``). And the default TPDMP's forcing term is a linear prior plus the mixture's GMR
+of its residual plus a demo correction, so the mixture's likelihood is not the likelihood of the
+motions it generates. The positions are what is observed, and what every estimator predicts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..core import dmp
+from ..core.validation import FloatArray, as_finite_array, as_seconds, check_max_abs, check_vector
+from ._distance import quiet, task_spread
+
+#: fewest observed samples :func:`infer_task` accepts
+MIN_SAMPLES = 5
+#: default widening of the searched box beyond the demonstrated one, in spreads per side
+WIDEN = 0.5
+#: coarse-grid points per task dimension, for 1, 2, 3 task dimensions (3 beyond)
+GRID_POINTS = (17, 9, 5)
+#: most sample intervals over the observed part in the coarse-grid stage
+COARSE_INTERVALS = 64
+#: Levenberg-Marquardt runs from at most this many local minima of the coarse grid, those of
+#: a cost within START_RATIO times the best
+MAX_STARTS = 3
+START_RATIO = 10.0
+#: relative penalty on ``|z|^2`` in the coarse grid's choice: equal costs go to the centre
+TIE_BREAK = 1e-9
+#: Levenberg-Marquardt stops when a step is below this, in spreads
+XTOL = 1e-9
+#: most Levenberg-Marquardt iterations
+MAX_ITER = 50
+#: forward-difference step of the Jacobian, in spreads (the prefix is smooth in T; the
+#: difference quotient's truncation error is O(FD_STEP), its rounding error O(1e-16 / FD_STEP))
+FD_STEP = 1e-6
+#: the batched prefix must equal generate's at the estimate to this fraction of each DOF's range
+CHECK_RTOL = 1e-8
+#: the choices of ``uncertainty``
+UNCERTAINTIES = ("residual", "calibrated")
+#: singular values of the Jacobian below this fraction of the largest count as zero
+RANK_RTOL = 1e-10
+
+
+class TaskEstimate(NamedTuple):
+    """The result of :meth:`tpdmp.BaseTaskDMP.infer_task`.
+
+    Attributes
+    ----------
+    task_params : ndarray, shape (n_task_dims,)
+        The task parameters whose motion explains the observed part best (least squares).
+    cov : ndarray, shape (n_task_dims, n_task_dims)
+        Their covariance (white residual plus smooth misfit, see :mod:`tpdmp.estimators._infer`); infinite
+        entries in directions the observed part does not determine.
+    sd : ndarray, shape (n_task_dims,)
+        ``sqrt(diag(cov))``.
+    residual_rms : ndarray, shape (n_dofs,)
+        Root mean square of ``x(t_i; T_hat) - y_i`` per DOF, in the DOF's units.
+    n_used : int
+        Observed samples used (all of them).
+    converged : bool
+        The last Levenberg-Marquardt step was below :data:`XTOL` spreads.
+    path : str
+        ``'prefix'`` (the batched rollout of the observed part) or ``'generate'`` (one
+        ``generate`` per candidate, where the batched one differed from it).
+    distance : float
+        :meth:`~tpdmp.BaseTaskDMP.task_distance` of the estimate (0 inside the demonstrated
+        hull).
+    """
+
+    task_params: FloatArray
+    cov: FloatArray
+    sd: FloatArray
+    residual_rms: FloatArray
+    n_used: int
+    converged: bool
+    path: str
+    distance: float
+
+
+def check_observation(
+    times: Any, positions: Any, n_dofs: int, duration: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Validate an observed part of a motion.
+
+    Parameters
+    ----------
+    times : array_like, shape (n,)
+        Time stamps (seconds, or ``datetime64`` / ``timedelta64``), strictly increasing; the
+        motion starts at ``times[0]``.
+    positions : array_like, shape (n, n_dofs)
+        Positions at those times (shape (n,) for one DOF); ``positions[0]`` is the start.
+    n_dofs : int
+    duration : float
+        Duration of the whole motion; the observed part must not be longer.
+
+    Returns
+    -------
+    u : ndarray, shape (n,)
+        Times since the start, ``times - times[0]``.
+    Y : ndarray, shape (n, n_dofs)
+    """
+    t = as_finite_array(as_seconds(times, "times"), "times", ndim=1)
+    Y = as_finite_array(positions, "positions", ndim=(1, 2))
+    if Y.ndim == 1:
+        if n_dofs != 1:
+            raise ValueError(f"positions must have shape (n, {n_dofs}), got {Y.shape}")
+        Y = Y[:, None]
+    if t.shape[0] < MIN_SAMPLES:
+        raise ValueError(f"times must have at least {MIN_SAMPLES} samples, got {t.shape[0]}")
+    if Y.shape != (t.shape[0], n_dofs):
+        raise ValueError(f"positions must have shape (len(times), n_dofs) = "
+                         f"{(t.shape[0], n_dofs)}, got {Y.shape}")
+    check_max_abs(Y, "positions")
+    check_max_abs(t, "times")
+    if not np.all(np.diff(t) > 0):
+        raise ValueError("times must be strictly increasing")
+    u = t - t[0]
+    if u[-1] > duration * (1.0 + 1e-9):
+        raise ValueError(f"times span {u[-1]:.6g} s, longer than the motion's duration "
+                         f"{duration:.6g} s: the observed part must be the beginning of one "
+                         "motion (give duration= if the motion is longer)")
+    return np.minimum(u, duration), Y
+
+
+class _Hermite(NamedTuple):
+    """Cubic Hermite weights reading a grid of spacing ``h`` at given times."""
+
+    i: Any  # (n,) left grid index
+    h00: FloatArray
+    h10: FloatArray
+    h01: FloatArray
+    h11: FloatArray
+
+    @classmethod
+    def at(cls, u: FloatArray, h: float, m: int) -> _Hermite:
+        i = np.minimum(np.floor(u / h).astype(np.int64), m - 1)
+        w = np.clip(u / h - i, 0.0, 1.0)
+        w2, v = w * w, 1.0 - w
+        return cls(i, ((1.0 + 2.0 * w) * v * v)[:, None], (h * w * v * v)[:, None],
+                   (w2 * (3.0 - 2.0 * w))[:, None], (h * w2 * (w - 1.0))[:, None])
+
+    def __call__(self, x: FloatArray, xd: FloatArray) -> FloatArray:
+        """Values at the times from grid positions and velocities (m + 1, C) -> (n, C)."""
+        i = self.i
+        return (self.h00 * x[i] + self.h10 * xd[i] + self.h01 * x[i + 1]
+                + self.h11 * xd[i + 1])
+
+
+class _Problem:
+    """The observed part and the motions of candidate task parameters on it."""
+
+    def __init__(self, model: Any, u: FloatArray, Y: FloatArray, goal: FloatArray | None,
+                 tau: float, widen: float) -> None:
+        self.model, self.u, self.Y, self.goal, self.tau = model, u, Y, goal, tau
+        self.x0 = Y[0].copy()
+        self.B, self.D = model.n_dofs_, model.n_task_dims_
+        X = model.positions_
+        r = X.max(axis=(0, 1)) - X.min(axis=(0, 1))
+        self.ranges = np.where(r > 0, r, np.maximum(np.abs(X).max(axis=(0, 1)), 1.0))
+        T = model.task_params_
+        self.centre = 0.5 * (T.min(axis=0) + T.max(axis=0))
+        self.spread = task_spread(T)
+        self.z_lo = (T.min(axis=0) - self.centre) / self.spread - widen
+        self.z_hi = (T.max(axis=0) - self.centre) / self.spread + widen
+        self.dt = tau / (model.n_steps_ - 1)
+        self.generated = False  # set when the batched prefix is not generate's
+
+    def task(self, Z: FloatArray) -> FloatArray:
+        return self.centre + Z * self.spread
+
+    def residuals(self, Z: FloatArray, intervals: int = 0) -> FloatArray:
+        """Weighted residuals of the candidates ``Z`` (G, D): (G, n * n_dofs)."""
+        X = self.motions(Z, intervals)
+        return ((X - self.Y) / self.ranges).reshape(Z.shape[0], -1)
+
+    def stride(self, intervals: int) -> int:
+        """Model grid steps per interval for at most ``intervals`` over the part (0: 1)."""
+        m = max(1, math.ceil(self.u[-1] / self.dt - 1e-9))  # intervals covering the part
+        return max(1, math.ceil(m / intervals)) if intervals else 1
+
+    def motions(self, Z: FloatArray, intervals: int = 0) -> FloatArray:
+        """Positions of the candidates at the observed times, (G, n, n_dofs), on the model's
+        grid, or with ``intervals`` on a coarser one of at most that many over the part."""
+        T = self.task(Z)
+        if self.generated:
+            return self._generated(T)
+        stride = self.stride(intervals)
+        m = max(1, math.ceil(self.u[-1] / (self.dt * stride) - 1e-9))
+        return self._batched(T, self.dt * stride, m)
+
+    def _batched(self, T: FloatArray, h: float, m: int) -> FloatArray:
+        model, G, B = self.model, T.shape[0], self.B
+        s = dmp.phase(h * np.arange(m + 1, dtype=float), self.tau, model.alpha_s)
+        with quiet():
+            F = model.predict_forcing(np.tile(s, G), np.repeat(T, m + 1, axis=0))
+            if self.goal is not None:
+                goal = np.tile(self.goal, G)
+            elif model.learns_goal_:
+                goal = np.asarray(model._predict_goal(T), dtype=float).reshape(-1)
+            else:
+                goal = np.tile(model.goal_, G)
+        F = F.reshape(G, m + 1, B).transpose(1, 0, 2).reshape(m + 1, G * B)
+        with np.errstate(over="ignore", invalid="ignore"):
+            x, xd = dmp.rollout(F[:-1], F[1:], np.tile(self.x0, G), goal, self.tau, h,
+                                model.k, model.d_, model.alpha_s, gating=model.gating)
+        out = _Hermite.at(self.u, h, m)(x, xd)
+        return out.reshape(-1, G, B).transpose(1, 0, 2)
+
+    def _generated(self, T: FloatArray) -> FloatArray:
+        read = _Hermite.at(self.u, self.dt, self.model.n_steps_ - 1)
+        out = []
+        with quiet():
+            for Ti in T:
+                _, x, xd = self.model.generate(Ti, start=self.x0, goal=self.goal,
+                                               duration=self.tau, return_velocities=True)
+                out.append(read(x, xd))
+        return np.array(out)
+
+    def check_batched(self, z: FloatArray, r: FloatArray) -> bool:
+        """Whether the batched prefix at ``z`` (residuals ``r``) equals generate's; if not,
+        every later candidate is computed with generate."""
+        self.generated = True
+        slow = self.residuals(z[None])[0]
+        same = bool(np.all(np.abs(slow - r).reshape(-1, self.B) <= CHECK_RTOL))
+        self.generated = not same
+        return same
+
+
+def _jacobian(p: _Problem, z: FloatArray, intervals: int) -> tuple[FloatArray, FloatArray]:
+    """Residuals at ``z`` (N,) and their forward-difference Jacobian (N, D), one batch."""
+    h = np.where(z + FD_STEP <= p.z_hi, FD_STEP, -FD_STEP)
+    R = p.residuals(np.vstack([z, z + np.diag(h)]), intervals)
+    return R[0], (R[1:] - R[0]).T / h
+
+
+def _lm(p: _Problem, z: FloatArray, intervals: int = 0,
+        ) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
+    """Levenberg-Marquardt from ``z`` (clipped to the box): z, r, J, converged; ``intervals``
+    as in :meth:`_Problem.motions`."""
+    r, J = _jacobian(p, z, intervals)
+    cost, lam, converged = float(r @ r), 1e-3, False
+    for _ in range(MAX_ITER):
+        A = J.T @ J
+        g = J.T @ r
+        damp = lam * np.maximum(np.diag(A), 1e-300 + 1e-12 * float(np.trace(A)))
+        try:
+            step = -np.linalg.solve(A + np.diag(damp), g)
+        except np.linalg.LinAlgError:
+            break
+        zn = np.clip(z + step, p.z_lo, p.z_hi)
+        if float(np.max(np.abs(zn - z))) < XTOL:
+            converged = True
+            break
+        rn, Jn = _jacobian(p, zn, intervals)
+        cn = float(rn @ rn)
+        if cn <= cost:
+            small = float(np.max(np.abs(zn - z))) < XTOL
+            z, r, J, cost, lam = zn, rn, Jn, cn, max(lam / 10.0, 1e-12)
+            if small or cn == 0.0:
+                converged = True
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e12:
+                converged = True  # no descent from here: a minimum to the step's precision
+                break
+    return z, r, J, converged
+
+
+def _covariance(r: FloatArray, J: FloatArray, n: int, B: int,
+                model_sd: FloatArray | None = None) -> FloatArray:
+    """The covariance of the module docstring from the residuals ``r`` (n * B,) and their
+    Jacobian ``J`` (N, D), via the SVD of ``J``; with ``model_sd`` (n, B), weighted like ``r``,
+    plus ``sum_b (J^+ m_b) (J^+ m_b)^T``."""
+    R = r.reshape(n, B)
+    white = np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))  # (B,)
+    lag1 = np.sum(R[1:] * R[:-1], axis=0)
+    smooth = float(np.sum(np.maximum(lag1 - 2.0 * white * math.sqrt(n - 1), 0.0)))
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    ok = sv > RANK_RTOL * (sv[0] if sv.size and sv[0] > 0 else 1.0)
+    inv = np.where(ok, 1.0 / np.where(ok, sv, 1.0), np.inf)
+    if not np.all(ok):
+        cov = _unbounded(Vt, inv**2)
+        scale = float(np.max(white)) + smooth
+        return np.where(np.isinf(cov), np.inf, scale * np.where(np.isinf(cov), 0.0, cov))
+    A = ((Vt.T * inv) @ U.T).reshape(-1, n, B)  # J^+ (D, N), by sample and DOF
+    cov = np.einsum("dnb,enb,b->de", A, A, white) + smooth * ((Vt.T * inv**2) @ Vt)
+    if model_sd is not None:
+        a = np.einsum("dnb,nb->db", A, model_sd)  # J^+ m_b
+        cov = cov + a @ a.T
+    return cov
+
+
+def _unbounded(Vt: FloatArray, inv: FloatArray) -> FloatArray:
+    """``V diag(inv) V^T`` with infinite ``inv`` entries: inf where a null direction reaches."""
+    finite = np.where(np.isfinite(inv), inv, 0.0)
+    cov = (Vt.T * finite) @ Vt
+    null = np.abs(Vt[~np.isfinite(inv)]).max(axis=0) > 0
+    cov[np.ix_(null, null)] = np.inf
+    return cov
+
+
+def _starts(p: _Problem) -> FloatArray:
+    """Starting points of the search, best first: the local minima of the coarse grid (no
+    axis neighbour costs less) within :data:`START_RATIO` of the best, at most
+    :data:`MAX_STARTS` (ties, a direction the part does not depend on, go to the point nearest
+    the centre)."""
+    D = p.D
+    k = GRID_POINTS[D - 1] if D <= len(GRID_POINTS) else 3
+    axes = [np.linspace(lo, hi, k) for lo, hi in zip(p.z_lo, p.z_hi, strict=True)]
+    Z = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, D)
+    R = p.residuals(Z, COARSE_INTERVALS)
+    cost = np.einsum("gn,gn->g", R, R)
+    cost = (cost + TIE_BREAK * float(cost.min()) * np.einsum("gd,gd->g", Z, Z)).reshape((k,) * D)
+    pad = np.pad(cost, 1, constant_values=np.inf)
+    inner = tuple(slice(1, -1) for _ in range(D))
+    local = np.ones(cost.shape, dtype=bool)
+    for d in range(D):
+        for shift in (-1, 1):
+            local &= cost <= np.roll(pad, shift, axis=d)[inner]
+    flat = cost.reshape(-1)
+    idx = np.flatnonzero(local.reshape(-1) & (flat <= START_RATIO * flat.min()))
+    return Z[idx[np.argsort(flat[idx], kind="stable")][:MAX_STARTS]]
+
+
+def _search(p: _Problem) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
+    """Levenberg-Marquardt from every start of :func:`_starts`; the lowest cost wins."""
+    best = None
+    for z0 in _starts(p):
+        out = _lm(p, z0)
+        if best is None or float(out[1] @ out[1]) < float(best[1] @ best[1]):
+            best = out
+    assert best is not None  # the grid has a minimum
+    return best
+
+
+def infer_task(
+    model: Any, times: Any, positions: Any, duration: Any = None, goal: Any = None,
+    widen: Any = WIDEN, uncertainty: str = "residual",
+) -> TaskEstimate:
+    """The task parameters of a motion in progress (see the module docstring).
+
+    Parameters
+    ----------
+    model : BaseTaskDMP
+        A fitted estimator.
+    times : array_like, shape (n,)
+        Time stamps of the observed part, strictly increasing, ``n >= MIN_SAMPLES``; the motion
+        starts at ``times[0]``.
+    positions : array_like, shape (n, n_dofs)
+        Observed positions; ``positions[0]`` is the start of the motion.
+    duration : float, optional
+        Duration of the whole motion; default the demonstrated one (``duration_``).
+    goal : array_like, shape (n_dofs,), optional
+        The goal, if known; default the one ``generate`` aims at for each candidate ``T``.
+    widen : float
+        The search box: the demonstrated one widened by this many spreads on each side (>= 0).
+    uncertainty : {'residual', 'calibrated'}
+        ``cov`` from the residual alone, or plus the calibrated band's model error at the
+        estimate (:func:`tpdmp.estimators.uncertainty.trajectory_uncertainty`; its first call on a model
+        refits it once per demo).
+
+    Returns
+    -------
+    TaskEstimate
+    """
+    from ..core.validation import check_positive
+
+    model._check_fitted()
+    tau = model.duration_ if duration is None else check_positive(duration, "duration")
+    g = None if goal is None else check_vector(goal, model.n_dofs_, "goal")
+    widen = check_positive(widen, "widen", strict=False)
+    if widen > 1e6:
+        raise ValueError(f"widen must be at most 1e6 spreads, got {widen!r}")
+    if uncertainty not in UNCERTAINTIES:
+        raise ValueError(f"uncertainty must be one of {UNCERTAINTIES}, got {uncertainty!r}")
+    u, Y = check_observation(times, positions, model.n_dofs_, tau)
+    p = _Problem(model, u, Y, g, tau, widen)
+    z, r, J, converged = _search(p)
+    if not p.check_batched(z, r):  # the whole search again, on generate
+        z, r, J, converged = _search(p)
+    n = u.shape[0]
+    T = p.task(z)
+    distance = float(model.task_distance(T))
+    model_sd = None
+    if uncertainty == "calibrated":  # the band of trajectory_uncertainty(kind='calibrated')
+        from ._calibration import GROWTH_POWER, calibrated_sd
+
+        with quiet():  # the calibration's refits and generates
+            model_sd = calibrated_sd(model, T, u, tau, g is not None, outside=distance,
+                                     power=GROWTH_POWER) / p.ranges
+    cov = _covariance(r, J / p.spread, n, p.B, model_sd)
+    rms = np.sqrt(np.mean((r.reshape(n, p.B) * p.ranges) ** 2, axis=0))
+    return TaskEstimate(T, cov, np.sqrt(np.diag(cov)), rms, n, converged,
+                        "generate" if p.generated else "prefix", distance)
