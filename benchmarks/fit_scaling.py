@@ -57,7 +57,7 @@ ru = resource.getrusage(resource.RUSAGE_SELF)
 cpu = (ru.ru_utime - base.ru_utime) + (ru.ru_stime - base.ru_stime)
 tpdmp.save(m, {path!r})
 import numpy as np
-from tpdmp import _prior
+from tpdmp.forcing import _prior
 from tpdmp.core.mixture import complete_data
 sys.path.insert(0, {tests!r})
 from daem_reference import e_step  # the literal E-step (test-only code)

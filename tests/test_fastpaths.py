@@ -1050,7 +1050,7 @@ c._CacheLocator.ensure_cache_path = _refuse
 import json, warnings
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
-    from tpdmp import _daem_numba as dn
+    from tpdmp.core import _daem_numba as dn
 from numba.core import config
 out = {"cache": dn._CACHE, "cache_dir": config.CACHE_DIR, "warnings": [str(w.message) for w in caught]}
 if dn._CACHE:

@@ -196,7 +196,7 @@ def _outside_stacklevel() -> int:
     """The ``stacklevel`` of :func:`warnings.warn`, called here, that names the first frame
     outside the tpdmp package: the user's call, however many library frames (wrappers, public
     methods calling each other) lie between."""
-    package = os.path.dirname(os.path.abspath(__file__))
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # tpdmp/, not estimators/
     frame: types.FrameType | None = sys._getframe(1)
     level = 1
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
