@@ -20,9 +20,21 @@ stamps and ``goal_as_task_param='auto'``, TP-GMM with its task frames and the me
   truth (the nominal motion) at equal normalized time (``timed``) and of the distance of every
   generated point to the truth's curve (``path``, nearest of 20x densified truth samples); the
   family's value is the mean over its tasks, and ``ratio = timed / path``.
+* ``timed_mean`` / ``path_mean``: at each of the 3 task values, from the group's mean start,
+  the timed and path error (as above) of the generated motion against the group's **aligned
+  mean recording**: the clean recordings re-timed onto their mean timing law
+  (:func:`tpdmp._align.align_groups` of the fitted recordings, whether or not the fit aligns)
+  and averaged, the motion an aligned fit is asked to reproduce; mean over the groups. This is
+  the timing the model could learn from its data.
+* ``timed_new`` / ``path_new``: the same against the :data:`N_NEW` held-out clean recordings
+  per task value of ``cover_new`` (mean over them and the groups): the timing of one random
+  recording. ``floor_new``: the timed error of the aligned mean recording itself against those
+  recordings (what a model that reproduced its aligned group mean exactly would score).
+  Path errors here are exact distances to the polyline (``_polyline_distance``), so
+  ``path <= timed`` holds for every motion.
 * ``fit_s``: fit time (s, one process, niced; a cost indication only).
 
-Printed (and only this): the summary over the half (medians over families per estimator).
+Printed (and only this): the two summaries over the half (medians over families per estimator).
 Written: ``benchmarks/results/repeated/HALF.md`` and ``HALF.json``.
 
 Usage::
@@ -72,6 +84,8 @@ RESULTS = _HERE / "results" / "repeated"
 #: new recordings per task value for the coverage
 N_NEW = 50
 OWN_TARGET, COVER_RATE = 0.005, 0.95
+#: the columns at the demonstrated task values (``run_family``)
+GROUP_KEYS = ("timed_mean", "path_mean", "timed_new", "path_new", "floor_new")
 #: the estimators, with the settings of benchmarks/generalization.py (TP-GMM: its task frames,
 #: the mean demonstrated goal)
 METHODS: dict[str, Callable[[Family], Any]] = {
@@ -109,6 +123,45 @@ def _oracle(x: np.ndarray, truth: np.ndarray) -> float:
     return float(np.sqrt(((_on_u(u, a, phi) - truth) ** 2).sum(axis=1)).mean())
 
 
+_ALIGNED_MEANS: dict[str, np.ndarray] = {}
+
+
+def aligned_means(fam: Family) -> np.ndarray:
+    """The group means of the clean recordings re-timed onto each group's mean timing law,
+    shape (n_groups, n, n_dofs) on the fit's grid: the time maps of ``fit(..., align='dtw')``
+    (:func:`tpdmp._align.align_groups` of the resampled recordings as fitted, noise included)
+    applied to the clean recordings, as ``own_rel`` does for an aligned fit."""
+    if fam.name not in _ALIGNED_MEANS:
+        from tpdmp._groups import group_labels
+
+        _, X, _ = dmp.resample_demos(list(fam.demos), list(fam.times))
+        _, Xc, _ = dmp.resample_demos(list(fam.clean_demos), list(fam.times))
+        labels = group_labels(np.asarray(fam.task, dtype=float))
+        _, maps = _align.align_groups(X, labels, "dtw")
+        assert maps is not None
+        Xa = _align.retime(Xc, maps)
+        _ALIGNED_MEANS[fam.name] = np.stack([Xa[labels == g].mean(axis=0)
+                                             for g in range(int(labels.max()) + 1)])
+    return _ALIGNED_MEANS[fam.name]
+
+
+def _polyline_distance(x: np.ndarray, curve: np.ndarray) -> float:
+    """Mean over the rows of ``x`` of the exact distance to the polyline through ``curve``'s
+    rows (nearest point of the nearest segment). Used for the errors at the demonstrated task
+    values, which are small enough (0.1 mm) for the grid of :func:`_path_distance` (points
+    1/20 of a sample apart, not on the samples) to matter."""
+    a, d = curve[:-1], np.diff(curve, axis=0)  # segments a + s d, s in [0, 1]
+    dd = np.maximum((d * d).sum(axis=1), 1e-300)
+    s = np.clip(((x[:, None, :] - a[None]) * d[None]).sum(axis=2) / dd, 0.0, 1.0)
+    r = x[:, None, :] - (a[None] + s[..., None] * d[None])
+    return float(np.sqrt((r * r).sum(axis=2).min(axis=1)).mean())
+
+
+def _timed(x: np.ndarray, y: np.ndarray) -> float:
+    """Mean over the samples of the Euclidean deviation at equal index (one grid)."""
+    return float(np.sqrt(((x - y) ** 2).sum(axis=1)).mean())
+
+
 def run_family(fam: Family, name: str, align: str | None = None) -> dict[str, float]:
     model = METHODS[name](fam)
     fit_goal: Any = False if name == "TP-GMM" else "auto"
@@ -125,17 +178,23 @@ def run_family(fam: Family, name: str, align: str | None = None) -> dict[str, fl
     u = model.times_ / model.duration_
     rec = recorder(fam.name)
     rng = np.random.default_rng([REPEAT_SEED, int(fam.name[1:])])
+    Ma = aligned_means(fam)
     own, inside_new, inside_own = 0.0, [], []
+    vs_mean: list[tuple[float, float]] = []
+    vs_new: list[tuple[float, float, float]] = []
     with quiet():
         for g in range(model.n_demos_):
             m = Xc[labels == g].mean(axis=0)
             T = model.task_params_[g]
             _, x = model.generate(T, start=model.starts_[g])
             own = max(own, float((np.abs(x - m).max(axis=0) / np.ptp(m, axis=0)).max()))
+            vs_mean.append((_timed(x, Ma[g]), _polyline_distance(x, Ma[g])))
             _, mean, sd = trajectory_uncertainty(model, T, start=model.starts_[g])
             for _ in range(N_NEW):
-                tn, xn, _ = rec.record(T, rng)
+                tn, xn, cn = rec.record(T, rng)
                 inside_new.append(np.abs(_on_u(tn, xn, u) - mean)[1:] <= 2 * sd[1:])
+                cu = _on_u(tn, cn, u)
+                vs_new.append((_timed(x, cu), _polyline_distance(x, cu), _timed(Ma[g], cu)))
             for o in np.flatnonzero(labels == g):
                 xo = _on_u(fam.times[o], fam.demos[o], u)
                 inside_own.append(np.abs(xo - mean)[1:] <= 2 * sd[1:])
@@ -150,7 +209,12 @@ def run_family(fam: Family, name: str, align: str | None = None) -> dict[str, fl
     tm, pm = float(np.mean(timed)), float(np.mean(path))
     return {"own_rel": own, "cover_new": float(np.mean(inside_new)),
             "cover_own": float(np.mean(inside_own)), "timed": tm, "path": pm,
-            "ratio": tm / pm, "oracle": float(np.mean(oracle)), "fit_s": fit_s}
+            "ratio": tm / pm, "oracle": float(np.mean(oracle)), "fit_s": fit_s,
+            "timed_mean": float(np.mean([v[0] for v in vs_mean])),
+            "path_mean": float(np.mean([v[1] for v in vs_mean])),
+            "timed_new": float(np.mean([v[0] for v in vs_new])),
+            "path_new": float(np.mean([v[1] for v in vs_new])),
+            "floor_new": float(np.mean([v[2] for v in vs_new]))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -173,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, dict[str, dict[str, float]]] = {}
     for fam in fams:
         rows[fam.name] = {m: run_family(fam, m, align) for m in methods}
-    keys = ("own_rel", "cover_new", "cover_own", "timed", "path", "ratio", "oracle", "fit_s")
+    keys = ("own_rel", "cover_new", "cover_own", "timed", "path", "ratio", "oracle", "fit_s",
+            *GROUP_KEYS)
     summary = {m: {k: float(np.median([rows[f][m][k] for f in rows])) for k in keys}
                for m in methods}
     for m in methods:
@@ -204,9 +269,30 @@ def main(argv: list[str] | None = None) -> int:
                          f"{100 * r['cover_new']:.1f} % | {100 * r['cover_own']:.1f} % | "
                          f"{r['timed']:.4g} | {r['path']:.4g} | {r['ratio']:.2f} | "
                          f"{r['oracle']:.4g} |")
+    at_values = len(lines)
+    lines += ["", "At the 3 demonstrated task values (medians over the families; timed / path "
+              "against the group's aligned mean recording, the motion the model could learn, "
+              "and against held-out recordings, one random timing each; floor_new: the aligned "
+              "mean recording itself against the held-out ones):", "",
+              "| method | timed_mean | path_mean | timed_mean / path_mean | timed_new | "
+              "path_new | timed_new / path_new | floor_new |",
+              "|---|---|---|---|---|---|---|---|"]
+    for m in methods:
+        s = summary[m]
+        lines.append(f"| {m} | {s['timed_mean']:.4g} | {s['path_mean']:.4g} | "
+                     f"{s['timed_mean'] / s['path_mean']:.2f} | {s['timed_new']:.4g} | "
+                     f"{s['path_new']:.4g} | {s['timed_new'] / s['path_new']:.2f} | "
+                     f"{s['floor_new']:.4g} |")
+    lines += ["", "Per family, at the demonstrated task values:", "",
+              "| family | method | timed_mean | path_mean | timed_new | path_new | floor_new |",
+              "|---|---|---|---|---|---|---|"]
+    for f, per in rows.items():
+        for m, r in per.items():
+            lines.append(f"| {f} | {m} | {r['timed_mean']:.4g} | {r['path_mean']:.4g} | "
+                         f"{r['timed_new']:.4g} | {r['path_new']:.4g} | {r['floor_new']:.4g} |")
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     out_json.write_text(json.dumps({"summary": summary, "families": rows}, indent=1) + "\n")
-    print("\n".join(lines[:len(methods) + 8]))
+    print("\n".join(lines[:len(methods) + 8] + lines[at_values:at_values + len(methods) + 5]))
     return 0
 
 
