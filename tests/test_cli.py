@@ -419,3 +419,210 @@ def test_plot_title_says_what_the_band_is(fitted):
         assert fig._suptitle.get_text().replace("\n", " ").endswith(end)
     with pytest.raises(ValueError, match="uncertainty must be None, 'calibrated'"):
         plot.plot_generated(model, [[0.15]], uncertainty="gmr")
+
+
+# ------------------------------------------------------------------------------------------------
+# fit --align (issue 21) and pose models (issue 19)
+def _repeated_demos_csv(path) -> None:
+    """Three task values x two recordings of a 2-DOF bump, each recording with its own duration
+    and time warp ``w(u) = u + a sin(2 pi u) / (2 pi)`` (the recordings of one value differ in
+    timing, so ``--align dtw`` changes the fit)."""
+    lines = ["demo,t,x,y,T"]
+    demo = 0
+    for T in (0.10, 0.15, 0.20):
+        for duration, a, n in ((1.0, 0.3, 61), (1.2, -0.25, 73)):
+            t = np.linspace(0.0, duration, n)
+            w = t / duration + a * np.sin(2 * np.pi * t / duration) / (2 * np.pi)
+            m = 10 * w**3 - 15 * w**4 + 6 * w**5
+            for ti, x, y in zip(t, 0.4 * m, T * np.sin(np.pi * m) ** 2, strict=True):
+                lines.append(f"{demo},{ti:.6f},{x:.6f},{y:.6f},{T}")
+            demo += 1
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _api_estimator(method: str):
+    """The estimator `tpdmp fit --method METHOD` builds (gmr1s with FAST's temperatures)."""
+    from tpdmp._registry import CLI_METHODS, estimator_class
+
+    est = estimator_class(CLI_METHODS[method])()
+    return est.set_params(betas=[0.5, 1.0]) if method == "gmr1s" else est
+
+
+@pytest.mark.parametrize("method", ["gmr1s", "linear2s", "lwr2s", "gpr1s", "gpr2s", "tpgmm"])
+def test_fit_align_dtw_is_the_api_fit_bit_for_bit(method, tmp_path):
+    """`tpdmp fit --align dtw` is `fit(..., align='dtw')` of the same estimator on the same
+    file: equal time maps and motions, bit for bit (the same operations on the same inputs in
+    one process); the saved model keeps align_ and `inspect` shows it."""
+    if method.startswith("gpr"):
+        pytest.importorskip("sklearn")
+    from tpdmp.io import read_demos
+
+    _repeated_demos_csv(tmp_path / "rep.csv")
+    ds = read_demos(tmp_path / "rep.csv")
+    models = {}
+    for align in ("dtw", "none"):
+        out = tmp_path / f"{align}.npz"
+        r = run("fit", str(tmp_path / "rep.csv"), "-o", str(out), "-m", method, "--align", align,
+                *(FAST if method == "gmr1s" else []))
+        assert r.exit_code == 0, r.output
+        models[align] = tpdmp.load(out)
+    api = _api_estimator(method)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        api.fit(ds.demos, ds.task_params, times=ds.times, goals=ds.goals, align="dtw")
+    cli = models["dtw"]
+    assert cli.align_ == "dtw" and np.array_equal(cli.time_maps_, api.time_maps_)
+    assert models["none"].align_ is None and models["none"].time_maps_ is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for T in ([0.12], [0.2]):
+            t_c, x_c = cli.generate(T)
+            t_a, x_a = api.generate(T)
+            assert np.array_equal(t_c, t_a) and np.array_equal(x_c, x_a)
+        # the alignment changed the model (the recordings differ in timing)
+        assert not np.array_equal(models["none"].generate([0.12])[1], x_c)
+    info = json.loads(run("inspect", str(tmp_path / "dtw.npz"), "--json").stdout)
+    assert info["align"] == "dtw"
+    assert json.loads(run("inspect", str(tmp_path / "none.npz"), "--json").stdout)["align"] is None
+    r = run("inspect", str(tmp_path / "dtw.npz"))
+    assert r.exit_code == 0 and "alignment: dtw" in r.stdout
+
+
+def test_fit_align_bad_value_is_a_usage_error(workdir, tmp_path):
+    out = tmp_path / "m.npz"
+    r = run("fit", str(workdir / "demos.csv"), "-o", str(out), "--align", "warp")
+    assert r.exit_code == 2 and "--align" in r.stderr and "'warp'" in r.stderr
+    assert not out.exists()
+
+
+POSE_NAMES = ["x", "y", "z", "qw", "qx", "qy", "qz"]
+
+
+@pytest.fixture(scope="module")
+def pose_file(tmp_path_factory):
+    """The pour1 pose family (3 demos of x, y, z, qw, qx, qy, qz) as a demo CSV."""
+    from tpdmp.datasets.families import get_pose_family
+    from tpdmp.io import write_demos
+
+    fam = get_pose_family("pour1")
+    path = tmp_path_factory.mktemp("pose") / "pose.csv"
+    write_demos(path, list(fam.demos), fam.task, times=list(fam.times), dof_names=POSE_NAMES)
+    return path
+
+
+def _quaternion_norms(data: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(data[:, 4:8], axis=1)  # columns t, x, y, z, qw, qx, qy, qz
+
+
+@pytest.mark.parametrize("method", ["gmr1s", "linear2s"])
+def test_fit_kinds_pose_is_the_api_posedmp_bit_for_bit(method, pose_file, tmp_path):
+    """`tpdmp fit --kinds pose` fits tpdmp.pose.PoseDMP of the method, the same model as the API
+    (motions equal bit for bit); `generate` writes unit quaternions (17 digits: the same
+    doubles, norms within 1e-12) and the other columns to the CSV's 9 digits."""
+    from tpdmp.io import read_demos
+    from tpdmp.pose import PoseDMP
+
+    out = tmp_path / "pose.npz"
+    r = run("fit", str(pose_file), "-o", str(out), "-m", method, "--kinds", "pose",
+            *(FAST if method == "gmr1s" else []), "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["kinds"] == ["linear", "linear", "linear", "quaternion"]
+    cli = tpdmp.load(out)
+    ds = read_demos(pose_file)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        api = PoseDMP(_api_estimator(method), kinds="pose").fit(
+            ds.demos, ds.task_params, ds.times, goals=ds.goals)
+    assert type(cli) is PoseDMP and cli.dof_names_ == POSE_NAMES
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for T in ([0.4], [0.5]):
+            t_c, p_c, v_c = cli.generate(T, return_velocities=True)
+            t_a, p_a, v_a = api.generate(T, return_velocities=True)
+            assert np.array_equal(t_c, t_a) and np.array_equal(p_c, p_a)
+            assert np.array_equal(v_c, v_a)
+    csv = tmp_path / "motion.csv"
+    r = run("generate", str(out), "--task", "0.5", "--velocities", "-o", str(csv))
+    assert r.exit_code == 0, r.output
+    lines = csv.read_text().splitlines()
+    assert lines[0].split(",") == ["t", *POSE_NAMES, "v_x", "v_y", "v_z", "omega_x", "omega_y",
+                                   "omega_z"]
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert np.array_equal(data[:, 4:8], p_c[:, 3:7])  # 17 significant digits: the doubles
+    assert np.max(np.abs(_quaternion_norms(data) - 1.0)) <= 1e-12
+    # 9 significant digits: relative rounding <= 5e-9 (atol for the exact zeros of rest)
+    np.testing.assert_allclose(data[:, 1:4], p_c[:, :3], rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(data[:, 8:], v_c, rtol=1e-8, atol=1e-12)
+
+
+def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
+    """`inspect` reports the pose model (kinds, errors per kind: m and rad); `generate --sd`
+    the PoseDMP band (sd of x, y, z and of the rotation about x, y, z); `--align` reaches the
+    estimator; `plot` and `infer` refuse the model by name; start and goal are poses."""
+    out = tmp_path / "pose.npz"
+    r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s", "--kinds", "pose",
+            "--align", "dtw")
+    assert r.exit_code == 0, r.output
+    model = tpdmp.load(out)
+    assert model.estimator_.align_ == "dtw"
+    info = json.loads(run("inspect", str(out), "--json").stdout)
+    assert info["class"] == "PoseDMP" and info["method"] == "linear2s"
+    assert info["kinds"] == ["linear", "linear", "linear", "quaternion"]
+    assert info["n_dofs"] == 7 and info["n_estimator_dofs"] == 6 and info["align"] == "dtw"
+    errs = model.reproduction_errors()
+    assert np.array_equal(info["reproduction_errors"]["per_demo_and_dof"], errs)
+    assert info["reproduction_errors"]["error_columns"] == ["x", "y", "z", "qw,qx,qy,qz"]
+    assert info["reproduction_errors"]["per_demo_max"]["quaternion"] == errs[:, 3].tolist()
+    assert abs(np.linalg.norm(info["goal"][3:]) - 1.0) <= 1e-12
+    text = run("inspect", str(out)).stdout
+    assert "PoseDMP of linear2s" in text and "alignment: dtw" in text
+    csv = tmp_path / "sd.csv"
+    start = ",".join(f"{v:.17g}" for v in model.start_)
+    r = run("generate", str(out), "--task", "0.4", "--sd", "--start", start, "-o", str(csv))
+    assert r.exit_code == 0, r.output
+    assert csv.read_text().splitlines()[0].split(",")[8:] == [
+        "sd_x", "sd_y", "sd_z", "sd_rot_x", "sd_rot_y", "sd_rot_z"]
+    t, mean, sd = model.trajectory_uncertainty([0.4], start=model.start_)
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(data[:, 8:], sd, rtol=1e-8, atol=1e-12)  # 9 digits
+    assert np.array_equal(data[:, 4:8], mean[:, 3:7]) and np.any(sd[:, 3:] > 0)
+    for args, message in (
+            (("plot", str(out), "-o", str(tmp_path / "f.png")), "tpdmp plot does not handle it"),
+            (("infer", str(out), "--motion", str(csv)), "do not infer task parameters"),
+            (("generate", str(out), "--task", "0.4", "--sd", "--sd-kind", "gmr-full"),
+             "not for pose models"),
+            (("generate", str(out), "--task", "0.4", "--start", "0,0,0"),
+             "start must have shape (7,)")):
+        r = run(*args)
+        assert r.exit_code == 1 and message in r.stderr, (args, r.stderr)
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_a_pose_model_saved_by_the_api_generates_from_the_command_line(pose_file, tmp_path):
+    """A PoseDMP file without column names (the API's save) loads through `tpdmp generate`,
+    with the pose layout's names; the saved names of the CLI are checked at load."""
+    from tpdmp.baselines import Linear2S
+    from tpdmp.io import ModelFileError, read_demos
+    from tpdmp.pose import PoseDMP
+
+    ds = read_demos(pose_file)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = PoseDMP(Linear2S(), kinds="pose").fit(ds.demos, ds.task_params, ds.times)
+    model.save(tmp_path / "api.npz")
+    r = run("generate", str(tmp_path / "api.npz"), "--task", "0.45")
+    assert r.exit_code == 0, r.output
+    assert r.stdout.splitlines()[0] == "t,x,y,z,qw,qx,qy,qz"
+    data = np.loadtxt(r.stdout.splitlines()[1:], delimiter=",")
+    assert np.array_equal(data[:, 4:8], model.generate([0.45])[1][:, 3:7])
+    params, arrays, meta = model._get_state()
+    with pytest.raises(ModelFileError, match="dof_names must be 7 short strings"):
+        PoseDMP._from_state(params, arrays, {**meta, "version": 3, "dof_names": ["x", "y"]})
+
+
+def test_fit_hints_at_kinds_for_quaternion_columns_without_guessing(pose_file, tmp_path):
+    """Columns qw, qx, qy, qz without --kinds are plain DOFs (never guessed), with a note."""
+    out = tmp_path / "plain.npz"
+    r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s")
+    assert r.exit_code == 0 and "--kinds pose learns them as an orientation" in r.stderr
+    assert type(tpdmp.load(out)).__name__ == "Linear2S" and tpdmp.load(out).n_dofs_ == 7

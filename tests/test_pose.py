@@ -312,7 +312,9 @@ def test_goals_far_apart_on_both_sides_of_the_reference_are_learned():
         assert qt.angle(m.predict_goal([T]), goal) < 1e-12
 
 
-def test_the_command_line_refuses_a_pose_model_file_by_name(model, tmp_path):
+def test_the_command_line_reads_a_pose_model_file_and_plot_refuses_it_by_name(model, tmp_path):
+    """inspect and generate handle PoseDMP files (tests/test_cli.py: equal to the API);
+    plot does not yet and says so."""
     pytest.importorskip("click")
     from click.testing import CliRunner
 
@@ -320,8 +322,9 @@ def test_the_command_line_refuses_a_pose_model_file_by_name(model, tmp_path):
 
     path = tmp_path / "pose.npz"
     model.save(path)
-    for args in (["inspect", str(path)], ["generate", str(path), "--task", "0.4"],
-                 ["plot", str(path), "-o", str(tmp_path / "p.png")]):
+    for args in (["inspect", str(path)], ["generate", str(path), "--task", "0.4"]):
         res = CliRunner().invoke(build_cli(), args)
-        assert res.exit_code == 1, (args, res.output)
-        assert "PoseDMP" in res.output and "Traceback" not in res.output
+        assert res.exit_code == 0, (args, res.output)
+    res = CliRunner().invoke(build_cli(), ["plot", str(path), "-o", str(tmp_path / "p.png")])
+    assert res.exit_code == 1, res.output
+    assert "PoseDMP" in res.output and "Traceback" not in res.output

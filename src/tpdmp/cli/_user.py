@@ -107,6 +107,25 @@ SD_KINDS = {"calibrated": ("calibrated", None), "loo": ("loo", None),
             "gmr-independent": ("gmr", "independent"), "gmr-full": ("gmr", "full")}
 #: ``--goals-as-task`` -> ``fit(goal_as_task_param=...)``
 GOALS_AS_TASK = {"auto": "auto", "yes": True, "no": False}
+#: ``fit --align`` -> ``fit(align=...)`` (:mod:`tpdmp.estimators._align`)
+ALIGN = {"none": None, "dtw": "dtw"}
+
+
+def parse_kinds(text: str) -> str | tuple[str, ...]:
+    """``fit --kinds``: ``'pose'``, ``'quaternion'`` or a comma-separated sequence of
+    ``linear`` / ``quaternion`` (:class:`tpdmp.estimators.pose.PoseDMP`'s ``kinds``); ``CLIError`` naming
+    ``--kinds`` otherwise."""
+    from ..estimators.pose import KINDS, LAYOUTS
+
+    value = text.strip()
+    if value in LAYOUTS:
+        return value
+    parts = tuple(k.strip() for k in value.split(","))
+    if not all(k in KINDS for k in parts):
+        raise CLIError(f"--kinds must be one of {', '.join(sorted(LAYOUTS))} or a comma-separated "
+                       f"sequence of {', '.join(sorted(KINDS))} (one per DOF, a quaternion "
+                       f"taking 4 columns w,x,y,z), got {text!r}")
+    return parts
 
 
 def build_estimator(method: str, params: dict[str, Any], goals_as_task: str,
@@ -149,10 +168,72 @@ def build_estimator(method: str, params: dict[str, Any], goals_as_task: str,
 PLOT_UNITS = "demo units"
 
 
+def is_pose(model: Any) -> bool:
+    """Whether ``model`` is a :class:`tpdmp.estimators.pose.PoseDMP` (columns of a pose row, not the
+    estimator's DOFs)."""
+    return type(model).__name__ in WRAPPERS
+
+
+def _inner(model: Any) -> Any:
+    """The fitted estimator: the model itself, or the one a PoseDMP wraps."""
+    return model.estimator_ if is_pose(model) else model
+
+
+def _n_columns(model: Any) -> int:
+    """Columns of a motion row: the DOFs, or a PoseDMP's columns (4 per quaternion)."""
+    return int(model.start_.shape[0]) if is_pose(model) else int(model.n_dofs_)
+
+
+def _quaternion_groups(model: Any) -> list[list[str]]:
+    """A PoseDMP's quaternion columns (4 names each) and the linear column names, in the
+    order of ``kinds_``: one list per entry."""
+    names, out, c = _names(model), [], 0
+    for k in model.kinds_:
+        w = 4 if k == "quaternion" else 1
+        out.append(names[c:c + w])
+        c += w
+    return out
+
+
 def _names(model: Any) -> list[str]:
-    """DOF names saved with the model (from the demo file), else ``x0, x1, ...``."""
+    """DOF (column) names saved with the model (from the demo file), else ``x0, x1, ...``;
+    a PoseDMP's default: ``x, y, z, qw, qx, qy, qz`` for ``kinds='pose'``, else ``x0, ...`` per
+    linear and ``qw, qx, qy, qz`` (several: ``q0w, ...``) per quaternion column."""
     names = getattr(model, "dof_names_", None)
-    return list(names) if names else [f"x{j}" for j in range(model.n_dofs_)]
+    if names:
+        return list(names)
+    if not is_pose(model):
+        return [f"x{j}" for j in range(model.n_dofs_)]
+    from ..estimators.pose import LAYOUTS
+
+    if tuple(model.kinds_) == LAYOUTS["pose"]:
+        return ["x", "y", "z", "qw", "qx", "qy", "qz"]
+    n_q = sum(k == "quaternion" for k in model.kinds_)
+    out, j, b = [], 0, 0
+    for k in model.kinds_:
+        if k == "quaternion":
+            out += [f"q{'' if n_q == 1 else b}{a}" for a in "wxyz"]
+            b += 1
+        else:
+            out.append(f"x{j}")
+            j += 1
+    return out
+
+
+def _dof_headers(model: Any, prefix: str, rot: str) -> list[str]:
+    """Headers of per-DOF columns (velocities, sd): ``PREFIX_NAME`` per linear DOF; for a
+    PoseDMP's quaternion three ``ROT[b]_x, _y, _z`` (angular velocity or rotation sd, rad)."""
+    if not is_pose(model):
+        return [f"{prefix}_{n}" for n in _names(model)]
+    n_q = sum(k == "quaternion" for k in model.kinds_)
+    out, b = [], 0
+    for k, cols in zip(model.kinds_, _quaternion_groups(model), strict=True):
+        if k == "quaternion":
+            out += [f"{rot}{'' if n_q == 1 else b}_{a}" for a in "xyz"]
+            b += 1
+        else:
+            out.append(f"{prefix}_{cols[0]}")
+    return out
 
 
 def _named(v: Any) -> Any:
@@ -161,31 +242,55 @@ def _named(v: Any) -> Any:
 
 
 def describe(model: Any) -> dict[str, Any]:
-    """What a fitted model learned, as plain data (``tpdmp inspect``)."""
+    """What a fitted model learned, as plain data (``tpdmp inspect``).
+
+    For a :class:`tpdmp.estimators.pose.PoseDMP`: ``class`` is ``'PoseDMP'``, ``method`` and
+    ``hyper_parameters`` are the wrapped estimator's, ``n_dofs`` counts the columns of a pose
+    row (``kinds`` says which are quaternions; ``n_estimator_dofs`` the estimator's), ``start``
+    and ``goal`` are poses (the goal: the mean demonstrated one), and the reproduction errors
+    are per entry of ``kinds`` (``error_columns``): a linear DOF's largest deviation, a
+    quaternion's largest rotation angle (rad).
+    """
     name = type(model).__name__
+    est = _inner(model)
+    est_name = type(est).__name__
     errs = model.reproduction_errors()
-    lo, hi = model.task_params_.min(axis=0), model.task_params_.max(axis=0)
+    lo, hi = est.task_params_.min(axis=0), est.task_params_.max(axis=0)
     info: dict[str, Any] = {
-        "class": name, "method": _METHOD_OF.get(name, name),
-        "hyper_parameters": {k: jsonable(v, _named) for k, v in model.get_params().items()},
-        "n_demos": int(model.n_demos_), "n_dofs": int(model.n_dofs_),
-        "n_task_dims": int(model.n_task_dims_), "n_steps": int(model.n_steps_),
-        "duration": float(model.duration_),
-        "task_params": model.task_params_.tolist(),
+        "class": name, "method": _METHOD_OF.get(est_name, est_name),
+        "hyper_parameters": {k: jsonable(v, _named) for k, v in est.get_params().items()},
+        "n_demos": int(est.n_demos_), "n_dofs": _n_columns(model),
+        "n_task_dims": int(est.n_task_dims_), "n_steps": int(est.n_steps_),
+        "duration": float(est.duration_),
+        "task_params": est.task_params_.tolist(),
         "demonstrated_task_range": {"min": lo.tolist(), "max": hi.tolist()},
         "dof_names": _names(model),
-        "start": model.start_.tolist(), "goal": model.goal_.tolist(),
-        "learns_goal": bool(getattr(model, "learns_goal_", False)),
+        "start": model.start_.tolist(), "goal": est.goal_.tolist(),
+        "learns_goal": bool(getattr(est, "learns_goal_", False)),
+        "align": getattr(est, "align_", None),
         "reproduction_errors": {
             "per_demo_max": errs.max(axis=1).tolist(), "per_demo_and_dof": errs.tolist(),
+            "error_columns": _names(model),
             "units": "max |x(t) - x_demo(t)|, in the demonstrations' units"},
     }
-    if name == "TPDMP":
+    if is_pose(model):
+        groups = _quaternion_groups(model)
+        g = est.goal_[None]
+        info.update(
+            kinds=list(model.kinds_), n_estimator_dofs=int(est.n_dofs_),
+            goal=model._to_pose(g, g)[0][0].tolist())
+        info["reproduction_errors"].update(
+            error_columns=[",".join(c) if k == "quaternion" else c[0]
+                           for k, c in zip(model.kinds_, groups, strict=True)],
+            per_demo_max=describe_errors(model, errs),
+            units="linear DOFs: max |x(t) - x_demo(t)| in the demonstrations' units; "
+                  "quaternions: the largest rotation angle to the demo (rad)")
+    if est_name == "TPDMP":
         info["learned"] = {
-            "n_components": int(model.n_components_),
-            "n_input_components": int(model.n_input_components_),
-            "daem_betas": [float(b) for b in model.trace_.betas],
-            "daem_iterations": [int(n) for n in model.trace_.n_iter],
+            "n_components": int(est.n_components_),
+            "n_input_components": int(est.n_input_components_),
+            "daem_betas": [float(b) for b in est.trace_.betas],
+            "daem_iterations": [int(n) for n in est.trace_.n_iter],
         }
     return info
 
@@ -204,26 +309,28 @@ def describe_demos(ds: Any) -> dict[str, Any]:
     }
 
 
-def load_cli_model(path: str) -> Any:
-    """:func:`tpdmp.load`, refusing the wrappers (:data:`tpdmp.core._registry.WRAPPERS`: a
-    :class:`tpdmp.estimators.pose.PoseDMP` file) that the commands do not handle, with a
-    :class:`CLIError`."""
+def load_cli_model(path: str, pose: bool = True, what: str = "this command") -> Any:
+    """:func:`tpdmp.load`; with ``pose=False`` a :class:`tpdmp.estimators.pose.PoseDMP` file (the
+    wrappers of :data:`tpdmp.core._registry.WRAPPERS`) is refused with a :class:`CLIError`
+    naming ``what``."""
     from ..io import load
 
     model = load(path)
-    if type(model).__name__ in WRAPPERS:
-        raise CLIError(f"{path!r} holds a {type(model).__name__} (poses with orientation); the "
-                       "command line does not handle it yet: use the Python API (tpdmp.estimators.pose)")
+    if not pose and is_pose(model):
+        raise CLIError(f"{path!r} holds a {type(model).__name__} (poses with orientation); "
+                       f"{what} does not handle it yet: use the Python API (tpdmp.estimators.pose)")
     return model
 
 
-def load_model_or_demos(path: str) -> tuple[Any, Any]:
+def load_model_or_demos(path: str, pose: bool = True, what: str = "this command"
+                        ) -> tuple[Any, Any]:
     """``(model, None)`` for a model file, ``(None, DemoSet)`` for a demo file (``.npz`` without
-    tpdmp metadata, or CSV); the model file's error for a broken model file."""
+    tpdmp metadata, or CSV); the model file's error for a broken model file; ``pose`` and
+    ``what`` as in :func:`load_cli_model`."""
     from ..io import ModelFileError, read_demos
 
     try:
-        return load_cli_model(path), None
+        return load_cli_model(path, pose=pose, what=what), None
     except ModelFileError as exc:
         if "no tpdmp metadata" not in str(exc) and "not an .npz" not in str(exc):
             raise
@@ -246,11 +353,16 @@ def reported_warnings(echo: Callable[[str], None]) -> Iterator[None]:
                     echo(msg)
 
 
-def write_csv(path: str | None, header: list[str], data: np.ndarray) -> None:
-    """CSV to ``path`` (atomically) or standard output."""
+def write_csv(path: str | None, header: list[str], data: np.ndarray,
+              exact: tuple[int, ...] = ()) -> None:
+    """CSV to ``path`` (atomically) or standard output: 9 significant digits, the columns
+    ``exact`` (indices) with 17, which read back as the same doubles (a pose's quaternions keep
+    their unit norm to rounding)."""
     from ..io import atomic_write
 
-    lines = [",".join(header)] + [",".join(f"{v:.9g}" for v in row) for row in data]
+    fmt = ["{:.17g}" if j in exact else "{:.9g}" for j in range(len(header))]
+    lines = [",".join(header)] + [",".join(f.format(v) for f, v in zip(fmt, row, strict=True))
+                                  for row in data]
     text = "\n".join(lines) + "\n"
     if path is None:
         sys.stdout.write(text)
@@ -422,6 +534,34 @@ def _add_demos(cli: Any, kit: _Kit) -> None:
         run(go)
 
 
+def _kinds_option(ctx: Any, param: Any, value: str | None) -> Any:
+    """click callback of ``fit --kinds``: a bad value is a usage error (exit status 2)."""
+    if value is None:
+        return None
+    try:
+        return parse_kinds(value)
+    except CLIError as exc:
+        import click
+
+        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+
+
+def _looks_like_pose(names: list[str]) -> bool:
+    """Whether four consecutive columns are named ``qw, qx, qy, qz`` (a hint only: the
+    orientation is learned as one only when declared with ``--kinds``)."""
+    low = [n.strip().lower() for n in names]
+    return any(low[j:j + 4] == ["qw", "qx", "qy", "qz"] for j in range(len(low) - 3))
+
+
+def describe_errors(model: Any, errs: np.ndarray) -> dict[str, Any]:
+    """A PoseDMP's reproduction errors (n_demos, n_kinds) as the worst per demo of its linear
+    DOFs and of its quaternions (rad); None for a kind it does not have."""
+    quat = [i for i, k in enumerate(model.kinds_) if k == "quaternion"]
+    lin = [i for i, k in enumerate(model.kinds_) if k == "linear"]
+    return {"linear": errs[:, lin].max(axis=1).tolist() if lin else None,
+            "quaternion": errs[:, quat].max(axis=1).tolist() if quat else None}
+
+
 def _add_fit(cli: Any, kit: _Kit) -> None:
     """``fit``: fit an estimator to a demo file and save it."""
     click, note, run, output, force = kit.click, kit.note, kit.run, kit.output, kit.force
@@ -455,11 +595,21 @@ def _add_fit(cli: Any, kit: _Kit) -> None:
                   help="gmr1s: the paper's model and procedure (tpdmp.PAPER_PROCEDURE).")
     @click.option("--paper-model", is_flag=True,
                   help="gmr1s: the paper's model with the library's procedure (PAPER_MODEL).")
+    @click.option("--align", type=click.Choice(list(ALIGN)), default="none", show_default=True,
+                  help="Temporal alignment of repeated recordings (demos with one task value): "
+                       "dtw re-times each group's recordings onto their mean timing law before "
+                       "their mean (fit(..., align='dtw'); docs/trust.md).")
+    @click.option("--kinds", callback=_kinds_option,
+                  help="Learn unit-quaternion orientations (tpdmp.estimators.pose.PoseDMP around the "
+                       "method): 'pose' (columns x,y,z,qw,qx,qy,qz), 'quaternion' (qw,qx,qy,qz) "
+                       "or a comma-separated sequence of linear / quaternion (a quaternion takes "
+                       "4 columns w,x,y,z). Default: every column a plain DOF.")
     @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
     @force
     def fit_cmd(demos_path: str, output: str, method: str, task_params: tuple[str, ...],
                 goals_as_task: str, params: tuple[str, ...], paper_procedure: bool,
-                paper_model: bool, as_json: bool, force: bool, **shortcuts: Any) -> None:
+                paper_model: bool, align: str, kinds: Any, as_json: bool, force: bool,
+                **shortcuts: Any) -> None:
         def go() -> None:
             from ..io import read_demos
 
@@ -479,6 +629,7 @@ def _add_fit(cli: Any, kit: _Kit) -> None:
             paper = ("paper_procedure" if paper_procedure else
                      "paper_model" if paper_model else None)
             est, fit_kw = build_estimator(method, given, goals_as_task, paper)
+            fit_kw["align"] = ALIGN[align]
             ds = read_demos(demos_path)
             tp = ds.task_params
             if task_params:
@@ -486,22 +637,44 @@ def _add_fit(cli: Any, kit: _Kit) -> None:
             if tp is None:
                 raise CLIError(f"{demos_path!r} has no task parameters: give --task-params once "
                                "per demo")
+            model = est
+            if kinds is not None:
+                from ..estimators.pose import PoseDMP
+
+                model = PoseDMP(est, kinds=kinds)
+            elif _looks_like_pose(ds.dof_names):
+                note("note: the columns qw,qx,qy,qz are learned as 4 plain DOFs; --kinds pose "
+                     "learns them as an orientation (unit quaternions)")
             t0 = time.perf_counter()
-            est.fit(ds.demos, tp, times=ds.times, goals=ds.goals, **fit_kw)
+            model.fit(ds.demos, tp, times=ds.times, goals=ds.goals, **fit_kw)
             seconds = time.perf_counter() - t0
-            est.dof_names_ = list(ds.dof_names)  # saved with the model (labels of CSV and plots)
-            est.save(output)
-            errs = est.reproduction_errors()
+            model.dof_names_ = list(ds.dof_names)  # saved with the model (CSV and plot labels)
+            model.save(output)
+            est = _inner(model)
+            errs = model.reproduction_errors()
+            if is_pose(model):
+                per = describe_errors(model, errs)
+                worst = "; ".join(f"{k} {max(v):.4g}" + (" rad" if k == "quaternion" else "")
+                                  for k, v in per.items() if v is not None)
+                json_errs: Any = per
+            else:
+                worst, json_errs = f"{errs.max():.4g}", errs.max(axis=1).tolist()
             if as_json:
                 print(json.dumps({"output": output, "method": method, "fit_seconds": seconds,
-                                  "n_demos": est.n_demos_, "n_dofs": est.n_dofs_,
-                                  "reproduction_errors": errs.max(axis=1).tolist()}))
+                                  "n_demos": est.n_demos_, "n_dofs": _n_columns(model),
+                                  "align": fit_kw["align"],
+                                  "kinds": None if kinds is None else list(model.kinds_),
+                                  "reproduction_errors": json_errs}))
             n_rec = len(est.groups_)
-            groups = (f" (the means of {n_rec} recordings with repeated task values)"
+            groups = (f" (the means of {n_rec} recordings with repeated task values"
+                      f"{', aligned by DTW' if fit_kw['align'] else ''})"
                       if n_rec > est.n_demos_ else "")
-            note(f"fitted {method} ({type(est).__name__}) on {est.n_demos_} demos{groups} x "
-                 f"{est.n_dofs_} DOFs in {seconds:.2f} s; worst reproduction error "
-                 f"{errs.max():.4g} -> {output}")
+            what = (f"{type(est).__name__}" if not is_pose(model)
+                    else f"PoseDMP of {type(est).__name__}, kinds {','.join(model.kinds_)}")
+            note(f"fitted {method} ({what}) on {est.n_demos_} demos{groups} x "
+                 f"{_n_columns(model)} {'columns' if is_pose(model) else 'DOFs'} in "
+                 f"{seconds:.2f} s; worst reproduction error "
+                 f"{worst} -> {output}")
         run(go)
 
 
@@ -556,7 +729,10 @@ def _add_generate(cli: Any, kit: _Kit) -> None:
             if with_sd:
                 from ..estimators.uncertainty import check_supported
 
-                check_supported(model, band_kind)
+                if is_pose(model) and band_kind == "gmr":
+                    raise CLIError("--sd-kind gmr-independent / gmr-full: not for pose models "
+                                   "(PoseDMP); use calibrated or loo")
+                check_supported(_inner(model), band_kind)
             kw: dict[str, Any] = {"duration": duration, "t_end": t_end, "n_steps": n_steps}
             if start is not None:
                 kw["start"] = parse_numbers(start, "--start")
@@ -564,24 +740,36 @@ def _add_generate(cli: Any, kit: _Kit) -> None:
                 kw["goal"] = parse_numbers(goal, "--goal")
             if "t_end" in kw and kw["t_end"] is None:
                 del kw["t_end"]
+            n_cols = _n_columns(model)
             names = dof_names.split(",") if dof_names else _names(model)
-            if len(names) != model.n_dofs_:
-                raise CLIError(f"--dof-names needs {model.n_dofs_} names, got {len(names)}")
+            if len(names) != n_cols:
+                raise CLIError(f"--dof-names needs {n_cols} names, got {len(names)}")
+            if dof_names:
+                model.dof_names_ = names  # the headers of the columns below (not saved)
             res = model.generate(T, return_velocities=velocities, **kw)
-            header = ["t", *names] + ([f"v_{n}" for n in names] if velocities else [])
+            header = ["t", *names] + (_dof_headers(model, "v", "omega") if velocities else [])
             if with_sd:
-                from ..estimators.uncertainty import trajectory_uncertainty
+                if is_pose(model):
+                    _, _, sd = model.trajectory_uncertainty(
+                        T, kw.get("start"), kw.get("goal"), duration, n_steps, kind=band_kind)
+                else:
+                    from ..estimators.uncertainty import trajectory_uncertainty
 
-                _, _, sd = trajectory_uncertainty(
-                    model, T, kw.get("start"), kw.get("goal"), duration, n_steps,
-                    correlation=correlation, kind=band_kind)
+                    _, _, sd = trajectory_uncertainty(
+                        model, T, kw.get("start"), kw.get("goal"), duration, n_steps,
+                        correlation=correlation, kind=band_kind)
                 res = (*res, sd)
-                header += [f"sd_{n}" for n in names]
+                header += _dof_headers(model, "sd", "sd_rot")
             dup = sorted({h for h in header if header.count(h) > 1})
             if dup:
                 raise CLIError(f"--dof-names gives the CSV duplicate columns {dup} (the time "
                                "column is 't', velocities 'v_NAME')")
-            write_csv(out, header, np.column_stack(res))
+            exact: tuple[int, ...] = ()
+            if is_pose(model):  # the quaternion columns (after t)
+                cols = np.cumsum([0] + [4 if k == "quaternion" else 1 for k in model.kinds_])
+                exact = tuple(1 + j for k, c in zip(model.kinds_, cols, strict=False)
+                              if k == "quaternion" for j in range(int(c), int(c) + 4))
+            write_csv(out, header, np.column_stack(res), exact)
             if out is not None:
                 note(f"{res[0].size} samples -> {out}")
         run(go)
@@ -619,9 +807,9 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
                 raise CLIError(f"{_METHOD_OF.get(type(model).__name__, type(model).__name__)} "
                                "models do not infer task parameters (the DMP estimators do)")
             t, x, _ = read_motion(motion_path)
-            if x.shape[1] != model.n_dofs_:
+            if x.shape[1] != _n_columns(model):
                 raise CLIError(f"{motion_path!r} has {x.shape[1]} DOF column(s), the model "
-                               f"{model.n_dofs_} ({', '.join(_names(model))})")
+                               f"{_n_columns(model)} ({', '.join(_names(model))})")
             g = None if goal is None else parse_numbers(goal, "--goal")
             est = model.infer_task(t, x, duration=duration, goal=g, widen=widen,
                                    uncertainty=uncertainty)
@@ -629,7 +817,8 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
                     "cov": _finite_or_none(est.cov),
                     "residual_rms": est.residual_rms.tolist(), "n_used": est.n_used,
                     "observed_seconds": float(t[-1] - t[0]),
-                    "duration": float(model.duration_ if duration is None else duration),
+                    "duration": float(_inner(model).duration_ if duration is None
+                                      else duration),
                     "distance": est.distance, "converged": est.converged, "path": est.path,
                     "uncertainty": uncertainty}
             if as_json:
@@ -689,21 +878,26 @@ def _add_inspect(cli: Any, kit: _Kit) -> None:
             if as_json:
                 print(json.dumps(info, indent=1, allow_nan=False))
                 return
-            out.print(f"{model_path}: {info['method']} ({info['class']}), {info['n_demos']} "
-                      f"demos x {info['n_dofs']} DOFs, {info['n_task_dims']} task dim(s), "
+            pose = "kinds" in info
+            kind = (f"PoseDMP of {info['method']}, kinds {','.join(info['kinds'])}" if pose
+                    else f"{info['method']} ({info['class']})")
+            out.print(f"{model_path}: {kind}, {info['n_demos']} demos x {info['n_dofs']} "
+                      f"{'columns' if pose else 'DOFs'}, {info['n_task_dims']} task dim(s), "
                       f"{info['n_steps']} samples over {info['duration']:.4g} s", markup=False)
             rng = info["demonstrated_task_range"]
             out.print(f"demonstrated task range: {rng['min']} .. {rng['max']}; learns goal: "
-                      f"{info['learns_goal']}", markup=False)
+                      f"{info['learns_goal']}; alignment: {info['align'] or 'none'}",
+                      markup=False)
             if "learned" in info:
                 ln = info["learned"]
                 out.print(f"K = {ln['n_components']}, W = {ln['n_input_components']}, DAEM "
                           f"iterations per beta {ln['daem_iterations']}", markup=False)
             t = Table(title="reproduction of each demo at its own task parameters "
-                      "(max |error| per DOF)", title_justify="left")
+                      "(max |error| per DOF" + ("; quaternions: max rotation angle, rad)"
+                                                if pose else ")"), title_justify="left")
             t.add_column("demo", justify="right")
             t.add_column("task parameters")
-            for name in info["dof_names"]:
+            for name in info["reproduction_errors"]["error_columns"]:
                 t.add_column(name, justify="right")
             per = info["reproduction_errors"]["per_demo_and_dof"]
             for o, (T, e) in enumerate(zip(info["task_params"], per, strict=True)):
@@ -762,7 +956,7 @@ def _add_plot(cli: Any, kit: _Kit) -> None:
                 raise CLIError("--units must not be empty")
             style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only,
                                      "units": units or (None if names else PLOT_UNITS)}
-            model, ds = load_model_or_demos(path)
+            model, ds = load_model_or_demos(path, pose=False, what="tpdmp plot")
             what = kind if kind != "auto" else ("generated" if tasks and ds is None else
                                                 "demos" if ds is not None else "reproductions")
             if uncertainty != "none":

@@ -168,6 +168,8 @@ class PoseDMP(Saveable):
         The fitted copy of ``estimator``: it learns the linear DOFs as given and 3 tangent DOFs
         per quaternion (see the module docstring).
     kinds_ : tuple of str
+    dof_names_ : list of str, optional
+        Column labels saved with the model when set (``tpdmp fit`` sets the demo file's).
     q_ref_ : ndarray, shape (n_quaternions, 4)
         Reference orientation of each quaternion DOF: the mean demonstrated goal
         (:func:`tpdmp.core._quaternion.mean`, independent of signs and order).
@@ -186,6 +188,7 @@ class PoseDMP(Saveable):
 
     estimator_: BaseTaskDMP
     kinds_: tuple[str, ...]
+    dof_names_: list[str]
     q_ref_: FloatArray
     start_: FloatArray
     _layout: _Layout
@@ -283,7 +286,7 @@ class PoseDMP(Saveable):
 
     # -- fitting ---------------------------------------------------------------------------------
     def fit(self, demos: Any, task_params: Any, times: Any = None, *, goals: Any = None,
-            goal_as_task_param: bool | str = "auto") -> PoseDMP:
+            goal_as_task_param: bool | str = "auto", align: str | None = None) -> PoseDMP:
         """Learn from pose demonstrations.
 
         Parameters
@@ -298,6 +301,10 @@ class PoseDMP(Saveable):
         goal_as_task_param : {'auto', True, False}
             As in :meth:`tpdmp.BaseTaskDMP.fit`, for the linear DOFs and the goal orientations
             (3 DOFs each: their rotation vectors relative to ``q_ref_``).
+        align : {None, 'dtw'}
+            Temporal alignment of repeated recordings, as in :meth:`tpdmp.BaseTaskDMP.fit`
+            (:mod:`tpdmp._align`), done by the estimator on its DOFs (the tangent coordinates of
+            the quaternions); default None.
 
         Returns
         -------
@@ -351,7 +358,8 @@ class PoseDMP(Saveable):
             Yg[:, lay.lin_dofs] = G[:, lay.lin_cols]
             for b in range(n_q):
                 Yg[:, lay.quats[b][1]:lay.quats[b][1] + 3] = C[:, b]
-        est.fit(Y, task_params, time_list, goals=Yg, goal_as_task_param=goal_as_task_param)
+        est.fit(Y, task_params, time_list, goals=Yg, goal_as_task_param=goal_as_task_param,
+                align=align)
         if est.learns_goal_ and type(est)._generate_goal is not BaseTaskDMP._generate_goal:
             raise ValueError(f"{type(est).__name__} learns a goal that changes along the motion;"
                              " PoseDMP needs one goal per task value: fit with "
@@ -632,7 +640,11 @@ class PoseDMP(Saveable):
         params = {"kinds": list(self.kinds_), "estimator": name, "estimator_params": p}
         state = {f"{_PREFIX}{k}": v for k, v in arrays.items()}
         state.update({"pose.q_ref": self.q_ref_, "pose.start": self.start_})
-        return params, state, {"estimator_meta": own}
+        meta: dict[str, Any] = {"estimator_meta": own}
+        names = getattr(self, "dof_names_", None)  # optional column labels (set by the CLI)
+        if names:
+            meta["dof_names"] = [str(n) for n in names]
+        return params, state, meta
 
     @classmethod
     @state_hook
@@ -640,7 +652,7 @@ class PoseDMP(Saveable):
                     meta: Mapping[str, Any]) -> PoseDMP:
         from ..core._registry import estimator_class
 
-        check_keys(meta, ("version", "estimator_meta"))
+        check_keys(meta, ("version", "estimator_meta", "dof_names"))
         if not isinstance(params, dict) or set(params) != {"kinds", "estimator",
                                                            "estimator_params"}:
             raise ModelFileError("PoseDMP parameters must be kinds, estimator, "
@@ -666,9 +678,16 @@ class PoseDMP(Saveable):
         if not all(np.all(np.abs(nm - 1.0) <= 1e-12) for nm in norms):
             raise ModelFileError("pose.q_ref and the start's quaternions must be unit "
                                  "quaternions")
+        names = meta.get("dof_names")
+        if names is not None and not (
+                isinstance(names, list) and len(names) == lay.n_cols
+                and all(isinstance(n, str) and len(n) <= 200 for n in names)):
+            raise ModelFileError(f"dof_names must be {lay.n_cols} short strings (one per column)")
         model = cls(estimator=type(est)(**est.get_params()), kinds=params["kinds"])
         model.__dict__.update(estimator_=est, kinds_=kinds, q_ref_=q_ref, start_=start,
                               _layout=lay, _q_ref_list=q_ref.tolist())
+        if names is not None:
+            model.dof_names_ = names
         return model
 
 
