@@ -217,6 +217,68 @@ def run_family(fam: Family, name: str, align: str | None = None) -> dict[str, fl
             "floor_new": float(np.mean([v[2] for v in vs_new]))}
 
 
+def _row(cells: list[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def _pct(v: float, digits: int) -> str:
+    return f"{100 * v:.{digits}f} %"
+
+
+def report(half: str, align: str | None, n_families: int,
+           rows: dict[str, dict[str, dict[str, float]]], summary: dict[str, dict[str, float]],
+           methods: list[str]) -> tuple[list[str], int]:
+    """The markdown of one run (its lines) and where its second summary starts."""
+    def per_family(cells: Callable[[dict[str, float]], list[str]]) -> list[str]:
+        return [_row([f, m, *cells(r)]) for f, per in rows.items() for m, r in per.items()]
+
+    def eval_cells(r: dict[str, float]) -> list[str]:
+        return [_pct(r["own_rel"], 3), _pct(r["cover_new"], 1), _pct(r["cover_own"], 1),
+                f"{r['timed']:.4g}", f"{r['path']:.4g}", f"{r['ratio']:.2f}",
+                f"{r['oracle']:.4g}"]
+
+    def group_cells(r: dict[str, float]) -> list[str]:
+        return [f"{r[k]:.4g}" for k in GROUP_KEYS]
+
+    lines = [f"# Repeated recordings, half '{half}' (seed {REPEAT_SEED}, "
+             f"{n_families} families: {', '.join(rows)})", "",
+             f"Command: `nice python benchmarks/repeated.py --half {half}"
+             + (f" --align {align}" if align else "") + "`; "
+             f"numpy {np.__version__}, python {sys.version.split()[0]}.", "",
+             "Medians over the families (own_ok: share of families with own_rel <= 0.5 %; "
+             "cover_*: share inside +-2 sd, stated 95 %; timed / path / oracle in m or rad; "
+             "oracle: the timed error after the best smooth monotone re-timing of the generated "
+             "motion onto the truth).", "",
+             "| method | own_rel | own_ok | cover_new | cover_own | timed | path | ratio | "
+             "oracle | fit_s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for m in methods:
+        c = eval_cells(summary[m])
+        lines.append(_row([m, c[0], f"{summary[m]['own_ok']:.2f}", *c[1:],
+                           f"{summary[m]['fit_s']:.2f}"]))
+    lines += ["", "Per family:", "", "| family | method | own_rel | cover_new | cover_own | "
+              "timed | path | ratio | oracle |", "|---|---|---|---|---|---|---|---|---|"]
+    lines += per_family(eval_cells)
+    at_values = len(lines)
+    lines += ["", "At the 3 demonstrated task values (medians over the families; timed / path "
+              "against the group's aligned mean recording, the motion the model could learn, "
+              "and against held-out recordings, one random timing each; floor_new: the aligned "
+              "mean recording itself against the held-out ones):", "",
+              "| method | timed_mean | path_mean | timed_mean / path_mean | timed_new | "
+              "path_new | timed_new / path_new | floor_new |",
+              "|---|---|---|---|---|---|---|---|"]
+    for m in methods:
+        s = summary[m]
+        lines.append(_row([m, f"{s['timed_mean']:.4g}", f"{s['path_mean']:.4g}",
+                           f"{s['timed_mean'] / s['path_mean']:.2f}", f"{s['timed_new']:.4g}",
+                           f"{s['path_new']:.4g}", f"{s['timed_new'] / s['path_new']:.2f}",
+                           f"{s['floor_new']:.4g}"]))
+    lines += ["", "Per family, at the demonstrated task values:", "",
+              "| family | method | timed_mean | path_mean | timed_new | path_new | floor_new |",
+              "|---|---|---|---|---|---|---|"]
+    lines += per_family(group_cells)
+    return lines, at_values
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--half", required=True, choices=GEN_HALVES)
@@ -244,52 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     for m in methods:
         summary[m]["own_ok"] = float(np.mean([rows[f][m]["own_rel"] <= OWN_TARGET
                                               for f in rows]))
-    lines = [f"# Repeated recordings, half '{args.half}' (seed {REPEAT_SEED}, "
-             f"{len(fams)} families: {', '.join(rows)})", "",
-             f"Command: `nice python benchmarks/repeated.py --half {args.half}"
-             + (f" --align {align}" if align else "") + "`; "
-             f"numpy {np.__version__}, python {sys.version.split()[0]}.", "",
-             "Medians over the families (own_ok: share of families with own_rel <= 0.5 %; "
-             "cover_*: share inside +-2 sd, stated 95 %; timed / path / oracle in m or rad; "
-             "oracle: the timed error after the best smooth monotone re-timing of the generated "
-             "motion onto the truth).", "",
-             "| method | own_rel | own_ok | cover_new | cover_own | timed | path | ratio | "
-             "oracle | fit_s |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for m in methods:
-        s = summary[m]
-        lines.append(f"| {m} | {100 * s['own_rel']:.3f} % | {s['own_ok']:.2f} | "
-                     f"{100 * s['cover_new']:.1f} % | {100 * s['cover_own']:.1f} % | "
-                     f"{s['timed']:.4g} | {s['path']:.4g} | {s['ratio']:.2f} | "
-                     f"{s['oracle']:.4g} | {s['fit_s']:.2f} |")
-    lines += ["", "Per family:", "", "| family | method | own_rel | cover_new | cover_own | "
-              "timed | path | ratio | oracle |", "|---|---|---|---|---|---|---|---|---|"]
-    for f, per in rows.items():
-        for m, r in per.items():
-            lines.append(f"| {f} | {m} | {100 * r['own_rel']:.3f} % | "
-                         f"{100 * r['cover_new']:.1f} % | {100 * r['cover_own']:.1f} % | "
-                         f"{r['timed']:.4g} | {r['path']:.4g} | {r['ratio']:.2f} | "
-                         f"{r['oracle']:.4g} |")
-    at_values = len(lines)
-    lines += ["", "At the 3 demonstrated task values (medians over the families; timed / path "
-              "against the group's aligned mean recording, the motion the model could learn, "
-              "and against held-out recordings, one random timing each; floor_new: the aligned "
-              "mean recording itself against the held-out ones):", "",
-              "| method | timed_mean | path_mean | timed_mean / path_mean | timed_new | "
-              "path_new | timed_new / path_new | floor_new |",
-              "|---|---|---|---|---|---|---|---|"]
-    for m in methods:
-        s = summary[m]
-        lines.append(f"| {m} | {s['timed_mean']:.4g} | {s['path_mean']:.4g} | "
-                     f"{s['timed_mean'] / s['path_mean']:.2f} | {s['timed_new']:.4g} | "
-                     f"{s['path_new']:.4g} | {s['timed_new'] / s['path_new']:.2f} | "
-                     f"{s['floor_new']:.4g} |")
-    lines += ["", "Per family, at the demonstrated task values:", "",
-              "| family | method | timed_mean | path_mean | timed_new | path_new | floor_new |",
-              "|---|---|---|---|---|---|---|"]
-    for f, per in rows.items():
-        for m, r in per.items():
-            lines.append(f"| {f} | {m} | {r['timed_mean']:.4g} | {r['path_mean']:.4g} | "
-                         f"{r['timed_new']:.4g} | {r['path_new']:.4g} | {r['floor_new']:.4g} |")
+    lines, at_values = report(args.half, align, len(fams), rows, summary, methods)
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     out_json.write_text(json.dumps({"summary": summary, "families": rows}, indent=1) + "\n")
     print("\n".join(lines[:len(methods) + 8] + lines[at_values:at_values + len(methods) + 5]))
