@@ -626,3 +626,26 @@ def test_fit_hints_at_kinds_for_quaternion_columns_without_guessing(pose_file, t
     r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s")
     assert r.exit_code == 0 and "--kinds pose learns them as an orientation" in r.stderr
     assert type(tpdmp.load(out)).__name__ == "Linear2S" and tpdmp.load(out).n_dofs_ == 7
+
+
+def test_kinds_spellings_and_a_wrong_column_count(pose_file, tmp_path):
+    """--kinds pose is linear,linear,linear,quaternion (the same model, bit for bit); a layout
+    that does not match the file's columns is the PoseDMP's error, naming the counts."""
+    from tpdmp._cli_user import CLIError, parse_kinds
+
+    assert parse_kinds("pose") == "pose"
+    assert parse_kinds(" linear, quaternion ") == ("linear", "quaternion")
+    with pytest.raises(CLIError, match="--kinds must be one of"):
+        parse_kinds("linear,euler")
+    models = {}
+    for name, kinds in (("a", "pose"), ("b", "linear,linear,linear,quaternion")):
+        out = tmp_path / f"{name}.npz"
+        r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s", "--kinds", kinds)
+        assert r.exit_code == 0, r.output
+        models[name] = tpdmp.load(out)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert np.array_equal(models["a"].generate([0.5])[1], models["b"].generate([0.5])[1])
+    out = tmp_path / "c.npz"
+    r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s", "--kinds", "quaternion")
+    assert r.exit_code == 1 and "demos must have 4 columns" in r.stderr and not out.exists()
