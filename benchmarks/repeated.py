@@ -23,9 +23,9 @@ stamps and ``goal_as_task_param='auto'``, TP-GMM with its task frames and the me
 * ``timed_mean`` / ``path_mean``: at each of the 3 task values, from the group's mean start,
   the timed and path error (as above) of the generated motion against the group's **aligned
   mean recording**: the clean recordings re-timed onto their mean timing law
-  (:func:`tpdmp._align.align_groups` of the fitted recordings, whether or not the fit aligns)
-  and averaged, the motion an aligned fit is asked to reproduce; mean over the groups. This is
-  the timing the model could learn from its data.
+  (:func:`tpdmp.estimators._align.align_groups` of the fitted recordings, whether or not the
+  fit aligns) and averaged, the motion an aligned fit is asked to reproduce; mean over the
+  groups. This is the timing the model could learn from its data.
 * ``timed_new`` / ``path_new``: the same against the :data:`N_NEW` held-out clean recordings
   per task value of ``cover_new`` (mean over them and the groups): the timing of one random
   recording. ``floor_new``: the timed error of the aligned mean recording itself against those
@@ -129,10 +129,10 @@ _ALIGNED_MEANS: dict[str, np.ndarray] = {}
 def aligned_means(fam: Family) -> np.ndarray:
     """The group means of the clean recordings re-timed onto each group's mean timing law,
     shape (n_groups, n, n_dofs) on the fit's grid: the time maps of ``fit(..., align='dtw')``
-    (:func:`tpdmp._align.align_groups` of the resampled recordings as fitted, noise included)
-    applied to the clean recordings, as ``own_rel`` does for an aligned fit."""
+    (:func:`tpdmp.estimators._align.align_groups` of the resampled recordings as fitted, noise
+    included) applied to the clean recordings, as ``own_rel`` does for an aligned fit."""
     if fam.name not in _ALIGNED_MEANS:
-        from tpdmp._groups import group_labels
+        from tpdmp.estimators._groups import group_labels
 
         _, X, _ = dmp.resample_demos(list(fam.demos), list(fam.times))
         _, Xc, _ = dmp.resample_demos(list(fam.clean_demos), list(fam.times))

@@ -442,7 +442,7 @@ def _repeated_demos_csv(path) -> None:
 
 def _api_estimator(method: str):
     """The estimator `tpdmp fit --method METHOD` builds (gmr1s with FAST's temperatures)."""
-    from tpdmp._registry import CLI_METHODS, estimator_class
+    from tpdmp.core._registry import CLI_METHODS, estimator_class
 
     est = estimator_class(CLI_METHODS[method])()
     return est.set_params(betas=[0.5, 1.0]) if method == "gmr1s" else est
@@ -516,11 +516,11 @@ def _quaternion_norms(data: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("method", ["gmr1s", "linear2s"])
 def test_fit_kinds_pose_is_the_api_posedmp_bit_for_bit(method, pose_file, tmp_path):
-    """`tpdmp fit --kinds pose` fits tpdmp.pose.PoseDMP of the method, the same model as the API
+    """`tpdmp fit --kinds pose` fits tpdmp.estimators.pose.PoseDMP of the method, the same model as the API
     (motions equal bit for bit); `generate` writes unit quaternions (17 digits: the same
     doubles, norms within 1e-12) and the other columns to the CSV's 9 digits."""
+    from tpdmp.estimators.pose import PoseDMP
     from tpdmp.io import read_demos
-    from tpdmp.pose import PoseDMP
 
     out = tmp_path / "pose.npz"
     r = run("fit", str(pose_file), "-o", str(out), "-m", method, "--kinds", "pose",
@@ -602,8 +602,8 @@ def test_a_pose_model_saved_by_the_api_generates_from_the_command_line(pose_file
     """A PoseDMP file without column names (the API's save) loads through `tpdmp generate`,
     with the pose layout's names; the saved names of the CLI are checked at load."""
     from tpdmp.baselines import Linear2S
+    from tpdmp.estimators.pose import PoseDMP
     from tpdmp.io import ModelFileError, read_demos
-    from tpdmp.pose import PoseDMP
 
     ds = read_demos(pose_file)
     with warnings.catch_warnings():
@@ -631,7 +631,7 @@ def test_fit_hints_at_kinds_for_quaternion_columns_without_guessing(pose_file, t
 def test_kinds_spellings_and_a_wrong_column_count(pose_file, tmp_path):
     """--kinds pose is linear,linear,linear,quaternion (the same model, bit for bit); a layout
     that does not match the file's columns is the PoseDMP's error, naming the counts."""
-    from tpdmp._cli_user import CLIError, parse_kinds
+    from tpdmp.cli._user import CLIError, parse_kinds
 
     assert parse_kinds("pose") == "pose"
     assert parse_kinds(" linear, quaternion ") == ("linear", "quaternion")
