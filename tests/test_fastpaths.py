@@ -462,7 +462,8 @@ def test_compiled_kernels_use_the_constants_of_numerics():
     from tpdmp.core._daem_numba import compiled_constants
 
     assert compiled_constants() == (_numerics.LOG_TINY, _numerics.FLOOR, _numerics.DEAD,
-                                    _numerics.LOG_2PI), (
+                                    _numerics.LOG_2PI, _numerics.QUAD_MIN_SUM,
+                                    _numerics.TINY), (
         "stale numba cache: delete src/tpdmp/core/__pycache__/_daem_numba.*.nb[ci]")
 
 
@@ -1132,30 +1133,145 @@ def _reference_point(ft, s0, s1, T):
     return np.array(_prior.blend(out[0], out[1], ft.lam.tolist(), ft.lam_one.tolist()))
 
 
-@pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal", "paper"])
-def test_fused_step_forcing_gives_the_bits_of_its_parts(kind):
-    """The fused forcing term of ``step`` equals the composition of its parts bit for bit:
-    inside, at the demos and beyond the box (blended), adjacent table rows and a long period,
-    the start and the end of the grid (clamped), and far from every component (the exact
-    per-query shift)."""
-    model = (TPDMP(**MIXTURE_ONLY).fit(list(obstacle_demos("shape", OBSTACLE_T)[1]),
-                                       list(OBSTACLE_T)) if kind == "paper"
-             else _default_fit(kind))
+def _point_cases(kind):
+    """A fitted model, its query task values (inside, at the demos, beyond the box, and one far
+    from every component, last) and phase pairs (adjacent table rows and a long period, the
+    start and the end of the grid, clamped) for the tests of ``step``'s forcing term."""
+    if kind == "paper":
+        model = TPDMP(**MIXTURE_ONLY).fit(list(obstacle_demos("shape", OBSTACLE_T)[1]),
+                                          list(OBSTACLE_T))
+    elif kind == "3d":  # three task dims: every kind of quadratic feature, Shepard weights
+        from tpdmp.datasets.families import get_family
+
+        fam = get_family("target3")
+        model = TPDMP(extrapolation=0.5, options={"reproduction_tol": 1.0}).fit(
+            list(fam.demos), fam.task)
+    else:
+        model = _default_fit(kind)
     ft = model.forcing_
     rng = np.random.default_rng(11)
-    tasks = _query_tasks(model, 4)
     far = model.task_params_[0] + 1e3 * (model.task_params_.max(0) - model.task_params_.min(0))
     assert _predict.gmr_quadratic_list(ft.gmr.direct, [0.5], [ft.standardized(far).tolist()]) is None
     phases = [(1.0, 0.99), (1e-9, 5e-10), (0.3, 0.01)] + [
         (s, s * r) for s, r in zip(rng.uniform(0.0, 1.0, 40), rng.choice([0.999, 0.97, 0.4], 40),
                                    strict=True)]
-    n_far = 0
-    for T in [*tasks, far]:
+    tasks = [np.asarray(T, dtype=float) for T in [*_query_tasks(model, 4), far]]
+    return model, tasks, phases
+
+
+@pytest.fixture
+def numpy_backend():
+    """The NumPy backend for one test (the reference implementations)."""
+    from tpdmp.core import _backend
+
+    before = _backend.get_backend()
+    _backend.set_backend("numpy")
+    yield
+    _backend.set_backend(before)
+
+
+@pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal", "paper", "3d"])
+def test_fused_step_forcing_gives_the_bits_of_its_parts(kind, numpy_backend):
+    """The fused forcing term of ``step`` (the NumPy backend's) equals the composition of its
+    parts bit for bit: inside, at the demos and beyond the box (blended), adjacent table rows
+    and a long period, the start and the end of the grid (clamped), and far from every
+    component (the exact per-query shift)."""
+    model, tasks, phases = _point_cases(kind)
+    ft = model.forcing_
+    for T in tasks:
         for s0, s1 in phases:
-            got = ft.point(s0, s1, np.asarray(T, dtype=float))
-            np.testing.assert_array_equal(got, _reference_point(ft, s0, s1, T))
-            n_far += T is far
-    assert n_far == len(phases)
+            np.testing.assert_array_equal(ft.point(s0, s1, T), _reference_point(ft, s0, s1, T))
+
+
+def _point_rounding_bound(ft, s0, s1, T):
+    """Bound (2, B) on ``|compiled - reference|`` of ``step``'s forcing term: two evaluations
+    of the same formulas that differ only in the order of their sums (BLAS products against
+    loops) and in ``exp`` (numpy's against the C library's, each within 1 ulp).
+
+    With ``u`` the unit roundoff and ``g(n) = n u / (1 - n u)`` (the bound of an n-term sum or
+    dot product, ``|error| <= g(n) sum |terms|``), per DOF and phase: the log-weights
+    ``l_k = phi . Q_k`` (``n_f`` features) differ by at most ``2 g(n_f) L_k`` with
+    ``L_k = sum_f |phi_f Q_fk|`` (the features themselves are the same operations), so each
+    weight ``h_k = exp(l_k)`` by a relative ``rho <= 2 g(n_f) max_k L_k + 4 u`` (first order;
+    clipping at ``LOG_TINY`` only shrinks it); the means ``m_k = phi . Qm_k`` by
+    ``2 g(n_f) sum_f |phi_f Qm_fk|``; the sums over the ``K`` components by ``g(K)`` of their
+    absolute sums each. For ``F = sum h m / sum h`` that gives
+    ``|dF| <= (rho + 2 g(K)) (sum h |m| / sum h + |F|) + sum h |dm| / sum h + u |F|``, times the
+    scale, plus ``2 u`` of the result for the product and the sum with the table. The table
+    rows ``coef . table[i]`` (``P`` terms) differ by ``2 g(P) |coef| . |table[i]|`` each, their
+    interpolation adds ``2 u``; the blend beyond the box, ``vc + lam (v - vc)``, propagates
+    ``|dvc| + lam (|dv| + |dvc|)`` plus ``3 u`` of its terms."""
+    u = np.finfo(float).eps / 2
+
+    def g(n):
+        return n * u / (1 - n * u)
+
+    d = ft.gmr.direct
+    B, K = d.n_dofs, d.floor.shape[0]
+    nf, cut = d.Q.shape[0], d.n_dofs * d.floor.shape[0]
+    last = ft.n_steps - 1
+    parts = []
+    for z, coef in ft.points(T):
+        bound, value = np.empty((2, B)), np.empty((2, B))
+        for r, s in enumerate((s0, s1)):
+            x = [s - d.x_ref_list[0]] + [t - c for t, c in zip(z, d.x_ref_list[1:], strict=True)]
+            phi = np.array([1.0, *x, *[x[i] * x[j] for i, j in d.pairs]])
+            A = np.abs(phi[:, None] * d.Q).sum(axis=0)
+            L, Mabs = A[:cut].reshape(B, K), A[cut:].reshape(B, K, 2)[..., 0]
+            Y = phi @ d.Q
+            h = np.exp(np.maximum(Y[:cut].reshape(B, K), d.floor))
+            m = Y[cut:].reshape(B, K, 2)[..., 0]
+            den = h.sum(axis=1)
+            F = (h * m).sum(axis=1) / den
+            rho = 2 * g(nf) * L.max(axis=1) + 4 * u
+            dF = ((rho + 2 * g(K)) * ((h * np.abs(m)).sum(axis=1) / den + np.abs(F))
+                  + 2 * g(nf) * (h * Mabs).sum(axis=1) / den + u * np.abs(F))
+            bound[r] = dF * ft.forcing_scale
+            value[r] = np.abs(F * ft.forcing_scale)
+            if coef is not None:
+                j = min(max(-np.log(max(s, 1e-300)) * (last / ft.alpha_s), 0.0), float(last))
+                i0 = min(int(j), last - 1)
+                rows = np.abs(coef) @ np.abs(ft.forcing_table[i0 : i0 + 2])  # (2, B)
+                tab = rows[0] * (1.0 - (j - i0)) + rows[1] * (j - i0)
+                bound[r] += 2 * g(coef.shape[0]) * tab + 2 * u * tab
+                value[r] += tab
+        parts.append((bound + 2 * u * value, value))
+    if len(parts) == 1:
+        return parts[0][0]
+    (dv, v), (dvc, vc) = parts
+    lam = np.where(ft.lam_one, 1.0, ft.lam)
+    blended = dvc + lam * (dv + dvc) + 3 * u * (vc + lam * (v + vc))
+    return np.where(ft.lam_one, dv, blended)
+
+
+@needs_numba
+@pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal", "paper", "3d"])
+def test_compiled_step_forcing_equals_the_reference_within_its_rounding(kind):
+    """The compiled forcing term of ``step`` (:func:`tpdmp._daem_numba.point_forcing`, what
+    ``ForcingTerm.point`` returns on the numba backend) equals the NumPy reference within the
+    rounding bound of :func:`_point_rounding_bound`, at the cases of the bit-for-bit test above;
+    far from every component it declines and ``point`` returns the reference's bits (the exact
+    per-query shift)."""
+    from tpdmp.core import _daem_numba
+
+    model, tasks, phases = _point_cases(kind)
+    ft = model.forcing_
+    worst = 0.0
+    for T in tasks:
+        far = T is tasks[-1]
+        for s0, s1 in phases:
+            ref = _reference_point(ft, s0, s1, T)
+            out = np.empty_like(ref)
+            assert _daem_numba.point_forcing(s0, s1, T, *ft._point_arrays, out) is not far
+            got = ft.point(s0, s1, T)
+            if far:
+                np.testing.assert_array_equal(got, ref)
+                continue
+            np.testing.assert_array_equal(got, out)
+            bound = _point_rounding_bound(ft, s0, s1, T)
+            assert np.all(np.abs(got - ref) <= bound), (T, s0, s1, got - ref, bound)
+            worst = max(worst, float(np.max(np.abs(got - ref) / np.maximum(bound, 1e-300))))
+    assert worst < 1.0
 
 
 @pytest.mark.parametrize("kind", ["goal", "2dgoal", "blendgoal", "3dgoal", "1dof", "paper"])

@@ -78,9 +78,17 @@ def get_backend() -> str:
     return _backend
 
 
+#: ``(backend name, compiled_kernels(name))`` of the last successful look-up (replaced whole)
+_resolved: tuple[str | None, ModuleType | None] = (None, None)
+
+
 def compiled_kernels(name: str | None = None) -> ModuleType | None:
     """The compiled-kernel module for backend ``name`` (default the current one), or ``None``."""
+    global _resolved
     name = _backend if name is None else name
+    last = _resolved  # read once: the per-call hot paths (step) ask for the current backend
+    if last[0] == name:
+        return last[1]
     _check_name(name)
     if name == "numpy":
         return None
@@ -90,6 +98,7 @@ def compiled_kernels(name: str | None = None) -> ModuleType | None:
         if name == "numba":
             raise ImportError("the 'numba' backend needs numba: pip install 'tpdmp[fast]'") from None
         return None
+    _resolved = (name, _daem_numba)
     return _daem_numba
 
 

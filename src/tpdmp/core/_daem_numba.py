@@ -30,7 +30,7 @@ from numba.core import config as _numba_config
 # is invalidated by edits of this file only: after changing one of them in _numerics, delete
 # the cached kernels (__pycache__/_daem_numba.*.nb[ci]); tests/test_fastpaths.py checks
 # compiled_constants() against _numerics.
-from ._numerics import DEAD, FLOOR, LOG_2PI, LOG_TINY
+from ._numerics import DEAD, FLOOR, LOG_2PI, LOG_TINY, QUAD_MIN_SUM, TINY
 
 
 def _private_cache_dir() -> str | None:
@@ -91,8 +91,9 @@ _CHUNK = 32
 
 @njit(cache=_CACHE)
 def compiled_constants():
-    """``(LOG_TINY, FLOOR, DEAD, LOG_2PI)`` as compiled into (and cached with) the kernels."""
-    return LOG_TINY, FLOOR, DEAD, LOG_2PI
+    """``(LOG_TINY, FLOOR, DEAD, LOG_2PI, QUAD_MIN_SUM, TINY)`` as compiled into (and cached
+    with) the kernels."""
+    return LOG_TINY, FLOOR, DEAD, LOG_2PI, QUAD_MIN_SUM, TINY
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -1233,6 +1234,166 @@ def gmr_components(x, c, mean_in, L, mean_out, reg, h, mk):
     for k in range(K):
         h[k] /= tot
         _component_mean(x, k, mean_in, mean_out, reg, mk[k])
+
+
+
+# -- the step's forcing term and the terminal weights' grid sum (tpdmp._forcing) ---------------
+@njit(cache=_CACHE, error_model="numpy")
+def _mixture_point(s, z, xr, pairs, Q, B, K, phi, num, den, off):
+    """Direct GMR sums of one query ``(s, z)``: ``num[off + b] = sum_k h_k m_k``,
+    ``den[off + b] = sum_k h_k`` per DOF, the quadratic form of
+    :func:`tpdmp._predict.gmr_quadratic_list` (``h_k = exp(max(phi Q_k, LOG_TINY))``, shift
+    ``c_max``; ``phi`` is scratch of the features' length)."""
+    Di = xr.shape[0]
+    phi[0] = 1.0
+    phi[1] = s - xr[0]
+    for j in range(1, Di):
+        phi[1 + j] = z[j - 1] - xr[j]
+    for p in range(pairs.shape[0]):
+        phi[1 + Di + p] = phi[1 + pairs[p, 0]] * phi[1 + pairs[p, 1]]
+    cut = B * K
+    for b in range(B):
+        sn = 0.0
+        sd = 0.0
+        for k in range(K):
+            col = b * K + k
+            mc = cut + 2 * col
+            lg = 0.0
+            m = 0.0
+            for f in range(phi.shape[0]):
+                lg += phi[f] * Q[f, col]
+                m += phi[f] * Q[f, mc]
+            h = math.exp(max(lg, LOG_TINY))
+            sn += h * m
+            sd += h
+        num[off + b] = sn
+        den[off + b] = sd
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _partition_weights(z, uniq, group, count, w):
+    """:func:`tpdmp._prior.partition_point` of ``z`` (D_T,) into ``w`` (M,) (the same formulas:
+    hat functions in one task dim, inverse squared distances in several)."""
+    U, D = uniq.shape
+    wu = np.zeros(U)
+    if U == 1:
+        wu[0] = 1.0
+    elif D == 1:
+        x = z[0]
+        if x <= uniq[0, 0]:
+            wu[0] = 1.0
+        elif x >= uniq[U - 1, 0]:
+            wu[U - 1] = 1.0
+        else:
+            j = 0
+            while uniq[j + 1, 0] <= x:  # uniq[j] <= x < uniq[j + 1]
+                j += 1
+            lo = uniq[j, 0]
+            dx = uniq[j + 1, 0] - lo
+            wu[j] = (-1.0 / dx) * (x - lo) + 1.0
+            wu[j + 1] = (1.0 / dx) * (x - lo) + 0.0
+    else:
+        hit = False
+        for u in range(U):
+            d2 = 0.0
+            for j in range(D):
+                e = z[j] - uniq[u, j]
+                d2 += e * e
+            wu[u] = d2
+            hit = hit or d2 <= 1e-24
+        total = 0.0
+        for u in range(U):
+            wu[u] = (1.0 if wu[u] <= 1e-24 else 0.0) if hit else 1.0 / wu[u]
+            total += wu[u]
+        for u in range(U):
+            wu[u] /= total
+    for o in range(group.shape[0]):
+        w[o] = wu[group[o]] / count[group[o]]
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def point_forcing(s0, s1, T, task, xr, pairs, Q, table, dofs, uniq, group, count, flags, rate,
+                  out):  # noqa: C901
+    """Forcing term of one control period into ``out`` (2, B), as
+    :meth:`tpdmp._forcing.ForcingTerm.point` (equal to rounding; its NumPy reference is
+    :func:`tpdmp._forcing._point_forcing`): ``sigma_F GMR_r(s, z) + coef . table`` at the phases
+    ``s0, s1`` and ``z = (T - center) / scale``, and beyond the demonstrated box (``clip``) the
+    blend with the box's nearest point. Returns False, ``out`` unspecified, where a weight sum
+    is below :data:`tpdmp._numerics.QUAD_MIN_SUM` (far from every component: the caller takes
+    the reference, with the exact per-query shift).
+
+    ``task`` (4, D_T): center, scale, box low, box high; ``xr``, ``pairs``, ``Q``:
+    :class:`tpdmp._predict.DirectFactors`; ``table`` (n_steps, 1 + D_T + M, B); ``dofs``
+    (3, B): forcing scale, blend weight, blend weight == 1 (1.0 / 0.0); ``uniq``, ``group``,
+    ``count``: :func:`tpdmp._prior.partition_nodes`; ``flags``: (last grid index, clip,
+    tables, correction); ``rate``: ``(n_steps - 1) / alpha_s``.
+    """
+    D = T.shape[0]
+    B = out.shape[1]
+    K = Q.shape[1] // (3 * B)
+    last, clip, tables, correction = flags[0], flags[1], flags[2], flags[3]
+    M = group.shape[0]
+    zs = np.empty((2, D))
+    n_pts = 1
+    outside = False
+    for j in range(D):
+        v = (T[j] - task[0, j]) / task[1, j]
+        zs[0, j] = v
+        c = min(max(v, task[2, j]), task[3, j])
+        zs[1, j] = c
+        outside = outside or c != v
+    if clip and outside:
+        n_pts = 2
+    j0 = min(max(-math.log(max(s0, TINY)) * rate, 0.0), float(last))
+    j1 = min(max(-math.log(max(s1, TINY)) * rate, 0.0), float(last))
+    i0, i1 = min(int(j0), last - 1), min(int(j1), last - 1)
+    f0, f1 = j0 - i0, j1 - i1
+    g0, g1 = 1.0 - f0, 1.0 - f1
+    phi = np.empty(Q.shape[0])
+    num = np.empty(2 * B)
+    den = np.empty(2 * B)
+    coef = np.zeros(1 + D + M)
+    vals = np.empty((2, 2, B))
+    for q in range(n_pts):
+        z = zs[q]
+        _mixture_point(s0, z, xr, pairs, Q, B, K, phi, num, den, 0)
+        _mixture_point(s1, z, xr, pairs, Q, B, K, phi, num, den, B)
+        for i in range(2 * B):
+            if den[i] < QUAD_MIN_SUM:
+                return False
+        if tables:
+            coef[0] = 1.0
+            for j in range(D):
+                coef[1 + j] = z[j]
+            if correction:
+                _partition_weights(z, uniq, group, count, coef[1 + D :])
+        for b in range(B):
+            c = dofs[0, b]
+            v0 = num[b] / den[b] * c
+            v1 = num[B + b] / den[B + b] * c
+            if tables:
+                t00 = 0.0
+                t01 = 0.0
+                t10 = 0.0
+                t11 = 0.0
+                for p in range(coef.shape[0]):
+                    cp = coef[p]
+                    t00 += cp * table[i0, p, b]
+                    t01 += cp * table[i0 + 1, p, b]
+                    t10 += cp * table[i1, p, b]
+                    t11 += cp * table[i1 + 1, p, b]
+                v0 += t00 * g0 + t01 * f0
+                v1 += t10 * g1 + t11 * f1
+            vals[q, 0, b] = v0
+            vals[q, 1, b] = v1
+    for r in range(2):
+        for b in range(B):
+            v = vals[0, r, b]
+            if n_pts == 2 and dofs[2, b] == 0.0:
+                vc = vals[1, r, b]
+                v = vc + dofs[1, b] * (v - vc)
+            out[r, b] = v
+    return True
 
 
 if _PREVIOUS_CACHE_DIR is not None:  # every kernel above has its cache directory: restore

@@ -19,6 +19,10 @@ if TYPE_CHECKING:  # annotations only: tpdmp.core.validation imports this module
 #: whose result underflows runs ~8x slower, and the clipped weights (< 1e-304 each) change no
 #: result beyond rounding.
 LOG_TINY = -700.0
+#: Below this weight sum (shift ``c_max``) the quadratic-form GMR of the ``step`` hot path and of
+#: the terminal weights declines a query (:func:`tpdmp._predict.gmr_quadratic_list`; the caller
+#: recomputes it with the exact per-query shift).
+QUAD_MIN_SUM = math.exp(-650.0)
 #: ``log(2 pi)`` of the Gaussian log-densities.
 LOG_2PI = math.log(2.0 * math.pi)
 #: Smallest positive normal float (a phase is clamped there before its logarithm; the floor of

@@ -23,16 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from ..core._numerics import LOG_2PI, LOG_TINY, TINY, chol_logdet, logsumexp
+from ..core._numerics import LOG_2PI, LOG_TINY, QUAD_MIN_SUM, TINY, chol_logdet, logsumexp
 from ..core.gmm import GMR_CHUNK_ELEMENTS, ConditionalTerms, inverse_lower
 from ..core.validation import FloatArray
 
 #: A component is skipped on a chunk of query points only if its log-weight there is provably at
 #: least ``SKIP_MARGIN + log(K) + log1p(R_k / A)`` below the best one (see :func:`gmr_1d_mean`).
 SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
-#: Below this weight sum (shift ``c_max``) :func:`gmr_quadratic_list` declines a query (the caller
-#: recomputes it with the exact per-query shift, :func:`gmr_linear`).
-QUAD_MIN_SUM = float(np.exp(-650.0))
 
 
 @dataclass(frozen=True)
@@ -44,7 +41,7 @@ class DirectFactors:
     and 1 (:func:`gmr_linear`). ``Q`` (n_feat, 3 B K) maps the quadratic features
     ``phi(x') = (1, x'_i, x'_i x'_j (i <= j))`` to ``log h_k - c_max`` and (regression mean, 1)
     per component (:func:`gmr_quadratic_list`); ``pairs`` lists the ``(i, j)`` of the quadratic
-    features, ``x_ref_list`` is ``x_ref`` as Python floats, ``floor`` the ``LOG_TINY`` operand,
+    features (``pair_index`` as an array), ``x_ref_list`` is ``x_ref`` as Python floats, ``floor`` the ``LOG_TINY`` operand,
     ``cond_var`` the conditional variance of ``F`` in each component (:func:`gmr_linear_var`).
     """
 
@@ -53,6 +50,7 @@ class DirectFactors:
     Q: FloatArray  # (n_feat, 3 B K)
     x_ref_list: list[float]
     pairs: list[tuple[int, int]]
+    pair_index: np.ndarray  # (n_pairs, 2) int64: ``pairs`` as an array (compiled kernels)
     floor: FloatArray  # (K,)
     n_dofs: int
     cond_var: FloatArray  # (B, K) variance of F given the inputs in each component
@@ -130,6 +128,7 @@ def direct_factors(terms: ConditionalTerms) -> DirectFactors:
     return DirectFactors(
         x_ref=x_ref, G=G.reshape(B, Di + 1, (Di + 3) * K), Q=Q, x_ref_list=x_ref.tolist(),
         pairs=list(zip(iu[0].tolist(), iu[1].tolist(), strict=True)),
+        pair_index=np.stack(iu, axis=1).astype(np.int64),
         floor=np.full(K, LOG_TINY),  # an array operand: faster than a scalar
         n_dofs=B, cond_var=terms.cond_cov[..., 0, 0])
 

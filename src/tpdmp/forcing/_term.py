@@ -35,12 +35,12 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..core import dmp
-from ..core._numerics import TINY
+from ..core._backend import compiled_kernels
+from ..core._numerics import QUAD_MIN_SUM, TINY
 from ..core.gmm import GMM, ConditionalTerms, conditional_terms
 from ..core.mixture import Mixture
 from ..core.validation import FloatArray
 from . import _predict, _prior
-from ._predict import QUAD_MIN_SUM
 
 #: ``(z, coefficients)`` of a task value and, beyond the demonstrated box, of its box point
 Points = list[tuple[list[float], FloatArray | None]]
@@ -195,6 +195,15 @@ class ForcingTerm:
         self._point_plan = (d, (self.n_steps - 1) / alpha_s, self.n_steps - 1, d.x_ref_list, d.pairs,
                             d.Q, d.n_dofs * d.floor.shape[0], d.n_dofs, d.floor,
                             self.forcing_table, self._forcing_scale_list)
+        # the same constants as arrays for the compiled point kernel (point_forcing)
+        self._point_arrays = (
+            np.stack([self.center, self.scale, *self.box]), d.x_ref,
+            d.pair_index, d.Q, self.forcing_table,
+            np.stack([self.forcing_scale, self.lam, self.lam_one.astype(float)]),
+            np.asarray(uniq, dtype=float), np.asarray(group, dtype=np.int64),
+            np.asarray(count, dtype=float),
+            np.array([self.n_steps - 1, not self.identity, self.tables, self.correction],
+                     dtype=np.int64), (self.n_steps - 1) / alpha_s)
         self._args = (gmr, center, scale, task_params, forcing_table, goal_table, forcing_scale,
                       goal_scale, lam, alpha_s, n_steps, tables, correction)
         self._points_cache: tuple[Any, Any] = (None, None)
@@ -318,7 +327,15 @@ class ForcingTerm:
         the numbers of :meth:`grid` to rounding, in Python floats (tests/test_fastpaths.py).
 
         One function for the ``step`` hot path (:func:`_point_forcing`): the phase rows, the
-        direct GMR's quadratic form and the table, with the per-fit constants read once."""
+        direct GMR's quadratic form and the table, with the per-fit constants read once; on the
+        compiled backend the same formulas in one compiled call
+        (:func:`tpdmp._daem_numba.point_forcing`, equal to rounding), except far from every
+        component (the exact per-query shift of the reference)."""
+        kern = compiled_kernels()
+        if kern is not None:
+            out = np.empty((2, self.lam.shape[0]))
+            if kern.point_forcing(s0, s1, T, *self._point_arrays, out):
+                return out
         F = [_point_forcing(self._point_plan, s0, s1, z, coef) for z, coef in self.points(T)]
         return np.array(F[0] if len(F) == 1 else _prior.blend(F[0], F[1], *self._point_blend))
 
@@ -494,8 +511,8 @@ def _goal_rows(ft: ForcingTerm, Z: FloatArray) -> FloatArray:
     the rows (:func:`tpdmp.forcing._prior.partition_point` and the quadratic features elementwise, the
     products as stacks of the single row's vector-matrix products, which give each row the
     bits of its own product; tests/test_fastpaths.py). Far from every component (a weight sum
-    below :data:`tpdmp.forcing._predict.QUAD_MIN_SUM`) a row is recomputed alone by the exact per-query
-    shift, as :func:`tpdmp.forcing._predict.gmr_points` does."""
+    below :data:`tpdmp.core._numerics.QUAD_MIN_SUM`) a row is recomputed alone by the exact
+    per-query shift, as :func:`tpdmp.forcing._predict.gmr_points` does."""
     f = ft.gmr.goal
     assert f is not None
     R = Z.shape[0]
@@ -513,7 +530,7 @@ def _goal_rows(ft: ForcingTerm, Z: FloatArray) -> FloatArray:
     r = h[:, :, None, :] @ Y[:, 0, cut:].reshape(R, B, -1, 2)  # (R, B, 1, 2)
     num, den = r[:, :, 0, 0], r[:, :, 0, 1]
     g = num / den
-    for i in np.flatnonzero(den.min(axis=1) < _predict.QUAD_MIN_SUM):  # far: exact shift
+    for i in np.flatnonzero(den.min(axis=1) < QUAD_MIN_SUM):  # far: exact shift
         g[i] = _predict.gmr_linear(f, Z[i : i + 1, 0], Z[i : i + 1, 1:])[0]
     if not ft.tables:
         return 0.0 + g * ft.goal_scale
