@@ -4,7 +4,8 @@ The GMM EM of :func:`tpdmp.core.gmm.fit_em` and the DAEM iteration of :func:`tpd
 have two implementations that compute the same thing (equal to rounding; tested): NumPy
 (always available) and compiled loops in :mod:`tpdmp.core._daem_numba` (needs numba, the ``fast``
 extra), several times faster on the small arrays of this model; the GMR of
-:meth:`tpdmp.core.gmm.GMM.predict` / :meth:`~tpdmp.core.gmm.GMM.condition` follows the same choice.
+:meth:`tpdmp.core.gmm.GMM.predict` / :meth:`~tpdmp.core.gmm.GMM.condition` and the forcing
+term of ``TPDMP.step`` (:meth:`tpdmp.forcing._term.ForcingTerm.point`) follow the same choice.
 ``"auto"`` (default) uses the compiled one when numba is installed. The environment variable
 ``TPDMP_BACKEND`` sets the initial choice (e.g. ``TPDMP_BACKEND=numpy`` to run everything on the
 fallback).

@@ -7,7 +7,9 @@ loops over components and points, without NumPy's per-call overhead. It is impor
 numba is installed; :mod:`tpdmp.core.mixture` falls back to the NumPy kernel otherwise, and the
 tests compare the two to rounding. :func:`gmr_rows` / :func:`gmr_components` are the GMR of
 :meth:`tpdmp.core.gmm.GMM.predict` / :meth:`tpdmp.core.gmm.GMM.condition` (the NumPy reference is
-:func:`tpdmp.core.gmm.gmr` / :func:`tpdmp.core.gmm.condition`).
+:func:`tpdmp.core.gmm.gmr` / :func:`tpdmp.core.gmm.condition`); :func:`point_forcing` is the
+forcing term of ``TPDMP.step`` (the NumPy reference is
+:func:`tpdmp.forcing._term._point_forcing`).
 
 Differences in rounding only: the Cholesky factorizations and triangular solves are written
 out; the eigenvalue floor first tests ``Sigma - eps I`` with a Cholesky factorization and calls

@@ -41,8 +41,9 @@ class DirectFactors:
     and 1 (:func:`gmr_linear`). ``Q`` (n_feat, 3 B K) maps the quadratic features
     ``phi(x') = (1, x'_i, x'_i x'_j (i <= j))`` to ``log h_k - c_max`` and (regression mean, 1)
     per component (:func:`gmr_quadratic_list`); ``pairs`` lists the ``(i, j)`` of the quadratic
-    features (``pair_index`` as an array), ``x_ref_list`` is ``x_ref`` as Python floats, ``floor`` the ``LOG_TINY`` operand,
-    ``cond_var`` the conditional variance of ``F`` in each component (:func:`gmr_linear_var`).
+    features (``pair_index`` as an array), ``x_ref_list`` is ``x_ref`` as Python floats,
+    ``floor`` the ``LOG_TINY`` operand, ``cond_var`` the conditional variance of ``F`` in each
+    component (:func:`gmr_linear_var`).
     """
 
     x_ref: FloatArray  # (Di,)
