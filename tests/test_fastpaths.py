@@ -1186,13 +1186,15 @@ def test_fused_step_forcing_gives_the_bits_of_its_parts(kind, numpy_backend):
 def _point_rounding_bound(ft, s0, s1, T):
     """Bound (2, B) on ``|compiled - reference|`` of ``step``'s forcing term: two evaluations
     of the same formulas that differ only in the order of their sums (BLAS products against
-    loops) and in ``exp`` (numpy's against the C library's, each within 1 ulp).
+    loops) and in ``exp`` (numpy's, within 1 ulp, against the compiled kernels' vectorized one,
+    within 2 ulps: test_vectorized_exp_of_the_gmr_kernel_is_within_two_ulps_of_the_exact_exp;
+    an ulp is at most ``2 u`` relative, so the two differ by at most ``6 u`` relative).
 
     With ``u`` the unit roundoff and ``g(n) = n u / (1 - n u)`` (the bound of an n-term sum or
     dot product, ``|error| <= g(n) sum |terms|``), per DOF and phase: the log-weights
     ``l_k = phi . Q_k`` (``n_f`` features) differ by at most ``2 g(n_f) L_k`` with
     ``L_k = sum_f |phi_f Q_fk|`` (the features themselves are the same operations), so each
-    weight ``h_k = exp(l_k)`` by a relative ``rho <= 2 g(n_f) max_k L_k + 4 u`` (first order;
+    weight ``h_k = exp(l_k)`` by a relative ``rho <= 2 g(n_f) max_k L_k + 6 u`` (first order;
     clipping at ``LOG_TINY`` only shrinks it); the means ``m_k = phi . Qm_k`` by
     ``2 g(n_f) sum_f |phi_f Qm_fk|``; the sums over the ``K`` components by ``g(K)`` of their
     absolute sums each. For ``F = sum h m / sum h`` that gives
@@ -1223,7 +1225,7 @@ def _point_rounding_bound(ft, s0, s1, T):
             m = Y[cut:].reshape(B, K, 2)[..., 0]
             den = h.sum(axis=1)
             F = (h * m).sum(axis=1) / den
-            rho = 2 * g(nf) * L.max(axis=1) + 4 * u
+            rho = 2 * g(nf) * L.max(axis=1) + 6 * u
             dF = ((rho + 2 * g(K)) * ((h * np.abs(m)).sum(axis=1) / den + np.abs(F))
                   + 2 * g(nf) * (h * Mabs).sum(axis=1) / den + u * np.abs(F))
             bound[r] = dF * ft.forcing_scale

@@ -1241,11 +1241,15 @@ def gmr_components(x, c, mean_in, L, mean_out, reg, h, mk):
 
 # -- the step's forcing term and the terminal weights' grid sum (tpdmp._forcing) ---------------
 @njit(cache=_CACHE, error_model="numpy")
-def _mixture_point(s, z, xr, pairs, Q, B, K, phi, num, den, off):
+def _mixture_point(s, z, xr, pairs, Q, B, phi, Y, h, scratch, si, num, den, off):
     """Direct GMR sums of one query ``(s, z)``: ``num[off + b] = sum_k h_k m_k``,
     ``den[off + b] = sum_k h_k`` per DOF, the quadratic form of
-    :func:`tpdmp._predict.gmr_quadratic_list` (``h_k = exp(max(phi Q_k, LOG_TINY))``, shift
-    ``c_max``; ``phi`` is scratch of the features' length)."""
+    :func:`tpdmp._predict.gmr_quadratic_list`: ``Y = phi Q`` (features ``phi``), weights
+    ``h_k = exp(max(Y_k, LOG_TINY))`` (shift ``c_max``) by the exp of :func:`_exp_block`
+    (exact to 2 ulps there). Returns False if a log-weight exceeds 700 (rounding of extreme
+    task values; the reference overflows there). ``phi`` (n_feat,), ``Y`` (3 B K,), ``h``
+    (B K,), ``scratch`` (4, B K) (``_exp_block``'s ``top`` = 0, ``vb``, ``tb`` and ``sbf``)
+    and ``si`` (``scratch[3]`` as int64) are scratch."""
     Di = xr.shape[0]
     phi[0] = 1.0
     phi[1] = s - xr[0]
@@ -1253,23 +1257,34 @@ def _mixture_point(s, z, xr, pairs, Q, B, K, phi, num, den, off):
         phi[1 + j] = z[j - 1] - xr[j]
     for p in range(pairs.shape[0]):
         phi[1 + Di + p] = phi[1 + pairs[p, 0]] * phi[1 + pairs[p, 1]]
-    cut = B * K
+    n_col = Q.shape[1]
+    for c in range(n_col):
+        Y[c] = 0.0
+    for f in range(phi.shape[0]):  # rows of Q: contiguous, the loop over columns vectorizes
+        pf = phi[f]
+        for c in range(n_col):
+            Y[c] += pf * Q[f, c]
+    cut = h.shape[0]
+    top = -np.inf
+    for c in range(cut):
+        v = max(Y[c], LOG_TINY)
+        h[c] = v
+        top = max(top, v)
+    if not top <= 700.0:
+        return False
+    tb = scratch[2]
+    _exp_block(h, scratch[0], cut, scratch[1], tb, tb.view(np.int64), si, scratch[3])
+    K = cut // B
     for b in range(B):
         sn = 0.0
         sd = 0.0
         for k in range(K):
-            col = b * K + k
-            mc = cut + 2 * col
-            lg = 0.0
-            m = 0.0
-            for f in range(phi.shape[0]):
-                lg += phi[f] * Q[f, col]
-                m += phi[f] * Q[f, mc]
-            h = math.exp(max(lg, LOG_TINY))
-            sn += h * m
-            sd += h
+            c = b * K + k
+            sn += h[c] * Y[cut + 2 * c]
+            sd += h[c]
         num[off + b] = sn
         den[off + b] = sd
+    return True
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -1352,16 +1367,21 @@ def point_forcing(s0, s1, T, task, xr, pairs, Q, table, dofs, uniq, group, count
     f0, f1 = j0 - i0, j1 - i1
     g0, g1 = 1.0 - f0, 1.0 - f1
     phi = np.empty(Q.shape[0])
+    Y = np.empty(Q.shape[1])
+    h = np.empty(B * K)
+    scratch = np.zeros((4, B * K))  # _exp_block's top (0), vb, tb and the bits of 2^k
+    si = scratch[3].view(np.int64)
     num = np.empty(2 * B)
     den = np.empty(2 * B)
     coef = np.zeros(1 + D + M)
     vals = np.empty((2, 2, B))
     for q in range(n_pts):
         z = zs[q]
-        _mixture_point(s0, z, xr, pairs, Q, B, K, phi, num, den, 0)
-        _mixture_point(s1, z, xr, pairs, Q, B, K, phi, num, den, B)
+        if not (_mixture_point(s0, z, xr, pairs, Q, B, phi, Y, h, scratch, si, num, den, 0)
+                and _mixture_point(s1, z, xr, pairs, Q, B, phi, Y, h, scratch, si, num, den, B)):
+            return False
         for i in range(2 * B):
-            if den[i] < QUAD_MIN_SUM:
+            if not den[i] >= QUAD_MIN_SUM:
                 return False
         if tables:
             coef[0] = 1.0
