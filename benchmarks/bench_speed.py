@@ -12,7 +12,7 @@ Prints the machine facts and a Markdown table of measured times next to their ta
 2. ``model.generate([T], n_steps=500)`` for a synthetic 3-DOF, 4-demo task with K = 40;
    target <= 2 ms.
 3. 500 online ``model.step(state, T_j)`` calls with ``T`` changing every step (same model);
-   target <= 30 us per step. 3b / 3c: the same loop on ``TPDMP()`` (defaults) with and without
+   target <= 25 us per step. 3b / 3c: the same loop on ``TPDMP()`` (defaults) with and without
    its terminal correction.
 3d-3f. Many distinct task values (``joint7_goal``, 7 DOFs, goals learned): ``generate`` with a
    T sequence of 1000 distinct rows against T fixed on the same 1000-step grid (target <= 2x),
@@ -69,7 +69,7 @@ from _workloads import joint_demos  # noqa: E402
 # targets of the issue (seconds)
 TARGET_FIT = 0.3
 TARGET_GENERATE = 2e-3
-TARGET_STEP = 30e-6
+TARGET_STEP = 25e-6  # issue 20 item 3 (the core issue's was 30 us)
 
 # synthetic 3-DOF task of benchmarks 2-4
 SYN_TASK_VALUES = (0.10, 0.15, 0.20, 0.25)
