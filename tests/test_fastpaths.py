@@ -1159,15 +1159,25 @@ def _point_cases(kind):
     return model, tasks, phases
 
 
-@pytest.fixture
-def numpy_backend():
-    """The NumPy backend for one test (the reference implementations)."""
+def _on_backend(name):
     from tpdmp.core import _backend
 
     before = _backend.get_backend()
-    _backend.set_backend("numpy")
+    _backend.set_backend(name)
     yield
     _backend.set_backend(before)
+
+
+@pytest.fixture
+def numpy_backend():
+    """The NumPy backend for one test (the reference implementations)."""
+    yield from _on_backend("numpy")
+
+
+@pytest.fixture
+def numba_backend():
+    """The compiled backend for one test (whatever ``TPDMP_BACKEND`` says)."""
+    yield from _on_backend("numba")
 
 
 @pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal", "paper", "3d"])
@@ -1248,7 +1258,7 @@ def _point_rounding_bound(ft, s0, s1, T):
 
 @needs_numba
 @pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal", "paper", "3d"])
-def test_compiled_step_forcing_equals_the_reference_within_its_rounding(kind):
+def test_compiled_step_forcing_equals_the_reference_within_its_rounding(kind, numba_backend):
     """The compiled forcing term of ``step`` (:func:`tpdmp._daem_numba.point_forcing`, what
     ``ForcingTerm.point`` returns on the numba backend) equals the NumPy reference within the
     rounding bound of :func:`_point_rounding_bound`, at the cases of the bit-for-bit test above;
