@@ -1259,7 +1259,7 @@ def _point_rounding_bound(ft, s0, s1, T):
 @needs_numba
 @pytest.mark.parametrize("kind", ["1d", "2d", "goal", "blendgoal", "paper", "3d"])
 def test_compiled_step_forcing_equals_the_reference_within_its_rounding(kind, numba_backend):
-    """The compiled forcing term of ``step`` (:func:`tpdmp._daem_numba.point_forcing`, what
+    """The compiled forcing term of ``step`` (:func:`tpdmp.core._daem_numba.point_forcing`, what
     ``ForcingTerm.point`` returns on the numba backend) equals the NumPy reference within the
     rounding bound of :func:`_point_rounding_bound`, at the cases of the bit-for-bit test above;
     far from every component it declines and ``point`` returns the reference's bits (the exact

@@ -1239,12 +1239,12 @@ def gmr_components(x, c, mean_in, L, mean_out, reg, h, mk):
 
 
 
-# -- the step's forcing term and the terminal weights' grid sum (tpdmp._forcing) ---------------
+# -- the step's forcing term and the terminal weights' grid sum (tpdmp.forcing._term) ---------------
 @njit(cache=_CACHE, error_model="numpy")
 def _mixture_point(s, z, xr, pairs, Q, B, phi, Y, h, scratch, si, num, den, off):
     """Direct GMR sums of one query ``(s, z)``: ``num[off + b] = sum_k h_k m_k``,
     ``den[off + b] = sum_k h_k`` per DOF, the quadratic form of
-    :func:`tpdmp._predict.gmr_quadratic_list`: ``Y = phi Q`` (features ``phi``), weights
+    :func:`tpdmp.forcing._predict.gmr_quadratic_list`: ``Y = phi Q`` (features ``phi``), weights
     ``h_k = exp(max(Y_k, LOG_TINY))`` (shift ``c_max``) by the exp of :func:`_exp_block`
     (exact to 2 ulps there). Returns False if a log-weight exceeds 700 (rounding of extreme
     task values; the reference overflows there). ``phi`` (n_feat,), ``Y`` (3 B K,), ``h``
@@ -1289,7 +1289,7 @@ def _mixture_point(s, z, xr, pairs, Q, B, phi, Y, h, scratch, si, num, den, off)
 
 @njit(cache=_CACHE, error_model="numpy")
 def _partition_weights(z, uniq, group, count, w):
-    """:func:`tpdmp._prior.partition_point` of ``z`` (D_T,) into ``w`` (M,) (the same formulas:
+    """:func:`tpdmp.forcing._prior.partition_point` of ``z`` (D_T,) into ``w`` (M,) (the same formulas:
     hat functions in one task dim, inverse squared distances in several)."""
     U, D = uniq.shape
     wu = np.zeros(U)
@@ -1332,17 +1332,17 @@ def _partition_weights(z, uniq, group, count, w):
 def point_forcing(s0, s1, T, task, xr, pairs, Q, table, dofs, uniq, group, count, flags, rate,
                   out):  # noqa: C901
     """Forcing term of one control period into ``out`` (2, B), as
-    :meth:`tpdmp._forcing.ForcingTerm.point` (equal to rounding; its NumPy reference is
-    :func:`tpdmp._forcing._point_forcing`): ``sigma_F GMR_r(s, z) + coef . table`` at the phases
+    :meth:`tpdmp.forcing._term.ForcingTerm.point` (equal to rounding; its NumPy reference is
+    :func:`tpdmp.forcing._term._point_forcing`): ``sigma_F GMR_r(s, z) + coef . table`` at the phases
     ``s0, s1`` and ``z = (T - center) / scale``, and beyond the demonstrated box (``clip``) the
     blend with the box's nearest point. Returns False, ``out`` unspecified, where a weight sum
-    is below :data:`tpdmp._numerics.QUAD_MIN_SUM` (far from every component: the caller takes
+    is below :data:`tpdmp.core._numerics.QUAD_MIN_SUM` (far from every component: the caller takes
     the reference, with the exact per-query shift).
 
     ``task`` (4, D_T): center, scale, box low, box high; ``xr``, ``pairs``, ``Q``:
-    :class:`tpdmp._predict.DirectFactors`; ``table`` (n_steps, 1 + D_T + M, B); ``dofs``
+    :class:`tpdmp.forcing._predict.DirectFactors`; ``table`` (n_steps, 1 + D_T + M, B); ``dofs``
     (3, B): forcing scale, blend weight, blend weight == 1 (1.0 / 0.0); ``uniq``, ``group``,
-    ``count``: :func:`tpdmp._prior.partition_nodes`; ``flags``: (last grid index, clip,
+    ``count``: :func:`tpdmp.forcing._prior.partition_nodes`; ``flags``: (last grid index, clip,
     tables, correction); ``rate``: ``(n_steps - 1) / alpha_s``.
     """
     D = T.shape[0]

@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # annotations only: tpdmp.core.validation imports this module
 #: result beyond rounding.
 LOG_TINY = -700.0
 #: Below this weight sum (shift ``c_max``) the quadratic-form GMR of the ``step`` hot path and of
-#: the terminal weights declines a query (:func:`tpdmp._predict.gmr_quadratic_list`; the caller
+#: the terminal weights declines a query (:func:`tpdmp.forcing._predict.gmr_quadratic_list`; the caller
 #: recomputes it with the exact per-query shift).
 QUAD_MIN_SUM = math.exp(-650.0)
 #: ``log(2 pi)`` of the Gaussian log-densities.

@@ -329,7 +329,7 @@ class ForcingTerm:
         One function for the ``step`` hot path (:func:`_point_forcing`): the phase rows, the
         direct GMR's quadratic form and the table, with the per-fit constants read once; on the
         compiled backend the same formulas in one compiled call
-        (:func:`tpdmp._daem_numba.point_forcing`, equal to rounding), except far from every
+        (:func:`tpdmp.core._daem_numba.point_forcing`, equal to rounding), except far from every
         component (the exact per-query shift of the reference)."""
         kern = compiled_kernels()
         if kern is not None:
