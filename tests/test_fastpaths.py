@@ -94,14 +94,14 @@ def test_direct_gmr_equals_generic(model, seed):
 
 
 def test_direct_gmr_variance_equals_generic(model):
-    """:func:`tpdmp.forcing._predict.gmr_linear_var`: the mean of :func:`gmr_linear` bit for bit and
+    """:func:`tpdmp.forcing._predict.gmr_linear` with ``return_var``: the mean without it bit for bit and
     the variance of the generic :func:`tpdmp.core.gmm.gmr`, inside and far from every component;
     ``predict_forcing(return_cov=True)`` with changing task parameters uses it."""
     rng = np.random.default_rng(7)
     n = 40
     s = rng.uniform(0.0, 1.0, n)
     for T in (rng.uniform(0.0, 0.3, (n, 1)), np.full((n, 1), 3.0) + rng.uniform(0, 1e-3, (n, 1))):
-        mean, var = _predict.gmr_linear_var(model.forcing_.gmr.direct, s, T)
+        mean, var = _predict.gmr_linear(model.forcing_.gmr.direct, s, T, return_var=True)
         np.testing.assert_array_equal(mean, model.forcing_.direct_gmr(s, T))
         x_in = np.broadcast_to(np.concatenate([s[:, None], T], 1), (model.n_dofs_, n, 2))
         ref, cov = gmr(model.forcing_.gmr.direct_terms, x_in, return_cov=True)

@@ -274,3 +274,67 @@ def test_old_names_import_in_a_fresh_interpreter():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(SRC.parent)})
     assert out.returncode == 0 and out.stdout == "ok\n", out.stderr
+#: Every function of ``src/tpdmp`` whose name starts with ``gmr`` (``module.function``, module by
+#: its file's stem), and what it is: issue 16 counts the GMR evaluators, so a new one is noticed
+#: here. Each evaluator equals ``gmm.gmr`` to rounding (tests/test_fastpaths.py) and is kept
+#: apart from it by the bits of the outputs that use it (its docstring says which).
+#:   public GMR functions, before (2026-12-24): 9 -- gmm.gmr, _predict.gmr_linear,
+#:   gmr_linear_var, gmr_points, gmr_quadratic_list, gmr_quadratic_sum, gmr_fixed, gmr_1d,
+#:   gmr_1d_mean; after: 6 -- gmr_linear_var is gmr_linear(return_var=True) (it was the same
+#:   kernel: the same bits), gmr_1d / gmr_1d_mean are gmr_fixed's private mean and variance
+#:   kernels (two, because their means differ by rounding: gmr_fixed's docstring).
+#:   evaluators, one per evaluation mode: 5 (below; gmr_quadratic_list is gmr_points' kernel).
+#:   NumPy kernels (float operations of their own): 6 before and after (gmm._gmr_rows,
+#:   _gmr_linear_rows, gmr_quadratic_list, gmr_quadratic_sum, _gmr_1d_mean, _gmr_1d_var), plus
+#:   the compiled twins and two inline copies of gmr_quadratic_list's operations for speed
+#:   (forcing._term._point_forcing, _goal_rows; the same bits, tests/test_fastpaths.py).
+GMR_FUNCTIONS = {
+    # evaluators
+    "gmm.gmr": "evaluator: generic (any split, covariance); GMM.predict, TPGMM, per-demo fits",
+    "_predict.gmr_linear": "evaluator: per-sample T, arrays; with return_var the variance",
+    "_predict.gmr_fixed": "evaluator: one fixed T through the conditional GMM (Sect. 4.3)",
+    "_predict.gmr_points": "evaluator: a few points in Python floats (step's goal)",
+    "_predict.gmr_quadratic_sum": "evaluator: grid sum at one T (the terminal correction)",
+    # their kernels and compiled twins
+    "_predict.gmr_quadratic_list": "kernel of gmr_points (constant shift)",
+    "gmm._gmr_rows": "kernel of gmm.gmr (one chunk of rows)",
+    "gmm._gmr_compiled": "gmm.gmr by its compiled twin",
+    "_daem_numba.gmr_rows": "compiled twin of gmm.gmr",
+    "_daem_numba.gmr_components": "compiled twin of gmm.condition",
+    "_predict._gmr_linear_chunks": "kernel of gmr_linear (chunks of rows)",
+    "_predict._gmr_linear_rows": "kernel of gmr_linear (one chunk)",
+    "_predict._gmr_1d_mean": "mean kernel of gmr_fixed (skips negligible components)",
+    "_predict._gmr_1d_var": "variance kernel of gmr_fixed (every component)",
+    # not GMR evaluators
+    "tpgmm._gmr": "calls gmm.gmr",
+    "uncertainty._gmr_sd": "propagates predict_forcing's variance",
+    "striking._gmr1s_name": "a method's name",
+}
+#: of those, the evaluators: one per evaluation mode (generic, per-sample T, fixed T, points,
+#: grid sum at one T)
+N_EVALUATORS = 5
+
+
+def gmr_functions(root: Path) -> set[str]:
+    """``module.function`` of every function (methods and nested ones included) under ``root``
+    whose name starts with ``gmr`` (after leading underscores)."""
+    return {f"{p.stem}.{node.name}"
+            for p in sorted(root.rglob("*.py"))
+            for node in ast.walk(ast.parse(p.read_text(encoding="utf-8")))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.name.lstrip("_").startswith("gmr")}
+
+
+def test_the_gmr_scan_finds_methods_and_private_functions(tmp_path):
+    (tmp_path / "m.py").write_text("def gmr(): pass\nclass A:\n    def _gmr_x(self): pass\n"
+                                   "def gram(): pass\n", encoding="utf-8")
+    assert gmr_functions(tmp_path) == {"m.gmr", "m._gmr_x"}
+
+
+def test_the_gmr_evaluators_are_counted():
+    """A GMR function added to (or removed from) src must be entered in GMR_FUNCTIONS, with why
+    an existing evaluator does not serve (issue 16: one production evaluator per mode)."""
+    found = gmr_functions(SRC)
+    assert found == set(GMR_FUNCTIONS), (
+        f"new: {sorted(found - set(GMR_FUNCTIONS))}, gone: {sorted(set(GMR_FUNCTIONS) - found)}")
+    assert sum(v.startswith("evaluator") for v in GMR_FUNCTIONS.values()) == N_EVALUATORS

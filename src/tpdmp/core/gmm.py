@@ -671,6 +671,15 @@ def gmr(
     -----
     The queries are processed in chunks of rows (:data:`GMR_CHUNK_ELEMENTS` per temporary), so
     the memory is bounded for any ``n``; each row's result does not depend on the chunking.
+
+    The generic GMR (any input/output split, the full covariance, batch dims): the one of
+    :meth:`GMM.predict` on the NumPy backend (its compiled twin
+    :func:`tpdmp.core._daem_numba.gmr_rows`), of :class:`tpdmp.baselines.TPGMM` and of the
+    per-demo fits (:func:`tpdmp.estimators._components.rollout_misfit`), and the tests'
+    reference for the forcing term's kernels (:mod:`tpdmp.forcing._predict`). Those compute the
+    same GMR in other float operations (one matmul of factors expanded about a reference point,
+    components skipped), equal to this one to rounding only: the bits of ``TPDMP``'s outputs
+    are theirs, the bits of the outputs above this function's, so neither replaces the other.
     """
     n = x_in.shape[-2]
     size = int(np.prod(np.broadcast_shapes(x_in.shape[:-2], terms.log_w.shape[:-1]), dtype=np.int64))

@@ -6,9 +6,9 @@ and its prediction methods only call the evaluators:
 
 * :func:`gmr_linear` / :func:`gmr_points`: the direct GMR ``E[F | s, T]`` of paper Sect. 3.1
   for per-sample task parameters (the second for a few points, the ``step`` hot path; also the
-  goal ``E[g | T]``, with the first task dim in the role of ``s``); :func:`gmr_linear_var` adds
-  the variance;
-* :func:`conditional_log` + :func:`gmr_1d_mean` / :func:`gmr_1d`: the GMR through the
+  goal ``E[g | T]``, with the first task dim in the role of ``s``); ``return_var`` adds the
+  variance;
+* :func:`gmr_fixed` (:func:`conditional_log`, then a 1-D GMR): the GMR through the
   conditional GMM ``p(s, F | T)`` for fixed task parameters (paper Sect. 4.3).
 
 Every kernel equals the generic :func:`tpdmp.core.gmm.gmr` / :func:`tpdmp.core.gmm.condition` to rounding
@@ -19,7 +19,7 @@ Every kernel equals the generic :func:`tpdmp.core.gmm.gmr` / :func:`tpdmp.core.g
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -28,7 +28,7 @@ from ..core.gmm import GMR_CHUNK_ELEMENTS, ConditionalTerms, inverse_lower
 from ..core.validation import FloatArray
 
 #: A component is skipped on a chunk of query points only if its log-weight there is provably at
-#: least ``SKIP_MARGIN + log(K) + log1p(R_k / A)`` below the best one (see :func:`gmr_1d_mean`).
+#: least ``SKIP_MARGIN + log(K) + log1p(R_k / A)`` below the best one (see :func:`_gmr_1d_mean`).
 SKIP_MARGIN = 41.5  # e^-41.5 < 1e-18
 
 
@@ -43,7 +43,7 @@ class DirectFactors:
     per component (:func:`gmr_quadratic_list`); ``pairs`` lists the ``(i, j)`` of the quadratic
     features (``pair_index`` as an array), ``x_ref_list`` is ``x_ref`` as Python floats,
     ``floor`` the ``LOG_TINY`` operand, ``cond_var`` the conditional variance of ``F`` in each
-    component (:func:`gmr_linear_var`).
+    component (:func:`gmr_linear` with ``return_var``).
     """
 
     x_ref: FloatArray  # (Di,)
@@ -134,8 +134,24 @@ def direct_factors(terms: ConditionalTerms) -> DirectFactors:
         n_dofs=B, cond_var=terms.cond_cov[..., 0, 0])
 
 
-def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray) -> FloatArray:
-    """Direct GMR ``E[F | s, T]`` for per-sample task parameters: one matmul with ``f.G``.
+@overload
+def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray,
+               return_var: Literal[False] = False) -> FloatArray: ...
+@overload
+def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray,
+               return_var: Literal[True]) -> tuple[FloatArray, FloatArray]: ...
+def gmr_linear(
+    f: DirectFactors, s: FloatArray, T: FloatArray, return_var: bool = False
+) -> FloatArray | tuple[FloatArray, FloatArray]:
+    """Direct GMR ``E[F | s, T]`` for per-sample task parameters: one matmul with ``f.G``;
+    with ``return_var`` also the GMR variance ``Var[F | s, T]`` (paper Sect. 2.2),
+    ``sum_k h_k (sigma_k^2 + (m_k - E[F])^2) / sum_k h_k``.
+
+    The one direct GMR of arrays (``generate`` and the variance band with changing task
+    parameters, the exact-shift fallback of ``step`` and of the goal). The mean has the same
+    bits with and without ``return_var`` (the variance is computed after it, from the same
+    weights): with changing task parameters ``predict_forcing(..., return_cov=True)[0] ==
+    predict_forcing(...)`` bit for bit (tests/test_fastpaths.py).
 
     Agrees with the textbook ``L^-1 (x - mu)`` form to rounding of order
     ``|z| u ||L^-1|| (||x - x_ref|| + ||mu - x_ref||)`` in the log-weights (exact per-query
@@ -147,28 +163,16 @@ def gmr_linear(f: DirectFactors, s: FloatArray, T: FloatArray) -> FloatArray:
     f : DirectFactors
     s : ndarray, shape (n,)
     T : ndarray, shape (n, D_T)
+    return_var : bool
 
     Returns
     -------
     F : ndarray, shape (n, B)
+        Without ``return_var``; with it the pair ``(F, var)``, both of shape (n, B).
     """
-    return _gmr_linear_chunks(f, s, T, False)[0]
-
-
-def gmr_linear_var(f: DirectFactors, s: FloatArray, T: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """:func:`gmr_linear` (the same numbers) and the GMR variance ``Var[F | s, T]`` (paper
-    Sect. 2.2): ``sum_k h_k (sigma_k^2 + (m_k - E[F])^2) / sum_k h_k``.
-
-    Parameters
-    ----------
-    f, s, T : DirectFactors, ndarray (n,), ndarray (n, D_T)
-        As in :func:`gmr_linear`.
-
-    Returns
-    -------
-    F, var : ndarray, shape (n, B)
-    """
-    F, var = _gmr_linear_chunks(f, s, T, True)
+    F, var = _gmr_linear_chunks(f, s, T, return_var)
+    if not return_var:
+        return F
     assert var is not None
     return F, var
 
@@ -176,7 +180,7 @@ def gmr_linear_var(f: DirectFactors, s: FloatArray, T: FloatArray) -> tuple[Floa
 def _gmr_linear_chunks(
     f: DirectFactors, s: FloatArray, T: FloatArray, return_var: bool
 ) -> tuple[FloatArray, FloatArray | None]:
-    """:func:`gmr_linear` / :func:`gmr_linear_var` over chunks of rows."""
+    """:func:`gmr_linear` over chunks of rows."""
     n = s.shape[0]
     rows = max(256, GMR_CHUNK_ELEMENTS // f.G[..., 0, :].size)
     if n <= rows:
@@ -371,7 +375,12 @@ def fixed_task_factors(cond: ConditionalTerms) -> FixedTaskFactors:
 def conditional_log(f: FixedTaskFactors, T: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Log-weights and means of ``p(s, [g], F | T)`` (paper Sect. 4.3).
 
-    Equals :func:`tpdmp.core.gmm.condition` on the joint mixture to rounding.
+    Equals :func:`tpdmp.core.gmm.condition` on the joint mixture to rounding. Both start from the
+    same factorization, :func:`tpdmp.core.gmm.conditional_terms` (Cholesky factor of
+    ``Sigma^{TT}``, regression, Schur complement: computed once per fit here); they differ in
+    the whitening, here by the precomputed inverse factor (:class:`FixedTaskFactors`, one
+    product per query, whose bits every fixed-T ``generate`` has), there by a triangular solve
+    per query (the bits of ``GMM.condition`` on the NumPy backend).
 
     Parameters
     ----------
@@ -397,9 +406,20 @@ def gmr_fixed(
 ) -> tuple[FloatArray, FloatArray | None]:
     """GMR ``E[F | s, T]`` (and ``Var``) for fixed ``T`` through the conditional GMM (Sect. 4.3).
 
-    The goal dim (if any) is marginalized and ``F`` regressed on ``s``: one 1-D GMR per DOF. The
-    mean uses :func:`gmr_1d_mean` (skips components whose weight is provably negligible); the
-    variance path :func:`gmr_1d` evaluates every component.
+    The one GMR of fixed task parameters (``generate`` at one ``T``, the demo correction of
+    ``fit``, the variance band at one ``T``). The goal dim (if any) is marginalized and ``F``
+    regressed on ``s``: one 1-D GMR per DOF, by one of two kernels:
+
+    * the mean alone (``return_cov=False``): :func:`_gmr_1d_mean`, which skips the components
+      whose weight is provably negligible for the mean (its bound covers ``|m_k|`` only);
+    * with the variance: :func:`_gmr_1d_var` over every component (a skipped component's
+      ``h_k (sigma_k^2 + (m_k - E[F])^2)`` is not covered by that bound).
+
+    They agree to rounding only, not bit for bit: on the five families of
+    ``benchmarks/output_hashes.py`` (TPDMP and PAPER_MODEL, 401 phases at a demo's own and at
+    the mean T) 0-88 % of the means differ, by at most 2.5e-15 relative. The variance path's
+    mean is the public ``predict_forcing(..., return_cov=True)[0]`` and the mean path's that of
+    ``predict_forcing`` / ``generate``: merging the kernels changes one of them, so both stay.
 
     Parameters
     ----------
@@ -417,16 +437,17 @@ def gmr_fixed(
     c = log_w + f.const_1d
     mu_s, mu_F = cmu[..., 0], cmu[..., -1]
     if not return_cov:
-        return gmr_1d_mean(s, c, mu_s, f.sig, mu_F, f.slope).T, None
-    mean, var = gmr_1d(s, c, mu_s, f.sig, mu_F, f.slope, f.var)
+        return _gmr_1d_mean(s, c, mu_s, f.sig, mu_F, f.slope).T, None
+    mean, var = _gmr_1d_var(s, c, mu_s, f.sig, mu_F, f.slope, f.var)
     return mean.T, var.T
 
 
-def gmr_1d(
+def _gmr_1d_var(
     s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
     slope: FloatArray, var: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
-    """1-D GMR ``E[F | s]`` and ``Var[F | s]`` over every component (reference kernel).
+    """1-D GMR ``E[F | s]`` and ``Var[F | s]`` over every component (the variance kernel of
+    :func:`gmr_fixed`; its mean is the public one of ``predict_forcing(..., return_cov=True)``).
 
     Parameters
     ----------
@@ -453,11 +474,12 @@ def gmr_1d(
     return mean, np.sum(h * (var[:, None, :] + dev * dev), axis=-1)
 
 
-def gmr_1d_mean(
+def _gmr_1d_mean(
     s: FloatArray, c: FloatArray, mu_s: FloatArray, sig: FloatArray, mu_F: FloatArray,
     slope: FloatArray, chunk: int = 100,
 ) -> FloatArray:
-    """1-D GMR mean ``E[F | s]`` (arguments as :func:`gmr_1d`), skipping negligible components.
+    """1-D GMR mean ``E[F | s]`` (arguments as :func:`_gmr_1d_var`), skipping negligible
+    components (the mean kernel of :func:`gmr_fixed`).
 
     The sorted query points are split into chunks ``[a, b]``. On a chunk, component ``k`` has
     log-weight ``l_k(s) = c_k - z_k(s)^2 / 2 <= U_k`` (``z`` at the point of ``[a, b]`` nearest

@@ -299,7 +299,7 @@ class ForcingTerm:
             mean, var = self.fixed_gmr(s, Z[0], return_cov=True)
             assert var is not None
         else:
-            mean, var = _predict.gmr_linear_var(self.gmr.direct, s, Z)
+            mean, var = _predict.gmr_linear(self.gmr.direct, s, Z, return_var=True)
         scale = self.forcing_scale
         return mean * scale + self.outer(s, Z), var * scale**2
 
