@@ -320,6 +320,35 @@ def test_gpr1s_time_varying_goal_and_step():
     np.testing.assert_allclose(np.array(xs), x, atol=1e-10)
 
 
+def test_gpr1s_step_is_the_base_step_towards_the_goal_gp_at_the_phase():
+    """GPR1S with learned goals steps by the base's one step form (``_step_kernel``), towards
+    the goal GP at the phase of the period's start: by hand with the same operations on the same
+    inputs, the same bits at every step, with task parameters that change while it runs. (Its
+    former own step, :func:`tpdmp.dmp.step`, differed by rounding: this fails on it.) The goal
+    moves with the phase, so a constant goal would fail too."""
+    from tpdmp.base import _step_kernel
+
+    demos, T = goal_demos()
+    m = GPR1S(n_restarts=0).fit(demos, T[:, None], goal_as_task_param=True)
+    state = m.initial_state()
+    goals = []
+    for j in range(m.n_steps_ - 1):
+        Tj = np.array([0.1 + 0.1 * j / (m.n_steps_ - 2)])
+        disc = dmp.discretize(state.dt, state.duration, m.k, m.d_, m.alpha_s)
+        s0, s1 = state.s, state.s * disc.decay
+        F = m.predict_forcing(np.array([s0, s1]), np.vstack([Tj, Tj]))
+        goal = m.goal_at(np.array([s0]), Tj)[0]
+        x, xd = _step_kernel(disc, m.k, s0, s1, state.x, state.xd, state.start, goal, F,
+                             m.gating)
+        state = m.step(state, Tj)
+        np.testing.assert_array_equal(state.goal, goal)
+        np.testing.assert_array_equal(state.x, x)
+        np.testing.assert_array_equal(state.xd, xd)
+        assert state.s == s1
+        goals.append(goal)
+    assert np.ptp(np.array(goals)[:, 0]) > 1e-3
+
+
 @pytest.mark.parametrize("varying", [False, True])
 def test_gpr1s_generate_aims_at_the_goal_gp_of_each_interval(varying):
     """With learned goals GPR1S's generate rolls out towards ``g(s_j, T_j)`` of every sample

@@ -780,7 +780,7 @@ def test_default_step_goal_equals_predict_goal(kind):
     rows = model._predict_goal(np.vstack([tasks, tasks[::-1]]))
     for i, T in enumerate(tasks):
         model._step_forcing(0.5, 0.49, T)
-        got = model._step_goal(T)
+        got = model._step_goal(T, 0.5)
         np.testing.assert_array_equal(got, model._predict_goal(T[None])[0])
         np.testing.assert_array_equal(got, rows[i])
         np.testing.assert_array_equal(got, rows[-1 - i])

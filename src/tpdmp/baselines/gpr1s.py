@@ -24,7 +24,7 @@ from ..estimators._state import (
     state_hook,
     take,
 )
-from ..estimators.base import BaseTaskDMP, DMPState
+from ..estimators.base import BaseTaskDMP
 from .gpr2s import (
     GPHyperparameters,
     GPPosterior,
@@ -293,33 +293,7 @@ class GPR1S(BaseTaskDMP):
         ``(s_j, T_j)`` on every sample interval, (n - 1, n_dofs), fixed task parameters or not."""
         return self._eval(self.goal_gps_, s, Ti)
 
-    def step(self, state: DMPState, task_params: Any) -> DMPState:
-        """Advance one control period; see :meth:`tpdmp.estimators.base.BaseTaskDMP.step`.
-
-        With a learned goal it is ``g(s_j, T)`` at the current phase.
-
-        Parameters
-        ----------
-        state : DMPState
-            From :meth:`initial_state` or a previous :meth:`step`.
-        task_params : array_like, shape (n_task_dims,)
-            Task parameters now.
-
-        Returns
-        -------
-        DMPState
-            The state one period later.
-        """
-        T = self._step_task(state, task_params)
-        if state.fixed_goal or not self.learns_goal_:
-            return super().step(state, task_params)
-        disc = dmp.discretize(state.dt, state.duration, self.k, self.d_, self.alpha_s)
-        F = self._step_forcing(state.s, state.s * disc.decay, T)
-        goal = self._eval(self.goal_gps_, np.array([state.s]), T[None])[0]
-        # dmp.step, not the base's one-matmul kernel: they agree to rounding only (up to
-        # 2.5e-15 apart over 200 steps of joint7_goal) and this keeps step's outputs as they were
-        x, v, s = dmp.step(state.x, state.xd * state.duration, state.s, F[0], F[1],
-                           state.start, goal, disc, self.k, self.gating)
-        check_finite_result(np.concatenate([x, v]), "the state after this step")
-        return state._replace(index=state.index + 1, t=state.t + state.dt, s=s, x=x,
-                              xd=v / state.duration, goal=goal)
+    def _step_goal(self, T: FloatArray, s0: float) -> FloatArray:
+        """The goal of :meth:`step` (learned goals): ``g(s_j, T)`` at the phase of the period's
+        start, as :meth:`generate` holds it on each sample interval."""
+        return self._eval(self.goal_gps_, np.array([s0]), T[None])[0]

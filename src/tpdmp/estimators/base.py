@@ -542,8 +542,9 @@ class BaseTaskDMP(DemoChecks, Saveable):
         """Forcing term (2, n_dofs) at the phases ``s0, s1`` of one control period, ``T`` (D_T,)."""
         return self._predict_forcing(np.array([s0, s1]), np.vstack([T, T]))
 
-    def _step_goal(self, T: FloatArray) -> FloatArray:
-        """Goal (n_dofs,) of one control period for ``T`` (D_T,), after :meth:`_step_forcing`."""
+    def _step_goal(self, T: FloatArray, s0: float) -> FloatArray:
+        """Goal (n_dofs,) of one control period for ``T`` (D_T,) starting at the phase ``s0``,
+        after :meth:`_step_forcing` (a goal that moves with the phase: GPR1S)."""
         return self._predict_goal(T[None])[0]
 
     def _task_matrix(self, task_params: Any, n: int, name: str = "task_params") -> FloatArray:
@@ -899,7 +900,7 @@ class BaseTaskDMP(DemoChecks, Saveable):
         F = self._step_forcing(s0, s1, T)
         # the state's goal unless it follows the task (a state of a model that learns goals
         # stepped by one that does not keeps its goal)
-        goal = state.goal if state.fixed_goal or not self.learns_goal_ else self._step_goal(T)
+        goal = state.goal if state.fixed_goal or not self.learns_goal_ else self._step_goal(T, s0)
         if self.terminal_correction and self.terminal_correction_:  # _terminal_active, inline
             F = self._step_terminal(state, T, goal, s0, s1, F)
         x, xd = _step_kernel(disc, self.k, s0, s1, state.x, state.xd, state.start, goal, F,

@@ -397,7 +397,7 @@ class TPDMP(BaseTaskDMP):
     def _step_forcing(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
         return self._forcing.point(s0, s1, T)
 
-    def _step_goal(self, T: FloatArray) -> FloatArray:
+    def _step_goal(self, T: FloatArray, s0: float) -> FloatArray:
         return self._forcing.goal_point(T)
 
     def _terminal_coeffs(
