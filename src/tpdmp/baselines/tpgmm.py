@@ -22,11 +22,9 @@ from ..core.validation import (
     check_finite_result,
     check_int,
     check_max_abs,
-    check_n_steps,
     check_positive,
     check_query_task,
     check_task_params,
-    check_task_range,
     check_vector,
     task_bounds,
 )
@@ -45,7 +43,6 @@ from ..estimators._state import (
     take,
 )
 from ..estimators.base import (
-    BaseTaskDMP,
     DemoChecks,
     check_state,
     demo_reproduction_errors,
@@ -197,6 +194,16 @@ class TPGMM(DemoChecks, Saveable):
 
     and the trajectory is the GMR ``E[x | t]``. It is the output itself (no DMP), so it may not
     start at the requested start and jumps when a frame moves during execution (§7.2).
+
+    It shares with the DMP estimators (:class:`tpdmp.base.DemoChecks`) what means the same:
+    the parameters, the goal choice, the reproduction check, the task distance and the
+    arguments of ``generate`` (start, goal, duration, samples, time grid, task parameters and
+    their range). Its own ``generate`` / ``step`` / ``initial_state`` do not share
+    :class:`tpdmp.base.BaseTaskDMP`'s, because they mean something else: there is no phase
+    ``s``, no forcing term and no transformation system to integrate. The position at ``t`` is
+    the GMR of the frames' product at ``t`` (time-driven, the time rescaled to the demonstrated
+    duration), the velocity a backward difference, and the state (:class:`TPGMMState`) carries
+    no phase; so the base's rollout, its step kernel and its terminal correction do not apply.
 
     Parameters
     ----------
@@ -486,7 +493,7 @@ class TPGMM(DemoChecks, Saveable):
             ``n_components`` Gaussians over ``D = 1 + n_dofs`` dims (time first).
         """
         self._check_fitted()
-        T = self._in_range(check_query_task(task_params, self.n_task_dims_))
+        T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
         x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
         g = self._goal_of(T) if goal is None else check_vector(goal, self.n_dofs_, "goal")
         mu, S = self._product(T, x0, g)
@@ -528,36 +535,6 @@ class TPGMM(DemoChecks, Saveable):
     def _gmr(self, terms: gmm.ConditionalTerms, t_model: FloatArray) -> FloatArray:
         return gmm.gmr(terms, np.asarray(t_model, dtype=float)[:, None], return_cov=False)[0]
 
-    def _resolve(
-        self, start: Any, goal: Any, duration: Any, n_steps: Any
-    ) -> tuple[FloatArray, FloatArray | None, float, int]:
-        """Start, goal (None: from the task, :meth:`_goal_of`), duration and samples."""
-        x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
-        g = None if goal is None else check_vector(goal, self.n_dofs_, "goal")
-        tau = self.duration_ if duration is None else check_positive(duration, "duration")
-        n = self.n_steps_ if n_steps is None else check_n_steps(n_steps)
-        return x0, g, tau, n
-
-    def _in_range(self, T: FloatArray, name: str = "task_params") -> FloatArray:
-        lo, hi = self.task_bounds_
-        return check_task_range(T, lo, hi, name)
-
-    def _task_sequence(self, task_params: Any, t: FloatArray) -> FloatArray:
-        if callable(task_params):
-            return self._in_range(np.array([
-                check_query_task(task_params(float(ti)), self.n_task_dims_, "task_params(t)")
-                for ti in t]), "task_params(t)")
-        arr = as_finite_array(task_params, "task_params", ndim=(0, 1, 2))
-        if arr.ndim < 2:
-            v = self._in_range(check_query_task(arr, self.n_task_dims_))
-            return np.broadcast_to(v, (t.shape[0], self.n_task_dims_))
-        if arr.shape != (t.shape[0], self.n_task_dims_):
-            raise ValueError(
-                f"task_params must have shape ({t.shape[0]}, {self.n_task_dims_}), "
-                f"got {arr.shape}"
-            )
-        return self._in_range(arr)
-
     def generate(
         self, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
         n_steps: Any = None, return_velocities: bool = False, t_end: Any = None,
@@ -594,7 +571,7 @@ class TPGMM(DemoChecks, Saveable):
         """
         self._check_fitted()
         x0, g, tau, n = self._resolve(start, goal, duration, n_steps)
-        dt, t = BaseTaskDMP._time_grid(tau, n, t_end)
+        dt, t = self._time_grid(tau, n, t_end)
         n = t.shape[0]
         T = self._task_sequence(task_params, t)
         Tq = np.vstack([T[:1], T[:-1]])  # sample j uses the value of interval j - 1
@@ -637,7 +614,7 @@ class TPGMM(DemoChecks, Saveable):
         x = x0.copy()
         fixed = g is not None or not self.learns_goal_
         if task_params is not None:
-            T = self._in_range(check_query_task(task_params, self.n_task_dims_))
+            T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
             g = self._goal_of(T) if g is None else g
             x = check_finite_result(self._gmr(self._terms(T, x0, g), np.zeros(1))[0],
                                     "the initial GMR output")
@@ -661,7 +638,7 @@ class TPGMM(DemoChecks, Saveable):
         """
         self._check_fitted()
         check_state(state, self.n_dofs_)
-        T = self._in_range(check_query_task(task_params, self.n_task_dims_))
+        T = self._check_task_range(check_query_task(task_params, self.n_task_dims_))
         t1 = (state.index + 1) * state.dt
         goal = state.goal if state.fixed_goal else self._goal_of(T)
         x = self._gmr(self._terms(T, state.start, goal),

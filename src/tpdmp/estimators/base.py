@@ -93,9 +93,11 @@ class DemoChecks(SharedModel):
     """What every estimator (:class:`BaseTaskDMP` and :class:`tpdmp.baselines.TPGMM`) decides
     and checks the same way: its hyper-parameters (:meth:`get_params` / :meth:`set_params`, the
     constructor's parameters), whether the goals are learned (``goal_as_task_param``), the
-    reproduction check of ``fit`` and the distance of a query from the demonstrated set. Needs
-    the fitted ``positions_``, ``goals_``, ``task_params_``, ``n_task_dims_``,
-    :meth:`reproduction_errors` and :meth:`_check_fitted`.
+    reproduction check of ``fit``, the distance of a query from the demonstrated set, and the
+    arguments of ``generate`` (start, goal, duration, samples, the time grid, the task
+    parameters and their accepted range). Needs the fitted ``positions_``, ``goals_``,
+    ``task_params_``, ``n_task_dims_``, ``task_bounds_``, ``start_``, ``duration_``,
+    ``n_steps_``, ``n_dofs_``, :meth:`reproduction_errors` and :meth:`_check_fitted`.
     """
 
     #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
@@ -113,6 +115,11 @@ class DemoChecks(SharedModel):
     goals_: FloatArray
     task_params_: FloatArray
     n_task_dims_: int
+    task_bounds_: tuple[FloatArray, FloatArray]
+    start_: FloatArray
+    duration_: float
+    n_steps_: int
+    n_dofs_: int
 
     if TYPE_CHECKING:  # defined by the estimators
         def reproduction_errors(self) -> FloatArray: ...
@@ -300,6 +307,60 @@ class DemoChecks(SharedModel):
         """One :class:`tpdmp.ExtrapolationWarning` if a row of ``T`` (n, n_task_dims) is beyond
         the threshold (attributed to the caller outside tpdmp)."""
         _distance.warn_extrapolation(_distance.worst_distance(self.task_params_, T))
+
+    # -- the arguments of generate and step, checked the same way for every estimator ---------
+    def _check_task_range(self, T: FloatArray, name: str = "task_params") -> FloatArray:
+        """:func:`tpdmp.core.validation.check_task_range` against the fitted ``task_bounds_``."""
+        lo, hi = self.task_bounds_
+        return check_task_range(T, lo, hi, name)
+
+    def _task_matrix(self, task_params: Any, n: int, name: str = "task_params") -> FloatArray:
+        arr = as_finite_array(task_params, name, ndim=(0, 1, 2))
+        if arr.ndim < 2:
+            v = self._check_task_range(check_query_task(arr, self.n_task_dims_, name), name)
+            return np.broadcast_to(v, (n, self.n_task_dims_))
+        if arr.shape != (n, self.n_task_dims_):
+            raise ValueError(
+                f"{name} must have shape ({n}, {self.n_task_dims_}), got {arr.shape}"
+            )
+        return self._check_task_range(arr, name)
+
+    def _resolve(
+        self, start: Any, goal: Any, duration: Any, n_steps: Any
+    ) -> tuple[FloatArray, FloatArray | None, float, int]:
+        """``generate``'s start, goal (None: the estimator's own), duration and samples."""
+        x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
+        g = None if goal is None else check_vector(goal, self.n_dofs_, "goal")
+        tau = self.duration_ if duration is None else check_positive(duration, "duration")
+        n = self.n_steps_ if n_steps is None else check_n_steps(n_steps)
+        return x0, g, tau, n
+
+    def _task_sequence(self, task_params: TaskInput, t: FloatArray) -> FloatArray:
+        if callable(task_params):
+            fn: Callable[[float], Any] = task_params
+            vals = [check_query_task(fn(float(ti)), self.n_task_dims_, "task_params(t)")
+                    for ti in t]
+            return self._check_task_range(np.array(vals), "task_params(t)")
+        return self._task_matrix(task_params, t.shape[0])
+
+    @staticmethod
+    def _time_grid(tau: float, n: int, t_end: Any = None) -> tuple[float, FloatArray]:
+        """Sample spacing and times: ``n`` samples over ``tau``, continued up to ``t_end``."""
+        if n > MAX_SAMPLES:
+            raise ValueError(f"n_steps ({n}) exceeds the limit of {MAX_SAMPLES} samples")
+        dt, t = dmp.check_times_grid(tau, n)
+        if t_end is not None:
+            t_stop = check_positive(t_end, "t_end")
+            if t_stop < tau * (1 - 1e-12):
+                raise ValueError(f"t_end ({t_stop}) must be >= the duration ({tau})")
+            extra = math.ceil((t_stop - tau) / dt - 1e-9)
+            if n + extra > MAX_SAMPLES:
+                raise ValueError(
+                    f"t_end = {t_stop:g} gives {n + extra} samples at dt = {dt:g}, more than the "
+                    f"limit of {MAX_SAMPLES}; choose a smaller t_end or fewer n_steps"
+                )
+            t = np.concatenate([t, tau + dt * np.arange(1, extra + 1)])
+        return dt, t
 
 
 class BaseTaskDMP(DemoChecks, Saveable):
@@ -502,11 +563,6 @@ class BaseTaskDMP(DemoChecks, Saveable):
         if not hasattr(self, "forcing_targets_"):
             raise ValueError(f"this {type(self).__name__} is not fitted; call fit() first")
 
-    def _check_task_range(self, T: FloatArray, name: str = "task_params") -> FloatArray:
-        """:func:`tpdmp.core.validation.check_task_range` against the fitted ``task_bounds_``."""
-        lo, hi = self.task_bounds_
-        return check_task_range(T, lo, hi, name)
-
     def _phases(self, s: Any) -> FloatArray:
         """Validate query phases: a non-empty vector in ``[0, 1]``, shape (n,).
 
@@ -547,17 +603,6 @@ class BaseTaskDMP(DemoChecks, Saveable):
         after :meth:`_step_forcing` (a goal that moves with the phase: GPR1S)."""
         return self._predict_goal(T[None])[0]
 
-    def _task_matrix(self, task_params: Any, n: int, name: str = "task_params") -> FloatArray:
-        arr = as_finite_array(task_params, name, ndim=(0, 1, 2))
-        if arr.ndim < 2:
-            v = self._check_task_range(check_query_task(arr, self.n_task_dims_, name), name)
-            return np.broadcast_to(v, (n, self.n_task_dims_))
-        if arr.shape != (n, self.n_task_dims_):
-            raise ValueError(
-                f"{name} must have shape ({n}, {self.n_task_dims_}), got {arr.shape}"
-            )
-        return self._check_task_range(arr, name)
-
     def predict_forcing(
         self, s: Any, task_params: Any, return_cov: bool = False
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
@@ -590,42 +635,6 @@ class BaseTaskDMP(DemoChecks, Saveable):
         return check_finite_result(F, "the predicted forcing term")
 
     # -- generation -------------------------------------------------------------------------------
-    def _resolve(
-        self, start: Any, goal: Any, duration: Any, n_steps: Any
-    ) -> tuple[FloatArray, FloatArray | None, float, int]:
-        x0 = self.start_ if start is None else check_vector(start, self.n_dofs_, "start")
-        g = None if goal is None else check_vector(goal, self.n_dofs_, "goal")
-        tau = self.duration_ if duration is None else check_positive(duration, "duration")
-        n = self.n_steps_ if n_steps is None else check_n_steps(n_steps)
-        return x0, g, tau, n
-
-    def _task_sequence(self, task_params: TaskInput, t: FloatArray) -> FloatArray:
-        if callable(task_params):
-            fn: Callable[[float], Any] = task_params
-            vals = [check_query_task(fn(float(ti)), self.n_task_dims_, "task_params(t)")
-                    for ti in t]
-            return self._check_task_range(np.array(vals), "task_params(t)")
-        return self._task_matrix(task_params, t.shape[0])
-
-    @staticmethod
-    def _time_grid(tau: float, n: int, t_end: Any = None) -> tuple[float, FloatArray]:
-        """Sample spacing and times: ``n`` samples over ``tau``, continued up to ``t_end``."""
-        if n > MAX_SAMPLES:
-            raise ValueError(f"n_steps ({n}) exceeds the limit of {MAX_SAMPLES} samples")
-        dt, t = dmp.check_times_grid(tau, n)
-        if t_end is not None:
-            t_stop = check_positive(t_end, "t_end")
-            if t_stop < tau * (1 - 1e-12):
-                raise ValueError(f"t_end ({t_stop}) must be >= the duration ({tau})")
-            extra = math.ceil((t_stop - tau) / dt - 1e-9)
-            if n + extra > MAX_SAMPLES:
-                raise ValueError(
-                    f"t_end = {t_stop:g} gives {n + extra} samples at dt = {dt:g}, more than the "
-                    f"limit of {MAX_SAMPLES}; choose a smaller t_end or fewer n_steps"
-                )
-            t = np.concatenate([t, tau + dt * np.arange(1, extra + 1)])
-        return dt, t
-
     def generate(
         self, task_params: TaskInput, start: Any = None, goal: Any = None,
         duration: Any = None, n_steps: Any = None, return_velocities: bool = False,
