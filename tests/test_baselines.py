@@ -324,9 +324,9 @@ def test_gpr1s_step_is_the_base_step_towards_the_goal_gp_at_the_phase():
     """GPR1S with learned goals steps by the base's one step form (``_step_kernel``), towards
     the goal GP at the phase of the period's start: by hand with the same operations on the same
     inputs, the same bits at every step, with task parameters that change while it runs. (Its
-    former own step, :func:`tpdmp.dmp.step`, differed by rounding: this fails on it.) The goal
+    former own step, :func:`tpdmp.core.dmp.step`, differed by rounding: this fails on it.) The goal
     moves with the phase, so a constant goal would fail too."""
-    from tpdmp.base import _step_kernel
+    from tpdmp.estimators.base import _step_kernel
 
     demos, T = goal_demos()
     m = GPR1S(n_restarts=0).fit(demos, T[:, None], goal_as_task_param=True)

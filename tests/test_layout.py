@@ -274,6 +274,8 @@ def test_old_names_import_in_a_fresh_interpreter():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(SRC.parent)})
     assert out.returncode == 0 and out.stdout == "ok\n", out.stderr
+
+
 #: Every function of ``src/tpdmp`` whose name starts with ``gmr`` (``module.function``, module by
 #: its file's stem), and what it is: issue 16 counts the GMR evaluators, so a new one is noticed
 #: here. Each evaluator equals ``gmm.gmr`` to rounding (tests/test_fastpaths.py) and is kept

@@ -195,15 +195,16 @@ class TPGMM(DemoChecks, Saveable):
     and the trajectory is the GMR ``E[x | t]``. It is the output itself (no DMP), so it may not
     start at the requested start and jumps when a frame moves during execution (§7.2).
 
-    It shares with the DMP estimators (:class:`tpdmp.base.DemoChecks`) what means the same:
-    the parameters, the goal choice, the reproduction check, the task distance and the
+    It shares with the DMP estimators (:class:`tpdmp.estimators.base.DemoChecks`) what means
+    the same: the parameters, the goal choice, the reproduction check, the task distance and the
     arguments of ``generate`` (start, goal, duration, samples, time grid, task parameters and
     their range). Its own ``generate`` / ``step`` / ``initial_state`` do not share
-    :class:`tpdmp.base.BaseTaskDMP`'s, because they mean something else: there is no phase
-    ``s``, no forcing term and no transformation system to integrate. The position at ``t`` is
-    the GMR of the frames' product at ``t`` (time-driven, the time rescaled to the demonstrated
-    duration), the velocity a backward difference, and the state (:class:`TPGMMState`) carries
-    no phase; so the base's rollout, its step kernel and its terminal correction do not apply.
+    :class:`tpdmp.estimators.base.BaseTaskDMP`'s, because they mean something else: there is no
+    phase ``s``, no forcing term and no transformation system to integrate. The position at
+    ``t`` is the GMR of the frames' product at ``t`` (time-driven, the time rescaled to the
+    demonstrated duration), the velocity a backward difference, and the state
+    (:class:`TPGMMState`) carries no phase; so the base's rollout, its step kernel and its
+    terminal correction do not apply.
 
     Parameters
     ----------

@@ -544,8 +544,9 @@ def step(
     start: FloatArray, goal: FloatArray, disc: Discretization, k: float = K_DEFAULT,
     gating: bool = False,
 ) -> tuple[FloatArray, FloatArray, float]:
-    """One exact step of the recurrence, term by term (the readable form; the estimators' online
-    ``step`` runs it as one matrix product, :func:`tpdmp.base._step_kernel`, equal to rounding).
+    """One exact step of the recurrence, term by term (the readable form; the estimators'
+    online ``step`` runs it as one matrix product, :func:`tpdmp.estimators.base._step_kernel`,
+    equal to rounding).
 
     Parameters
     ----------
