@@ -290,6 +290,9 @@ def test_old_names_import_in_a_fresh_interpreter():
 #:   _gmr_linear_rows, gmr_quadratic_list, gmr_quadratic_sum, _gmr_1d_mean, _gmr_1d_var), plus
 #:   the compiled twins and two inline copies of gmr_quadratic_list's operations for speed
 #:   (forcing._term._point_forcing, _goal_rows; the same bits, tests/test_fastpaths.py).
+#:   Compiled twins (numba backend): _daem_numba.gmr_rows, gmr_components and point_forcing
+#:   (the step's forcing term; equal to _point_forcing within a derived rounding bound,
+#:   tests/test_fastpaths.py), not named gmr*, hence not in the scan.
 GMR_FUNCTIONS = {
     # evaluators
     "gmm.gmr": "evaluator: generic (any split, covariance); GMM.predict, TPGMM, per-demo fits",
