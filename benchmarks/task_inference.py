@@ -20,10 +20,31 @@ with nothing else (no goal, the demonstrated duration). Reported per family and 
 * **cost**: the median wall time of one call (target < 10 ms for a 1-D task, the median over the
   1-D calls), and how often the ``generate`` path was needed.
 
+**The rule that chose the default uncertainty** (written before the validation half was run
+with it; decided on the *tune* halves only, ``families('tune')`` and ``generated('tune')`` of
+the committed seed-18 draw, GMR1S, the same cases and fractions as above): the candidates
+(:data:`CANDIDATES`) are ``'residual'`` (no model error) and the calibrated band's model error
+(``uncertainty='calibrated'``) correlated as ``'same-sign'`` (the band's sd per DOF, one error
+of one sign over the part) or ``'measured'`` (the band's signed leave-one-out error shapes,
+:func:`tpdmp._calibration.error_shapes`), each times ``MODEL_SCALE`` in 1, 1.5, 2, 3, 4. The
+coverage of a candidate is the fraction of the *identifiable* (task, dim) pairs (``sd <= 0.5``
+spreads, :data:`tpdmp._infer.IDENTIFIABLE_SD`; a dim reported as not determined makes no claim)
+with ``|T_hat - T*| <= 2 sd``, pooled over the two fractions, per set. Chosen: among the
+candidates whose coverage is at least 95 % on both tune sets, the smallest scale, then the
+smaller median sd; if none reaches it, the one with the highest coverage on its worse set. It
+becomes the default (``'residual'`` stays available). ``--tune`` runs this on ``--half``.
+
+**Weighting** (item 3 of the lane; decided on the tune halves only, before the validation run):
+``weights='band'`` (the residual of DOF ``b`` at ``t_i`` divided by ``sqrt(sigma_b^2 +
+m_b(t_i)^2)``, ``m`` the calibrated band at the unweighted estimate, ``sigma_b^2`` the white
+part of its residual) replaces the unweighted fit if it lowers the median error at 60 % on
+both tune sets and raises it at 30 % on neither; the error on the validation half is reported
+either way.
+
 Usage::
 
     python benchmarks/task_inference.py [--set hand|generated|both] [--methods GMR1S,Linear2S]
-        [--families a,b]
+        [--families a,b] [--half tune|validate] [--tune]
 
 writes ``benchmarks/results/task_inference.md`` and ``.json`` and prints the Markdown. The
 methods are fitted one after another in this process (timings are of single calls, on a shared
@@ -48,6 +69,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 from band_coverage import _commit, fit  # noqa: E402  (this script's directory is on the path)
 
+from tpdmp import _infer  # noqa: E402
 from tpdmp.datasets.families import Family, families  # noqa: E402
 from tpdmp.datasets.generated import generated  # noqa: E402
 
@@ -56,16 +78,106 @@ FRACTIONS = (0.3, 0.6)
 TARGETS = {0.3: 0.05, 0.6: 0.02}
 
 
-def family_set(which: str) -> list[Family]:
+#: the candidates of the tune rule (docstring): (shapes, MODEL_SCALE); scale 0 is 'residual'
+CANDIDATES = [("residual", 0.0)] + [(v, c) for v in ("same-sign", "measured")
+                                    for c in (1.0, 1.5, 2.0, 3.0, 4.0)]
+NOMINAL = 0.95
+
+
+def family_set(which: str, half: str = "validate") -> list[Family]:
     out: list[Family] = []
     if which in ("hand", "both"):
         try:
-            out += families("validate")
+            out += families(half)
         except ImportError as exc:  # striking needs MuJoCo
             print(f"# hand-made families skipped: {exc}", file=sys.stderr)
     if which in ("generated", "both"):
-        out += generated("validate")
+        out += generated(half)
     return out
+
+
+def _observed(family: Family) -> Any:
+    """(T*, truth, n, observed part) of every interpolation task and fraction, seeded."""
+    u = family.truth_times
+    rng = np.random.default_rng(sum(map(ord, family.name)))  # the same in every process
+    for i in np.flatnonzero(family.interp):
+        T, xs = family.eval_task[i], family.truth[i]
+        for frac in FRACTIONS:
+            n = int(round(frac * (len(u) - 1))) + 1
+            y = xs[:n] + (rng.normal(0.0, family.noise_std, xs[:n].shape)
+                          if family.noise_std > 0 else 0.0)
+            yield T, xs, frac, n, y
+
+
+def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
+    """Every candidate of :data:`CANDIDATES` on every case: errors, sd, identifiable flags."""
+    rows = []
+    for family in fams:
+        model, _ = fit(family, method)
+        spread = np.ptp(family.task, axis=0)
+        cases = []
+        for T, _, frac, n, y in _observed(family):
+            out = {}
+            for shapes, c in CANDIDATES:
+                _infer.MODEL_SHAPES, _infer.MODEL_SCALE = shapes, c
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    est = model.infer_task(family.truth_times[:n], y,
+                                           uncertainty="residual" if c == 0 else "calibrated")
+                e = (est.task_params - T) / spread
+                out[f"{shapes}:{c:g}"] = {"err": float(np.linalg.norm(e)),
+                                          "z": (np.abs(e) / (est.sd / spread)).tolist(),
+                                          "sd": (est.sd / spread).tolist(),
+                                          "ident": est.identifiable.tolist()}
+            cases.append({"fraction": frac, "out": out})
+        _infer.MODEL_SHAPES, _infer.MODEL_SCALE = "measured", 1.0
+        rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
+        print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
+    return rows
+
+
+def tune_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
+    """The rule of the docstring on the tune rows: the chosen candidate and a table."""
+    lines = ["| candidate | set | cases | err 30 / 60 % | cov (ident.) 30 / 60 / pooled % | "
+             "identifiable dims % |", "|---|---|---|---|---|---|"]
+    cover: dict[str, dict[str, float]] = {}
+    sds: dict[str, float] = {}
+    for shapes, c in CANDIDATES:
+        key = f"{shapes}:{c:g}"
+        for st in ("hand", "generated"):
+            cs = [cc for r in rows if r["set"] == st for cc in r["cases"]]
+            if not cs:
+                continue
+
+            def cov(sel: list[dict[str, Any]], key: str = key) -> float:
+                z = [zi for cc in sel for zi, ok in zip(cc["out"][key]["z"],
+                                                        cc["out"][key]["ident"],
+                                                        strict=True) if ok]
+                return float(np.mean(np.array(z) <= 2.0)) if z else float("nan")
+
+            by = [[cc for cc in cs if cc["fraction"] == f] for f in FRACTIONS]
+            err = [float(np.median([cc["out"][key]["err"] for cc in b])) for b in by]
+            ident = float(np.mean([v for cc in cs for v in cc["out"][key]["ident"]]))
+            cover.setdefault(key, {})[st] = cov(cs)
+            sds[key] = float(np.median([v for r in rows for cc in r["cases"]
+                                        for v, ok in zip(cc["out"][key]["sd"],
+                                                         cc["out"][key]["ident"], strict=True)
+                                        if ok]))
+            lines.append(f"| {key} | {st} | {len(cs)} | {_pct(err[0])} / {_pct(err[1])} | "
+                         f"{100 * cov(by[0]):.1f} / {100 * cov(by[1]):.1f} / "
+                         f"{100 * cov(cs):.1f} | {100 * ident:.0f} |")
+    ok = [k for k, v in cover.items() if min(v.values()) >= NOMINAL]
+    if ok:  # the smallest scale, then the smaller median sd
+        chosen = min(ok, key=lambda k: (float(k.split(":")[1]), sds[k]))
+    else:
+        chosen = max(cover, key=lambda k: min(cover[k].values()))
+    lines += ["", f"Chosen by the rule: **{chosen}** (median sd of the identifiable pairs "
+              f"{_pct(sds[chosen])} % of the spread)."]
+    return chosen, lines
+
+
+def _set_of(family: Family) -> str:
+    return "generated" if family.name.startswith("g") and family.name[1:].isdigit() else "hand"
 
 
 def run_family(family: Family, method: str) -> dict[str, Any]:
@@ -194,21 +306,41 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--methods", default="GMR1S,Linear2S")
     ap.add_argument("--families", default=None, help="comma-separated names (default all)")
     ap.add_argument("--tag", default=None)
+    ap.add_argument("--half", choices=("tune", "validate"), default="validate")
+    ap.add_argument("--tune", action="store_true",
+                    help="evaluate the candidates of the rule on the families (GMR1S)")
     args = ap.parse_args(argv)
     command = " ".join(["python benchmarks/task_inference.py",
                         *(argv if argv is not None else sys.argv[1:])])
     load = os.getloadavg()
     t0 = time.perf_counter()
-    fams = family_set(args.sets)
+    fams = family_set(args.sets, args.half)
     if args.families:
         keep = set(args.families.split(","))
         fams = [f for f in fams if f.name in keep]
+    if args.tune:
+        trows = tune_rows(fams, "GMR1S")
+        chosen, lines = tune_choice(trows)
+        md = "\n".join([f"# Task inference: the tune rule on the {args.half} half", "",
+                        f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} "
+                        "UTC", f"- command: `{command}`",
+                        f"- commit: `{_commit()}`; wall time {time.perf_counter() - t0:.0f} s; "
+                        f"load average at the start {', '.join(f'{v:.1f}' for v in load)}",
+                        "- rule and candidates: benchmarks/task_inference.py docstring; *cov*: "
+                        "fraction of the identifiable (task, dim) pairs with |error| <= 2 sd.",
+                        "", *lines, ""])
+        stem = "task_inference_" + (args.tag or args.half + "_rule")
+        (RESULTS / f"{stem}.md").write_text(md)
+        (RESULTS / f"{stem}.json").write_text(json.dumps(
+            {"command": command, "commit": _commit(), "load": load, "chosen": chosen,
+             "rows": trows}, separators=(",", ":")) + "\n")
+        print(md)
+        return 0
     rows = []
     for f in fams:
         for meth in args.methods.split(","):
             row = run_family(f, meth)
-            row["set"] = "generated" if f.name.startswith("g") and f.name[1:].isdigit() \
-                else "hand"
+            row["set"] = _set_of(f)
             rows.append(row)
             print(f"# {f.name} {meth} done", file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0

@@ -59,6 +59,10 @@ class Calibration(NamedTuple):
         ``ell``, the RMS over the demos of their leave-one-out distances ``d_o`` (in spreads):
         how far from the others the leave-one-out errors were measured (1 with two demos; 1 if
         no demo is apart from the others).
+    shapes : ndarray, shape (n_loo, 2, n, n_dofs)
+        The signed leave-one-out errors per unit distance whose RMS over the first axis is
+        ``scale`` (one row per demo apart from the others): the shapes of the model's error
+        over time and DOFs, for :func:`error_shapes`.
     basis : str
         ``'leave-one-out'`` (3 or more demos), ``'other-demo'`` (2 demos: the error of holding
         the other demo), or ``'leave-one-out (k of M other-demo)'`` where ``k`` refits were
@@ -73,6 +77,7 @@ class Calibration(NamedTuple):
     task: FloatArray
     spread: FloatArray
     reach: float
+    shapes: FloatArray
     basis: str
 
 
@@ -165,6 +170,7 @@ def calibration(model: Any) -> Calibration:
         scale = np.sqrt(np.mean(ratio * ratio, axis=0))
         reach = float(np.sqrt(np.mean(dist[use] ** 2)))
     else:
+        ratio = np.zeros((0,) + own.shape[1:])
         scale = np.zeros(own.shape[1:])
         reach = 1.0
     residual = np.sqrt(np.mean(own * own, axis=0))
@@ -174,7 +180,7 @@ def calibration(model: Any) -> Calibration:
         noise = NOISE_SHARE * np.where(model.smoothed_dofs_, model.noise_std_, 0.0)
     basis = ("other-demo" if held == M else "leave-one-out" if held == 0
              else f"leave-one-out ({held} of {M} other-demo)")
-    cal = Calibration(u, scale, residual, noise, task, spread, reach, basis)
+    cal = Calibration(u, scale, residual, noise, task, spread, reach, ratio, basis)
     model._band_calibration = (key, cal)  # one tuple, assigned whole
     return cal
 
@@ -231,10 +237,47 @@ def calibrated_sd(
     cal = calibration(model)
     j = 0 if goal_given else 1
     d = nearest_distance(T, cal.task, cal.spread)
-    ut = t / tau
-    scale, resid = cal.scale[j], cal.residual[j]
-    if ut.shape != cal.u.shape or not np.array_equal(ut, cal.u):
-        scale = np.stack([np.interp(ut, cal.u, c) for c in scale.T], axis=1)
-        resid = np.stack([np.interp(ut, cal.u, c) for c in resid.T], axis=1)
+    scale, resid = _on_times(cal, t / tau, cal.scale[j]), _on_times(cal, t / tau, cal.residual[j])
     g = growth(outside, cal.reach, power)  # 1.0 inside: (kappa * d * 1.0) == kappa * d
     return np.sqrt((kappa * d * g * scale) ** 2 + resid**2 + cal.noise**2)
+
+
+def _on_times(cal: Calibration, ut: FloatArray, values: FloatArray) -> FloatArray:
+    """``values`` (n, B) on the calibration grid, linearly interpolated at ``ut`` (m,)."""
+    if ut.shape == cal.u.shape and np.array_equal(ut, cal.u):
+        return values
+    return np.stack([np.interp(ut, cal.u, c) for c in values.T], axis=1)
+
+
+def error_shapes(
+    model: Any, T: FloatArray, t: FloatArray, tau: float, goal_given: bool,
+    kappa: float = KAPPA, outside: float = 0.0, power: float = GROWTH_POWER,
+) -> FloatArray:
+    """The model's error at ``T`` as shapes over time and DOFs: ``Sigma = sum_k s_k s_k^T``.
+
+    The leave-one-out term of :func:`calibrated_sd` as its measured signed errors,
+    ``kappa d g l_o / sqrt(n_loo)`` per leave-one-out row ``l_o`` of
+    :attr:`Calibration.shapes` (their correlation over time and between DOFs is the measured
+    one), and the own-error and noise terms as one same-sign shape per DOF,
+    ``sqrt(r_b^2 + noise_b^2)`` on DOF ``b``. The pointwise variance ``sum_k s_k(t, b)^2`` is
+    ``calibrated_sd(...)**2`` (to rounding).
+
+    Parameters
+    ----------
+    model, T, t, tau, goal_given, kappa, outside, power :
+        As in :func:`calibrated_sd`.
+
+    Returns
+    -------
+    shapes : ndarray, shape (n_loo + n_dofs, n_steps, n_dofs)
+    """
+    cal = calibration(model)
+    j = 0 if goal_given else 1
+    ut = t / tau
+    c = kappa * nearest_distance(T, cal.task, cal.spread) * growth(outside, cal.reach, power)
+    loo = [c / np.sqrt(cal.shapes.shape[0]) * _on_times(cal, ut, s[j]) for s in cal.shapes]
+    own = np.sqrt(_on_times(cal, ut, cal.residual[j]) ** 2 + cal.noise**2)  # (m, B)
+    B = own.shape[1]
+    per_dof = np.zeros((B,) + own.shape)
+    per_dof[np.arange(B), :, np.arange(B)] = own.T
+    return np.concatenate([np.array(loo).reshape((-1,) + own.shape), per_dof])

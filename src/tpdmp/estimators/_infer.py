@@ -107,7 +107,16 @@ FD_STEP = 1e-6
 #: the batched prefix must equal generate's at the estimate to this fraction of each DOF's range
 CHECK_RTOL = 1e-8
 #: the choices of ``uncertainty``
-UNCERTAINTIES = ("residual", "calibrated")
+UNCERTAINTIES = ("calibrated", "residual")
+#: multiplier of the calibrated band's model error in ``cov`` (``uncertainty='calibrated'``)
+MODEL_SCALE = 1.0
+#: how that model error is correlated: ``'measured'``, the band's leave-one-out error shapes
+#: (:func:`tpdmp._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
+#: the same sign over the part per DOF
+MODEL_SHAPES = "measured"
+#: a direction of ``T`` whose sd exceeds this many spreads counts as not determined by the
+#: observed part (``identifiable``; the estimate falls back to the demos' mean along it)
+IDENTIFIABLE_SD = 0.5
 #: singular values of the Jacobian below this fraction of the largest count as zero
 RANK_RTOL = 1e-10
 
@@ -136,6 +145,10 @@ class TaskEstimate(NamedTuple):
     distance : float
         :meth:`~tpdmp.BaseTaskDMP.task_distance` of the estimate (0 inside the demonstrated
         hull).
+    identifiable : ndarray of bool, shape (n_task_dims,)
+        Whether the observed part determines the task dimension: ``sd <=``
+        :data:`IDENTIFIABLE_SD` spreads. Along a direction it does not determine the estimate
+        is the demos' mean task value.
     """
 
     task_params: FloatArray
@@ -146,6 +159,7 @@ class TaskEstimate(NamedTuple):
     converged: bool
     path: str
     distance: float
+    identifiable: Any
 
 
 def check_observation(
@@ -217,13 +231,49 @@ class _Hermite(NamedTuple):
                 + self.h11 * xd[i + 1])
 
 
+class Frame:
+    """How observed positions are compared with an estimator's motions (its own DOFs here).
+
+    :class:`tpdmp.pose.PoseDMP` subclasses it for poses: the estimator moves in tangent
+    coordinates, the observation is in poses, the start and the residual depend on the
+    candidate's goal.
+
+    Parameters
+    ----------
+    model : fitted estimator
+    Y : ndarray, shape (n, n_dofs)
+        The observed positions (validated).
+    goal : ndarray, shape (n_dofs,) or None
+        The goal in the estimator's DOFs if it is known.
+    """
+
+    def __init__(self, model: Any, Y: FloatArray, goal: FloatArray | None) -> None:
+        self.model, self.Y, self.goal = model, Y, goal
+
+    def start_goal(self, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Start and goal (G, n_dofs) of the motions of the candidates ``T`` (G, D), in the
+        estimator's DOFs: the observed start, the given goal or the one ``generate`` aims at."""
+        model, G = self.model, T.shape[0]
+        if self.goal is not None:
+            goal = np.tile(self.goal, (G, 1))
+        elif model.learns_goal_:
+            goal = np.asarray(model._predict_goal(T), dtype=float).reshape(G, -1)
+        else:
+            goal = np.tile(model.goal_, (G, 1))
+        return np.tile(self.Y[0], (G, 1)), goal
+
+    def error(self, X: FloatArray, goals: FloatArray) -> FloatArray:
+        """Motion minus observation (G, n, n_dofs) in the residual's units (before the
+        division by the DOFs' ranges), from the motions ``X`` (G, n, n_dofs)."""
+        return X - self.Y
+
+
 class _Problem:
     """The observed part and the motions of candidate task parameters on it."""
 
-    def __init__(self, model: Any, u: FloatArray, Y: FloatArray, goal: FloatArray | None,
-                 tau: float, widen: float) -> None:
-        self.model, self.u, self.Y, self.goal, self.tau = model, u, Y, goal, tau
-        self.x0 = Y[0].copy()
+    def __init__(self, model: Any, u: FloatArray, frame: Frame, tau: float, widen: float,
+                 direct: Any = None) -> None:
+        self.model, self.u, self.frame, self.tau, self.direct = model, u, frame, tau, direct
         self.B, self.D = model.n_dofs_, model.n_task_dims_
         X = model.positions_
         r = X.max(axis=(0, 1)) - X.min(axis=(0, 1))
@@ -231,6 +281,7 @@ class _Problem:
         T = model.task_params_
         self.centre = 0.5 * (T.min(axis=0) + T.max(axis=0))
         self.spread = task_spread(T)
+        self.z_mean = (T.mean(axis=0) - self.centre) / self.spread
         self.z_lo = (T.min(axis=0) - self.centre) / self.spread - widen
         self.z_hi = (T.max(axis=0) - self.centre) / self.spread + widen
         self.dt = tau / (model.n_steps_ - 1)
@@ -240,49 +291,51 @@ class _Problem:
         return self.centre + Z * self.spread
 
     def residuals(self, Z: FloatArray, intervals: int = 0) -> FloatArray:
-        """Weighted residuals of the candidates ``Z`` (G, D): (G, n * n_dofs)."""
-        X = self.motions(Z, intervals)
-        return ((X - self.Y) / self.ranges).reshape(Z.shape[0], -1)
+        """Weighted residuals of the candidates ``Z`` (G, D): (G, n * n_dofs); ``intervals``
+        as in :meth:`motions`."""
+        T = self.task(Z)
+        X0, goals = self.frame.start_goal(T)
+        X = self.motions(T, X0, goals, intervals)
+        return (self.frame.error(X, goals) / self.ranges).reshape(Z.shape[0], -1)
 
     def stride(self, intervals: int) -> int:
         """Model grid steps per interval for at most ``intervals`` over the part (0: 1)."""
         m = max(1, math.ceil(self.u[-1] / self.dt - 1e-9))  # intervals covering the part
         return max(1, math.ceil(m / intervals)) if intervals else 1
 
-    def motions(self, Z: FloatArray, intervals: int = 0) -> FloatArray:
-        """Positions of the candidates at the observed times, (G, n, n_dofs), on the model's
-        grid, or with ``intervals`` on a coarser one of at most that many over the part."""
-        T = self.task(Z)
+    def motions(self, T: FloatArray, X0: FloatArray, goals: FloatArray,
+                intervals: int = 0) -> FloatArray:
+        """Positions of the candidates ``T`` (G, D) from ``X0`` to ``goals`` (G, n_dofs) at the
+        observed times, (G, n, n_dofs): on the model's grid, or with ``intervals`` on a coarser
+        one of at most that many over the part; an estimator's own ``direct`` computation of
+        them where it has one (TP-GMM: its regression read at the times)."""
+        if self.direct is not None:
+            return self.direct(T, X0, goals, self.u, self.tau)
         if self.generated:
-            return self._generated(T)
+            return self._generated(T, X0)
         stride = self.stride(intervals)
         m = max(1, math.ceil(self.u[-1] / (self.dt * stride) - 1e-9))
-        return self._batched(T, self.dt * stride, m)
+        return self._batched(T, X0, goals, self.dt * stride, m)
 
-    def _batched(self, T: FloatArray, h: float, m: int) -> FloatArray:
+    def _batched(self, T: FloatArray, X0: FloatArray, goals: FloatArray, h: float,
+                 m: int) -> FloatArray:
         model, G, B = self.model, T.shape[0], self.B
         s = dmp.phase(h * np.arange(m + 1, dtype=float), self.tau, model.alpha_s)
         with quiet():
             F = model.predict_forcing(np.tile(s, G), np.repeat(T, m + 1, axis=0))
-            if self.goal is not None:
-                goal = np.tile(self.goal, G)
-            elif model.learns_goal_:
-                goal = np.asarray(model._predict_goal(T), dtype=float).reshape(-1)
-            else:
-                goal = np.tile(model.goal_, G)
         F = F.reshape(G, m + 1, B).transpose(1, 0, 2).reshape(m + 1, G * B)
         with np.errstate(over="ignore", invalid="ignore"):
-            x, xd = dmp.rollout(F[:-1], F[1:], np.tile(self.x0, G), goal, self.tau, h,
+            x, xd = dmp.rollout(F[:-1], F[1:], X0.reshape(-1), goals.reshape(-1), self.tau, h,
                                 model.k, model.d_, model.alpha_s, gating=model.gating)
         out = _Hermite.at(self.u, h, m)(x, xd)
         return out.reshape(-1, G, B).transpose(1, 0, 2)
 
-    def _generated(self, T: FloatArray) -> FloatArray:
+    def _generated(self, T: FloatArray, X0: FloatArray) -> FloatArray:
         read = _Hermite.at(self.u, self.dt, self.model.n_steps_ - 1)
         out = []
         with quiet():
-            for Ti in T:
-                _, x, xd = self.model.generate(Ti, start=self.x0, goal=self.goal,
+            for Ti, x0 in zip(T, X0, strict=True):
+                _, x, xd = self.model.generate(Ti, start=x0, goal=self.frame.goal,
                                                duration=self.tau, return_velocities=True)
                 out.append(read(x, xd))
         return np.array(out)
@@ -290,6 +343,8 @@ class _Problem:
     def check_batched(self, z: FloatArray, r: FloatArray) -> bool:
         """Whether the batched prefix at ``z`` (residuals ``r``) equals generate's; if not,
         every later candidate is computed with generate."""
+        if self.direct is not None:
+            return True
         self.generated = True
         slow = self.residuals(z[None])[0]
         same = bool(np.all(np.abs(slow - r).reshape(-1, self.B) <= CHECK_RTOL))
@@ -297,14 +352,30 @@ class _Problem:
         return same
 
 
-def _jacobian(p: _Problem, z: FloatArray, intervals: int) -> tuple[FloatArray, FloatArray]:
+class _Subspace:
+    """The problem on the affine subspace ``z = origin + basis a`` (clipped to the box)."""
+
+    def __init__(self, p: _Problem, origin: FloatArray, basis: FloatArray) -> None:
+        self.p, self.origin, self.basis = p, origin, basis
+        self.z_lo = np.full(basis.shape[1], -np.inf)
+        self.z_hi = np.full(basis.shape[1], np.inf)
+
+    def point(self, a: FloatArray) -> FloatArray:
+        return np.clip(self.origin + self.basis @ a, self.p.z_lo, self.p.z_hi)
+
+    def residuals(self, A: FloatArray, intervals: int = 0) -> FloatArray:
+        Z = np.clip(self.origin + A @ self.basis.T, self.p.z_lo, self.p.z_hi)
+        return self.p.residuals(Z, intervals)
+
+
+def _jacobian(p: Any, z: FloatArray, intervals: int) -> tuple[FloatArray, FloatArray]:
     """Residuals at ``z`` (N,) and their forward-difference Jacobian (N, D), one batch."""
     h = np.where(z + FD_STEP <= p.z_hi, FD_STEP, -FD_STEP)
     R = p.residuals(np.vstack([z, z + np.diag(h)]), intervals)
     return R[0], (R[1:] - R[0]).T / h
 
 
-def _lm(p: _Problem, z: FloatArray, intervals: int = 0,
+def _lm(p: Any, z: FloatArray, intervals: int = 0,
         ) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
     """Levenberg-Marquardt from ``z`` (clipped to the box): z, r, J, converged; ``intervals``
     as in :meth:`_Problem.motions`."""
@@ -338,37 +409,60 @@ def _lm(p: _Problem, z: FloatArray, intervals: int = 0,
     return z, r, J, converged
 
 
+class _Cov(NamedTuple):
+    """The covariance of an estimate in task coordinates ``z`` (spreads)."""
+
+    finite: FloatArray  # (D, D) on the directions the part determines (0 on the others)
+    null: FloatArray  # (k, D) orthonormal directions it does not determine (J's null space)
+
+    def full(self) -> FloatArray:
+        """``finite`` with ``inf`` wherever a null direction reaches."""
+        cov = self.finite.copy()
+        if self.null.shape[0]:
+            reach = np.abs(self.null).max(axis=0) > 0
+            cov[np.ix_(reach, reach)] = np.inf
+        return cov
+
+    def unidentified(self) -> FloatArray:
+        """Orthonormal directions (k, D): the null space and the eigenvectors of ``finite``
+        on the rest whose sd exceeds :data:`IDENTIFIABLE_SD` spreads."""
+        D = self.finite.shape[0]
+        if self.null.shape[0] == D:
+            return self.null
+        rest = _complement(self.null, D)  # (D - k, D)
+        w, Q = np.linalg.eigh(rest @ self.finite @ rest.T)
+        bad = (Q.T @ rest)[np.sqrt(np.maximum(w, 0.0)) > IDENTIFIABLE_SD]
+        return np.vstack([self.null, bad])
+
+
+def _complement(V: FloatArray, D: int) -> FloatArray:
+    """Orthonormal rows spanning the orthogonal complement of the orthonormal rows ``V``."""
+    if V.shape[0] == 0:
+        return np.eye(D)
+    _, _, Wt = np.linalg.svd(V, full_matrices=True)
+    return Wt[V.shape[0]:]
+
+
 def _covariance(r: FloatArray, J: FloatArray, n: int, B: int,
-                model_sd: FloatArray | None = None) -> FloatArray:
+                shapes: FloatArray | None = None) -> _Cov:
     """The covariance of the module docstring from the residuals ``r`` (n * B,) and their
-    Jacobian ``J`` (N, D), via the SVD of ``J``; with ``model_sd`` (n, B), weighted like ``r``,
-    plus ``sum_b (J^+ m_b) (J^+ m_b)^T``."""
+    Jacobian ``J`` (N, D) in task coordinates, via the SVD of ``J``; with the model-error
+    ``shapes`` (k, n, B), weighted like ``r``, plus ``sum_k (J^+ s_k) (J^+ s_k)^T``. On the
+    null space of ``J`` (singular values below :data:`RANK_RTOL` of the largest) nothing is
+    known: ``J^+`` is the pseudo-inverse on the rest."""
     R = r.reshape(n, B)
     white = np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))  # (B,)
     lag1 = np.sum(R[1:] * R[:-1], axis=0)
     smooth = float(np.sum(np.maximum(lag1 - 2.0 * white * math.sqrt(n - 1), 0.0)))
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
     ok = sv > RANK_RTOL * (sv[0] if sv.size and sv[0] > 0 else 1.0)
-    inv = np.where(ok, 1.0 / np.where(ok, sv, 1.0), np.inf)
-    if not np.all(ok):
-        cov = _unbounded(Vt, inv**2)
-        scale = float(np.max(white)) + smooth
-        return np.where(np.isinf(cov), np.inf, scale * np.where(np.isinf(cov), 0.0, cov))
-    A = ((Vt.T * inv) @ U.T).reshape(-1, n, B)  # J^+ (D, N), by sample and DOF
-    cov = np.einsum("dnb,enb,b->de", A, A, white) + smooth * ((Vt.T * inv**2) @ Vt)
-    if model_sd is not None:
-        a = np.einsum("dnb,nb->db", A, model_sd)  # J^+ m_b
+    V, inv = Vt[ok], 1.0 / sv[ok]
+    A = ((V.T * inv) @ U[:, ok].T).reshape(-1, n, B)  # J^+ (D, N), by sample and DOF
+    cov = np.einsum("dnb,enb,b->de", A, A, white) + smooth * ((V.T * inv**2) @ V)
+    if shapes is not None:
+        a = np.einsum("dnb,knb->dk", A, shapes)  # J^+ s_k
         cov = cov + a @ a.T
-    return cov
-
-
-def _unbounded(Vt: FloatArray, inv: FloatArray) -> FloatArray:
-    """``V diag(inv) V^T`` with infinite ``inv`` entries: inf where a null direction reaches."""
-    finite = np.where(np.isfinite(inv), inv, 0.0)
-    cov = (Vt.T * finite) @ Vt
-    null = np.abs(Vt[~np.isfinite(inv)]).max(axis=0) > 0
-    cov[np.ix_(null, null)] = np.inf
-    return cov
+    return _Cov(cov, Vt[~ok])
 
 
 def _starts(p: _Problem) -> FloatArray:
@@ -405,15 +499,48 @@ def _search(p: _Problem) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
     return best
 
 
+def _model_shapes(p: _Problem, T: FloatArray, distance: float) -> FloatArray:
+    """The calibrated band's model error at ``T`` on the observed part as shapes (k, n, B),
+    weighted like the residuals (:func:`tpdmp._calibration.error_shapes`, times
+    :data:`MODEL_SCALE`)."""
+    from ._calibration import GROWTH_POWER, calibrated_sd, error_shapes
+
+    given = p.frame.goal is not None
+    with quiet():  # the calibration's refits and generates
+        if MODEL_SHAPES == "measured":
+            S = error_shapes(p.model, T, p.u, p.tau, given, outside=distance, power=GROWTH_POWER)
+        else:
+            m = calibrated_sd(p.model, T, p.u, p.tau, given, outside=distance, power=GROWTH_POWER)
+            S = np.zeros((p.B,) + m.shape)
+            S[np.arange(p.B), :, np.arange(p.B)] = m.T
+    return MODEL_SCALE * S / p.ranges
+
+
+def _fallback(p: _Problem, z: FloatArray, bad: FloatArray,
+              ) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
+    """The estimate with its unidentified directions ``bad`` (k, D) at the demos' mean task,
+    the others refitted by Levenberg-Marquardt on that subspace: z, r, J, converged."""
+    origin = np.clip(z - bad.T @ (bad @ (z - p.z_mean)), p.z_lo, p.z_hi)
+    good = _complement(bad, p.D)
+    converged = True
+    if good.shape[0]:
+        sub = _Subspace(p, origin, good.T)
+        a, _, _, converged = _lm(sub, np.zeros(good.shape[0]))
+        origin = sub.point(a)
+    r, J = _jacobian(p, origin, 0)
+    return origin, r, J, converged
+
+
 def infer_task(
     model: Any, times: Any, positions: Any, duration: Any = None, goal: Any = None,
-    widen: Any = WIDEN, uncertainty: str = "residual",
+    widen: Any = WIDEN, uncertainty: str = "calibrated", frame: Any = None,
+    direct: Any = None,
 ) -> TaskEstimate:
     """The task parameters of a motion in progress (see the module docstring).
 
     Parameters
     ----------
-    model : BaseTaskDMP
+    model : BaseTaskDMP or TPGMM
         A fitted estimator.
     times : array_like, shape (n,)
         Time stamps of the observed part, strictly increasing, ``n >= MIN_SAMPLES``; the motion
@@ -426,10 +553,17 @@ def infer_task(
         The goal, if known; default the one ``generate`` aims at for each candidate ``T``.
     widen : float
         The search box: the demonstrated one widened by this many spreads on each side (>= 0).
-    uncertainty : {'residual', 'calibrated'}
-        ``cov`` from the residual alone, or plus the calibrated band's model error at the
-        estimate (:func:`tpdmp.estimators.uncertainty.trajectory_uncertainty`; its first call on a model
-        refits it once per demo).
+    uncertainty : {'calibrated', 'residual'}
+        ``cov`` from the residual plus the calibrated band's model error at the estimate
+        (default; :func:`tpdmp.uncertainty.trajectory_uncertainty`: its first call on a model
+        refits it once per demo), or from the residual alone.
+    frame : callable, optional
+        ``frame(tau) -> (u, Frame)`` for observations that are not in the estimator's DOFs
+        (:class:`tpdmp.pose.PoseDMP`): it validates ``times``, ``positions`` and ``goal``
+        itself and returns the times since the start (n,) and the :class:`Frame`.
+    direct : callable, optional
+        ``direct(T, X0, goals, u, tau) -> (G, n, n_dofs)``: the estimator's motions at the
+        observed times, for an estimator that is not a DMP (TP-GMM).
 
     Returns
     -------
@@ -439,28 +573,37 @@ def infer_task(
 
     model._check_fitted()
     tau = model.duration_ if duration is None else check_positive(duration, "duration")
-    g = None if goal is None else check_vector(goal, model.n_dofs_, "goal")
     widen = check_positive(widen, "widen", strict=False)
     if widen > 1e6:
         raise ValueError(f"widen must be at most 1e6 spreads, got {widen!r}")
     if uncertainty not in UNCERTAINTIES:
         raise ValueError(f"uncertainty must be one of {UNCERTAINTIES}, got {uncertainty!r}")
-    u, Y = check_observation(times, positions, model.n_dofs_, tau)
-    p = _Problem(model, u, Y, g, tau, widen)
+    if frame is None:
+        g = None if goal is None else check_vector(goal, model.n_dofs_, "goal")
+        u, Y = check_observation(times, positions, model.n_dofs_, tau)
+        fr = Frame(model, Y, g)
+    else:
+        u, fr = frame(tau)
+    p = _Problem(model, u, fr, tau, widen, direct)
     z, r, J, converged = _search(p)
     if not p.check_batched(z, r):  # the whole search again, on generate
         z, r, J, converged = _search(p)
     n = u.shape[0]
-    T = p.task(z)
-    distance = float(model.task_distance(T))
-    model_sd = None
-    if uncertainty == "calibrated":  # the band of trajectory_uncertainty(kind='calibrated')
-        from ._calibration import GROWTH_POWER, calibrated_sd
 
-        with quiet():  # the calibration's refits and generates
-            model_sd = calibrated_sd(model, T, u, tau, g is not None, outside=distance,
-                                     power=GROWTH_POWER) / p.ranges
-    cov = _covariance(r, J / p.spread, n, p.B, model_sd)
+    def covariance(z: FloatArray, r: FloatArray, J: FloatArray) -> tuple[_Cov, float]:
+        T = p.task(z)
+        distance = float(model.task_distance(T))
+        shapes = _model_shapes(p, T, distance) if uncertainty == "calibrated" else None
+        return _covariance(r, J, n, p.B, shapes), distance
+
+    cov, distance = covariance(z, r, J)
+    bad = cov.unidentified()
+    if bad.shape[0]:
+        z, r, J, converged = _fallback(p, z, bad)
+        cov, distance = covariance(z, r, J)
+    full = cov.full() * np.outer(p.spread, p.spread)
+    sd = np.sqrt(np.diag(full))
     rms = np.sqrt(np.mean((r.reshape(n, p.B) * p.ranges) ** 2, axis=0))
-    return TaskEstimate(T, cov, np.sqrt(np.diag(cov)), rms, n, converged,
-                        "generate" if p.generated else "prefix", distance)
+    return TaskEstimate(p.task(z), full, sd, rms, n, converged,
+                        "generate" if p.generated else "prefix", distance,
+                        sd <= IDENTIFIABLE_SD * p.spread)
