@@ -12,10 +12,30 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..core import dmp, gmm
-from ..core._errors import ModelFileError
-from ..core._numerics import logsumexp
-from ..core.validation import (
+from .. import _align, _infer, dmp, gmm
+from .._errors import ModelFileError
+from .._numerics import logsumexp
+from .._state import (
+    MAX_LEGACY_EM_WORK,
+    Saveable,
+    check_budget,
+    check_covariances,
+    data_shapes,
+    dmp_state,
+    new_estimator,
+    read_data,
+    restore_common,
+    state_hook,
+    take,
+)
+from ..base import (
+    BaseTaskDMP,
+    DemoChecks,
+    check_state,
+    demo_reproduction_errors,
+    transactional,
+)
+from ..validation import (
     FloatArray,
     as_finite_array,
     check_demos,
@@ -590,6 +610,52 @@ class TPGMM(DemoChecks, Saveable):
             return t, x
         xd = np.vstack([np.zeros((1, self.n_dofs_)), np.diff(x, axis=0) / dt])
         return t, x, xd
+
+    def infer_task(
+        self, times: Any, positions: Any, *, duration: Any = None, goal: Any = None,
+        widen: Any = _infer.WIDEN, uncertainty: str = "calibrated", start: Any = None,
+    ) -> _infer.TaskEstimate:
+        """The task parameters of a motion in progress, from its first part.
+
+        As :meth:`tpdmp.BaseTaskDMP.infer_task`, on TP-GMM's own motion: for a candidate ``T``
+        the frames are placed at ``start`` and at the goal (given, learned from ``T`` or the
+        mean demonstrated one) and the motion is the regression ``E[x | t]`` read at the
+        observed times, exactly :meth:`generate`'s output there. That output need not pass
+        through its start frame: the mismatch counts in the residual, and a motion generated
+        from a known start frame is explained best with that ``start``.
+
+        Parameters
+        ----------
+        times : array_like, shape (n,)
+        positions : array_like, shape (n, n_dofs)
+        duration, goal, widen, uncertainty :
+            As in :meth:`tpdmp.BaseTaskDMP.infer_task`.
+        start : array_like, shape (n_dofs,), optional
+            The start frame's position; default the first observed position.
+
+        Returns
+        -------
+        TaskEstimate
+        """
+        self._check_fitted()
+        x0 = None if start is None else check_vector(start, self.n_dofs_, "start")
+
+        def frame(tau: float) -> tuple[FloatArray, _infer.Frame]:
+            g = None if goal is None else check_vector(goal, self.n_dofs_, "goal")
+            u, Y = _infer.check_observation(times, positions, self.n_dofs_, tau)
+            return u, _infer.Frame(self, Y, g, x0)
+
+        return _infer.infer_task(self, times, positions, duration=duration, goal=goal,
+                                 widen=widen, uncertainty=uncertainty, frame=frame,
+                                 direct=self._prefix)
+
+    def _prefix(self, T: FloatArray, X0: FloatArray, goals: FloatArray, u: FloatArray,
+                tau: float) -> FloatArray:
+        """Motions (G, n, n_dofs) of the candidates ``T`` (G, D) from the frames at ``X0`` and
+        ``goals`` (G, n_dofs) at the times ``u`` (n,) of a motion of duration ``tau``."""
+        t_model = np.minimum(u, tau) * (self.duration_ / tau)
+        return np.array([self._gmr(self._terms(Ti, x0, g), t_model)
+                         for Ti, x0, g in zip(T, X0, goals, strict=True)])
 
     def initial_state(
         self, start: Any = None, goal: Any = None, duration: Any = None, n_steps: Any = None,

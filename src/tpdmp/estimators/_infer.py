@@ -114,6 +114,9 @@ MODEL_SCALE = 1.0
 #: (:func:`tpdmp._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
 #: the same sign over the part per DOF
 MODEL_SHAPES = "measured"
+#: ``'none'``: the residuals as they are; ``'band'``: refitted divided by the calibrated band
+#: at the first estimate (benchmarks/task_inference.py, the weighting rule)
+WEIGHTS = "none"
 #: a direction of ``T`` whose sd exceeds this many spreads counts as not determined by the
 #: observed part (``identifiable``; the estimate falls back to the demos' mean along it)
 IDENTIFIABLE_SD = 0.5
@@ -146,9 +149,9 @@ class TaskEstimate(NamedTuple):
         :meth:`~tpdmp.BaseTaskDMP.task_distance` of the estimate (0 inside the demonstrated
         hull).
     identifiable : ndarray of bool, shape (n_task_dims,)
-        Whether the observed part determines the task dimension: ``sd <=``
-        :data:`IDENTIFIABLE_SD` spreads. Along a direction it does not determine the estimate
-        is the demos' mean task value.
+        Whether the observed part determines the task dimension: the sd from the residual
+        alone (``uncertainty='residual'``) is at most :data:`IDENTIFIABLE_SD` spreads. Along a
+        direction it does not determine the estimate is the demos' mean task value.
     """
 
     task_params: FloatArray
@@ -245,14 +248,18 @@ class Frame:
         The observed positions (validated).
     goal : ndarray, shape (n_dofs,) or None
         The goal in the estimator's DOFs if it is known.
+    start : ndarray, shape (n_dofs,), optional
+        Where the motions start (their start parameter); default the first observation.
     """
 
-    def __init__(self, model: Any, Y: FloatArray, goal: FloatArray | None) -> None:
+    def __init__(self, model: Any, Y: FloatArray, goal: FloatArray | None,
+                 start: FloatArray | None = None) -> None:
         self.model, self.Y, self.goal = model, Y, goal
+        self.start = Y[0] if start is None else start
 
     def start_goal(self, T: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Start and goal (G, n_dofs) of the motions of the candidates ``T`` (G, D), in the
-        estimator's DOFs: the observed start, the given goal or the one ``generate`` aims at."""
+        estimator's DOFs: ``start``, the given goal or the one ``generate`` aims at."""
         model, G = self.model, T.shape[0]
         if self.goal is not None:
             goal = np.tile(self.goal, (G, 1))
@@ -260,7 +267,7 @@ class Frame:
             goal = np.asarray(model._predict_goal(T), dtype=float).reshape(G, -1)
         else:
             goal = np.tile(model.goal_, (G, 1))
-        return np.tile(self.Y[0], (G, 1)), goal
+        return np.tile(self.start, (G, 1)), goal
 
     def error(self, X: FloatArray, goals: FloatArray) -> FloatArray:
         """Motion minus observation (G, n, n_dofs) in the residual's units (before the
@@ -286,6 +293,7 @@ class _Problem:
         self.z_hi = (T.max(axis=0) - self.centre) / self.spread + widen
         self.dt = tau / (model.n_steps_ - 1)
         self.generated = False  # set when the batched prefix is not generate's
+        self.weights: FloatArray | None = None  # (n, B) on the residuals, None: 1
 
     def task(self, Z: FloatArray) -> FloatArray:
         return self.centre + Z * self.spread
@@ -296,7 +304,10 @@ class _Problem:
         T = self.task(Z)
         X0, goals = self.frame.start_goal(T)
         X = self.motions(T, X0, goals, intervals)
-        return (self.frame.error(X, goals) / self.ranges).reshape(Z.shape[0], -1)
+        R = self.frame.error(X, goals) / self.ranges
+        if self.weights is not None:
+            R = R * self.weights
+        return R.reshape(Z.shape[0], -1)
 
     def stride(self, intervals: int) -> int:
         """Model grid steps per interval for at most ``intervals`` over the part (0: 1)."""
@@ -414,6 +425,7 @@ class _Cov(NamedTuple):
 
     finite: FloatArray  # (D, D) on the directions the part determines (0 on the others)
     null: FloatArray  # (k, D) orthonormal directions it does not determine (J's null space)
+    residual: FloatArray  # (D, D) the part of ``finite`` from the residual alone
 
     def full(self) -> FloatArray:
         """``finite`` with ``inf`` wherever a null direction reaches."""
@@ -424,13 +436,14 @@ class _Cov(NamedTuple):
         return cov
 
     def unidentified(self) -> FloatArray:
-        """Orthonormal directions (k, D): the null space and the eigenvectors of ``finite``
-        on the rest whose sd exceeds :data:`IDENTIFIABLE_SD` spreads."""
+        """Orthonormal directions (k, D): the null space and the eigenvectors of the
+        residual's covariance on the rest whose sd exceeds :data:`IDENTIFIABLE_SD` spreads
+        (what the observed part determines; the model error is not a lack of data)."""
         D = self.finite.shape[0]
         if self.null.shape[0] == D:
             return self.null
         rest = _complement(self.null, D)  # (D - k, D)
-        w, Q = np.linalg.eigh(rest @ self.finite @ rest.T)
+        w, Q = np.linalg.eigh(rest @ self.residual @ rest.T)
         bad = (Q.T @ rest)[np.sqrt(np.maximum(w, 0.0)) > IDENTIFIABLE_SD]
         return np.vstack([self.null, bad])
 
@@ -459,10 +472,11 @@ def _covariance(r: FloatArray, J: FloatArray, n: int, B: int,
     V, inv = Vt[ok], 1.0 / sv[ok]
     A = ((V.T * inv) @ U[:, ok].T).reshape(-1, n, B)  # J^+ (D, N), by sample and DOF
     cov = np.einsum("dnb,enb,b->de", A, A, white) + smooth * ((V.T * inv**2) @ V)
+    resid = cov
     if shapes is not None:
         a = np.einsum("dnb,knb->dk", A, shapes)  # J^+ s_k
         cov = cov + a @ a.T
-    return _Cov(cov, Vt[~ok])
+    return _Cov(cov, Vt[~ok], resid)
 
 
 def _starts(p: _Problem) -> FloatArray:
@@ -514,6 +528,16 @@ def _model_shapes(p: _Problem, T: FloatArray, distance: float) -> FloatArray:
             S = np.zeros((p.B,) + m.shape)
             S[np.arange(p.B), :, np.arange(p.B)] = m.T
     return MODEL_SCALE * S / p.ranges
+
+
+def _band(p: _Problem, T: FloatArray) -> FloatArray:
+    """The calibrated band's sd at ``T`` on the observed part (n, B), weighted like ``r``."""
+    from ._calibration import GROWTH_POWER, calibrated_sd
+
+    with quiet():
+        return calibrated_sd(p.model, T, p.u, p.tau, p.frame.goal is not None,
+                             outside=float(p.model.task_distance(T)),
+                             power=GROWTH_POWER) / p.ranges
 
 
 def _fallback(p: _Problem, z: FloatArray, bad: FloatArray,
@@ -594,7 +618,17 @@ def infer_task(
         T = p.task(z)
         distance = float(model.task_distance(T))
         shapes = _model_shapes(p, T, distance) if uncertainty == "calibrated" else None
+        if shapes is not None and p.weights is not None:
+            shapes = shapes * p.weights
         return _covariance(r, J, n, p.B, shapes), distance
+
+    if WEIGHTS == "band":  # refit with the residuals divided by the band (module docstring)
+        R = r.reshape(n, p.B)
+        white = np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))
+        m2 = _band(p, p.task(z)) ** 2  # (n, B): the band's variance, weighted like r
+        floor = (0.1 * np.sqrt(m2).mean(axis=0)) ** 2
+        p.weights = 1.0 / np.sqrt(white + m2 + floor + 1e-300)
+        z, r, J, converged = _lm(p, z)
 
     cov, distance = covariance(z, r, J)
     bad = cov.unidentified()
@@ -603,7 +637,7 @@ def infer_task(
         cov, distance = covariance(z, r, J)
     full = cov.full() * np.outer(p.spread, p.spread)
     sd = np.sqrt(np.diag(full))
+    known = np.sqrt(np.diag(cov._replace(finite=cov.residual).full())) <= IDENTIFIABLE_SD
     rms = np.sqrt(np.mean((r.reshape(n, p.B) * p.ranges) ** 2, axis=0))
     return TaskEstimate(p.task(z), full, sd, rms, n, converged,
-                        "generate" if p.generated else "prefix", distance,
-                        sd <= IDENTIFIABLE_SD * p.spread)
+                        "generate" if p.generated else "prefix", distance, known)

@@ -28,9 +28,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..core import _quaternion as qt
-from ..core._errors import ModelFileError
-from ..core.validation import (
+from . import _infer
+from . import _quaternion as qt
+from ._errors import ModelFileError
+from ._state import Saveable, check_keys, state_hook, take
+from .base import BaseTaskDMP, DMPState
+from .validation import (
     FloatArray,
     as_finite_array,
     check_demos,
@@ -603,6 +606,50 @@ class PoseDMP(Saveable):
             est, T, start=y0, goal=g, duration=duration, n_steps=n_steps, kind=kind)
         return t, self._to_pose(mean, G)[0], sd
 
+    def infer_task(
+        self, times: Any, positions: Any, *, duration: Any = None, goal: Any = None,
+        widen: Any = _infer.WIDEN, uncertainty: str = "calibrated",
+    ) -> _infer.TaskEstimate:
+        """The task parameters of a pose motion in progress, from its first part.
+
+        :meth:`tpdmp.BaseTaskDMP.infer_task` on poses: for a candidate ``T`` the wrapped
+        estimator's motion starts at the observed first pose (its tangent coordinates for the
+        candidate's goal) and is compared with the observed poses, a linear DOF by its
+        difference, a quaternion by the rotation vector ``2 log(q_model q_obs*)`` (rad, the
+        rotation-angle log map), each divided by the estimator's range of that DOF.
+
+        Parameters
+        ----------
+        times : array_like, shape (n,)
+            Time stamps, strictly increasing; the motion starts at ``times[0]``.
+        positions : array_like, shape (n, n_columns)
+            Observed poses in the declared layout (quaternions of either sign, norms within
+            :data:`NORM_TOL` of 1); ``positions[0]`` is the start.
+        duration, widen, uncertainty :
+            As in :meth:`tpdmp.BaseTaskDMP.infer_task`.
+        goal : array_like, shape (n_columns,), optional
+            The goal pose if it is known.
+
+        Returns
+        -------
+        TaskEstimate
+            ``residual_rms`` per estimator DOF: the linear DOFs' units, rad for the three
+            rotation-vector components of a quaternion.
+        """
+        est = self._fitted()
+        lay = self._layout
+
+        def frame(tau: float) -> tuple[FloatArray, _infer.Frame]:
+            g = None if goal is None else self._goal_tangent(goal)
+            u, P = _infer.check_observation(times, positions, lay.n_cols, tau)
+            P = P.copy()
+            for b, (c, _) in enumerate(lay.quats):
+                P[:, c:c + 4] = _unit(P[:, c:c + 4], f"positions (quaternion {b})")
+            return u, _PoseFrame(self, est, P, g)
+
+        return _infer.infer_task(est, times, positions, duration=duration, widen=widen,
+                                 uncertainty=uncertainty, frame=frame)
+
     def reproduction_errors(self) -> FloatArray:
         """How far the model is from its own (resampled, sign-aligned) demonstrations.
 
@@ -692,6 +739,29 @@ class PoseDMP(Saveable):
 
 
 _PREFIX = "estimator."
+
+
+class _PoseFrame(_infer.Frame):
+    """Observed poses against the wrapped estimator's tangent-space motions."""
+
+    def __init__(self, pose: PoseDMP, est: BaseTaskDMP, P: FloatArray,
+                 goal: FloatArray | None) -> None:
+        super().__init__(est, P, goal)
+        self.pose = pose
+
+    def start_goal(self, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+        _, goals = super().start_goal(T)
+        X0 = np.array([self.pose._start_tangent(self.Y[0], g) for g in goals])
+        return X0, goals
+
+    def error(self, X: FloatArray, goals: FloatArray) -> FloatArray:
+        lay = self.pose._layout
+        P, _ = self.pose._to_pose(X, goals[:, None, :])
+        out = np.empty(X.shape)
+        out[..., lay.lin_dofs] = P[..., lay.lin_cols] - self.Y[:, lay.lin_cols]
+        for c, d in lay.quats:
+            out[..., d:d + 3] = qt.error(P[..., c:c + 4], self.Y[:, c:c + 4])
+        return out
 
 
 class _Fitted(PoseDMP):
