@@ -44,7 +44,7 @@ either way.
 Usage::
 
     python benchmarks/task_inference.py [--set hand|generated|both] [--methods GMR1S,Linear2S]
-        [--families a,b] [--half tune|validate] [--tune]
+        [--families a,b] [--half tune|validate] [--tune | --tune-weights]
 
 writes ``benchmarks/results/task_inference.md`` and ``.json`` and prints the Markdown. The
 methods are fitted one after another in this process (timings are of single calls, on a shared
@@ -134,6 +134,45 @@ def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
         rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
         print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
     return rows
+
+
+def weight_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
+    """The error of every case with ``WEIGHTS`` 'none' and 'band' (the weighting rule)."""
+    rows = []
+    for family in fams:
+        model, _ = fit(family, method)
+        spread = np.ptp(family.task, axis=0)
+        cases = []
+        for T, _, frac, n, y in _observed(family):
+            err = {}
+            for w in ("none", "band"):
+                _infer.WEIGHTS = w
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    est = model.infer_task(family.truth_times[:n], y)
+                err[w] = float(np.linalg.norm((est.task_params - T) / spread))
+            cases.append({"fraction": frac, "err": err})
+        _infer.WEIGHTS = "none"
+        rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
+        print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
+    return rows
+
+
+def weight_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
+    """The weighting rule of the docstring on the rows of :func:`weight_rows`."""
+    lines = ["| set | cases | none 30 / 60 % | band 30 / 60 % |", "|---|---|---|---|"]
+    better = []
+    for st in ("hand", "generated"):
+        cs = [cc for r in rows if r["set"] == st for cc in r["cases"]]
+        if not cs:
+            continue
+        med = {w: [float(np.median([cc["err"][w] for cc in cs if cc["fraction"] == f]))
+                   for f in FRACTIONS] for w in ("none", "band")}
+        lines.append(f"| {st} | {len(cs)} | {_pct(med['none'][0])} / {_pct(med['none'][1])} | "
+                     f"{_pct(med['band'][0])} / {_pct(med['band'][1])} |")
+        better.append(med["band"][1] < med["none"][1] and med["band"][0] <= med["none"][0])
+    chosen = "band" if better and all(better) else "none"
+    return chosen, lines + ["", f"Chosen by the weighting rule: **{chosen}**."]
 
 
 def tune_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
@@ -309,6 +348,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--half", choices=("tune", "validate"), default="validate")
     ap.add_argument("--tune", action="store_true",
                     help="evaluate the candidates of the rule on the families (GMR1S)")
+    ap.add_argument("--tune-weights", action="store_true",
+                    help="evaluate the weighting rule on the families (GMR1S)")
     args = ap.parse_args(argv)
     command = " ".join(["python benchmarks/task_inference.py",
                         *(argv if argv is not None else sys.argv[1:])])
@@ -318,9 +359,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.families:
         keep = set(args.families.split(","))
         fams = [f for f in fams if f.name in keep]
-    if args.tune:
-        trows = tune_rows(fams, "GMR1S")
-        chosen, lines = tune_choice(trows)
+    if args.tune or args.tune_weights:
+        trows = (weight_rows if args.tune_weights else tune_rows)(fams, "GMR1S")
+        chosen, lines = (weight_choice if args.tune_weights else tune_choice)(trows)
         md = "\n".join([f"# Task inference: the tune rule on the {args.half} half", "",
                         f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} "
                         "UTC", f"- command: `{command}`",
@@ -329,7 +370,8 @@ def main(argv: list[str] | None = None) -> int:
                         "- rule and candidates: benchmarks/task_inference.py docstring; *cov*: "
                         "fraction of the identifiable (task, dim) pairs with |error| <= 2 sd.",
                         "", *lines, ""])
-        stem = "task_inference_" + (args.tag or args.half + "_rule")
+        stem = "task_inference_" + (args.tag or args.half + ("_weights" if args.tune_weights
+                                                               else "_rule"))
         (RESULTS / f"{stem}.md").write_text(md)
         (RESULTS / f"{stem}.json").write_text(json.dumps(
             {"command": command, "commit": _commit(), "load": load, "chosen": chosen,

@@ -125,7 +125,7 @@ def test_white_noise_sd_and_coverage_match_least_squares_theory(obstacle):
     for _ in range(300):
         y = x0[:n] + gen.normal(0.0, sigma, (n, 2))
         y[0] = x0[0]  # the start is known exactly (it is the model's start)
-        e = m.infer_task(t[:n], y)
+        e = m.infer_task(t[:n], y, uncertainty="residual")
         est.append(e.task_params[0])
         sds.append(e.sd[0])
     est, sds = np.array(est), np.array(sds)
@@ -141,7 +141,7 @@ def test_calibrated_uncertainty_is_never_smaller(obstacle):
     m = _quiet_fit(TPDMP(), f.demos, f.task, f.times)
     xs = f.truth[f.interp][3]
     t = f.truth_times
-    a = m.infer_task(*_part(t, xs, 0.3))
+    a = m.infer_task(*_part(t, xs, 0.3), uncertainty="residual")
     b = m.infer_task(*_part(t, xs, 0.3), uncertainty="calibrated")
     assert np.array_equal(a.task_params, b.task_params)
     assert np.all(np.linalg.eigvalsh(b.cov - a.cov) >= -1e-12 * np.abs(b.cov).max())
@@ -161,8 +161,141 @@ def test_a_direction_the_motion_does_not_depend_on_has_infinite_sd():
     t, x = m.generate([0.14, 0.3])
     est = m.infer_task(*_part(t, x, 0.5))
     assert np.isinf(est.sd[1]) and np.isfinite(est.sd[0])
+    assert est.identifiable.tolist() == [True, False]
     assert abs(est.task_params[1] - 0.5) <= 1e-9
     assert abs(est.task_params[0] - 0.14) <= 1e-6 * 0.1
+
+
+def test_an_undetermined_direction_falls_back_to_the_demos_mean():
+    """As above with a fifth demo at T[1] = 1: the demos' mean T[1] is 0.6, the box centre 0.5.
+    The estimate takes the demos' mean along the direction the part does not determine, says
+    so (identifiable False), and still finds T[0] (the residual does not depend on T[1], so
+    the refit on the determined direction ends where the full search did)."""
+    u = np.linspace(0.0, 1.0, 101)
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    task = np.array([[0.1, 0.0], [0.2, 0.0], [0.1, 1.0], [0.2, 1.0], [0.15, 1.0]])
+    demos = [np.stack([0.5 * mj, T[0] * np.sin(np.pi * mj) ** 2], axis=1) for T in task]
+    m = _quiet_fit(Linear2S(), demos, task)
+    t, x = m.generate([0.14, 0.3])
+    for unc in _infer.UNCERTAINTIES:
+        est = m.infer_task(*_part(t, x, 0.5), uncertainty=unc)
+        assert est.identifiable.tolist() == [True, False]
+        assert abs(est.task_params[1] - 0.6) <= 1e-12
+        assert abs(est.task_params[0] - 0.14) <= 1e-6 * 0.1
+
+
+def test_error_shapes_have_the_band_as_pointwise_sd():
+    """The model error as shapes (the leave-one-out errors, one same-sign shape per DOF for
+    the own error and noise) has the calibrated band as its pointwise sd on the calibration's
+    grid: the sum of squares is the band's variance (a few float operations per entry: 1e-12
+    relative; between grid points the band interpolates the RMS, the shapes themselves)."""
+    from tpdmp._calibration import calibrated_sd, error_shapes
+
+    f = get_family("fold")  # 4 demos: leave-one-out
+    m = _quiet_fit(TPDMP(), f.demos, f.task, f.times)
+    u = m.times_[:80]
+    for T, out in ((f.eval_task[f.interp][2], 0.0), (f.task.max(axis=0) + 0.2, 0.2)):
+        for given in (False, True):
+            S = error_shapes(m, T, u, m.duration_, given, outside=out)
+            sd = calibrated_sd(m, T, u, m.duration_, given, outside=out)
+            assert S.shape == (4 + m.n_dofs_, u.size, m.n_dofs_) and sd.max() > 0
+            np.testing.assert_allclose(np.sqrt(np.sum(S**2, axis=0)), sd, rtol=1e-12,
+                                       atol=1e-15 * sd.max())
+
+
+def test_covariance_equals_its_reference_formula():
+    """_covariance (SVD of J) against the formula of the module docstring with numpy's
+    pseudo-inverse: J^+ diag(sigma^2) J^+^T + E (J^T J)^-1 + sum_k (J^+ s_k)(J^+ s_k)^T
+    (a well-conditioned J: 1e-10 relative)."""
+    gen = np.random.default_rng(5)
+    n, B, D = 40, 3, 2
+    J = gen.normal(size=(n * B, D))
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    r = (0.01 * gen.normal(size=(n, B)) + 0.05 * np.sin(3 * t) * [1.0, -0.5, 0.2]).reshape(-1)
+    S = gen.normal(size=(4, n, B)) * t[None]
+    c = _infer._covariance(r, J, n, B, S)
+    R = r.reshape(n, B)
+    white = np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2 * (n - 1))
+    smooth = np.sum(np.maximum(np.sum(R[1:] * R[:-1], axis=0) - 2 * white * np.sqrt(n - 1), 0))
+    assert smooth > 0  # the smooth part is exercised
+    Jp = np.linalg.pinv(J)
+    ref = (Jp * np.tile(white, n)) @ Jp.T + smooth * np.linalg.inv(J.T @ J)
+    np.testing.assert_allclose(c.residual, ref, rtol=1e-10)
+    a = Jp @ S.reshape(4, -1).T
+    np.testing.assert_allclose(c.finite, ref + a @ a.T, rtol=1e-10)
+    assert c.null.shape == (0, D)
+
+
+def test_pose_own_motion_gives_its_task_back():
+    """PoseDMP (position + quaternion, goals learned): a noise-free part of generate(T*) gives
+    T* back (the argument of TOL_SPREADS: the residual at T* is rounding), for a 1-D and a 2-D
+    task, and the same with the quaternions' signs flipped at every third sample (the rotation
+    vector of the residual does not depend on the sign)."""
+    from tpdmp.datasets.families import get_pose_family
+    from tpdmp.pose import PoseDMP
+
+    for name in ("pour1", "pour2"):
+        f = get_pose_family(name)
+        m = _quiet_fit(PoseDMP(TPDMP()), f.demos, f.task, f.times, goal_as_task_param=True)
+        spread = np.ptp(f.task, axis=0)
+        T = f.task.min(axis=0) + 0.3 * spread
+        t, P = m.generate(T)
+        for frac in (0.3, 0.6):
+            tt, PP = _part(t, P, frac)
+            est = m.infer_task(tt, PP)
+            assert est.path == "prefix" and est.identifiable.all()
+            np.testing.assert_array_less(np.abs(est.task_params - T), TOL_SPREADS * spread)
+            flipped = PP.copy()
+            flipped[::3, 3:] *= -1.0
+            est2 = m.infer_task(tt, flipped)
+            np.testing.assert_array_less(np.abs(est2.task_params - T), TOL_SPREADS * spread)
+            assert est.residual_rms.shape == (6,)
+
+
+def test_pose_invalid_input_names_the_argument():
+    from tpdmp.datasets.families import get_pose_family
+    from tpdmp.pose import PoseDMP
+
+    f = get_pose_family("pour1")
+    m = _quiet_fit(PoseDMP(TPDMP()), f.demos, f.task, f.times, goal_as_task_param=True)
+    t, P = m.generate(f.task[0])
+    bad = P[:60].copy()
+    bad[5, 3:] *= 1.5
+    for args, kw, match in [((t[:60], P[:60, :6]), {}, "positions must have shape"),
+                            ((t[:60], bad), {}, r"positions \(quaternion 0\) must hold unit"),
+                            ((t[:60], P[:60]), {"goal": P[-1, :6]}, "goal must have shape"),
+                            ((t[:4], P[:4]), {}, "times must have at least 5")]:
+        with pytest.raises(ValueError, match=match):
+            m.infer_task(*args, **kw)
+    with pytest.raises(ValueError, match="not fitted"):
+        PoseDMP().infer_task(t[:60], P[:60])
+
+
+def test_tpgmm_own_motion_gives_its_task_back(obstacle):
+    """TP-GMM's motion is its regression E[x | t] for frames at the start and goal: a part of
+    generate(T*, start=s) gives T* back with the start frame s (TOL_SPREADS's argument), the
+    direct computation of the part is generate's output at its times, and without the start
+    frame (at the first observed position, which TP-GMM's output need not pass) the estimate
+    is another."""
+    from tpdmp.baselines import TPGMM
+
+    m = _quiet_fit(TPGMM(), obstacle_demos("bump"), TASK)
+    s = obstacle_demos("bump")[0][0]
+    for T0 in (0.1, 0.13, 0.15):
+        t, x = m.generate([T0], start=s)
+        tt, xx = _part(t, x, 0.6)
+        direct = m._prefix(np.array([[T0]]), s[None], m._predict_goal(np.array([[T0]])),
+                           tt, m.duration_)[0]
+        np.testing.assert_allclose(direct, xx, rtol=0, atol=1e-12 * np.abs(x).max())
+        est = m.infer_task(tt, xx, start=s)
+        assert est.path == "prefix" and est.identifiable.all()
+        assert abs(est.task_params[0] - T0) <= TOL_SPREADS * SPREAD
+    assert np.abs(x[0] - s).max() > 1e-3  # the output does not pass through its start frame
+    assert abs(m.infer_task(tt, xx).task_params[0] - T0) > 1e-3 * SPREAD
+    with pytest.raises(ValueError, match="start must have shape"):
+        m.infer_task(tt, xx, start=[0.0])
+    with pytest.raises(ValueError, match="not fitted"):
+        TPGMM().infer_task(tt, xx)
 
 
 def test_times_need_not_start_at_zero_or_lie_on_the_grid(obstacle):

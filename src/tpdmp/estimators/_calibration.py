@@ -259,8 +259,9 @@ def error_shapes(
     ``kappa d g l_o / sqrt(n_loo)`` per leave-one-out row ``l_o`` of
     :attr:`Calibration.shapes` (their correlation over time and between DOFs is the measured
     one), and the own-error and noise terms as one same-sign shape per DOF,
-    ``sqrt(r_b^2 + noise_b^2)`` on DOF ``b``. The pointwise variance ``sum_k s_k(t, b)^2`` is
-    ``calibrated_sd(...)**2`` (to rounding).
+    ``sqrt(r_b^2 + noise_b^2)`` on DOF ``b``. On the calibration's grid the pointwise variance
+    ``sum_k s_k(t, b)^2`` is ``calibrated_sd(...)**2`` (to rounding); between its points the
+    shapes are interpolated linearly, the band's RMS is.
 
     Parameters
     ----------
