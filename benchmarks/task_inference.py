@@ -41,6 +41,15 @@ part of its residual) replaces the unweighted fit if it lowers the median error 
 both tune sets and raises it at 30 % on neither; the error on the validation half is reported
 either way.
 
+**Identifiability** (item 2; decided on the tune halves before the validation run, after the
+first tune run showed the fallback at work on them): a direction of ``T`` counts as not
+determined when its sd exceeds 0.5 spreads (:data:`tpdmp._infer.IDENTIFIABLE_SD`, fixed a
+priori) in the covariance named by :data:`tpdmp._infer.IDENTIFY`: ``'residual'`` (white and
+smooth parts), ``'white'`` (the white part alone: the data's sensitivity to ``T`` against the
+sensor noise) or ``'off'`` (only the exact null space of the Jacobian). Chosen: the one with the
+lowest median error at 60 %, then at 30 %, summed over the two tune sets (scratch run, results
+in ``results/task_inference_tune_rule.md``).
+
 Usage::
 
     python benchmarks/task_inference.py [--set hand|generated|both] [--methods GMR1S,Linear2S]

@@ -22,8 +22,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..core._registry import CLI_METHODS, WRAPPERS, estimator_class
-from ..estimators._state import jsonable
+from . import _infer
+from ._registry import CLI_METHODS, WRAPPERS, estimator_class
+from ._state import jsonable
 
 #: ``--method`` name -> estimator class name (the registry, :mod:`tpdmp.core._registry`)
 METHODS = CLI_METHODS
@@ -794,10 +795,10 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
                   "one the model aims at for each T).")
     @click.option("--widen", type=float, default=0.5, show_default=True,
                   help="Search the demonstrated task range widened by this many spreads.")
-    @click.option("--uncertainty", type=click.Choice(["residual", "calibrated"]),
-                  default="residual", show_default=True,
-                  help="sd from the residual, or plus the calibrated band's model error (its "
-                       "first use refits the model once per demo).")
+    @click.option("--uncertainty", type=click.Choice(list(_infer.UNCERTAINTIES)),
+                  default=_infer.UNCERTAINTIES[0], show_default=True,
+                  help="sd from the residual plus the calibrated band's model error (its "
+                       "first use refits the model once per demo), or from the residual alone.")
     @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
     def infer_cmd(model_path: str, motion_path: str, duration: float | None, goal: str | None,
                   widen: float, uncertainty: str, as_json: bool) -> None:
@@ -820,7 +821,7 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
                     "duration": float(_inner(model).duration_ if duration is None
                                       else duration),
                     "distance": est.distance, "converged": est.converged, "path": est.path,
-                    "uncertainty": uncertainty}
+                    "identifiable": est.identifiable.tolist(), "uncertainty": uncertainty}
             if as_json:
                 print(json.dumps(info, indent=1, allow_nan=False))
                 return
@@ -833,6 +834,10 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
                   f"{', '.join(f'{v:.3g}' for v in est.residual_rms)}")
             if not est.converged:
                 note("warning: the search did not converge; the estimate may be poor")
+            if not est.identifiable.all():
+                dims = ", ".join(str(d) for d in np.flatnonzero(~est.identifiable))
+                note(f"warning: the observed part does not determine task dimension(s) {dims}; "
+                     "there the estimate is the demos' mean")
         run(go)
 
 

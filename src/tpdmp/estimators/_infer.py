@@ -117,6 +117,9 @@ MODEL_SHAPES = "measured"
 #: ``'none'``: the residuals as they are; ``'band'``: refitted divided by the calibrated band
 #: at the first estimate (benchmarks/task_inference.py, the weighting rule)
 WEIGHTS = "none"
+#: which covariance decides ``identifiable``: ``'residual'`` (white and smooth parts),
+#: ``'white'`` (the white part), ``'off'`` (only the null space of ``J``)
+IDENTIFY = "residual"
 #: a direction of ``T`` whose sd exceeds this many spreads counts as not determined by the
 #: observed part (``identifiable``; the estimate falls back to the demos' mean along it)
 IDENTIFIABLE_SD = 0.5
@@ -426,6 +429,7 @@ class _Cov(NamedTuple):
     finite: FloatArray  # (D, D) on the directions the part determines (0 on the others)
     null: FloatArray  # (k, D) orthonormal directions it does not determine (J's null space)
     residual: FloatArray  # (D, D) the part of ``finite`` from the residual alone
+    white: FloatArray  # (D, D) the part of ``residual`` from its white part
 
     def full(self) -> FloatArray:
         """``finite`` with ``inf`` wherever a null direction reaches."""
@@ -443,7 +447,10 @@ class _Cov(NamedTuple):
         if self.null.shape[0] == D:
             return self.null
         rest = _complement(self.null, D)  # (D - k, D)
-        w, Q = np.linalg.eigh(rest @ self.residual @ rest.T)
+        if IDENTIFY == "off":
+            return self.null
+        basis = self.white if IDENTIFY == "white" else self.residual
+        w, Q = np.linalg.eigh(rest @ basis @ rest.T)
         bad = (Q.T @ rest)[np.sqrt(np.maximum(w, 0.0)) > IDENTIFIABLE_SD]
         return np.vstack([self.null, bad])
 
@@ -471,12 +478,13 @@ def _covariance(r: FloatArray, J: FloatArray, n: int, B: int,
     ok = sv > RANK_RTOL * (sv[0] if sv.size and sv[0] > 0 else 1.0)
     V, inv = Vt[ok], 1.0 / sv[ok]
     A = ((V.T * inv) @ U[:, ok].T).reshape(-1, n, B)  # J^+ (D, N), by sample and DOF
-    cov = np.einsum("dnb,enb,b->de", A, A, white) + smooth * ((V.T * inv**2) @ V)
+    cw = np.einsum("dnb,enb,b->de", A, A, white)
+    cov = cw + smooth * ((V.T * inv**2) @ V)
     resid = cov
     if shapes is not None:
         a = np.einsum("dnb,knb->dk", A, shapes)  # J^+ s_k
         cov = cov + a @ a.T
-    return _Cov(cov, Vt[~ok], resid)
+    return _Cov(cov, Vt[~ok], resid, cw)
 
 
 def _starts(p: _Problem) -> FloatArray:
@@ -637,7 +645,8 @@ def infer_task(
         cov, distance = covariance(z, r, J)
     full = cov.full() * np.outer(p.spread, p.spread)
     sd = np.sqrt(np.diag(full))
-    known = np.sqrt(np.diag(cov._replace(finite=cov.residual).full())) <= IDENTIFIABLE_SD
+    basis = cov.white if IDENTIFY == "white" else cov.residual
+    known = np.sqrt(np.diag(cov._replace(finite=basis).full())) <= IDENTIFIABLE_SD
     rms = np.sqrt(np.mean((r.reshape(n, p.B) * p.ranges) ** 2, axis=0))
     return TaskEstimate(p.task(z), full, sd, rms, n, converged,
                         "generate" if p.generated else "prefix", distance, known)
