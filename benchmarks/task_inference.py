@@ -1,24 +1,29 @@
 """Task inference from a motion in progress (issue 19 item 4): accuracy, coverage and cost.
 
-Protocol. For every family of the *validation* halves -- the hand-made ones of
-:mod:`tpdmp.datasets.families` (``--set hand``) and the generated ones of
+Protocol. For every family of the *validation* halves (``--half tune``: the tune halves) --
+the hand-made ones of :mod:`tpdmp.datasets.families` (``--set hand``) and the generated ones of
 :mod:`tpdmp.datasets.generated` (``--set generated``; ``--set both``, the default, runs both) --
 the method is fitted exactly as ``benchmarks/generalization.py`` and ``band_coverage.py`` fit it
 (goals learned where the family says so). For every *interpolation* evaluation task ``T*`` (the
 family's own labels) the observed motion is the family's ground truth at ``T*`` on its
 ``truth_times`` (plus the family's sensor noise, seeded, where it has some); its first 30 % and
 60 % (samples ``0 .. round(f (n - 1))``) are given to ``model.infer_task(times, positions)``
-with nothing else (no goal, the demonstrated duration). Reported per family and fraction:
+with nothing else (no goal, the demonstrated duration, the default uncertainty). Reported per
+family and fraction:
 
 * **error**: ``|T_hat - T*|`` in demonstrated spreads (per dimension divided by the demos' range
   in it; for several task dims the Euclidean norm), median over the family's tasks, in %;
-  overall: the median over all (family, task) cases of the set. Targets (issue 19): <= 5 % at
-  30 %, <= 2 % at 60 %;
+  overall: the median over all (family, task) cases of the set, and separately over the cases
+  whose every task dim the estimate reports as identifiable (clearly labelled; the targets are
+  judged on all cases). Targets (issue 19): <= 5 % at 30 %, <= 2 % at 60 %;
 * **coverage**: the fraction of (task, dimension) pairs with ``|T_hat - T*| <= 2 sd`` (nominal
-  95.4 % for a Gaussian error);
+  95.4 % for a Gaussian error), of all pairs, of the identifiable ones, and with
+  ``uncertainty='residual'``;
 * **sd**: the median stated sd in % of the spread;
-* **cost**: the median wall time of one call (target < 10 ms for a 1-D task, the median over the
-  1-D calls), and how often the ``generate`` path was needed.
+* **cost**: the median CPU time of one default call after the model's calibration (its
+  leave-one-out refits, once per model, are done before the first timed call; target < 10 ms
+  for a 1-D task, the median over the 1-D calls), and how often the ``generate`` path was
+  needed.
 
 **The rule that chose the default uncertainty** (written before the validation half was run
 with it; decided on the *tune* halves only, ``families('tune')`` and ``generated('tune')`` of
@@ -32,7 +37,8 @@ spreads, :data:`tpdmp._infer.IDENTIFIABLE_SD`; a dim reported as not determined 
 with ``|T_hat - T*| <= 2 sd``, pooled over the two fractions, per set. Chosen: among the
 candidates whose coverage is at least 95 % on both tune sets, the smallest scale, then the
 smaller median sd; if none reaches it, the one with the highest coverage on its worse set. It
-becomes the default (``'residual'`` stays available). ``--tune`` runs this on ``--half``.
+becomes the default (``'residual'`` stays available). ``--tune uncertainty`` runs this on
+``--half`` (``results/task_inference_tune_uncertainty.md``).
 
 **Weighting** (item 3 of the lane; decided on the tune halves only, before the validation run):
 ``weights='band'`` (the residual of DOF ``b`` at ``t_i`` divided by ``sqrt(sigma_b^2 +
@@ -48,12 +54,12 @@ priori) in the covariance named by :data:`tpdmp._infer.IDENTIFY`: ``'residual'``
 smooth parts), ``'white'`` (the white part alone: the data's sensitivity to ``T`` against the
 sensor noise) or ``'off'`` (only the exact null space of the Jacobian). Chosen: the one with the
 lowest median error at 60 %, then at 30 %, summed over the two tune sets (scratch run, results
-in ``results/task_inference_tune_rule.md``).
+in ``results/task_inference_tune_identify.md``, ``--tune identify``).
 
 Usage::
 
     python benchmarks/task_inference.py [--set hand|generated|both] [--methods GMR1S,Linear2S]
-        [--families a,b] [--half tune|validate] [--tune | --tune-weights]
+        [--families a,b] [--half tune|validate] [--tune uncertainty|weights|identify]
 
 writes ``benchmarks/results/task_inference.md`` and ``.json`` and prints the Markdown. The
 methods are fitted one after another in this process (timings are of single calls, on a shared
@@ -79,6 +85,7 @@ import numpy as np  # noqa: E402
 from band_coverage import _commit, fit  # noqa: E402  (this script's directory is on the path)
 
 from tpdmp import _infer  # noqa: E402
+from tpdmp._calibration import calibration  # noqa: E402
 from tpdmp.datasets.families import Family, families  # noqa: E402
 from tpdmp.datasets.generated import generated  # noqa: E402
 
@@ -91,6 +98,8 @@ TARGETS = {0.3: 0.05, 0.6: 0.02}
 CANDIDATES = [("residual", 0.0)] + [(v, c) for v in ("same-sign", "measured")
                                     for c in (1.0, 1.5, 2.0, 3.0, 4.0)]
 NOMINAL = 0.95
+WEIGHT_VALUES = ("none", "band")
+IDENTIFY_VALUES = ("off", "white", "residual")
 
 
 def family_set(which: str, half: str = "validate") -> list[Family]:
@@ -121,6 +130,7 @@ def _observed(family: Family) -> Any:
 def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
     """Every candidate of :data:`CANDIDATES` on every case: errors, sd, identifiable flags."""
     rows = []
+    shapes0, scale0 = _infer.MODEL_SHAPES, _infer.MODEL_SCALE
     for family in fams:
         model, _ = fit(family, method)
         spread = np.ptp(family.task, axis=0)
@@ -139,47 +149,69 @@ def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
                                           "sd": (est.sd / spread).tolist(),
                                           "ident": est.identifiable.tolist()}
             cases.append({"fraction": frac, "out": out})
-        _infer.MODEL_SHAPES, _infer.MODEL_SCALE = "measured", 1.0
+        _infer.MODEL_SHAPES, _infer.MODEL_SCALE = shapes0, scale0
         rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
         print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
     return rows
 
 
-def weight_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
-    """The error of every case with ``WEIGHTS`` 'none' and 'band' (the weighting rule)."""
-    rows = []
+def knob_rows(fams: list[Family], method: str, knob: str,
+              values: tuple[str, ...]) -> list[dict[str, Any]]:
+    """The error (and identifiable flags) of every case for every value of the module constant
+    ``tpdmp._infer.<knob>`` (``WEIGHTS``, ``IDENTIFY``: the weighting and identifiability
+    rules), ``uncertainty='residual'``."""
+    rows, old = [], getattr(_infer, knob)
     for family in fams:
         model, _ = fit(family, method)
         spread = np.ptp(family.task, axis=0)
         cases = []
         for T, _, frac, n, y in _observed(family):
-            err = {}
-            for w in ("none", "band"):
-                _infer.WEIGHTS = w
+            err, ident = {}, {}
+            for v in values:
+                setattr(_infer, knob, v)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    est = model.infer_task(family.truth_times[:n], y)
-                err[w] = float(np.linalg.norm((est.task_params - T) / spread))
-            cases.append({"fraction": frac, "err": err})
-        _infer.WEIGHTS = "none"
+                    est = model.infer_task(family.truth_times[:n], y, uncertainty="residual")
+                err[v] = float(np.linalg.norm((est.task_params - T) / spread))
+                ident[v] = est.identifiable.tolist()
+            cases.append({"fraction": frac, "err": err, "ident": ident})
+        setattr(_infer, knob, old)
         rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
         print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
     return rows
 
 
-def weight_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
-    """The weighting rule of the docstring on the rows of :func:`weight_rows`."""
-    lines = ["| set | cases | none 30 / 60 % | band 30 / 60 % |", "|---|---|---|---|"]
-    better = []
+def _medians(rows: list[dict[str, Any]], values: tuple[str, ...],
+             ) -> tuple[dict[str, dict[str, list[float]]], list[str]]:
+    """Median errors per set, value and fraction, and their table."""
+    lines = ["| set | cases | " + " | ".join(f"{v} 30 / 60 %" for v in values) + " |",
+             "|---|---|" + "---|" * len(values)]
+    out: dict[str, dict[str, list[float]]] = {}
     for st in ("hand", "generated"):
         cs = [cc for r in rows if r["set"] == st for cc in r["cases"]]
         if not cs:
             continue
-        med = {w: [float(np.median([cc["err"][w] for cc in cs if cc["fraction"] == f]))
-                   for f in FRACTIONS] for w in ("none", "band")}
-        lines.append(f"| {st} | {len(cs)} | {_pct(med['none'][0])} / {_pct(med['none'][1])} | "
-                     f"{_pct(med['band'][0])} / {_pct(med['band'][1])} |")
-        better.append(med["band"][1] < med["none"][1] and med["band"][0] <= med["none"][0])
+        out[st] = {v: [float(np.median([cc["err"][v] for cc in cs if cc["fraction"] == f]))
+                       for f in FRACTIONS] for v in values}
+        lines.append(f"| {st} | {len(cs)} | " + " | ".join(
+            f"{_pct(out[st][v][0])} / {_pct(out[st][v][1])}" for v in values) + " |")
+    return out, lines
+
+
+def identify_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
+    """The identifiability rule of the docstring."""
+    values = IDENTIFY_VALUES
+    med, lines = _medians(rows, values)
+    chosen = min(values, key=lambda v: (sum(m[v][1] for m in med.values()),
+                                        sum(m[v][0] for m in med.values())))
+    return chosen, lines + ["", f"Chosen by the identifiability rule: **{chosen}**."]
+
+
+def weight_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
+    """The weighting rule of the docstring on the rows of :func:`knob_rows`."""
+    med, lines = _medians(rows, WEIGHT_VALUES)
+    better = [m["band"][1] < m["none"][1] and m["band"][0] <= m["none"][0]
+              for m in med.values()]
     chosen = "band" if better and all(better) else "none"
     return chosen, lines + ["", f"Chosen by the weighting rule: **{chosen}**."]
 
@@ -232,33 +264,32 @@ def run_family(family: Family, method: str) -> dict[str, Any]:
     model, fit_s = fit(family, method)
     spread = np.ptp(family.task, axis=0)
     u = family.truth_times
-    rng = np.random.default_rng(sum(map(ord, family.name)))  # the same in every process
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        calibration(model)  # the band's refits, once per model: not part of a call's cost
     cases = []
-    for i in np.flatnonzero(family.interp):
-        T, xs = family.eval_task[i], family.truth[i]
-        for frac in FRACTIONS:
-            n = int(round(frac * (len(u) - 1))) + 1
-            y = xs[:n] + (rng.normal(0.0, family.noise_std, xs[:n].shape)
-                          if family.noise_std > 0 else 0.0)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                t0, c0 = time.perf_counter(), time.process_time()
-                est = model.infer_task(u[:n], y)
-                cost, cpu = time.perf_counter() - t0, time.process_time() - c0
-                cal = model.infer_task(u[:n], y, uncertainty="calibrated")
-                t_g, x_g = model.generate(T, start=xs[0])
-                n_g = int(round(frac * (len(t_g) - 1))) + 1
-                own = model.infer_task(t_g[:n_g], x_g[:n_g])
-            e = (est.task_params - T) / spread
-            e_own = (own.task_params - T) / spread
-            cases.append({"task": T.tolist(), "fraction": frac, "n": n,
-                          "estimate": est.task_params.tolist(), "err_dims": e.tolist(),
-                          "err": float(np.linalg.norm(e)), "sd": (est.sd / spread).tolist(),
-                          "covered": (np.abs(e) <= 2.0 * est.sd / spread).tolist(),
-                          "sd_cal": (cal.sd / spread).tolist(),
-                          "covered_cal": (np.abs(e) <= 2.0 * cal.sd / spread).tolist(),
-                          "err_own": float(np.linalg.norm(e_own)),
-                          "cost_s": cost, "cpu_s": cpu, "path": est.path, "converged": est.converged})
+    for T, xs, frac, n, y in _observed(family):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0, c0 = time.perf_counter(), time.process_time()
+            est = model.infer_task(u[:n], y)
+            cost, cpu = time.perf_counter() - t0, time.process_time() - c0
+            res = model.infer_task(u[:n], y, uncertainty="residual")
+            t_g, x_g = model.generate(T, start=xs[0])
+            n_g = int(round(frac * (len(t_g) - 1))) + 1
+            own = model.infer_task(t_g[:n_g], x_g[:n_g])
+        e = (est.task_params - T) / spread
+        e_own = (own.task_params - T) / spread
+        cases.append({"task": T.tolist(), "fraction": frac, "n": n,
+                      "estimate": est.task_params.tolist(), "err_dims": e.tolist(),
+                      "err": float(np.linalg.norm(e)), "sd": (est.sd / spread).tolist(),
+                      "covered": (np.abs(e) <= 2.0 * est.sd / spread).tolist(),
+                      "ident": est.identifiable.tolist(),
+                      "sd_res": (res.sd / spread).tolist(),
+                      "covered_res": (np.abs(e) <= 2.0 * res.sd / spread).tolist(),
+                      "err_own": float(np.linalg.norm(e_own)),
+                      "cost_s": cost, "cpu_s": cpu, "path": est.path,
+                      "converged": est.converged})
     return {"family": family.name, "method": method, "n_task_dims": family.n_task_dims,
             "n_demos": family.n_demos, "n_dofs": family.n_dofs,
             "properties": list(family.properties), "fit_s": fit_s, "cases": cases}
@@ -268,13 +299,19 @@ def summary(rows: list[dict[str, Any]], frac: float) -> dict[str, float]:
     cs = [c for r in rows for c in r["cases"] if c["fraction"] == frac]
     if not cs:
         return {}
-    cov = [v for c in cs for v in c["covered"]]
-    sd = [v for c in cs for v in c["sd"]]
+    known = [c for c in cs if all(c["ident"])]
+    pairs = [(v, ok) for c in cs for v, ok in zip(c["covered"], c["ident"], strict=True)]
     return {"median_err": float(np.median([c["err"] for c in cs])),
+            "median_err_ident": (float(np.median([c["err"] for c in known])) if known
+                                 else float("nan")),
+            "ident_cases": len(known) / len(cs),
             "median_err_own": float(np.median([c["err_own"] for c in cs])),
-            "coverage": float(np.mean(cov)), "median_sd": float(np.median(sd)),
-            "coverage_cal": float(np.mean([v for c in cs for v in c["covered_cal"]])),
-            "median_sd_cal": float(np.median([v for c in cs for v in c["sd_cal"]])),
+            "coverage": float(np.mean([v for v, _ in pairs])),
+            "coverage_ident": (float(np.mean([v for v, ok in pairs if ok]))
+                               if any(ok for _, ok in pairs) else float("nan")),
+            "median_sd": float(np.median([v for c in cs for v in c["sd"]])),
+            "coverage_res": float(np.mean([v for c in cs for v in c["covered_res"]])),
+            "median_sd_res": float(np.median([v for c in cs for v in c["sd_res"]])),
             "median_cost_s": float(np.median([c["cost_s"] for c in cs])),
             "median_cpu_s": float(np.median([c["cpu_s"] for c in cs])),
             "generate_path": float(np.mean([c["path"] == "generate" for c in cs])),
@@ -292,38 +329,45 @@ def markdown(rows: list[dict[str, Any]], command: str, wall: float,
            f"- command: `{command}`",
            f"- commit: `{_commit()}`; wall time {wall:.0f} s; load average at the start "
            f"{', '.join(f'{v:.1f}' for v in load)} (2 cores, shared)",
-           "- protocol: benchmarks/task_inference.py docstring. Validation halves only; "
-           "interpolation tasks; the observed part is the ground truth's first 30 % / 60 % "
-           "(plus the family's noise), nothing else given. *err*: median |T_hat - T*| in % of "
-           "the demonstrated spread (Euclidean over task dims); *own*: the same when the "
-           "observed part is the model's own motion at T* (the search alone, no model error); "
-           "*cov*: fraction of (task, dim) with |error| <= 2 sd, default uncertainty "
-           "('residual'), *cal*: with uncertainty='calibrated'; *sd*: median stated sd "
-           "('residual'), % of spread; *ms*: median CPU time of one call (process time; the "
-           "wall time is in the JSON). Targets (issue 19): err <= 5 % at 30 %, <= 2 % at 60 %, "
-           "< 10 ms per call for a 1-D T, coverage at the stated rate (95.4 % for 2 sd).", "",
-           "| set | family | method | T dims | demos | tasks | err 30 / 60 % | own 30 / 60 % | "
-           "cov 30 / 60 % | cal 30 / 60 % | sd 30 / 60 % | ms 30 / 60 % | gen path |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "- protocol: benchmarks/task_inference.py docstring. Interpolation tasks; the "
+           "observed part is the ground truth's first 30 % / 60 % (plus the family's noise), "
+           "nothing else given; the default `infer_task` (uncertainty='calibrated'). *err*: "
+           "median |T_hat - T*| in % of the demonstrated spread (Euclidean over task dims), "
+           "over all cases; *err ident.*: over the cases whose every dim is identifiable "
+           "(*ident.*: their share); *own*: all cases, the observed part being the model's own "
+           "motion at T* (the search alone, no model error); *cov*: fraction of (task, dim) "
+           "with |error| <= 2 sd, all pairs, *cov ident.*: identifiable pairs, *cov res.*: "
+           "with uncertainty='residual' (all pairs); *sd*: median stated sd, % of spread; "
+           "*ms*: median CPU time of one call (process time, after the model's calibration; "
+           "the wall time is in the JSON). Targets (issue 19): err <= 5 % at 30 %, <= 2 % at "
+           "60 %, < 10 ms per call for a 1-D T, coverage at the stated rate (95.4 % for 2 sd).",
+           "", "| set | family | method | T dims | demos | tasks | err 30 / 60 % | "
+           "err ident. 30 / 60 % | ident. % | own 30 / 60 % | cov 30 / 60 % | "
+           "cov ident. 30 / 60 % | cov res. 30 / 60 % | sd 30 / 60 % | ms 30 / 60 % | "
+           "gen path |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def pair(rs: list[dict[str, Any]], key: str, scale: float = 100.0, fmt: str = ".2f") -> str:
         vals = [scale * summary(rs, f)[key] for f in FRACTIONS]  # huge sd: unidentified T dims
-        return " / ".join(f"{v:{fmt}}" if abs(v) < 1e4 else f"{v:.1e}" for v in vals)
+        return " / ".join("-" if not np.isfinite(v) else f"{v:{fmt}}" if abs(v) < 1e4
+                          else f"{v:.1e}" for v in vals)
 
     for r in rows:
         gen = np.mean([c["path"] == "generate" for c in r["cases"]])
         out.append(
             f"| {r['set']} | {r['family']} | {r['method']} | {r['n_task_dims']} | "
             f"{r['n_demos']} | {summary([r], 0.3)['n']} | {pair([r], 'median_err')} | "
+            f"{pair([r], 'median_err_ident')} | {pair([r], 'ident_cases', fmt='.0f')} | "
             f"{pair([r], 'median_err_own')} | {pair([r], 'coverage', fmt='.0f')} | "
-            f"{pair([r], 'coverage_cal', fmt='.0f')} | {pair([r], 'median_sd')} | "
-            f"{pair([r], 'median_cpu_s', 1e3, '.1f')} | {100 * gen:.0f} % |")
+            f"{pair([r], 'coverage_ident', fmt='.0f')} | {pair([r], 'coverage_res', fmt='.0f')} "
+            f"| {pair([r], 'median_sd')} | {pair([r], 'median_cpu_s', 1e3, '.1f')} | "
+            f"{100 * gen:.0f} % |")
     out += ["", "Overall: medians over all cases of the set (and the median of the family "
             "medians), coverage pooled over the (task, dim) pairs, CPU ms over the 1-D-task "
-            "calls and over all calls:", "",
-            "| set | method | cases | err 30 / 60 % | family medians 30 / 60 % | "
-            "own 30 / 60 % | cov 30 / 60 % | cal 30 / 60 % | ms (1-D T) | ms (all) | targets |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
+            "calls and over all calls; targets judged on all cases:", "",
+            "| set | method | cases | err 30 / 60 % | err ident. 30 / 60 % | ident. % | "
+            "family medians 30 / 60 % | own 30 / 60 % | cov 30 / 60 % | cov ident. 30 / 60 % | "
+            "cov res. 30 / 60 % | ms (1-D T) | ms (all) | targets |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for st in ("hand", "generated"):
         for meth in dict.fromkeys(r["method"] for r in rows):
             rs = [r for r in rows if r["set"] == st and r["method"] == meth]
@@ -340,8 +384,10 @@ def markdown(rows: list[dict[str, Any]], command: str, wall: float,
             missed = [k for k, v in ok.items() if not v]
             out.append(
                 f"| {st} | {meth} | {summary(rs, 0.3)['n']} | {pair(rs, 'median_err')} | "
+                f"{pair(rs, 'median_err_ident')} | {pair(rs, 'ident_cases', fmt='.0f')} | "
                 f"{fam} | {pair(rs, 'median_err_own')} | {pair(rs, 'coverage', fmt='.1f')} | "
-                f"{pair(rs, 'coverage_cal', fmt='.1f')} | {1e3 * ms1:.1f} | "
+                f"{pair(rs, 'coverage_ident', fmt='.1f')} | "
+                f"{pair(rs, 'coverage_res', fmt='.1f')} | {1e3 * ms1:.1f} | "
                 f"{1e3 * float(np.median(allc)):.1f} | "
                 f"{'met' if not missed else 'missed: ' + ', '.join(missed)} |")
     out.append("")
@@ -355,10 +401,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--families", default=None, help="comma-separated names (default all)")
     ap.add_argument("--tag", default=None)
     ap.add_argument("--half", choices=("tune", "validate"), default="validate")
-    ap.add_argument("--tune", action="store_true",
-                    help="evaluate the candidates of the rule on the families (GMR1S)")
-    ap.add_argument("--tune-weights", action="store_true",
-                    help="evaluate the weighting rule on the families (GMR1S)")
+    ap.add_argument("--tune", choices=("uncertainty", "weights", "identify"), default=None,
+                    help="evaluate the candidates of one rule on the families (GMR1S)")
     args = ap.parse_args(argv)
     command = " ".join(["python benchmarks/task_inference.py",
                         *(argv if argv is not None else sys.argv[1:])])
@@ -368,9 +412,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.families:
         keep = set(args.families.split(","))
         fams = [f for f in fams if f.name in keep]
-    if args.tune or args.tune_weights:
-        trows = (weight_rows if args.tune_weights else tune_rows)(fams, "GMR1S")
-        chosen, lines = (weight_choice if args.tune_weights else tune_choice)(trows)
+    if args.tune is not None:
+        if args.tune == "uncertainty":
+            trows = tune_rows(fams, "GMR1S")
+            chosen, lines = tune_choice(trows)
+        else:
+            knob, values, choose = {"weights": ("WEIGHTS", WEIGHT_VALUES, weight_choice),
+                                    "identify": ("IDENTIFY", IDENTIFY_VALUES,
+                                                 identify_choice)}[args.tune]
+            trows = knob_rows(fams, "GMR1S", knob, values)
+            chosen, lines = choose(trows)
         md = "\n".join([f"# Task inference: the tune rule on the {args.half} half", "",
                         f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} "
                         "UTC", f"- command: `{command}`",
@@ -379,8 +430,7 @@ def main(argv: list[str] | None = None) -> int:
                         "- rule and candidates: benchmarks/task_inference.py docstring; *cov*: "
                         "fraction of the identifiable (task, dim) pairs with |error| <= 2 sd.",
                         "", *lines, ""])
-        stem = "task_inference_" + (args.tag or args.half + ("_weights" if args.tune_weights
-                                                               else "_rule"))
+        stem = "task_inference_" + (args.tag or f"{args.half}_{args.tune}")
         (RESULTS / f"{stem}.md").write_text(md)
         (RESULTS / f"{stem}.json").write_text(json.dumps(
             {"command": command, "commit": _commit(), "load": load, "chosen": chosen,
@@ -396,7 +446,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"# {f.name} {meth} done", file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0
     md = markdown(rows, command, wall, load)
-    stem = "task_inference" + (f"_{args.tag}" if args.tag else "")
+    stem = "task_inference" + (f"_{args.tag}" if args.tag else "") + (
+        "_tune" if args.half == "tune" else "")
     (RESULTS / f"{stem}.md").write_text(md)
     (RESULTS / f"{stem}.json").write_text(json.dumps(
         {"command": command, "commit": _commit(), "wall_s": wall, "load": load, "rows": rows},

@@ -54,13 +54,40 @@ same). For a smooth misfit the lag-1 sum is its energy ``|e|^2``; it is counted 
 sample of that energy, the Cauchy-Schwarz bound ``|delta T| <= |e| / sigma_min(J)`` on the shift
 a misfit ``e`` can cause, not as ``N`` independent errors. Both parts are seen only through the
 residual, which is orthogonal to the columns of ``J``: a model error that looks exactly like a
-change of ``T`` is invisible to any fit of this kind. With ``uncertainty='calibrated'`` the
-calibrated band of :mod:`tpdmp.estimators.uncertainty` adds a model error the residual cannot show: its
-sd ``m_b(t)`` at the estimate, per DOF, taken as one error of that shape over the part (the
-same sign throughout), adds ``sum_b (J^+ m_b)(J^+ m_b)^T``. ``benchmarks/task_inference.py``
-measures how often ``T_hat +- 2 sd`` holds the truth with either. Directions of ``T`` the
-observed part does not depend on (``J`` of rank below ``n_task_dims``, to :data:`RANK_RTOL` of
-its largest singular value) get an infinite ``sd``.
+change of ``T`` is invisible to any fit of this kind.
+
+The model error (``uncertainty='calibrated'``, the default). Linearized at the truth, the
+observed part is ``y = x(T*) + e + eps`` with ``e`` the model's error at ``T*`` (systematic,
+correlated over the whole part) and ``eps`` the sensor noise, so ``T_hat - T* = J^+ e + J^+ eps``
+and ``Var(T_hat) = J^+ Sigma_noise J^+^T + J^+ Sigma_model J^+^T``. The calibrated band of
+:mod:`tpdmp.uncertainty` is the pointwise sd ``m_b(t)`` of ``e`` at the estimate (leave-one-demo-out
+errors grown with the distance). Its correlation is not white: ``e`` of one DOF has the same
+sign over stretches of the motion. With :data:`MODEL_SHAPES` ``'same-sign'`` every DOF's error is
+taken as one error of that shape, ``Sigma_model = sum_b c^2 m_b m_b^T`` (full correlation over
+time, none between DOFs); with ``'measured'`` the correlation is the leave-one-out errors' own
+(:func:`tpdmp._calibration.error_shapes`). Either way ``J^+ Sigma_model J^+^T = sum_k (J^+
+s_k)(J^+ s_k)^T`` over the shapes ``s_k``. The multiplier ``c`` (:data:`MODEL_SCALE`) and the
+choice of correlation were made on the tune halves only (benchmarks/task_inference.py, its
+rule): ``'same-sign'`` with ``c = 4``, the smallest scale whose ``+-2 sd`` held the truth in at
+least 95 % of the identifiable cases on both tune sets. ``c > 1`` says that the band at the
+estimate under-states the error that matters here: the band is calibrated on whole motions
+and inside the demonstrated set holds less than its nominal rate (87.6 % sealed, the
+uncertainty page).
+
+Directions the part does not determine. Where ``J`` has rank below ``n_task_dims`` (singular
+values below :data:`RANK_RTOL` of the largest), or the residual's covariance (white and smooth
+parts, without the model error) gives a direction an sd above :data:`IDENTIFIABLE_SD` spreads,
+the observed part does not say where ``T`` lies along it: the estimate is set to the demos'
+mean task value along those directions and Levenberg-Marquardt refits the others on that
+subspace; ``identifiable`` is False for every task dimension whose residual sd exceeds
+:data:`IDENTIFIABLE_SD` spreads (infinite on the null space), and ``cov`` keeps the honest,
+huge or infinite, values.
+
+Observations in other coordinates (:class:`Frame`): :class:`tpdmp.pose.PoseDMP` compares
+poses, the wrapped estimator's motion starting at the tangent coordinates of the observed first
+pose for each candidate's goal, a quaternion's residual being the rotation vector
+``2 log(q_model q_obs*)``; TP-GMM, not a DMP, gives its regression ``E[x | t]`` at the observed
+times directly (``direct``), with its start frame at the first observation or where it is given.
 
 Why least squares on the positions, and not TPDMP's density over ``(s, T, F)``: the forcing
 values of an observed part need its second derivative, ``F = (tau^2 xdd + d tau xd - k (g - x) +
@@ -109,11 +136,11 @@ CHECK_RTOL = 1e-8
 #: the choices of ``uncertainty``
 UNCERTAINTIES = ("calibrated", "residual")
 #: multiplier of the calibrated band's model error in ``cov`` (``uncertainty='calibrated'``)
-MODEL_SCALE = 1.0
+MODEL_SCALE = 4.0
 #: how that model error is correlated: ``'measured'``, the band's leave-one-out error shapes
 #: (:func:`tpdmp._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
 #: the same sign over the part per DOF
-MODEL_SHAPES = "measured"
+MODEL_SHAPES = "same-sign"
 #: ``'none'``: the residuals as they are; ``'band'``: refitted divided by the calibrated band
 #: at the first estimate (benchmarks/task_inference.py, the weighting rule)
 WEIGHTS = "none"

@@ -256,7 +256,7 @@ class DemoChecks(SharedModel):
 
     def infer_task(
         self, times: Any, positions: Any, *, duration: Any = None, goal: Any = None,
-        widen: Any = _infer.WIDEN, uncertainty: str = "residual",
+        widen: Any = _infer.WIDEN, uncertainty: str = "calibrated",
     ) -> _infer.TaskEstimate:
         """The task parameters of a motion in progress, from its first part.
 
@@ -264,8 +264,10 @@ class DemoChecks(SharedModel):
         same start (``generate(T, start=positions[0], goal=goal, duration=duration)``), every
         DOF relative to its demonstrated range: a coarse grid over the demonstrated box widened
         by ``widen`` spreads, then Levenberg-Marquardt. The covariance counts the residual's
-        white part as sensor noise and its smooth part (the model's misfit) as one sample
-        (:mod:`tpdmp.estimators._infer`). Never warns about extrapolation (see ``distance`` of the result).
+        white part as sensor noise, its smooth part (the model's misfit) as one sample and, by
+        default, the calibrated band's model error at the estimate (:mod:`tpdmp._infer`).
+        Along a direction of ``T`` the observed part does not determine, the estimate is the
+        demos' mean (``identifiable``). Never warns about extrapolation (see ``distance``).
 
         Parameters
         ----------
@@ -282,17 +284,17 @@ class DemoChecks(SharedModel):
         widen : float
             Search box: the demonstrated one widened by this many spreads per side (default
             0.5); the estimate is clipped to it.
-        uncertainty : {'residual', 'calibrated'}
-            ``cov`` from the residual alone (default), or plus the model error of the
-            calibrated band at the estimate (:mod:`tpdmp.estimators.uncertainty`; the first call on a
-            model refits it once per demo, later calls are as cheap).
+        uncertainty : {'calibrated', 'residual'}
+            ``cov`` from the residual plus the model error of the calibrated band at the
+            estimate (default; :mod:`tpdmp.uncertainty`; the first call on a model refits it
+            once per demo, later calls are as cheap), or from the residual alone.
 
         Returns
         -------
         TaskEstimate
             ``task_params`` (n_task_dims,), ``cov`` (n_task_dims, n_task_dims), ``sd``
             (n_task_dims,), ``residual_rms`` (n_dofs,), ``n_used``, ``converged``, ``path``,
-            ``distance``.
+            ``distance``, ``identifiable`` (n_task_dims,).
 
         Raises
         ------
