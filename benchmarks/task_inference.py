@@ -45,7 +45,12 @@ becomes the default (``'residual'`` stays available). ``--tune uncertainty`` run
 m_b(t_i)^2)``, ``m`` the calibrated band at the unweighted estimate, ``sigma_b^2`` the white
 part of its residual) replaces the unweighted fit if it lowers the median error at 60 % on
 both tune sets and raises it at 30 % on neither; the error on the validation half is reported
-either way.
+either way. (First tune run: 'band' raised the 60 % error on both sets, not chosen. Added
+after it, before any validation run: ``'gls'``, generalized least squares with the covariance
+``diag(sigma_b^2) + sum_k s_k s_k^T`` of the measured model-error shapes ``s_k``
+(:func:`tpdmp._calibration.error_shapes` at the unweighted estimate; ``sigma_b^2`` the white part
+plus ``(1e-3 mean_t m_b)^2``), the residual whitened by its inverse square root; under the same
+condition, the lower 60 % sum of the two if both qualify.)
 
 **Identifiability** (item 2; decided on the tune halves before the validation run, after the
 first tune run showed the fallback at work on them): a direction of ``T`` counts as not
@@ -98,7 +103,7 @@ TARGETS = {0.3: 0.05, 0.6: 0.02}
 CANDIDATES = [("residual", 0.0)] + [(v, c) for v in ("same-sign", "measured")
                                     for c in (1.0, 1.5, 2.0, 3.0, 4.0)]
 NOMINAL = 0.95
-WEIGHT_VALUES = ("none", "band")
+WEIGHT_VALUES = ("none", "band", "gls")
 IDENTIFY_VALUES = ("off", "white", "residual")
 
 
@@ -210,9 +215,9 @@ def identify_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
 def weight_choice(rows: list[dict[str, Any]]) -> tuple[str, list[str]]:
     """The weighting rule of the docstring on the rows of :func:`knob_rows`."""
     med, lines = _medians(rows, WEIGHT_VALUES)
-    better = [m["band"][1] < m["none"][1] and m["band"][0] <= m["none"][0]
-              for m in med.values()]
-    chosen = "band" if better and all(better) else "none"
+    good = [w for w in WEIGHT_VALUES[1:] if all(m[w][1] < m["none"][1] and m[w][0] <= m["none"][0]
+                                                 for m in med.values())]
+    chosen = min(good, key=lambda w: sum(m[w][1] for m in med.values())) if good else "none"
     return chosen, lines + ["", f"Chosen by the weighting rule: **{chosen}**."]
 
 

@@ -324,6 +324,7 @@ class _Problem:
         self.dt = tau / (model.n_steps_ - 1)
         self.generated = False  # set when the batched prefix is not generate's
         self.weights: FloatArray | None = None  # (n, B) on the residuals, None: 1
+        self.whiten: tuple[FloatArray, FloatArray] | None = None  # (Q (N, k), f (k,)): GLS
 
     def task(self, Z: FloatArray) -> FloatArray:
         return self.centre + Z * self.spread
@@ -334,10 +335,17 @@ class _Problem:
         T = self.task(Z)
         X0, goals = self.frame.start_goal(T)
         X = self.motions(T, X0, goals, intervals)
-        R = self.frame.error(X, goals) / self.ranges
+        return self.weigh(self.frame.error(X, goals) / self.ranges)
+
+    def weigh(self, R: FloatArray) -> FloatArray:
+        """Residual-like arrays (G, n, B) weighted (``weights``, ``whiten``): (G, n * B)."""
         if self.weights is not None:
             R = R * self.weights
-        return R.reshape(Z.shape[0], -1)
+        R = R.reshape(R.shape[0], -1)
+        if self.whiten is not None:
+            Q, f = self.whiten
+            R = R + ((R @ Q) * f) @ Q.T
+        return R
 
     def stride(self, intervals: int) -> int:
         """Model grid steps per interval for at most ``intervals`` over the part (0: 1)."""
@@ -653,8 +661,8 @@ def infer_task(
         T = p.task(z)
         distance = float(model.task_distance(T))
         shapes = _model_shapes(p, T, distance) if uncertainty == "calibrated" else None
-        if shapes is not None and p.weights is not None:
-            shapes = shapes * p.weights
+        if shapes is not None:
+            shapes = p.weigh(shapes).reshape(shapes.shape)
         return _covariance(r, J, n, p.B, shapes), distance
 
     if WEIGHTS == "band":  # refit with the residuals divided by the band (module docstring)
@@ -663,6 +671,22 @@ def infer_task(
         m2 = _band(p, p.task(z)) ** 2  # (n, B): the band's variance, weighted like r
         floor = (0.1 * np.sqrt(m2).mean(axis=0)) ** 2
         p.weights = 1.0 / np.sqrt(white + m2 + floor + 1e-300)
+        z, r, J, converged = _lm(p, z)
+    elif WEIGHTS == "gls":  # generalized least squares with the measured model-error shapes
+        from ._calibration import GROWTH_POWER, error_shapes
+
+        R = r.reshape(n, p.B)
+        T = p.task(z)
+        with quiet():
+            S = error_shapes(model, T, u, tau, fr.goal is not None,
+                             outside=float(model.task_distance(T)), power=GROWTH_POWER) / p.ranges
+        m = np.sqrt(np.sum(S**2, axis=0))
+        sigma2 = (np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))
+                  + (1e-3 * m.mean(axis=0)) ** 2 + 1e-300)
+        p.weights = np.broadcast_to(1.0 / np.sqrt(sigma2), (n, p.B))
+        Sw = (S * p.weights).reshape(S.shape[0], -1).T  # (N, k)
+        Q, d, _ = np.linalg.svd(Sw, full_matrices=False)
+        p.whiten = (Q, 1.0 / np.sqrt(1.0 + d**2) - 1.0)
         z, r, J, converged = _lm(p, z)
 
     cov, distance = covariance(z, r, J)
