@@ -142,7 +142,9 @@ MODEL_SCALE = 4.0
 #: the same sign over the part per DOF
 MODEL_SHAPES = "same-sign"
 #: ``'none'``: the residuals as they are; ``'band'``: refitted divided by the calibrated band
-#: at the first estimate (benchmarks/task_inference.py, the weighting rule)
+#: at the first estimate; ``'gls'``: refitted whitened by the noise plus the measured
+#: model-error shapes. Neither lowered the error on the tune halves (benchmarks/task_inference.py,
+#: the weighting rule; results/task_inference_tune_weights.md): kept for that comparison only
 WEIGHTS = "none"
 #: which covariance decides ``identifiable``: ``'residual'`` (white and smooth parts),
 #: ``'white'`` (the white part), ``'off'`` (only the null space of ``J``)
