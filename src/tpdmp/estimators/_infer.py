@@ -290,8 +290,19 @@ class Frame:
         self.start = Y[0] if start is None else start
 
     def start_goal(self, T: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Start and goal (G, n_dofs) of the motions of the candidates ``T`` (G, D), in the
-        estimator's DOFs: ``start``, the given goal or the one ``generate`` aims at."""
+        """Start and goal of the motions of candidate task parameters, in the estimator's DOFs.
+
+        Parameters
+        ----------
+        T : ndarray, shape (G, n_task_dims)
+
+        Returns
+        -------
+        starts : ndarray, shape (G, n_dofs)
+            ``start`` for every candidate.
+        goals : ndarray, shape (G, n_dofs)
+            The given goal, or the one ``generate`` aims at for each candidate.
+        """
         model, G = self.model, T.shape[0]
         if self.goal is not None:
             goal = np.tile(self.goal, (G, 1))
@@ -302,8 +313,19 @@ class Frame:
         return np.tile(self.start, (G, 1)), goal
 
     def error(self, X: FloatArray, goals: FloatArray) -> FloatArray:
-        """Motion minus observation (G, n, n_dofs) in the residual's units (before the
-        division by the DOFs' ranges), from the motions ``X`` (G, n, n_dofs)."""
+        """Motion minus observation in the residual's units (before the division by ranges).
+
+        Parameters
+        ----------
+        X : ndarray, shape (G, n, n_dofs)
+            The candidates' motions at the observed times (estimator DOFs).
+        goals : ndarray, shape (G, n_dofs)
+            Their goals (:meth:`start_goal`).
+
+        Returns
+        -------
+        error : ndarray, shape (G, n, n_dofs)
+        """
         return X - self.Y
 
 
