@@ -61,6 +61,14 @@ sensor noise) or ``'off'`` (only the exact null space of the Jacobian). Chosen: 
 lowest median error at 60 %, then at 30 %, summed over the two tune sets (scratch run, results
 in ``results/task_inference_tune_identify.md``, ``--tune identify``).
 
+**After the first validation run** (not a tuned choice, reported as such): on ``g05`` of the
+validation half the fallback had moved estimates to the demos' mean along a direction whose
+sd, at the new point, was below 0.5 spreads (reported identifiable, and 3 -> 7 % off). The
+fallback is now kept only if its directions are still undetermined at its point
+(:meth:`tpdmp._infer._Cov.undetermined`). The tune halves were re-run with it
+(``--tune identify``), then the validation half once more; both validation runs are in
+``results/`` (``task_inference_first.md``: before this change).
+
 Usage::
 
     python benchmarks/task_inference.py [--set hand|generated|both] [--methods GMR1S,Linear2S]

@@ -79,9 +79,11 @@ values below :data:`RANK_RTOL` of the largest), or the residual's covariance (wh
 parts, without the model error) gives a direction an sd above :data:`IDENTIFIABLE_SD` spreads,
 the observed part does not say where ``T`` lies along it: the estimate is set to the demos'
 mean task value along those directions and Levenberg-Marquardt refits the others on that
-subspace; ``identifiable`` is False for every task dimension whose residual sd exceeds
-:data:`IDENTIFIABLE_SD` spreads (infinite on the null space), and ``cov`` keeps the honest,
-huge or infinite, values.
+subspace. The fallback is kept if those directions are still undetermined at its point (the
+model is nonlinear in ``T``: where they are not, the data tell the mean from the least-squares
+estimate, and the least-squares estimate stays). ``identifiable`` is False for every task
+dimension whose residual sd exceeds :data:`IDENTIFIABLE_SD` spreads (infinite on the null
+space), and ``cov`` keeps the honest, huge or infinite, values.
 
 Observations in other coordinates (:class:`Frame`): :class:`tpdmp.pose.PoseDMP` compares
 poses, the wrapped estimator's motion starting at the tangent coordinates of the observed first
@@ -514,6 +516,20 @@ class _Cov(NamedTuple):
         return np.vstack([self.null, bad])
 
 
+    def undetermined(self, V: FloatArray) -> bool:
+        """Whether every direction of ``V`` (k, D) has a residual sd above
+        :data:`IDENTIFIABLE_SD` spreads (infinite where it reaches the null space)."""
+        if IDENTIFY == "off":
+            return True
+        basis = self.white if IDENTIFY == "white" else self.residual
+        if self.null.shape[0]:
+            reach = np.abs(V @ self.null.T).max(axis=1) > RANK_RTOL
+        else:
+            reach = np.zeros(V.shape[0], dtype=bool)
+        sd = np.sqrt(np.maximum(np.einsum("kd,de,ke->k", V, basis, V), 0.0))
+        return bool(np.all(reach | (sd > IDENTIFIABLE_SD)))
+
+
 def _complement(V: FloatArray, D: int) -> FloatArray:
     """Orthonormal rows spanning the orthogonal complement of the orthonormal rows ``V``."""
     if V.shape[0] == 0:
@@ -716,8 +732,11 @@ def infer_task(
     cov, distance = covariance(z, r, J)
     bad = cov.unidentified()
     if bad.shape[0]:
-        z, r, J, converged = _fallback(p, z, bad)
-        cov, distance = covariance(z, r, J)
+        fb = _fallback(p, z, bad)
+        cov_fb, distance_fb = covariance(*fb[:3])
+        if cov_fb.undetermined(bad):  # else the data tell the mean from the estimate: keep it
+            z, r, J, converged = fb
+            cov, distance = cov_fb, distance_fb
     full = cov.full() * np.outer(p.spread, p.spread)
     sd = np.sqrt(np.diag(full))
     basis = cov.white if IDENTIFY == "white" else cov.residual
