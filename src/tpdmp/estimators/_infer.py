@@ -538,6 +538,11 @@ def _complement(V: FloatArray, D: int) -> FloatArray:
     return Wt[V.shape[0]:]
 
 
+def _white(R: FloatArray) -> FloatArray:
+    """The white variance per DOF (B,) of residuals ``R`` (n, B), from first differences."""
+    return np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (R.shape[0] - 1))
+
+
 def _covariance(r: FloatArray, J: FloatArray, n: int, B: int,
                 shapes: FloatArray | None = None) -> _Cov:
     """The covariance of the module docstring from the residuals ``r`` (n * B,) and their
@@ -546,7 +551,7 @@ def _covariance(r: FloatArray, J: FloatArray, n: int, B: int,
     null space of ``J`` (singular values below :data:`RANK_RTOL` of the largest) nothing is
     known: ``J^+`` is the pseudo-inverse on the rest."""
     R = r.reshape(n, B)
-    white = np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))  # (B,)
+    white = _white(R)  # (B,)
     lag1 = np.sum(R[1:] * R[:-1], axis=0)
     smooth = float(np.sum(np.maximum(lag1 - 2.0 * white * math.sqrt(n - 1), 0.0)))
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
@@ -707,7 +712,7 @@ def infer_task(
 
     if WEIGHTS == "band":  # refit with the residuals divided by the band (module docstring)
         R = r.reshape(n, p.B)
-        white = np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))
+        white = _white(R)
         m2 = _band(p, p.task(z)) ** 2  # (n, B): the band's variance, weighted like r
         floor = (0.1 * np.sqrt(m2).mean(axis=0)) ** 2
         p.weights = 1.0 / np.sqrt(white + m2 + floor + 1e-300)
@@ -721,8 +726,7 @@ def infer_task(
             S = error_shapes(model, T, u, tau, fr.goal is not None,
                              outside=float(model.task_distance(T)), power=GROWTH_POWER) / p.ranges
         m = np.sqrt(np.sum(S**2, axis=0))
-        sigma2 = (np.sum(np.diff(R, axis=0) ** 2, axis=0) / (2.0 * (n - 1))
-                  + (1e-3 * m.mean(axis=0)) ** 2 + 1e-300)
+        sigma2 = _white(R) + (1e-3 * m.mean(axis=0)) ** 2 + 1e-300
         p.weights = np.broadcast_to(1.0 / np.sqrt(sigma2), (n, p.B))
         Sw = (S * p.weights).reshape(S.shape[0], -1).T  # (N, k)
         Q, d, _ = np.linalg.svd(Sw, full_matrices=False)
