@@ -68,8 +68,9 @@ time, none between DOFs); with ``'measured'`` the correlation is the leave-one-o
 (:func:`tpdmp._calibration.error_shapes`). Either way ``J^+ Sigma_model J^+^T = sum_k (J^+
 s_k)(J^+ s_k)^T`` over the shapes ``s_k``. The multiplier ``c`` (:data:`MODEL_SCALE`) and the
 choice of correlation were made on the tune halves only (benchmarks/task_inference.py, its
-rule): ``'same-sign'`` with ``c = 4``, the smallest scale whose ``+-2 sd`` held the truth in at
-least 95 % of the identifiable cases on both tune sets. ``c > 1`` says that the band at the
+rule): ``'measured'`` with ``c = 4``, the smallest scale whose ``+-2 sd`` held the truth in at
+least 95 % of the identifiable cases on both tune sets (``'same-sign'`` reached it there too,
+with a larger median sd). ``c > 1`` says that the band at the
 estimate under-states the error that matters here: the band is calibrated on whole motions
 and inside the demonstrated set holds less than its nominal rate (87.6 % sealed, the
 uncertainty page).
@@ -142,7 +143,7 @@ MODEL_SCALE = 4.0
 #: how that model error is correlated: ``'measured'``, the band's leave-one-out error shapes
 #: (:func:`tpdmp._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
 #: the same sign over the part per DOF
-MODEL_SHAPES = "same-sign"
+MODEL_SHAPES = "measured"
 #: ``'none'``: the residuals as they are; ``'band'``: refitted divided by the calibrated band
 #: at the first estimate; ``'gls'``: refitted whitened by the noise plus the measured
 #: model-error shapes. Neither lowered the error on the tune halves (benchmarks/task_inference.py,
