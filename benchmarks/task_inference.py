@@ -31,9 +31,9 @@ the committed seed-18 draw, GMR1S, the same cases and fractions as above): the c
 (:data:`CANDIDATES`) are ``'residual'`` (no model error) and the calibrated band's model error
 (``uncertainty='calibrated'``) correlated as ``'same-sign'`` (the band's sd per DOF, one error
 of one sign over the part) or ``'measured'`` (the band's signed leave-one-out error shapes,
-:func:`tpdmp._calibration.error_shapes`), each times ``MODEL_SCALE`` in 1, 1.5, 2, 3, 4. The
+:func:`tpdmp.estimators._calibration.error_shapes`), each times ``MODEL_SCALE`` in 1, 1.5, 2, 3, 4. The
 coverage of a candidate is the fraction of the *identifiable* (task, dim) pairs (``sd <= 0.5``
-spreads, :data:`tpdmp._infer.IDENTIFIABLE_SD`; a dim reported as not determined makes no claim)
+spreads, :data:`tpdmp.estimators._infer.IDENTIFIABLE_SD`; a dim reported as not determined makes no claim)
 with ``|T_hat - T*| <= 2 sd``, pooled over the two fractions, per set. Chosen: among the
 candidates whose coverage is at least 95 % on both tune sets, the smallest scale, then the
 smaller median sd; if none reaches it, the one with the highest coverage on its worse set. It
@@ -48,14 +48,14 @@ both tune sets and raises it at 30 % on neither; the error on the validation hal
 either way. (First tune run: 'band' raised the 60 % error on both sets, not chosen. Added
 after it, before any validation run: ``'gls'``, generalized least squares with the covariance
 ``diag(sigma_b^2) + sum_k s_k s_k^T`` of the measured model-error shapes ``s_k``
-(:func:`tpdmp._calibration.error_shapes` at the unweighted estimate; ``sigma_b^2`` the white part
+(:func:`tpdmp.estimators._calibration.error_shapes` at the unweighted estimate; ``sigma_b^2`` the white part
 plus ``(1e-3 mean_t m_b)^2``), the residual whitened by its inverse square root; under the same
 condition, the lower 60 % sum of the two if both qualify.)
 
 **Identifiability** (item 2; decided on the tune halves before the validation run, after the
 first tune run showed the fallback at work on them): a direction of ``T`` counts as not
-determined when its sd exceeds 0.5 spreads (:data:`tpdmp._infer.IDENTIFIABLE_SD`, fixed a
-priori) in the covariance named by :data:`tpdmp._infer.IDENTIFY`: ``'residual'`` (white and
+determined when its sd exceeds 0.5 spreads (:data:`tpdmp.estimators._infer.IDENTIFIABLE_SD`, fixed a
+priori) in the covariance named by :data:`tpdmp.estimators._infer.IDENTIFY`: ``'residual'`` (white and
 smooth parts), ``'white'`` (the white part alone: the data's sensitivity to ``T`` against the
 sensor noise) or ``'off'`` (only the exact null space of the Jacobian). Chosen: the one with the
 lowest median error at 60 %, then at 30 %, summed over the two tune sets (scratch run, results
@@ -65,7 +65,7 @@ in ``results/task_inference_tune_identify.md``, ``--tune identify``).
 validation half the fallback had moved estimates to the demos' mean along a direction whose
 sd, at the new point, was below 0.5 spreads (reported identifiable, and 3 -> 7 % off). The
 fallback is now kept only if its directions are still undetermined at its point
-(:meth:`tpdmp._infer._Cov.undetermined`). The tune halves were re-run with it
+(:meth:`tpdmp.estimators._infer._Cov.undetermined`). The tune halves were re-run with it
 (``--tune identify``), then the validation half once more; both validation runs are in
 ``results/`` (``task_inference_first.md``: before this change).
 
@@ -98,9 +98,9 @@ import numpy as np  # noqa: E402
 from band_coverage import _commit, fit  # noqa: E402  (this script's directory is on the path)
 
 from tpdmp import _infer  # noqa: E402
-from tpdmp._calibration import calibration  # noqa: E402
 from tpdmp.datasets.families import Family, families  # noqa: E402
 from tpdmp.datasets.generated import generated  # noqa: E402
+from tpdmp.estimators._calibration import calibration  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FRACTIONS = (0.3, 0.6)
@@ -171,7 +171,7 @@ def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
 def knob_rows(fams: list[Family], method: str, knob: str,
               values: tuple[str, ...]) -> list[dict[str, Any]]:
     """The error (and identifiable flags) of every case for every value of the module constant
-    ``tpdmp._infer.<knob>`` (``WEIGHTS``, ``IDENTIFY``: the weighting and identifiability
+    ``tpdmp.estimators._infer.<knob>`` (``WEIGHTS``, ``IDENTIFY``: the weighting and identifiability
     rules), ``uncertainty='residual'``."""
     rows, old = [], getattr(_infer, knob)
     for family in fams:

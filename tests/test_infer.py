@@ -189,7 +189,7 @@ def test_error_shapes_have_the_band_as_pointwise_sd():
     the own error and noise) has the calibrated band as its pointwise sd on the calibration's
     grid: the sum of squares is the band's variance (a few float operations per entry: 1e-12
     relative; between grid points the band interpolates the RMS, the shapes themselves)."""
-    from tpdmp._calibration import calibrated_sd, error_shapes
+    from tpdmp.estimators._calibration import calibrated_sd, error_shapes
 
     f = get_family("fold")  # 4 demos: leave-one-out
     m = _quiet_fit(TPDMP(), f.demos, f.task, f.times)
@@ -232,7 +232,7 @@ def test_pose_own_motion_gives_its_task_back():
     task, and the same with the quaternions' signs flipped at every third sample (the rotation
     vector of the residual does not depend on the sign)."""
     from tpdmp.datasets.families import get_pose_family
-    from tpdmp.pose import PoseDMP
+    from tpdmp.estimators.pose import PoseDMP
 
     for name in ("pour1", "pour2"):
         f = get_pose_family(name)
@@ -254,7 +254,7 @@ def test_pose_own_motion_gives_its_task_back():
 
 def test_pose_invalid_input_names_the_argument():
     from tpdmp.datasets.families import get_pose_family
-    from tpdmp.pose import PoseDMP
+    from tpdmp.estimators.pose import PoseDMP
 
     f = get_pose_family("pour1")
     m = _quiet_fit(PoseDMP(TPDMP()), f.demos, f.task, f.times, goal_as_task_param=True)

@@ -12,30 +12,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .. import _align, _infer, dmp, gmm
-from .._errors import ModelFileError
-from .._numerics import logsumexp
-from .._state import (
-    MAX_LEGACY_EM_WORK,
-    Saveable,
-    check_budget,
-    check_covariances,
-    data_shapes,
-    dmp_state,
-    new_estimator,
-    read_data,
-    restore_common,
-    state_hook,
-    take,
-)
-from ..base import (
-    BaseTaskDMP,
-    DemoChecks,
-    check_state,
-    demo_reproduction_errors,
-    transactional,
-)
-from ..validation import (
+from ..core import dmp, gmm
+from ..core._errors import ModelFileError
+from ..core._numerics import logsumexp
+from ..core.validation import (
     FloatArray,
     as_finite_array,
     check_demos,
@@ -48,7 +28,7 @@ from ..validation import (
     check_vector,
     task_bounds,
 )
-from ..estimators import _align
+from ..estimators import _align, _infer
 from ..estimators._state import (
     MAX_LEGACY_EM_WORK,
     Saveable,

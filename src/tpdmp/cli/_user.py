@@ -22,9 +22,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import _infer
-from ._registry import CLI_METHODS, WRAPPERS, estimator_class
-from ._state import jsonable
+from ..core._registry import CLI_METHODS, WRAPPERS, estimator_class
+from ..estimators import _infer
+from ..estimators._state import jsonable
 
 #: ``--method`` name -> estimator class name (the registry, :mod:`tpdmp.core._registry`)
 METHODS = CLI_METHODS

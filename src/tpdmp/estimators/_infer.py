@@ -58,22 +58,22 @@ change of ``T`` is invisible to any fit of this kind.
 
 The model error (``uncertainty='calibrated'``, the default). Linearized at the truth, the
 observed part is ``y = x(T*) + e + eps`` with ``e`` the model's error at ``T*`` (systematic,
-correlated over the whole part) and ``eps`` the sensor noise, so ``T_hat - T* = J^+ e + J^+ eps``
-and ``Var(T_hat) = J^+ Sigma_noise J^+^T + J^+ Sigma_model J^+^T``. The calibrated band of
-:mod:`tpdmp.uncertainty` is the pointwise sd ``m_b(t)`` of ``e`` at the estimate (leave-one-demo-out
-errors grown with the distance). Its correlation is not white: ``e`` of one DOF has the same
-sign over stretches of the motion. With :data:`MODEL_SHAPES` ``'same-sign'`` every DOF's error is
-taken as one error of that shape, ``Sigma_model = sum_b c^2 m_b m_b^T`` (full correlation over
-time, none between DOFs); with ``'measured'`` the correlation is the leave-one-out errors' own
-(:func:`tpdmp._calibration.error_shapes`). Either way ``J^+ Sigma_model J^+^T = sum_k (J^+
-s_k)(J^+ s_k)^T`` over the shapes ``s_k``. The multiplier ``c`` (:data:`MODEL_SCALE`) and the
-choice of correlation were made on the tune halves only (benchmarks/task_inference.py, its
-rule): ``'measured'`` with ``c = 4``, the smallest scale whose ``+-2 sd`` held the truth in at
-least 95 % of the identifiable cases on both tune sets (``'same-sign'`` reached it there too,
-with a larger median sd). ``c > 1`` says that the band at the
-estimate under-states the error that matters here: the band is calibrated on whole motions
-and inside the demonstrated set holds less than its nominal rate (87.6 % sealed, the
-uncertainty page).
+correlated over the whole part) and ``eps`` the sensor noise, so ``T_hat - T* = J^+ e + J^+
+eps`` and ``Var(T_hat) = J^+ Sigma_noise J^+^T + J^+ Sigma_model J^+^T``. The calibrated band of
+:mod:`tpdmp.estimators.uncertainty` is the pointwise sd ``m_b(t)`` of ``e`` at the estimate
+(leave-one-demo-out errors grown with the distance). Its correlation is not white: ``e`` of one
+DOF has the same sign over stretches of the motion. With :data:`MODEL_SHAPES` ``'same-sign'``
+every DOF's error is taken as one error of that shape, ``Sigma_model = sum_b c^2 m_b m_b^T``
+(full correlation over time, none between DOFs); with ``'measured'`` the correlation is the
+leave-one-out errors' own (:func:`tpdmp.estimators._calibration.error_shapes`). Either way ``J^+
+Sigma_model J^+^T = sum_k (J^+ s_k)(J^+ s_k)^T`` over the shapes ``s_k``. The multiplier ``c``
+(:data:`MODEL_SCALE`) and the choice of correlation were made on the tune halves only
+(benchmarks/task_inference.py, its rule): ``'measured'`` with ``c = 4``, the smallest scale
+whose ``+-2 sd`` held the truth in at least 95 % of the identifiable cases on both tune sets
+(``'same-sign'`` reached it there too, with a larger median sd). ``c > 1`` says that the band at
+the estimate under-states the error that matters here: the band is calibrated on whole motions
+and inside the demonstrated set holds less than its nominal rate (87.6 % sealed, the uncertainty
+page).
 
 Directions the part does not determine. Where ``J`` has rank below ``n_task_dims`` (singular
 values below :data:`RANK_RTOL` of the largest), or the residual's covariance (white and smooth
@@ -86,7 +86,7 @@ estimate, and the least-squares estimate stays). ``identifiable`` is False for e
 dimension whose residual sd exceeds :data:`IDENTIFIABLE_SD` spreads (infinite on the null
 space), and ``cov`` keeps the honest, huge or infinite, values.
 
-Observations in other coordinates (:class:`Frame`): :class:`tpdmp.pose.PoseDMP` compares
+Observations in other coordinates (:class:`Frame`): :class:`tpdmp.estimators.pose.PoseDMP` compares
 poses, the wrapped estimator's motion starting at the tangent coordinates of the observed first
 pose for each candidate's goal, a quaternion's residual being the rotation vector
 ``2 log(q_model q_obs*)``; TP-GMM, not a DMP, gives its regression ``E[x | t]`` at the observed
@@ -141,7 +141,7 @@ UNCERTAINTIES = ("calibrated", "residual")
 #: multiplier of the calibrated band's model error in ``cov`` (``uncertainty='calibrated'``)
 MODEL_SCALE = 4.0
 #: how that model error is correlated: ``'measured'``, the band's leave-one-out error shapes
-#: (:func:`tpdmp._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
+#: (:func:`tpdmp.estimators._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
 #: the same sign over the part per DOF
 MODEL_SHAPES = "measured"
 #: ``'none'``: the residuals as they are; ``'band'``: refitted divided by the calibrated band
@@ -272,7 +272,7 @@ class _Hermite(NamedTuple):
 class Frame:
     """How observed positions are compared with an estimator's motions (its own DOFs here).
 
-    :class:`tpdmp.pose.PoseDMP` subclasses it for poses: the estimator moves in tangent
+    :class:`tpdmp.estimators.pose.PoseDMP` subclasses it for poses: the estimator moves in tangent
     coordinates, the observation is in poses, the start and the residual depend on the
     candidate's goal.
 
@@ -604,7 +604,7 @@ def _search(p: _Problem) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
 
 def _model_shapes(p: _Problem, T: FloatArray, distance: float) -> FloatArray:
     """The calibrated band's model error at ``T`` on the observed part as shapes (k, n, B),
-    weighted like the residuals (:func:`tpdmp._calibration.error_shapes`, times
+    weighted like the residuals (:func:`tpdmp.estimators._calibration.error_shapes`, times
     :data:`MODEL_SCALE`)."""
     from ._calibration import GROWTH_POWER, calibrated_sd, error_shapes
 
@@ -668,11 +668,11 @@ def infer_task(
         The search box: the demonstrated one widened by this many spreads on each side (>= 0).
     uncertainty : {'calibrated', 'residual'}
         ``cov`` from the residual plus the calibrated band's model error at the estimate
-        (default; :func:`tpdmp.uncertainty.trajectory_uncertainty`: its first call on a model
+        (default; :func:`tpdmp.estimators.uncertainty.trajectory_uncertainty`: its first call on a model
         refits it once per demo), or from the residual alone.
     frame : callable, optional
         ``frame(tau) -> (u, Frame)`` for observations that are not in the estimator's DOFs
-        (:class:`tpdmp.pose.PoseDMP`): it validates ``times``, ``positions`` and ``goal``
+        (:class:`tpdmp.estimators.pose.PoseDMP`): it validates ``times``, ``positions`` and ``goal``
         itself and returns the times since the start (n,) and the :class:`Frame`.
     direct : callable, optional
         ``direct(T, X0, goals, u, tau) -> (G, n, n_dofs)``: the estimator's motions at the

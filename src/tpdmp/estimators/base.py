@@ -265,7 +265,7 @@ class DemoChecks(SharedModel):
         DOF relative to its demonstrated range: a coarse grid over the demonstrated box widened
         by ``widen`` spreads, then Levenberg-Marquardt. The covariance counts the residual's
         white part as sensor noise, its smooth part (the model's misfit) as one sample and, by
-        default, the calibrated band's model error at the estimate (:mod:`tpdmp._infer`).
+        default, the calibrated band's model error at the estimate (:mod:`tpdmp.estimators._infer`).
         Along a direction of ``T`` the observed part does not determine, the estimate is the
         demos' mean (``identifiable``). Never warns about extrapolation (see ``distance``).
 
@@ -286,7 +286,7 @@ class DemoChecks(SharedModel):
             0.5); the estimate is clipped to it.
         uncertainty : {'calibrated', 'residual'}
             ``cov`` from the residual plus the model error of the calibrated band at the
-            estimate (default; :mod:`tpdmp.uncertainty`; the first call on a model refits it
+            estimate (default; :mod:`tpdmp.estimators.uncertainty`; the first call on a model refits it
             once per demo, later calls are as cheap), or from the residual alone.
 
         Returns

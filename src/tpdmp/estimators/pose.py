@@ -28,12 +28,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import _infer
-from . import _quaternion as qt
-from ._errors import ModelFileError
-from ._state import Saveable, check_keys, state_hook, take
-from .base import BaseTaskDMP, DMPState
-from .validation import (
+from ..core import _quaternion as qt
+from ..core._errors import ModelFileError
+from ..core.validation import (
     FloatArray,
     as_finite_array,
     check_demos,
@@ -41,6 +38,7 @@ from .validation import (
     check_positive,
     check_query_task,
 )
+from . import _infer
 from ._state import Saveable, check_keys, state_hook, take
 from .base import BaseTaskDMP, DMPState
 
