@@ -558,7 +558,8 @@ def test_fit_kinds_pose_is_the_api_posedmp_bit_for_bit(method, pose_file, tmp_pa
 def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
     """`inspect` reports the pose model (kinds, errors per kind: m and rad); `generate --sd`
     the PoseDMP band (sd of x, y, z and of the rotation about x, y, z); `--align` reaches the
-    estimator; `plot` and `infer` refuse the model by name; start and goal are poses."""
+    estimator; `plot` refuses the model by name, `infer` finds the task of a pose motion;
+    start and goal are poses."""
     out = tmp_path / "pose.npz"
     r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s", "--kinds", "pose",
             "--align", "dtw")
@@ -588,7 +589,7 @@ def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
     assert np.array_equal(data[:, 4:8], mean[:, 3:7]) and np.any(sd[:, 3:] > 0)
     for args, message in (
             (("plot", str(out), "-o", str(tmp_path / "f.png")), "tpdmp plot does not handle it"),
-            (("infer", str(out), "--motion", str(csv)), "do not infer task parameters"),
+            (("infer", str(out), "--motion", str(csv)), "has 13 DOF column(s), the model 7"),
             (("generate", str(out), "--task", "0.4", "--sd", "--sd-kind", "gmr-full"),
              "not for pose models"),
             (("generate", str(out), "--task", "0.4", "--start", "0,0,0"),
@@ -596,6 +597,18 @@ def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
         r = run(*args)
         assert r.exit_code == 1 and message in r.stderr, (args, r.stderr)
     assert not (tmp_path / "f.png").exists()
+    # infer: the first 40 % of a generated pose motion, CLI == API (17 digits read back exactly)
+    part = tmp_path / "part.csv"
+    r = run("generate", str(out), "--task", "0.4", "--start", start, "-o", str(part))
+    assert r.exit_code == 0, r.output
+    lines = part.read_text().splitlines()
+    part.write_text("\n".join(lines[:1 + int(0.4 * (len(lines) - 1))]) + "\n")
+    data = np.loadtxt(part, delimiter=",", skiprows=1)
+    r = run("infer", str(out), "--motion", str(part), "--json")
+    assert r.exit_code == 0, r.output
+    est = model.infer_task(data[:, 0], data[:, 1:])
+    assert json.loads(r.stdout)["task_params"] == est.task_params.tolist()
+    assert abs(est.task_params[0] - 0.4) <= 1e-6 * np.ptp(model.estimator_.task_params_)
 
 
 def test_a_pose_model_saved_by_the_api_generates_from_the_command_line(pose_file, tmp_path):
