@@ -343,3 +343,14 @@ def test_the_gmr_evaluators_are_counted():
     assert found == set(GMR_FUNCTIONS), (
         f"new: {sorted(found - set(GMR_FUNCTIONS))}, gone: {sorted(set(GMR_FUNCTIONS) - found)}")
     assert sum(v.startswith("evaluator") for v in GMR_FUNCTIONS.values()) == N_EVALUATORS
+
+
+#: issue 16: the class ``TPDMP`` is its parameters and the fit pipeline, at most this many lines
+MAX_TPDMP_LINES = 400
+
+
+def test_the_tpdmp_class_stays_within_its_size():
+    tree = ast.parse((SRC / "estimators" / "model.py").read_text(encoding="utf-8"))
+    (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "TPDMP"]
+    n = cls.end_lineno - cls.lineno + 1
+    assert 300 < n <= MAX_TPDMP_LINES, f"TPDMP is {n} lines (limit {MAX_TPDMP_LINES})"

@@ -253,13 +253,11 @@ class TPDMP(BaseTaskDMP):
         callback : callable, optional
             Progress report, called with a dict after the component selection
             (``{'stage': 'components', 'n_components', 'n_input_components'}``) and after each
-            DAEM temperature (``{'stage': 'daem', 'beta', 'n_iter', 'log_likelihood',
-            'change'}``).
+            DAEM temperature (``{'stage': 'daem', 'beta', 'n_iter', 'log_likelihood', 'change'}``).
         goals : array_like, shape (n_demos, n_dofs), optional
             Goal of each demonstration; default its last sample.
         align : {None, 'dtw'}
-            Temporal alignment of repeated recordings, as in :meth:`tpdmp.BaseTaskDMP.fit`
-            (:mod:`tpdmp.estimators._align`); default None.
+            Temporal alignment of repeated recordings (default None): :meth:`tpdmp.BaseTaskDMP.fit`.
 
         Returns
         -------
