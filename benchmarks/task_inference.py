@@ -97,9 +97,9 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 from band_coverage import _commit, fit  # noqa: E402  (this script's directory is on the path)
 
-from tpdmp import _infer  # noqa: E402
 from tpdmp.datasets.families import Family, families  # noqa: E402
 from tpdmp.datasets.generated import generated  # noqa: E402
+from tpdmp.estimators import _infer  # noqa: E402
 from tpdmp.estimators._calibration import calibration  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"

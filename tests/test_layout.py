@@ -354,3 +354,56 @@ def test_the_tpdmp_class_stays_within_its_size():
     (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "TPDMP"]
     n = cls.end_lineno - cls.lineno + 1
     assert 300 < n <= MAX_TPDMP_LINES, f"TPDMP is {n} lines (limit {MAX_TPDMP_LINES})"
+
+
+# -- scripts outside the package import names that exist ---------------------------------------
+
+SCRIPT_DIRS = ("benchmarks", "examples")
+
+
+def _tpdmp_imports(source: str) -> list[tuple[str, str | None]]:
+    """Every ``import tpdmp...`` / ``from tpdmp... import name`` of a script, nested ones too:
+    pairs ``(module, name)``, ``name`` None for a plain import."""
+    out: list[tuple[str, str | None]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and (
+                node.module == "tpdmp" or node.module.startswith("tpdmp.")):
+            out.extend((node.module, alias.name) for alias in node.names)
+        elif isinstance(node, ast.Import):
+            out.extend((alias.name, None) for alias in node.names
+                       if alias.name == "tpdmp" or alias.name.startswith("tpdmp."))
+    return out
+
+
+def _unresolved(pairs: list[tuple[str, str | None]]) -> list[str]:
+    import importlib
+
+    bad = []
+    for module, name in pairs:
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:
+            bad.append(module)
+            continue
+        if name is not None and not hasattr(mod, name):
+            try:
+                importlib.import_module(f"{module}.{name}")
+            except ImportError:
+                bad.append(f"{module}.{name}")
+    return bad
+
+
+def test_the_script_import_check_finds_a_moved_module():
+    # the layout moved tpdmp._infer to tpdmp.estimators._infer; benchmarks/task_inference.py
+    # kept the old import and failed at start (found in the session after the move)
+    pairs = _tpdmp_imports("def f():\n    from tpdmp import _infer, plot\n")
+    assert _unresolved(pairs) == ["tpdmp._infer"]
+    assert _unresolved(_tpdmp_imports("from tpdmp.estimators import _infer\n")) == []
+
+
+@pytest.mark.parametrize("folder", SCRIPT_DIRS)
+def test_every_script_imports_names_the_package_has(folder):
+    root = SRC.parents[1] / folder
+    bad = {p.name: b for p in sorted(root.glob("*.py"))
+           if (b := _unresolved(_tpdmp_imports(p.read_text())))}
+    assert bad == {}
