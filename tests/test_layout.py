@@ -407,3 +407,44 @@ def test_every_script_imports_names_the_package_has(folder):
     bad = {p.name: b for p in sorted(root.glob("*.py"))
            if (b := _unresolved(_tpdmp_imports(p.read_text())))}
     assert bad == {}
+
+
+# -- cross references in docstrings point at objects that exist ---------------------------------
+
+XREF = re.compile(r":(?:mod|func|class|data|meth|attr|exc):`~?(tpdmp(?:\.\w+)+)`")
+
+
+def _dangling(text: str) -> list[str]:
+    import importlib
+
+    bad = []
+    for ref in XREF.findall(text):
+        parts = ref.split(".")
+        for i in range(len(parts), 0, -1):  # the longest importable module prefix
+            try:
+                obj = importlib.import_module(".".join(parts[:i]))
+            except ImportError:
+                continue
+            for name in parts[i:]:
+                if hasattr(obj, name):
+                    obj = getattr(obj, name)
+                elif name in getattr(obj, "__annotations__", {}):  # a field without a default
+                    obj = None
+                else:
+                    bad.append(ref)
+                    break
+            break
+    return bad
+
+
+def test_the_cross_reference_check_finds_a_moved_name():
+    # found after the layout: tpdmp._align (now tpdmp.estimators._align) in pose.py's docstring
+    text = ":mod:`tpdmp._align` and :func:`tpdmp.forcing._prior.lerp_rows` and :class:`tpdmp.TPDMP`"
+    assert _dangling(text) == ["tpdmp._align"]
+
+
+def test_every_cross_reference_in_src_and_benchmarks_resolves():
+    root = SRC.parents[1]
+    files = sorted(SRC.rglob("*.py")) + sorted((root / "benchmarks").glob("*.py"))
+    bad = {str(p.relative_to(root)): b for p in files if (b := _dangling(p.read_text()))}
+    assert bad == {}

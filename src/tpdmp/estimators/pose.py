@@ -304,7 +304,7 @@ class PoseDMP(Saveable):
             (3 DOFs each: their rotation vectors relative to ``q_ref_``).
         align : {None, 'dtw'}
             Temporal alignment of repeated recordings, as in :meth:`tpdmp.BaseTaskDMP.fit`
-            (:mod:`tpdmp._align`), done by the estimator on its DOFs (the tangent coordinates of
+            (:mod:`tpdmp.estimators._align`), done by the estimator on its DOFs (the tangent coordinates of
             the quaternions); default None.
 
         Returns

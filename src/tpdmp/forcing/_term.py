@@ -455,8 +455,8 @@ def _point_forcing(plan: tuple[Any, ...], s0: float, s1: float, z: list[float],
     """Forcing term (2 lists of B floats) at the phases ``s0, s1`` and one standardized task
     value: ``sigma_F GMR_r(s, z) + coef . table`` with the table interpolated at the phases.
 
-    The operations of :func:`tpdmp.forcing._prior.phase_rows`, :func:`tpdmp.forcing._predict.gmr_points` and
-    :func:`tpdmp.forcing._prior.lerp_pair` in the same order on the same arrays, inline (the ``step``
+    The operations of :func:`tpdmp.forcing._prior.phase_index`, :func:`tpdmp.forcing._predict.gmr_points` and
+    :func:`tpdmp.forcing._prior.lerp_rows` in the same order on the same arrays, inline (the ``step``
     hot path: the same bits, tests/test_fastpaths.py); far from every component the GMR by the
     exact per-query shift (:func:`tpdmp.forcing._predict.gmr_linear`). ``plan`` is
     :attr:`ForcingTerm._point_plan`."""
