@@ -20,9 +20,10 @@ of the set. Nothing here is tuned: it reads the estimates, it does not make them
 Usage::
 
     cd benchmarks && python inference_model_error.py [--json results/task_inference.json]
-        [--methods GMR1S]
+        [--methods GMR1S] [--seed 18]
 
-writes ``results/task_inference_model_error.md`` (and ``.json``) and prints the Markdown.
+writes ``results/<the JSON's stem>_model_error.md`` (and ``.json``) and prints the Markdown
+(``--seed 19`` for a JSON of the seed-19 draw).
 """
 
 from __future__ import annotations
@@ -42,7 +43,10 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 from band_coverage import _commit, fit  # noqa: E402  (this script's directory is on the path)
 from scipy.stats import spearmanr  # noqa: E402
-from task_inference import _set_of, family_set  # noqa: E402
+from task_inference import _set_of  # noqa: E402
+
+from tpdmp.datasets.families import families  # noqa: E402
+from tpdmp.datasets.generated import SEED, generated  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: upper edges of the model-error bins, fraction of the DOF range (fixed before the first run)
@@ -118,10 +122,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=str(RESULTS / "task_inference.json"))
     ap.add_argument("--methods", default="GMR1S")
+    ap.add_argument("--seed", type=int, default=SEED,
+                    help="the draw of the generated families the JSON was run on")
     args = ap.parse_args(argv)
     source = json.loads(Path(args.json).read_text())
     methods = args.methods.split(",")
-    fams = {f.name: f for f in family_set("both")}
+    names = {row["family"] for row in source["rows"]}
+    pool = generated(None, seed=args.seed) + (
+        families() if any(not (n[0] == "g" and n[1:].isdigit()) for n in names) else [])
+    fams = {f.name: f for f in pool if f.name in names}
     per: dict[tuple[str, str, float], list[tuple[float, float]]] = {}
     for row in source["rows"]:
         if row["method"] not in methods or row["family"] not in fams:
@@ -144,8 +153,9 @@ def main(argv: list[str] | None = None) -> int:
               "commit": _commit(), "source": os.path.relpath(args.json, RESULTS.parent.parent),
               "source_commit": source.get("commit", "?"), "rows": rows}
     text = markdown(result)
-    (RESULTS / "task_inference_model_error.md").write_text(text)
-    (RESULTS / "task_inference_model_error.json").write_text(json.dumps(result, indent=1))
+    stem = Path(args.json).stem + "_model_error"
+    (RESULTS / f"{stem}.md").write_text(text)
+    (RESULTS / f"{stem}.json").write_text(json.dumps(result, indent=1))
     print(text)
     return 0
 

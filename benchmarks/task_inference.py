@@ -98,7 +98,7 @@ import numpy as np  # noqa: E402
 from band_coverage import _commit, fit  # noqa: E402  (this script's directory is on the path)
 
 from tpdmp.datasets.families import Family, families  # noqa: E402
-from tpdmp.datasets.generated import generated  # noqa: E402
+from tpdmp.datasets.generated import SEED, generated  # noqa: E402
 from tpdmp.estimators import _infer  # noqa: E402
 from tpdmp.estimators._calibration import calibration  # noqa: E402
 
@@ -115,7 +115,8 @@ WEIGHT_VALUES = ("none", "band", "gls")
 IDENTIFY_VALUES = ("off", "white", "residual")
 
 
-def family_set(which: str, half: str = "validate") -> list[Family]:
+def family_set(which: str, half: str = "validate", seed: int = SEED) -> list[Family]:
+    """The families of one half: hand-made and/or generated (the draw ``seed``)."""
     out: list[Family] = []
     if which in ("hand", "both"):
         try:
@@ -123,7 +124,7 @@ def family_set(which: str, half: str = "validate") -> list[Family]:
         except ImportError as exc:  # striking needs MuJoCo
             print(f"# hand-made families skipped: {exc}", file=sys.stderr)
     if which in ("generated", "both"):
-        out += generated(half)
+        out += generated(half, seed=seed)
     return out
 
 
@@ -413,7 +414,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--methods", default="GMR1S,Linear2S")
     ap.add_argument("--families", default=None, help="comma-separated names (default all)")
     ap.add_argument("--tag", default=None)
-    ap.add_argument("--half", choices=("tune", "validate"), default="validate")
+    ap.add_argument("--half", choices=("tune", "validate", "sealed"), default="validate",
+                    help="'sealed': generated families only (the hand-made ones have two halves)")
+    ap.add_argument("--seed", type=int, default=SEED,
+                    help="the draw of the generated families (default the committed one, 18; "
+                         "another draw names its result files with the half)")
     ap.add_argument("--tune", choices=("uncertainty", "weights", "identify"), default=None,
                     help="evaluate the candidates of one rule on the families (GMR1S)")
     args = ap.parse_args(argv)
@@ -421,7 +426,9 @@ def main(argv: list[str] | None = None) -> int:
                         *(argv if argv is not None else sys.argv[1:])])
     load = os.getloadavg()
     t0 = time.perf_counter()
-    fams = family_set(args.sets, args.half)
+    if args.half == "sealed" and args.sets != "generated":
+        ap.error("--half sealed needs --set generated")
+    fams = family_set(args.sets, args.half, args.seed)
     if args.families:
         keep = set(args.families.split(","))
         fams = [f for f in fams if f.name in keep]
@@ -460,7 +467,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     md = markdown(rows, command, wall, load)
     stem = "task_inference" + (f"_{args.tag}" if args.tag else "") + (
-        "_tune" if args.half == "tune" else "")
+        f"_{args.half}" if args.seed != SEED else "_tune" if args.half == "tune" else "")
     (RESULTS / f"{stem}.md").write_text(md)
     (RESULTS / f"{stem}.json").write_text(json.dumps(
         {"command": command, "commit": _commit(), "wall_s": wall, "load": load, "rows": rows},
