@@ -556,10 +556,10 @@ def test_fit_kinds_pose_is_the_api_posedmp_bit_for_bit(method, pose_file, tmp_pa
 
 
 def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
-    """`inspect` reports the pose model (kinds, errors per kind: m and rad); `generate --sd`
-    the PoseDMP band (sd of x, y, z and of the rotation about x, y, z); `--align` reaches the
-    estimator; `plot` refuses the model by name, `infer` finds the task of a pose motion;
-    start and goal are poses."""
+    """`inspect` reports the pose model (kinds, errors per kind: m and rad; its goal_);
+    `generate --sd` the PoseDMP band (sd of x, y, z and of the rotation about x, y, z);
+    `--align` reaches the estimator; the GMR band is refused for a baseline without a forcing
+    variance; `infer` finds the task of a pose motion; start and goal are poses."""
     out = tmp_path / "pose.npz"
     r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s", "--kinds", "pose",
             "--align", "dtw")
@@ -587,11 +587,13 @@ def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
     np.testing.assert_allclose(data[:, 8:], sd, rtol=1e-8, atol=1e-12)  # 9 digits
     assert np.array_equal(data[:, 4:8], mean[:, 3:7]) and np.any(sd[:, 3:] > 0)
+    assert info["goal"] == model.goal_.tolist()  # the public goal (the mean demonstrated one)
     for args, message in (
-            (("plot", str(out), "-o", str(tmp_path / "f.png")), "tpdmp plot does not handle it"),
+            (("plot", str(out), "-o", str(tmp_path / "f.png"), "--kinds", "pose"),
+             "--kinds applies to demo files"),
             (("infer", str(out), "--motion", str(csv)), "has 13 DOF column(s), the model 7"),
             (("generate", str(out), "--task", "0.4", "--sd", "--sd-kind", "gmr-full"),
-             "not for pose models"),
+             "not available for Linear2S"),
             (("generate", str(out), "--task", "0.4", "--start", "0,0,0"),
              "start must have shape (7,)")):
         r = run(*args)
@@ -662,3 +664,77 @@ def test_kinds_spellings_and_a_wrong_column_count(pose_file, tmp_path):
     out = tmp_path / "c.npz"
     r = run("fit", str(pose_file), "-o", str(out), "-m", "linear2s", "--kinds", "quaternion")
     assert r.exit_code == 1 and "demos must have 4 columns" in r.stderr and not out.exists()
+
+
+@pytest.fixture(scope="module")
+def pose_gmr1s(pose_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pose_gmr1s") / "pose.npz"
+    r = run("fit", str(pose_file), "-o", str(out), "--kinds", "pose", *FAST)
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def test_generate_sd_kind_gmr_of_a_pose_model_is_the_api_band(pose_gmr1s, tmp_path):
+    """`generate --sd --sd-kind gmr-full` of a pose model of gmr1s: the API's
+    trajectory_uncertainty(kind='gmr', correlation='full') (9 digits), rotation sd in rad."""
+    model = tpdmp.load(pose_gmr1s)
+    for kind, corr in (("gmr-full", "full"), ("gmr-independent", "independent")):
+        r = run("generate", str(pose_gmr1s), "--task", "0.4", "--sd", "--sd-kind", kind)
+        assert r.exit_code == 0, r.output
+        data = np.loadtxt(r.stdout.splitlines()[1:], delimiter=",")
+        _, _, sd = model.trajectory_uncertainty([0.4], kind="gmr", correlation=corr)
+        np.testing.assert_allclose(data[:, 8:], sd, rtol=1e-8, atol=1e-15)  # 9 digits
+        assert sd[:, 3:].max() > 0
+
+
+def test_plot_of_a_pose_model_is_the_api_figure(pose_gmr1s, pose_file, tmp_path, monkeypatch):
+    """`tpdmp plot` of a pose model draws what tpdmp.plot draws for the loaded model (the same
+    lines and bands, bit for bit) for generated motions with each band, the reproductions and
+    the demos; a pose demo file with --kinds pose is plot_demonstrations(kinds='pose')."""
+    from tpdmp import plot
+    from tpdmp.io import read_demos
+
+    seen = []
+    for name in ("plot_generated", "plot_reproductions", "plot_demonstrations"):
+        real = getattr(plot, name)
+
+        def keep(*args, _real=real, **kwargs):
+            fig = _real(*args, **kwargs)
+            seen.append(fig)
+            return fig
+
+        monkeypatch.setattr(plot, name, keep)
+    model = tpdmp.load(pose_gmr1s)
+    _, demos = model.demonstrations()
+
+    def data(fig):  # a 3-D line's 2-D data is its projection once drawn (saved): its 3-D data
+        return ([np.asarray(ln.get_data_3d() if a.name == "3d" else ln.get_ydata()).tolist()
+                 for a in fig.axes for ln in a.get_lines()],
+                [p.vertices.tolist() for a in fig.axes for c in a.collections
+                 for p in c.get_paths()])
+
+    cases = (
+        (["--task", "0.4", "--task", "0.5", "--uncertainty", "calibrated"],
+         lambda: plot.plot_generated(model, [[0.4], [0.5]], uncertainty="calibrated")),
+        (["--task", "0.4", "--uncertainty", "full"],
+         lambda: plot.plot_generated(model, [[0.4]], uncertainty="full")),
+        ([], lambda: plot.plot_reproductions(model)),
+        (["--kind", "demos"], lambda: plot.plot_demonstrations(
+            list(demos), model.estimator_.task_params_, times=[model.demonstrations()[0]] * 3,
+            kinds="pose", reference=model.start_)))
+    for extra, api in cases:
+        r = run("plot", str(pose_gmr1s), "-o", str(tmp_path / "p.png"), "--force", *extra)
+        assert r.exit_code == 0, (extra, r.output)
+        cli_fig = seen[-1]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            want = api()
+        assert data(cli_fig) == data(want), extra
+        assert cli_fig.axes[3].get_ylabel() == "rotation x (rad)"
+        assert cli_fig.axes[0].get_ylabel() == "x (demo units)"
+    r = run("plot", str(pose_file), "-o", str(tmp_path / "d.png"), "--kinds", "pose")
+    assert r.exit_code == 0, r.output
+    ds = read_demos(pose_file)
+    want = plot.plot_demonstrations(ds.demos, ds.task_params, times=ds.times, kinds="pose",
+                                    dof_names=ds.dof_names, units="demo units")
+    assert data(seen[-1]) == data(want)

@@ -560,3 +560,98 @@ def test_one_dof_band_title_fits_the_figure(models):
     assert "\n" in text and text.replace("\n", " ").endswith(
         "95 % predictive band (+-2 sd, calibrated by leave-one-demo-out)")
     assert_nothing_cut(fig)
+
+
+# --- pose models (issue 19): positions and the orientation as a rotation vector ----------------
+@pytest.fixture(scope="module")
+def pose_model():
+    import warnings
+
+    from tpdmp.datasets.families import get_pose_family
+    from tpdmp.estimators.pose import PoseDMP
+
+    fam = get_pose_family("pour1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fam, PoseDMP(TPDMP()).fit(fam.demos, fam.task, fam.times,
+                                         goal_as_task_param=True)
+
+
+def _scipy_rotvec(Q, ref):
+    """2 log(q ref*) by scipy (scalar-last quaternions): an independent log map."""
+    from scipy.spatial.transform import Rotation
+
+    return (Rotation.from_quat(Q[:, [1, 2, 3, 0]])
+            * Rotation.from_quat(ref[[1, 2, 3, 0]]).inv()).as_rotvec()
+
+
+#: the drawn rotation vector against scipy's: both a few products and an atan2 of unit
+#: quaternions (rounding 1e-15 relative), the angles here below 2 rad (1 / sin(angle) <= 1.1)
+ROTVEC_TOL = 1e-12
+
+
+def test_a_pose_model_is_drawn_as_positions_and_rotation_vectors_with_bands(pose_model):
+    """plot_generated of a PoseDMP: panels x, y, z (units) and rotation x, y, z (rad); each
+    motion's lines are generate's positions and the log map of its quaternions relative to
+    the model's start (scipy's); the band is mean +- 2 sd of trajectory_uncertainty with that
+    reference; the demos (dashed) are the model's demonstrations; a 3-D path of x, y, z."""
+    fam, m = pose_model
+    fig = plot.plot_generated(m, [0.4, 0.5], uncertainty="calibrated", units="m")
+    axes = panels(fig)
+    assert len(axes) == 7 and axes[-1].name == "3d"
+    assert [a.get_ylabel() for a in axes[:6]] == [
+        "x (m)", "y (m)", "z (m)", "rotation x (rad)", "rotation y (rad)", "rotation z (rad)"]
+    assert "rotation vector from the mean demonstrated start" in fig._suptitle.get_text()
+    _, demos = m.demonstrations()
+    for T, line_idx in ((0.4, 3), (0.5, 4)):  # after the 3 dashed demos
+        t, P = m.generate([T])
+        _, mean, sd = m.trajectory_uncertainty([T], reference=m.start_)
+        assert np.array_equal(mean, P)
+        r = _scipy_rotvec(P[:, 3:], m.start_[3:])
+        for b in range(6):
+            line = axes[b].get_lines()[line_idx]
+            assert np.array_equal(line.get_xdata(), t)
+            if b < 3:
+                assert np.array_equal(line.get_ydata(), P[:, b])
+            else:
+                np.testing.assert_allclose(line.get_ydata(), r[:, b - 3], rtol=0, atol=ROTVEC_TOL)
+            band = axes[b].collections[line_idx - 3].get_paths()[0].vertices[:, 1]
+            y = line.get_ydata()
+            # the band's outline: mean +- 2 sd at the samples (the same doubles)
+            assert np.isclose(band.max(), np.max(y + 2 * sd[:, b]), rtol=0, atol=1e-15)
+            assert np.isclose(band.min(), np.min(y - 2 * sd[:, b]), rtol=0, atol=1e-15)
+    for o in range(3):
+        np.testing.assert_allclose(axes[3].get_lines()[o].get_ydata(),
+                                   _scipy_rotvec(demos[o][:, 3:], m.start_[3:])[:, 0],
+                                   rtol=0, atol=ROTVEC_TOL)
+
+
+def test_pose_reproductions_and_demonstrations(pose_model):
+    """plot_reproductions of a PoseDMP: the legend gives reproduction_errors (linear max and
+    the rotation angle in mrad); plot_demonstrations(kinds='pose') draws the rotation from the
+    demos' mean start, the same with the signs of a demo flipped (q and -q)."""
+    fam, m = pose_model
+    fig = plot.plot_reproductions(m, units="m")
+    errs = m.reproduction_errors()
+    legend = [t.get_text() for t in panels(fig)[0].get_legend().get_texts()]
+    assert legend == [f"T = {T:.4g}: max error {e[:3].max():.3g} m, {1e3 * e[3]:.3g} mrad"
+                      for T, e in zip(fam.task[:, 0], errs, strict=True)]
+    flipped = [d.copy() for d in fam.demos]
+    flipped[1][::3, 3:] *= -1.0
+    for demos in (fam.demos, flipped):
+        fig = plot.plot_demonstrations(demos, fam.task, fam.times, kinds="pose")
+        axes = panels(fig)
+        assert axes[0].get_ylabel() == "x" and axes[3].get_ylabel() == "rotation x (rad)"
+        ref = np.mean([d[0, 3:] for d in fam.demos], axis=0)
+        ref /= np.linalg.norm(ref)  # the starts here are one hemisphere
+        for o, d in enumerate(fam.demos):
+            r = _scipy_rotvec(d[:, 3:], ref)
+            for b in range(3):
+                np.testing.assert_allclose(axes[3 + b].get_lines()[o].get_ydata(), r[:, b],
+                                           rtol=0, atol=ROTVEC_TOL)
+    with pytest.raises(ValueError, match="demos must have 7 columns"):
+        plot.plot_demonstrations([d[:, :6] for d in fam.demos], fam.task, kinds="pose")
+    with pytest.raises(ValueError, match="dof_names must have 7 entries"):
+        plot.plot_reproductions(m, dof_names=["x", "y"])
+    with pytest.raises(ValueError, match="reference applies to poses only"):
+        plot.plot_demonstrations(fam.demos, fam.task, reference=m.start_)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tpdmp import TPDMP, ModelFileError, load
+from tpdmp import TPDMP, ModelFileError, ReproductionWarning, load
 from tpdmp.baselines import Linear2S
 from tpdmp.core import _quaternion as qt
 from tpdmp.datasets.families import evaluate_pose, get_pose_family
@@ -312,19 +312,158 @@ def test_goals_far_apart_on_both_sides_of_the_reference_are_learned():
         assert qt.angle(m.predict_goal([T]), goal) < 1e-12
 
 
-def test_the_command_line_reads_a_pose_model_file_and_plot_refuses_it_by_name(model, tmp_path):
-    """inspect and generate handle PoseDMP files (tests/test_cli.py: equal to the API);
-    plot does not yet and says so."""
+def test_the_command_line_reads_a_pose_model_file_and_plots_it(model, tmp_path):
+    """inspect, generate and plot handle PoseDMP files (tests/test_cli.py: equal to the API)."""
     pytest.importorskip("click")
+    pytest.importorskip("matplotlib")
     from click.testing import CliRunner
 
     from tpdmp.cli import build_cli
 
     path = tmp_path / "pose.npz"
     model.save(path)
-    for args in (["inspect", str(path)], ["generate", str(path), "--task", "0.4"]):
+    for args in (["inspect", str(path)], ["generate", str(path), "--task", "0.4"],
+                 ["plot", str(path), "-o", str(tmp_path / "p.png")]):
         res = CliRunner().invoke(build_cli(), args)
         assert res.exit_code == 0, (args, res.output)
-    res = CliRunner().invoke(build_cli(), ["plot", str(path), "-o", str(tmp_path / "p.png")])
-    assert res.exit_code == 1, res.output
-    assert "PoseDMP" in res.output and "Traceback" not in res.output
+    assert (tmp_path / "p.png").stat().st_size > 0
+
+
+# --- the user's view: rotation vectors, their band, goals, demos, messages ---------------------
+def test_rotation_vector_is_the_log_map_of_the_relative_rotation():
+    """rotation_vector(q, ref) = scipy's rotation vector of R(q) R(ref)^-1 (an independent
+    implementation, scalar-last quaternions), for either sign of q and ref; input checked."""
+    from scipy.spatial.transform import Rotation
+
+    from tpdmp.estimators.pose import rotation_vector
+
+    rng = np.random.default_rng(3)
+    # rotations by at most 1.4 rad each: the relative one at most 2.8 rad, below pi
+    v = rng.normal(size=(51, 3))
+    v *= rng.uniform(0.0, 1.4, size=(51, 1)) / np.linalg.norm(v, axis=1, keepdims=True)
+    Q, ref = qt.exp(v[:50] / 2.0), qt.exp(v[50] / 2.0)
+    want = (Rotation.from_quat(Q[:, [1, 2, 3, 0]])
+            * Rotation.from_quat(ref[[1, 2, 3, 0]]).inv()).as_rotvec()
+    # both: a few products and one atan2 of unit quaternions, rounding 1e-15 relative; an angle
+    # near pi would amplify it by 1 / sin (none here is above pi - 0.05, checked)
+    assert np.linalg.norm(want, axis=1).max() < math.pi - 0.05
+    np.testing.assert_allclose(rotation_vector(Q, ref), want, rtol=0, atol=1e-12)
+    assert np.array_equal(rotation_vector(-Q, ref), rotation_vector(Q, -ref))
+    np.testing.assert_allclose(np.linalg.norm(rotation_vector(Q, ref), axis=1),
+                               rotation_angle(Q, ref), rtol=1e-13)
+    with pytest.raises(ValueError, match="reference must have shape"):
+        rotation_vector(Q, [1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="q must hold unit quaternions"):
+        rotation_vector(2 * Q, ref)
+
+
+def _rotvec_jacobian_fd(q, q_goal, q_ref, h=1e-6):
+    """d r / d y by central differences with scipy, r = log(R(q') R_ref^-1) and
+    q' = Exp(-(e - dy)) q_goal for the tangent coordinates y = c - e (orientation page)."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_quat
+    g, ref = R(q_goal[[1, 2, 3, 0]]), R(q_ref[[1, 2, 3, 0]])
+    e = (g * R(q[[1, 2, 3, 0]]).inv()).as_rotvec()
+    A = np.empty((3, 3))
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        plus = (Rotation.from_rotvec(-(e - d)) * g * ref.inv()).as_rotvec()
+        minus = (Rotation.from_rotvec(-(e + d)) * g * ref.inv()).as_rotvec()
+        A[:, k] = (plus - minus) / (2 * h)
+    return A
+
+
+def test_rotation_band_is_the_first_order_propagation_of_the_tangent_band(model):
+    """trajectory_uncertainty(reference=...) gives the sd of the rotation vector relative to
+    the reference: sqrt((A * A) @ sd_y^2) with A = dr/dy, here A by central differences of
+    scipy rotations (not the model's Jacobians); reference = the goal gives A = I."""
+    T = [0.4]
+    t, P, sd = model.trajectory_uncertainty(T)
+    _, P2, sd_r = model.trajectory_uncertainty(T, reference=model.start_)
+    assert np.array_equal(P, P2) and np.array_equal(sd[:, :3], sd_r[:, :3])
+    goal = model.predict_goal(T)
+    # central differences, h = 1e-6: truncation h^2 times the third derivative (O(1)) = 1e-12,
+    # rounding 1e-16 / h = 1e-10 in A; so sd_r is right to about 1e-9 of the sd's scale
+    scale = sd[:, 3:].max()
+    for j in range(0, len(t), 20):
+        A = _rotvec_jacobian_fd(P[j, 3:], goal[3:], model.start_[3:])
+        want = np.sqrt((A * A) @ sd[j, 3:] ** 2)
+        np.testing.assert_allclose(sd_r[j, 3:], want, rtol=0, atol=1e-8 * scale)
+    assert np.abs(sd_r[:, 3:] - sd[:, 3:]).max() > 1e-2 * scale  # the axes do mix here
+    _, _, sd_g = model.trajectory_uncertainty(T, reference=goal)
+    # A = solve(J_l(-e), J_l(-e)) = I to rounding (1e-15 relative)
+    np.testing.assert_allclose(sd_g, sd, rtol=1e-12, atol=1e-15 * scale)
+    with pytest.raises(ValueError, match="reference must have shape"):
+        model.trajectory_uncertainty(T, reference=[1.0, 0.0, 0.0, 0.0])
+
+
+def test_the_gmr_band_of_a_pose_model_is_the_tangent_forcing_variance(model):
+    """kind='gmr' is the estimator's GMR forcing-variance band of the tangent DMP (it does not
+    depend on the start or goal: the DMP is linear in the forcing term), for both correlations;
+    'full' bounds 'independent' (Cauchy-Schwarz)."""
+    from tpdmp.estimators.uncertainty import forcing_variance_band
+
+    sds = {}
+    for corr in ("independent", "full"):
+        _, _, sds[corr] = model.trajectory_uncertainty([0.4], kind="gmr", correlation=corr)
+        _, _, want = forcing_variance_band(model.estimator_, [0.4], correlation=corr)
+        assert np.array_equal(sds[corr], want)
+    assert np.all(sds["full"] >= sds["independent"] - 1e-15) and sds["full"].max() > 0
+    with pytest.raises(ValueError, match="correlation applies to kind='gmr' only"):
+        model.trajectory_uncertainty([0.4], correlation="full")
+
+
+def test_goal_is_the_mean_demonstrated_goal_pose_and_the_default_goal():
+    """goal_ of goals +-0.2 rad about z: the reference is the identity (the chordal mean of a
+    symmetric pair) and the mean rotation vector 0, so goal_ is the identity (closed form); it
+    is the goal generate aims at without learned goals."""
+    u = np.linspace(0.0, 1.0, 40)
+    start = qt.exp([0.3, 0.0, 0.0])
+    demos = [qt.slerp(start, qt.exp([0.0, 0.0, 0.1 * s]), u) for s in (1.0, -1.0)]
+    m = PoseDMP(Linear2S(), kinds="quaternion").fit(demos, [[1.0], [-1.0]],
+                                                    goal_as_task_param=False)
+    assert m.goal_.shape == (4,) and rotation_angle(m.goal_, qt.IDENTITY) < 1e-12
+    _, P = m.generate([0.3])
+    _, Pg = m.generate([0.3], goal=m.goal_)
+    assert rotation_angle(P, Pg).max() < 1e-12  # goal_ read back as a tangent goal: rounding
+
+
+def test_goal_survives_save_and_load(model, tmp_path):
+    model.save(tmp_path / "m.npz")
+    assert np.array_equal(load(tmp_path / "m.npz").goal_, model.goal_)
+
+
+def test_demonstrations_are_the_given_poses(pour1):
+    """demonstrations(): the demos as given (on their own time grid), signs flipped back."""
+    demos = [d.copy() for d in pour1.demos]
+    demos[1][::2, 3:] *= -1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = PoseDMP(Linear2S()).fit(demos, pour1.task, pour1.times)
+    t, D = m.demonstrations()
+    assert D.shape == (3, len(pour1.times[0]), 7) and np.array_equal(t, pour1.times[0])
+    for d, given in zip(D, pour1.demos, strict=True):
+        np.testing.assert_allclose(d[:, :3], given[:, :3], rtol=0, atol=1e-15)
+        assert rotation_angle(d[:, 3:], given[:, 3:]).max() < 1e-12
+
+
+def test_warnings_and_errors_name_the_columns_and_units(pour1):
+    """A ReproductionWarning of a pose model names the orientation's columns and rad (not the
+    estimator's DOF index), a linear one its column; bad demos name their columns."""
+    cases = (("quaternion", slice(3, 7), r"rad in the . component of the rotation vector "
+              r"\(fixed axes\) of the orientation qw,qx,qy,qz"),
+             ("pose", slice(0, 7), r"in column [xyz] \(in the demos' units\)"))
+    for kinds, cols, pattern in cases:
+        with pytest.warns(ReproductionWarning, match=pattern) as rec:
+            PoseDMP(Linear2S(n_basis=3), kinds=kinds).fit(
+                [d[:, cols] for d in pour1.demos], pour1.task, pour1.times,
+                goal_as_task_param=False)
+        assert not any("DOF " in str(w.message) for w in rec)
+    m = PoseDMP(Linear2S())
+    m.dof_names_ = ["px", "py", "pz", "a", "b", "c", "d"]  # as tpdmp fit sets them
+    bad = [d.copy() for d in pour1.demos]
+    bad[0][5, 3:] *= 1.5
+    with pytest.raises(ValueError, match=r"demos\[0\] \(columns a,b,c,d\) must hold unit"):
+        m.fit(bad, pour1.task, pour1.times)

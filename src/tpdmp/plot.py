@@ -194,8 +194,10 @@ class _Series(NamedTuple):
 def _trajectory_figure(
     series: Sequence[_Series], dof_names: Sequence[str] | None, path: Any, title: str,
     n_std: float = 2.0, time_panels: bool = True, units: str | None = None,
+    ncols: int = 4,
 ) -> tuple[Figure, list[Any]]:
-    """Per-DOF time plots (one panel per DOF) and the path of 2-3 DOFs, for any DOF count."""
+    """Per-DOF time plots (one panel per DOF) and the path of 2-3 DOFs, for any DOF count, on
+    a grid of at most ``ncols`` columns."""
     n_dofs = series[0].x.shape[1]
     names = _dof_names(dof_names, n_dofs, units)
     pdofs = _path_dofs(path, n_dofs)
@@ -203,7 +205,7 @@ def _trajectory_figure(
     n_panels = n_time + (1 if pdofs else 0)
     if n_panels == 0:
         raise ValueError("nothing to draw: time_panels=False needs a path of 2-3 DOFs")
-    fig, axes = _figure(n_panels, ncols=min(4, n_panels), panel=(4.2, 3.2))
+    fig, axes = _figure(n_panels, ncols=min(ncols, n_panels), panel=(4.2, 3.2))
     for b in range(n_time):
         ax = axes[b]
         for sr in series:
@@ -297,9 +299,13 @@ def _finish_legend(fig: Figure, axes: Sequence[Any], norm: Any, n_lines: int,
 def plot_demonstrations(
     demos: Any, task_params: Any, times: Any = None, dof_names: Sequence[str] | None = None,
     path: Any = "auto", time_panels: bool = True, title: str | None = None,
-    units: str | None = None,
+    units: str | None = None, kinds: Any = None, reference: Any = None,
 ) -> Figure:
     """Demonstrations of any task: one time plot per DOF and the path of 2-3 DOFs.
+
+    With ``kinds`` the rows are poses (:class:`tpdmp.estimators.pose.PoseDMP`'s layout): each
+    quaternion is drawn as three panels, its rotation vector relative to ``reference``
+    (:data:`POSE_VIEW`).
 
     Parameters
     ----------
@@ -318,13 +324,27 @@ def plot_demonstrations(
         Draw one time plot per DOF (``False``: the path panel only).
     title : str, optional
     units : str, optional
-        Unit text appended to every DOF label as ``name (units)``, e.g. ``'m'``.
+        Unit text appended to every DOF label as ``name (units)``, e.g. ``'m'`` (with
+        ``kinds``: to the linear columns; rotations are in rad).
+    kinds : {'pose', 'quaternion'} or sequence of {'linear', 'quaternion'}, optional
+        Declared layout of pose rows (``n_dofs`` is then the number of columns, ``dof_names``
+        name the columns and ``path`` indexes the drawn panels); default plain DOFs.
+    reference : array_like, shape (n_columns,), optional
+        With ``kinds``: the pose whose quaternions the rotations are relative to; default the
+        mean start (the normalized mean of the sign-aligned first samples, as
+        ``PoseDMP.start_``).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     X = _as_demo_list(demos)
+    view = None
+    if kinds is not None:
+        view = _PoseView.of(kinds, X, reference, dof_names, units)
+        X = [view.convert(x) for x in X]
+    elif reference is not None:
+        raise ValueError("reference applies to poses only (give kinds)")
     T = None if task_params is None else _as_task_rows(task_params, len(X))
     if times is None:
         ts = [np.linspace(0.0, 1.0, x.shape[0]) for x in X]
@@ -338,6 +358,11 @@ def plot_demonstrations(
               for o in range(len(X))]
     series = [_Series(t, x, c, lab, lw=2.0)
               for t, x, c, lab in zip(ts, X, colors, labels, strict=True)]
+    if view is not None:
+        fig, axes = view.figure(series, path, title or f"{len(X)} pose demonstrations",
+                                time_panels=time_panels)
+        _finish_legend(fig, axes, norm, len(series))
+        return fig
     fig, axes = _trajectory_figure(series, dof_names, path,
                                    title or f"{len(X)} demonstrations, {X[0].shape[1]} DOFs",
                                    time_panels=time_panels, units=units)
@@ -367,8 +392,14 @@ def plot_reproductions(
     Parameters
     ----------
     model : fitted estimator
-        Any tpdmp estimator (TPDMP, the baselines).
+        Any tpdmp estimator (TPDMP, the baselines) or a
+        :class:`tpdmp.estimators.pose.PoseDMP`: then the demos are
+        :meth:`~tpdmp.estimators.pose.PoseDMP.demonstrations`, the reproductions start at the
+        demo's start with the goal :meth:`~tpdmp.estimators.pose.PoseDMP.generate` gives (the
+        rollouts of its ``reproduction_errors``, whose linear maximum and rotation angle are
+        in the legend) and the quaternions are drawn as rotation vectors (:data:`POSE_VIEW`).
     dof_names : sequence of str, optional
+        One per DOF (for a pose model: per column).
     path : 'auto', None or sequence of 2-3 int
     time_panels : bool
     title : str, optional
@@ -379,6 +410,8 @@ def plot_reproductions(
     -------
     matplotlib.figure.Figure
     """
+    if _is_pose(model):
+        return _pose_reproductions(model, dof_names, path, time_panels, title, units)
     _fitted(model)
     T = model.task_params_
     colors, norm = _task_colors(T)
@@ -411,6 +444,11 @@ def plot_generated(
     Parameters
     ----------
     model : fitted estimator
+        A tpdmp estimator or a :class:`tpdmp.estimators.pose.PoseDMP`: then each quaternion
+        is drawn as its rotation vector relative to the model's ``start_`` (:data:`POSE_VIEW`,
+        whatever ``start`` is given) and its band is the tangent band propagated to those
+        coordinates (:meth:`~tpdmp.estimators.pose.PoseDMP.trajectory_uncertainty` with
+        ``reference``); ``dof_names`` name the columns.
     task_values : array_like, shape (n_values, n_task_dims) or (n_values,) for one task dim
         One motion per row.
     start, goal, duration : optional
@@ -438,8 +476,10 @@ def plot_generated(
     -------
     matplotlib.figure.Figure
     """
-    _fitted(model)
-    T = _query_rows(task_values, model.n_task_dims_)
+    pose = _is_pose(model)
+    est = model.estimator_ if pose else model
+    _fitted(est)
+    T = _query_rows(task_values, est.n_task_dims_)
     check_positive(n_std, "n_std")
     band = ""
     if uncertainty is not None:
@@ -449,10 +489,13 @@ def plot_generated(
             raise ValueError(f"uncertainty must be None, 'calibrated' or a correlation of the GMR "
                              f"band {CORRELATIONS}, got {uncertainty!r}")
         if uncertainty == "calibrated":  # the label says the level and the half-width
-            band = f"; bands: {band_label(model, 'calibrated', n_std)}"
+            band = f"; bands: {band_label(est, 'calibrated', n_std)}"
         else:
-            band = f"; bands: +-{n_std:g} sd ({uncertainty} steps), {band_label(model, 'gmr')}"
+            band = f"; bands: +-{n_std:g} sd ({uncertainty} steps), {band_label(est, 'gmr')}"
     colors, norm = _task_colors(T)
+    if pose:
+        return _pose_generated(model, T, colors, norm, band, start, goal, duration, uncertainty,
+                               n_std, show_demos, dof_names, path, time_panels, title, units)
     series = []
     if show_demos:
         series += [_Series(model.times_, x, "k", "demos" if o == 0 else None, "--", 1.0,
@@ -474,6 +517,156 @@ def plot_generated(
         series, dof_names, path, n_std=n_std, time_panels=time_panels, units=units,
         title=title or f"{type(model).__name__}: {T.shape[0]} generated motions{band}")
     _finish_legend(fig, axes, norm, len(series), legend=show_demos)  # names the dashed demos
+    return fig
+
+
+#: what the orientation panels of a pose figure show: the rotation vector ``2 log(q q_s*)``
+#: (:func:`tpdmp.estimators.pose.rotation_vector`) of each orientation relative to one start
+#: orientation ``q_s`` for every curve (the mean demonstrated start), so that the curves start
+#: together and their ends show how the goal orientation changes with T
+POSE_VIEW = ("orientation: rotation vector from the mean demonstrated start orientation "
+             "(rad, fixed x, y, z axes)")
+
+
+def _is_pose(model: Any) -> bool:
+    from .estimators.pose import PoseDMP
+
+    return isinstance(model, PoseDMP)
+
+
+class _PoseView(NamedTuple):
+    """How a pose figure draws the columns: linear ones as they are, each quaternion as 3
+    rotation-vector components relative to the quaternions of ``ref``."""
+
+    kinds: tuple[str, ...]
+    ref: np.ndarray
+    labels: list[str]
+    linear: list[int]  # panels of the linear columns
+
+    @classmethod
+    def of(cls, kinds: Any, demos: Sequence[np.ndarray] | None, reference: Any,
+           names: Sequence[str] | None, units: str | None) -> _PoseView:
+        """The view of the layout ``kinds`` (validated); ``reference`` (n_columns,) or, if
+        None, the mean start of ``demos``."""
+        from .estimators.pose import KINDS, LAYOUTS, column_names
+
+        default = column_names(kinds)  # validates kinds
+        ks = LAYOUTS[kinds] if isinstance(kinds, str) else tuple(kinds)
+        n_cols = len(default)
+        if demos is not None and demos[0].shape[1] != n_cols:
+            raise ValueError(f"demos must have {n_cols} columns for kinds {ks}, got "
+                             f"{demos[0].shape[1]}")
+        names = default if names is None else [str(n) for n in names]
+        if len(names) != n_cols:
+            raise ValueError(f"dof_names must have {n_cols} entries (one per column), got "
+                             f"{len(names)}")
+        if units is not None and (not isinstance(units, str) or not units.strip()):
+            raise ValueError(f"units must be a non-empty string or None, got {units!r}")
+        quats = [c for c, k in zip(np.cumsum([0] + [KINDS[k][0] for k in ks]), ks,
+                                   strict=False) if k == "quaternion"]
+        if reference is None:
+            assert demos is not None
+            ref = np.mean([d[0] for d in demos], axis=0)
+            for c in quats:  # sign-aligned with the first demo's start, normalized
+                Q = np.array([d[0, c:c + 4] for d in demos])
+                Q *= np.where(Q @ Q[0] < 0.0, -1.0, 1.0)[:, None]
+                m = Q.mean(axis=0)
+                ref[c:c + 4] = m / np.linalg.norm(m)
+        else:
+            ref = np.array(as_finite_array(reference, "reference", ndim=1), dtype=float)
+            if ref.shape != (n_cols,):
+                raise ValueError(f"reference must have shape ({n_cols},), got {ref.shape}")
+        labels: list[str] = []
+        linear: list[int] = []
+        c = 0
+        for k in ks:
+            if k == "linear":
+                linear.append(len(labels))
+                labels.append(names[c] + ("" if units is None else f" ({units})"))
+            else:
+                who = "" if len(quats) == 1 else f"{','.join(names[c:c + 4])}: "
+                labels += [f"{who}rotation {a} (rad)" for a in "xyz"]
+            c += KINDS[k][0]
+        return cls(ks, ref, labels, linear)
+
+    def convert(self, P: np.ndarray) -> np.ndarray:
+        """Pose rows (n, n_columns) as the drawn panels (n, n_dofs)."""
+        from .estimators.pose import rotation_vector
+
+        out, c = [], 0
+        for k in self.kinds:
+            if k == "linear":
+                out.append(P[:, c:c + 1])
+                c += 1
+            else:
+                out.append(rotation_vector(P[:, c:c + 4], self.ref[c:c + 4]))
+                c += 4
+        return np.hstack(out)
+
+    def figure(self, series: Sequence[_Series], path: Any, title: str, n_std: float = 2.0,
+               time_panels: bool = True) -> tuple[Figure, list[Any]]:
+        """The panels of ``series`` (converted); ``path='auto'``: the linear columns' path
+        when there are 2-3, else indices of the drawn panels."""
+        if isinstance(path, str) and path == "auto":
+            path = self.linear if 2 <= len(self.linear) <= MAX_PATH_DOFS else None
+        # three columns: a row per quaternion's rotation (and x, y, z of a pose in the first)
+        return _trajectory_figure(series, self.labels, path, f"{title}; {POSE_VIEW}",
+                                  n_std=n_std, time_panels=time_panels, ncols=3)
+
+
+def _pose_reproductions(model: Any, dof_names: Sequence[str] | None, path: Any,
+                        time_panels: bool, title: str | None, units: str | None) -> Figure:
+    """:func:`plot_reproductions` of a PoseDMP."""
+    est = model.estimator_
+    T = est.task_params_
+    view = _PoseView.of(model.kinds_, None, model.start_, dof_names, units)
+    times, demos = model.demonstrations()
+    errs = model.reproduction_errors()
+    lin = [i for i, k in enumerate(model.kinds_) if k == "linear"]
+    quat = [i for i, k in enumerate(model.kinds_) if k == "quaternion"]
+    colors, norm = _task_colors(T)
+    series = []
+    for o, D in enumerate(demos):
+        t, P = model.generate(T[o], start=D[0])
+        err = [f"{errs[o, lin].max():.3g}{_error_units(units)}"] if lin else []
+        err += [f"{1e3 * errs[o, quat].max():.3g} mrad"] if quat else []
+        series.append(_Series(times, view.convert(D), "k", None, "--", 1.0, zorder=DEMO_ZORDER))
+        series.append(_Series(t, view.convert(P), colors[o],
+                              f"{_task_label(T[o])}: max error {', '.join(err)}", lw=2.8,
+                              alpha=0.6))
+    fig, axes = view.figure(series, path, title or f"PoseDMP of {type(est).__name__}: "
+                            "reproductions (wide, coloured by T) of the demonstrations (black, "
+                            "dashed, on top)", time_panels=time_panels)
+    _finish_legend(fig, axes, norm, len(series), legend=True)
+    return fig
+
+
+def _pose_generated(model: Any, T: np.ndarray, colors: list[Any], norm: Any, band: str,
+                    start: Any, goal: Any, duration: Any, uncertainty: str | None,
+                    n_std: float, show_demos: bool, dof_names: Sequence[str] | None, path: Any,
+                    time_panels: bool, title: str | None, units: str | None) -> Figure:
+    """:func:`plot_generated` of a PoseDMP."""
+    view = _PoseView.of(model.kinds_, None, model.start_, dof_names, units)
+    series = []
+    if show_demos:
+        times, demos = model.demonstrations()
+        series += [_Series(times, view.convert(D), "k", "demos" if o == 0 else None, "--", 1.0,
+                           zorder=DEMO_ZORDER) for o, D in enumerate(demos)]
+    for i, Ti in enumerate(T):
+        sd = None
+        if uncertainty is None:
+            t, P = model.generate(Ti, start=start, goal=goal, duration=duration)
+        else:
+            kind = "calibrated" if uncertainty == "calibrated" else "gmr"
+            t, P, sd = model.trajectory_uncertainty(
+                Ti, start, goal, duration, kind=kind,
+                correlation=None if kind == "calibrated" else uncertainty,
+                reference=model.start_)
+        series.append(_Series(t, view.convert(P), colors[i], _task_label(Ti), sd=sd))
+    fig, axes = view.figure(series, path, title or f"PoseDMP of "
+                            f"{type(model.estimator_).__name__}: {T.shape[0]} generated "
+                            f"motions{band}", n_std=n_std, time_panels=time_panels)
+    _finish_legend(fig, axes, norm, len(series), legend=show_demos)
     return fig
 
 

@@ -205,20 +205,9 @@ def _names(model: Any) -> list[str]:
         return list(names)
     if not is_pose(model):
         return [f"x{j}" for j in range(model.n_dofs_)]
-    from ..estimators.pose import LAYOUTS
+    from ..estimators.pose import column_names
 
-    if tuple(model.kinds_) == LAYOUTS["pose"]:
-        return ["x", "y", "z", "qw", "qx", "qy", "qz"]
-    n_q = sum(k == "quaternion" for k in model.kinds_)
-    out, j, b = [], 0, 0
-    for k in model.kinds_:
-        if k == "quaternion":
-            out += [f"q{'' if n_q == 1 else b}{a}" for a in "wxyz"]
-            b += 1
-        else:
-            out.append(f"x{j}")
-            j += 1
-    return out
+    return column_names(model.kinds_)
 
 
 def _dof_headers(model: Any, prefix: str, rot: str) -> list[str]:
@@ -276,10 +265,8 @@ def describe(model: Any) -> dict[str, Any]:
     }
     if is_pose(model):
         groups = _quaternion_groups(model)
-        g = est.goal_[None]
-        info.update(
-            kinds=list(model.kinds_), n_estimator_dofs=int(est.n_dofs_),
-            goal=model._to_pose(g, g)[0][0].tolist())
+        info.update(kinds=list(model.kinds_), n_estimator_dofs=int(est.n_dofs_),
+                    goal=model.goal_.tolist())
         info["reproduction_errors"].update(
             error_columns=[",".join(c) if k == "quaternion" else c[0]
                            for k, c in zip(model.kinds_, groups, strict=True)],
@@ -310,28 +297,21 @@ def describe_demos(ds: Any) -> dict[str, Any]:
     }
 
 
-def load_cli_model(path: str, pose: bool = True, what: str = "this command") -> Any:
-    """:func:`tpdmp.load`; with ``pose=False`` a :class:`tpdmp.estimators.pose.PoseDMP` file (the
-    wrappers of :data:`tpdmp.core._registry.WRAPPERS`) is refused with a :class:`CLIError`
-    naming ``what``."""
+def load_cli_model(path: str) -> Any:
+    """:func:`tpdmp.load` (estimators and :class:`tpdmp.estimators.pose.PoseDMP` files: every
+    verb handles both)."""
     from ..io import load
 
-    model = load(path)
-    if not pose and is_pose(model):
-        raise CLIError(f"{path!r} holds a {type(model).__name__} (poses with orientation); "
-                       f"{what} does not handle it yet: use the Python API (tpdmp.estimators.pose)")
-    return model
+    return load(path)
 
 
-def load_model_or_demos(path: str, pose: bool = True, what: str = "this command"
-                        ) -> tuple[Any, Any]:
+def load_model_or_demos(path: str) -> tuple[Any, Any]:
     """``(model, None)`` for a model file, ``(None, DemoSet)`` for a demo file (``.npz`` without
-    tpdmp metadata, or CSV); the model file's error for a broken model file; ``pose`` and
-    ``what`` as in :func:`load_cli_model`."""
+    tpdmp metadata, or CSV); the model file's error for a broken model file."""
     from ..io import ModelFileError, read_demos
 
     try:
-        return load_cli_model(path, pose=pose, what=what), None
+        return load_cli_model(path), None
     except ModelFileError as exc:
         if "no tpdmp metadata" not in str(exc) and "not an .npz" not in str(exc):
             raise
@@ -643,6 +623,7 @@ def _add_fit(cli: Any, kit: _Kit) -> None:
                 from ..estimators.pose import PoseDMP
 
                 model = PoseDMP(est, kinds=kinds)
+                model.dof_names_ = list(ds.dof_names)  # its warnings name the file's columns
             elif _looks_like_pose(ds.dof_names):
                 note("note: the columns qw,qx,qy,qz are learned as 4 plain DOFs; --kinds pose "
                      "learns them as an orientation (unit quaternions)")
@@ -730,9 +711,6 @@ def _add_generate(cli: Any, kit: _Kit) -> None:
             if with_sd:
                 from ..estimators.uncertainty import check_supported
 
-                if is_pose(model) and band_kind == "gmr":
-                    raise CLIError("--sd-kind gmr-independent / gmr-full: not for pose models "
-                                   "(PoseDMP); use calibrated or loo")
                 check_supported(_inner(model), band_kind)
             kw: dict[str, Any] = {"duration": duration, "t_end": t_end, "n_steps": n_steps}
             if start is not None:
@@ -752,7 +730,8 @@ def _add_generate(cli: Any, kit: _Kit) -> None:
             if with_sd:
                 if is_pose(model):
                     _, _, sd = model.trajectory_uncertainty(
-                        T, kw.get("start"), kw.get("goal"), duration, n_steps, kind=band_kind)
+                        T, kw.get("start"), kw.get("goal"), duration, n_steps, kind=band_kind,
+                        correlation=correlation)
                 else:
                     from ..estimators.uncertainty import trajectory_uncertainty
 
@@ -921,7 +900,10 @@ def _add_plot(cli: Any, kit: _Kit) -> None:
                  help="Plot FILE: for a demo file its demonstrations; for a model its "
                  "reproductions of the demos or, with --task (repeatable), the motions it "
                  "generates for those task values. One time plot per DOF and the path for 2-3 "
-                 "DOFs. The format follows the extension of OUTPUT (png, pdf, svg).")
+                 "DOFs. A pose model (fit --kinds) or a pose demo file (--kinds) is drawn as "
+                 "its positions and, per quaternion, the rotation vector from the mean "
+                 "demonstrated start orientation (rad; bands propagated to it), with the path "
+                 "of x, y, z. The format follows the extension of OUTPUT (png, pdf, svg).")
     @click.argument("path", metavar="FILE", type=click.Path(dir_okay=False))
     @output
     @click.option("--task", "tasks", multiple=True, help="Task values of a generated motion, "
@@ -942,10 +924,13 @@ def _add_plot(cli: Any, kit: _Kit) -> None:
                   f"in the legend (default {PLOT_UNITS!r}; none with --dof-names, whose labels "
                   "then carry their own units).")
     @click.option("--path-only", is_flag=True, help="Draw the path panel only.")
+    @click.option("--kinds", callback=_kinds_option,
+                  help="For a demo file: its columns are poses, as in fit --kinds (a model "
+                       "file knows its own).")
     @force
     def plot_cmd(path: str, output: str, tasks: tuple[str, ...], kind: str, uncertainty: str,
                  duration: float | None, dof_names: str | None, units: str | None,
-                 path_only: bool, force: bool) -> None:
+                 path_only: bool, kinds: Any, force: bool) -> None:
         def go() -> None:
             check_output(output, force, (path,))
             ext = os.path.splitext(output)[1].lower().lstrip(".")
@@ -961,7 +946,7 @@ def _add_plot(cli: Any, kit: _Kit) -> None:
                 raise CLIError("--units must not be empty")
             style: dict[str, Any] = {"dof_names": names, "time_panels": not path_only,
                                      "units": units or (None if names else PLOT_UNITS)}
-            model, ds = load_model_or_demos(path, pose=False, what="tpdmp plot")
+            model, ds = load_model_or_demos(path)
             what = kind if kind != "auto" else ("generated" if tasks and ds is None else
                                                 "demos" if ds is not None else "reproductions")
             if uncertainty != "none":
@@ -970,17 +955,26 @@ def _add_plot(cli: Any, kit: _Kit) -> None:
                                    f"(--task), not around {what}")
                 from ..estimators.uncertainty import check_supported
 
-                check_supported(model, "calibrated" if uncertainty == "calibrated" else "gmr")
+                check_supported(_inner(model),
+                                "calibrated" if uncertainty == "calibrated" else "gmr")
             if ds is not None:
                 if kind not in ("auto", "demos") or tasks:
                     raise CLIError(f"{path!r} is a demo file: only its demonstrations can be "
                                    "plotted (fit a model for the other kinds)")
                 tp = ds.task_params if ds.task_params is not None else np.arange(len(ds.demos))
-                fig = plot.plot_demonstrations(ds.demos, tp, times=ds.times,
+                fig = plot.plot_demonstrations(ds.demos, tp, times=ds.times, kinds=kinds,
                                                **{**style, "dof_names": names or ds.dof_names})
             else:
+                if kinds is not None:
+                    raise CLIError(f"--kinds applies to demo files; {path!r} is a model, which "
+                                   "knows its kinds")
                 style["dof_names"] = names or _names(model)
-                if what == "demos":
+                if what == "demos" and is_pose(model):
+                    times, demos = model.demonstrations()
+                    fig = plot.plot_demonstrations(
+                        list(demos), model.estimator_.task_params_, times=[times] * len(demos),
+                        kinds=model.kinds_, reference=model.start_, **style)
+                elif what == "demos":
                     fig = plot.plot_demonstrations(list(model.positions_), model.task_params_,
                                                    times=[model.times_] * model.n_demos_, **style)
                 elif what == "reproductions":

@@ -109,7 +109,8 @@ def reproduction_hint(model: Any, o: dict[str, Any], err: float, demo: int, b: i
     hint = ""
     miss = abs(float(model.positions_[demo, -1, b] - model.goals_[demo, b]))
     if model._terminal_active() and miss > 0.5 * err:
-        hint = (f"Demo {demo} ends {miss:.3g} from its goal in DOF {b}, and with the terminal "
+        hint = (f"Demo {demo} ends {model._dof_value(miss, b)} from its goal in "
+                f"{model._dof_name(b)}, and with the terminal "
                 "correction every motion ends at its goal at t = tau: check the goals "
                 "given to fit, or use terminal_correction=False to follow the demo's end. ")
     elif model._terminal_active():

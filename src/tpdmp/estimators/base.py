@@ -102,6 +102,10 @@ class DemoChecks(SharedModel):
 
     #: whether ``_predict_goal`` is learned (set by subclasses at fit time)
     learns_goal_: bool = False
+    #: how messages name each DOF (label, unit text), set by a wrapper on its own copy
+    #: (:class:`tpdmp.estimators.pose.PoseDMP`: columns and rotation-vector components in rad);
+    #: None: ``DOF b``
+    _dof_labels: tuple[tuple[str, str], ...] | None = None
     #: see :data:`REPRODUCTION_TOL` (a constructor parameter of :class:`tpdmp.TPDMP`)
     reproduction_tol: float = REPRODUCTION_TOL
     #: fitted: whether the goals are learned from the task parameters (``fit``'s
@@ -190,6 +194,14 @@ class DemoChecks(SharedModel):
             return bool(np.any(self._goal_spread() > self.reproduction_tol * self._dof_ranges()))
         return bool(goal_as_task_param)
 
+    def _dof_name(self, b: int) -> str:
+        """Name of DOF ``b`` in warnings and errors: ``DOF b``, or the wrapper's label."""
+        return f"DOF {b}" if self._dof_labels is None else self._dof_labels[b][0]
+
+    def _dof_value(self, value: float, b: int) -> str:
+        """``value`` of DOF ``b`` in messages (3 digits; the wrapper's unit when it set one)."""
+        return f"{value:.3g}" + ("" if self._dof_labels is None else self._dof_labels[b][1])
+
     def _goal_spread(self) -> FloatArray:
         """How much the demos' goals differ, per DOF: ``max - min``, shape (n_dofs,)."""
         return np.ptp(self.goals_, axis=0)
@@ -213,8 +225,9 @@ class DemoChecks(SharedModel):
             n_rec = 1 if labels is None else int(np.count_nonzero(labels == o))
             which = f"demo {o}" + (f" (the mean of its {n_rec} recordings)" if n_rec > 1 else "")
             warnings.warn(
-                f"{which} is reproduced at its own task parameters with error {errs[o, b]:.3g} "
-                f"in DOF {b} ({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
+                f"{which} is reproduced at its own task parameters with error "
+                f"{self._dof_value(float(errs[o, b]), int(b))} in {self._dof_name(int(b))} "
+                f"({100 * rel[o, b]:.2f} % of its range, more than reproduction_tol = "
                 f"{100 * self.reproduction_tol:g} %). {hint}", ReproductionWarning, stacklevel=4)
 
     def _goal_hint(self) -> str:
@@ -224,7 +237,8 @@ class DemoChecks(SharedModel):
         b = int(np.argmax(rel))
         if self.learns_goal_ or rel[b] <= self.reproduction_tol:
             return ""
-        return (f"The demos' goals differ by {self._goal_spread()[b]:.3g} in DOF {b} and every "
+        return (f"The demos' goals differ by {self._dof_value(float(self._goal_spread()[b]), b)} "
+                f"in {self._dof_name(b)} and every "
                 "motion aims at their mean: fit with goal_as_task_param=True (or the default "
                 "'auto'). ")
 

@@ -97,13 +97,85 @@ def rotation_angle(p: Any, q: Any) -> FloatArray:
     angle : ndarray, shape (...)
         ``2 atan2(|vec(p* q)|, |w(p* q)|)``, accurate near 0 and near pi.
     """
-    args = []
-    for v, name in ((p, "p"), (q, "q")):
+    return qt.angle(*_quaternion_args((p, "p"), (q, "q")))
+
+
+def rotation_vector(q: Any, reference: Any) -> FloatArray:
+    """Rotation vector (rad, fixed frame) of unit quaternions relative to a reference.
+
+    The view of an orientation that :mod:`tpdmp.plot` draws: ``r = 2 log(q r*)``, the shortest
+    rotation taking ``reference`` to ``q`` (axis ``r / |r|``, angle ``|r|`` =
+    :func:`rotation_angle`); the same for either sign of each quaternion.
+
+    Parameters
+    ----------
+    q, reference : array_like, shape (..., 4)
+        ``w, x, y, z``, norms within :data:`NORM_TOL` of 1 (normalized); broadcast against
+        each other.
+
+    Returns
+    -------
+    r : ndarray, shape (..., 3)
+        Components about the fixed x, y, z axes, ``|r|`` in ``[0, pi]``.
+    """
+    return qt.error(*_quaternion_args((q, "q"), (reference, "reference")))
+
+
+def _quaternion_args(*named: tuple[Any, str]) -> list[FloatArray]:
+    """Arguments ``(value, name)`` as unit quaternions (..., 4), ValueError naming them."""
+    out = []
+    for v, name in named:
         a = as_finite_array(v, name)
         if a.ndim == 0 or a.shape[-1] != 4:
             raise ValueError(f"{name} must have shape (..., 4) (w, x, y, z), got {a.shape}")
-        args.append(_unit(a, name))
-    return qt.angle(*args)
+        out.append(_unit(a, name))
+    return out
+
+
+def column_names(kinds: Any) -> list[str]:
+    """Default names of the columns of a demo row in the layout ``kinds``.
+
+    Parameters
+    ----------
+    kinds : {'pose', 'quaternion'} or sequence of {'linear', 'quaternion'}
+        As in :class:`PoseDMP`.
+
+    Returns
+    -------
+    names : list of str, length n_columns
+        ``x, y, z, qw, qx, qy, qz`` for ``'pose'``; otherwise ``x0, x1, ...`` for the linear
+        columns and ``qw, qx, qy, qz`` per quaternion (``q0w, ..., q1w, ...`` for several).
+    """
+    ks = _kinds(kinds)
+    if ks == LAYOUTS["pose"]:
+        return ["x", "y", "z", "qw", "qx", "qy", "qz"]
+    n_q = ks.count("quaternion")
+    out: list[str] = []
+    j = b = 0
+    for k in ks:
+        if k == "quaternion":
+            out += [f"q{'' if n_q == 1 else b}{a}" for a in "wxyz"]
+            b += 1
+        else:
+            out.append(f"x{j}")
+            j += 1
+    return out
+
+
+def _estimator_labels(kinds: tuple[str, ...], names: Sequence[str]) -> tuple[tuple[str, str], ...]:
+    """How the wrapped estimator's messages name its DOFs (``BaseTaskDMP._dof_name``): a linear
+    DOF by its column, a tangent DOF as a component of the orientation's rotation vector (rad)."""
+    out: list[tuple[str, str]] = []
+    c = 0
+    for k in kinds:
+        if k == "linear":
+            out.append((f"column {names[c]} (in the demos' units)", ""))
+        else:
+            cols = ",".join(names[c:c + 4])
+            out += [(f"the {a} component of the rotation vector (fixed axes) of the orientation "
+                     f"{cols}", " rad") for a in "xyz"]
+        c += KINDS[k][0]
+    return tuple(out)
 
 
 def _kinds(kinds: Any) -> tuple[str, ...]:
@@ -177,6 +249,11 @@ class PoseDMP(Saveable):
     start_ : ndarray, shape (n_columns,)
         Default start: the mean demonstrated start (quaternions: normalized mean of the
         sign-aligned starts).
+    goal_ : ndarray, shape (n_columns,)
+        Default goal: the mean demonstrated goal, the one :meth:`generate` aims at when the
+        goals are not learned (quaternions: ``exp(c / 2) q_ref`` with ``c`` the mean of the
+        goals' rotation vectors relative to ``q_ref_``); :meth:`predict_goal` gives the learned
+        goal for task parameters.
 
     Notes
     -----
@@ -264,7 +341,7 @@ class PoseDMP(Saveable):
             raise ValueError(f"{name} must have shape ({lay.n_cols},) (layout {lay.kinds}), got "
                              f"{P.shape}")
         for b, (c, _) in enumerate(lay.quats):
-            P[c:c + 4] = _unit(P[c:c + 4], f"{name} (quaternion {b})")
+            P[c:c + 4] = _unit(P[c:c + 4], f"{name} ({self._quat_columns(b)})")
         return P
 
     def _goal_tangent(self, goal: Any) -> FloatArray:
@@ -314,6 +391,8 @@ class PoseDMP(Saveable):
         kinds = _kinds(self.kinds)
         est = _new_estimator(self.estimator)
         lay = _Layout(kinds)
+        names = self._column_names(kinds)
+        est._dof_labels = _estimator_labels(kinds, names)  # its warnings name our columns
         demo_list, time_list = check_demos(demos, times)
         if demo_list[0].shape[1] != lay.n_cols:
             raise ValueError(f"demos must have {lay.n_cols} columns for kinds {kinds}, got "
@@ -332,9 +411,9 @@ class PoseDMP(Saveable):
         for b, (c, _) in enumerate(lay.quats):
             for o, d in enumerate(demo_list):
                 d[:, c:c + 4] = qt.make_continuous(
-                    _unit(d[:, c:c + 4], f"demos[{o}] (quaternion {b})"))
+                    _unit(d[:, c:c + 4], f"demos[{o}] ({self._quat_columns(b)})"))
                 Qg[o, b] = (d[-1, c:c + 4] if G is None
-                            else _unit(G[o, c:c + 4], f"goals[{o}] (quaternion {b})"))
+                            else _unit(G[o, c:c + 4], f"goals[{o}] ({self._quat_columns(b)})"))
             q_ref[b] = qt.mean(Qg[:, b])
             for o, d in enumerate(demo_list):  # one hemisphere: the reference's
                 if float(Qg[o, b] @ q_ref[b]) < 0.0:
@@ -343,7 +422,7 @@ class PoseDMP(Saveable):
         C = np.empty((len(demo_list), n_q, 3))
         for b in range(n_q):
             C[:, b] = qt.error(Qg[:, b], q_ref[b])
-            _check_angle(C[:, b], f"the goals of quaternion {b} from their mean",
+            _check_angle(C[:, b], f"the goals of {self._quat_columns(b)} from their mean",
                          sequence=False)
         self_like = _Fitted(lay, q_ref)
         Y = []
@@ -351,7 +430,7 @@ class PoseDMP(Saveable):
             y = self_like._to_tangent(d, C[o], Qg[o])
             for b in range(n_q):
                 _check_angle(C[o, b] - lay.tangent(y, b),
-                             f"demos[{o}] (quaternion {b}) from its goal")
+                             f"demos[{o}] ({self._quat_columns(b)}) from its goal")
             Y.append(y)
         Yg = None
         if G is not None:
@@ -371,7 +450,21 @@ class PoseDMP(Saveable):
             start[c:c + 4] = qt.normalize(start[c:c + 4])
         self.__dict__.update(estimator_=est, kinds_=kinds, q_ref_=q_ref, start_=start,
                              _layout=lay, _q_ref_list=q_ref.tolist())
+        self.goal_ = self._to_pose(est.goal_[None], est.goal_[None])[0][0]
         return self
+
+    def _column_names(self, kinds: tuple[str, ...]) -> list[str]:
+        """``dof_names_`` if set for this layout, else :func:`column_names`."""
+        names = getattr(self, "dof_names_", None)
+        n_cols = sum(KINDS[k][0] for k in kinds)
+        return [str(n) for n in names] if names and len(names) == n_cols else column_names(kinds)
+
+    def _quat_columns(self, b: int) -> str:
+        """Quaternion ``b`` in messages: ``columns qw,qx,qy,qz`` (its column names)."""
+        kinds = getattr(self, "kinds_", None) or _kinds(self.kinds)
+        names = self._column_names(kinds)
+        c = _Layout(kinds).quats[b][0]
+        return f"columns {','.join(names[c:c + 4])}"
 
     def _fitted(self) -> BaseTaskDMP:
         est = getattr(self, "estimator_", None)
@@ -569,7 +662,8 @@ class PoseDMP(Saveable):
 
     def trajectory_uncertainty(
         self, task_params: Any, start: Any = None, goal: Any = None, duration: Any = None,
-        n_steps: Any = None, kind: str = "calibrated",
+        n_steps: Any = None, kind: str = "calibrated", correlation: str | None = None,
+        reference: Any = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Mean pose trajectory and its predictive standard deviation.
 
@@ -580,29 +674,83 @@ class PoseDMP(Saveable):
         errors they are the standard deviations of the orientation's rotation about the three
         fixed axes.
 
+        With ``reference`` they are instead those of the orientation's rotation vector relative
+        to the reference, ``r = 2 log(q q_r*)`` (:func:`rotation_vector`, what
+        :mod:`tpdmp.plot` draws), to first order: a change ``dy`` of the tangent coordinates
+        turns the orientation by ``omega = J_l(-e) dy`` (fixed frame) and changes ``r`` by
+        ``J_l(r)^-1 omega``, so with ``A = J_l(r)^-1 J_l(-e)`` (a solve, no inverse) and the
+        three tangent coordinates taken as independent, ``sd_r = sqrt((A * A) @ sd_y^2)``.
+        ``A = I`` where ``r = -e`` (the reference is the goal); otherwise the band mixes the
+        axes by up to half the rotation angle between reference and goal.
+
         Parameters
         ----------
         task_params : array_like, shape (n_task_dims,)
         start, goal, duration, n_steps :
             As in :meth:`generate`.
         kind : {'calibrated', 'loo', 'gmr'}
+            As in :func:`tpdmp.estimators.uncertainty.trajectory_uncertainty`; ``'gmr'`` is the
+            GMR variance of the tangent-space forcing term propagated through the tangent DMP
+            (estimators with a forcing variance, :class:`tpdmp.TPDMP`).
+        correlation : {'independent', 'full'}, optional
+            ``kind='gmr'`` only (default 'independent'), as there.
+        reference : array_like, shape (n_columns,), optional
+            A pose whose quaternions are the references of the returned rotation sd (its
+            linear columns are not used); default None: the tangent coordinates' sd.
 
         Returns
         -------
         times : ndarray, shape (n_steps,)
         mean : ndarray, shape (n_steps, n_columns)
         sd : ndarray, shape (n_steps, n_dofs)
+            The linear DOFs' sd and 3 rotation sd (rad) per quaternion.
         """
         from . import uncertainty
 
         est = self._fitted()
+        ref = None if reference is None else self._pose_arg(reference, "reference")
         T = est._check_task_range(check_query_task(task_params, est.n_task_dims_))
         g = None if goal is None else self._goal_tangent(goal)
         G = self._goals_along(est, np.vstack([T, T]), g)
         y0 = self._start_tangent(start, G[0])
         t, mean, sd = uncertainty.trajectory_uncertainty(
-            est, T, start=y0, goal=g, duration=duration, n_steps=n_steps, kind=kind)
-        return t, self._to_pose(mean, G)[0], sd
+            est, T, start=y0, goal=g, duration=duration, n_steps=n_steps,
+            correlation=correlation, kind=kind)
+        P = self._to_pose(mean, G)[0]
+        if ref is not None:
+            sd = self._rotation_sd(mean, G, P, sd, ref)
+        return t, P, sd
+
+    def _rotation_sd(self, Y: FloatArray, G: FloatArray, P: FloatArray, sd: FloatArray,
+                     ref: FloatArray) -> FloatArray:
+        """The tangent sd of the poses ``P`` (from ``Y`` with goals ``G``) as the sd of their
+        rotation vectors relative to the quaternions of ``ref`` (see
+        :meth:`trajectory_uncertainty`)."""
+        lay = self._layout
+        out = np.array(sd, dtype=float)
+        for b, (c, d) in enumerate(lay.quats):
+            e = lay.tangent(G, b) - lay.tangent(Y, b)
+            r = qt.error(P[:, c:c + 4], ref[c:c + 4])
+            A = np.linalg.solve(qt.left_jacobian(r), qt.left_jacobian(-e))
+            out[:, d:d + 3] = np.sqrt(np.einsum("nij,nj->ni", A * A, sd[:, d:d + 3] ** 2))
+        return out
+
+    def demonstrations(self) -> tuple[FloatArray, FloatArray]:
+        """The demonstrations the model learned from, as poses.
+
+        Returns
+        -------
+        times : ndarray, shape (n_steps,)
+            The common time grid of the (resampled) demos.
+        poses : ndarray, shape (n_demos, n_steps, n_columns)
+            Each demo resampled, its quaternions made sign-continuous and aligned with the
+            reference (the rotations the demos gave, either sign); unit quaternions. With
+            repeated recordings of a task value: their mean, as the estimator learned it.
+        """
+        est = self._fitted()
+        P = np.array([self._to_pose(est.positions_[o], est.goals_[o][None])[0]
+                      for o in range(est.n_demos_)])
+        return np.array(est.times_, dtype=float), P
 
     def infer_task(
         self, times: Any, positions: Any, *, duration: Any = None, goal: Any = None,
@@ -642,7 +790,7 @@ class PoseDMP(Saveable):
             u, P = _infer.check_observation(times, positions, lay.n_cols, tau)
             P = P.copy()
             for b, (c, _) in enumerate(lay.quats):
-                P[:, c:c + 4] = _unit(P[:, c:c + 4], f"positions (quaternion {b})")
+                P[:, c:c + 4] = _unit(P[:, c:c + 4], f"positions ({self._quat_columns(b)})")
             return u, _PoseFrame(self, est, P, g)
 
         return _infer.infer_task(est, times, positions, duration=duration, widen=widen,
@@ -664,8 +812,8 @@ class PoseDMP(Saveable):
         out = np.empty((est.n_demos_, len(lay.kinds)))
         lin = [i for i, k in enumerate(lay.kinds) if k == "linear"]
         quat = [i for i, k in enumerate(lay.kinds) if k == "quaternion"]
-        for o in range(est.n_demos_):
-            ref, _ = self._to_pose(est.positions_[o], est.goals_[o][None])
+        _, demos = self.demonstrations()
+        for o, ref in enumerate(demos):
             _, P = self.generate(est.task_params_[o], start=ref[0])
             out[o, lin] = np.abs(P[:, lay.lin_cols] - ref[:, lay.lin_cols]).max(axis=0)
             for b, i in enumerate(quat):
@@ -733,6 +881,8 @@ class PoseDMP(Saveable):
                               _layout=lay, _q_ref_list=q_ref.tolist())
         if names is not None:
             model.dof_names_ = names
+        est._dof_labels = _estimator_labels(kinds, model._column_names(kinds))
+        model.goal_ = model._to_pose(est.goal_[None], est.goal_[None])[0][0]
         return model
 
 
