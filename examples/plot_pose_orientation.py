@@ -17,7 +17,7 @@ three demonstrations.
 import matplotlib.pyplot as plt
 import numpy as np
 
-from tpdmp import TPDMP
+from tpdmp import TPDMP, plot
 from tpdmp.datasets.families import get_pose_family
 from tpdmp.estimators.pose import PoseDMP, rotation_angle
 
@@ -52,6 +52,14 @@ ax0.set(xlabel="x (m)", ylabel="y (m)", title="path (dotted: truth)")
 ax1.set(xlabel="t (s)", ylabel="rotation from the start (rad)", title="orientation")
 ax1.legend()
 fig.tight_layout()
+
+# %%
+# The same motions as :mod:`tpdmp.plot` draws a pose model: x, y, z and the orientation as its
+# rotation vector from the mean demonstrated start orientation (rad, fixed axes; the curves
+# start together and end at the goal orientation learned for each T), with the calibrated 95 %
+# band propagated to those coordinates, the demonstrations dashed and the 3-D path. The band
+# grows outside the demonstrated range (T = 0.70).
+fig = plot.plot_generated(model, [0.36, 0.52, 0.70], uncertainty="calibrated", units="m")
 
 # %%
 # A control loop: the cup moves from 0.40 to 0.55 after 0.6 s. The goal orientation follows;
