@@ -262,7 +262,7 @@ def test_pose_invalid_input_names_the_argument():
     bad = P[:60].copy()
     bad[5, 3:] *= 1.5
     for args, kw, match in [((t[:60], P[:60, :6]), {}, "positions must have shape"),
-                            ((t[:60], bad), {}, r"positions \(quaternion 0\) must hold unit"),
+                            ((t[:60], bad), {}, r"positions \(columns qw,qx,qy,qz\) must hold unit"),
                             ((t[:60], P[:60]), {"goal": P[-1, :6]}, "goal must have shape"),
                             ((t[:4], P[:4]), {}, "times must have at least 5")]:
         with pytest.raises(ValueError, match=match):
