@@ -609,8 +609,18 @@ def test_inspect_and_generate_of_a_pose_model(pose_file, tmp_path):
     r = run("infer", str(out), "--motion", str(part), "--json")
     assert r.exit_code == 0, r.output
     est = model.infer_task(data[:, 0], data[:, 1:])
-    assert json.loads(r.stdout)["task_params"] == est.task_params.tolist()
+    info = json.loads(r.stdout)
+    assert info["task_params"] == est.task_params.tolist()
     assert abs(est.task_params[0] - 0.4) <= 1e-6 * np.ptp(model.estimator_.task_params_)
+    # the residual per estimator DOF is named: the position columns, then the rotation's axes
+    position = lines[0].split(",")[1:4]
+    assert info["residual_rms_names"] == [*position, "rot_x", "rot_y", "rot_z"]
+    assert len(info["residual_rms"]) == 6
+    r = run("infer", str(out), "--motion", str(part))
+    assert r.exit_code == 0, r.output
+    shown = r.stdout.split("residual rms ")[1].split(", ")
+    assert [w.split(" ")[0] for w in shown] == info["residual_rms_names"]
+    assert all(w.strip().endswith(" rad") for w in shown[3:]), shown
 
 
 def test_a_pose_model_saved_by_the_api_generates_from_the_command_line(pose_file, tmp_path):

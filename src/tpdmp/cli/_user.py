@@ -226,6 +226,16 @@ def _dof_headers(model: Any, prefix: str, rot: str) -> list[str]:
     return out
 
 
+def _residual_labels(model: Any) -> tuple[list[str], list[str]]:
+    """Names and units of ``infer_task``'s per-DOF residual: the column names; for a PoseDMP's
+    quaternion ``rot_x, rot_y, rot_z`` (the rotation's components, rad)."""
+    if not is_pose(model):
+        return _names(model), [""] * len(_names(model))
+    heads = _dof_headers(model, "", "rot")
+    return ([h[1:] if h.startswith("_") else h for h in heads],
+            [" rad" if h.startswith("rot") else "" for h in heads])
+
+
 def _named(v: Any) -> Any:
     """A callable as its name (a hyper-parameter such as a kernel), anything else as it is."""
     return getattr(v, "__name__", repr(v)) if callable(v) else v
@@ -795,7 +805,8 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
                                    uncertainty=uncertainty)
             info = {"task_params": est.task_params.tolist(), "sd": _finite_or_none(est.sd),
                     "cov": _finite_or_none(est.cov),
-                    "residual_rms": est.residual_rms.tolist(), "n_used": est.n_used,
+                    "residual_rms": est.residual_rms.tolist(),
+                    "residual_rms_names": _residual_labels(model)[0], "n_used": est.n_used,
                     "observed_seconds": float(t[-1] - t[0]),
                     "duration": float(_inner(model).duration_ if duration is None
                                       else duration),
@@ -807,10 +818,12 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
             vals = ", ".join(f"{v:.6g} +- {s:.3g}" for v, s in zip(
                 est.task_params, est.sd, strict=True))
             print(f"T = {vals} (1 sd, {uncertainty})")
+            names, units = _residual_labels(model)
+            rms = ", ".join(f"{n} {v:.3g}{u}" for n, u, v in zip(names, units, est.residual_rms,
+                                                                 strict=True))
             print(f"from {est.n_used} samples, {info['observed_seconds']:.4g} s of a "
                   f"{info['duration']:.4g} s motion; distance from the demonstrated task "
-                  f"parameters {est.distance:.3g} spreads; residual rms per DOF "
-                  f"{', '.join(f'{v:.3g}' for v in est.residual_rms)}")
+                  f"parameters {est.distance:.3g} spreads; residual rms {rms}")
             if not est.converged:
                 note("warning: the search did not converge; the estimate may be poor")
             if not est.identifiable.all():
