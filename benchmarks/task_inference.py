@@ -31,7 +31,8 @@ the committed seed-18 draw, GMR1S, the same cases and fractions as above): the c
 (:data:`CANDIDATES`) are ``'residual'`` (no model error) and the calibrated band's model error
 (``uncertainty='calibrated'``) correlated as ``'same-sign'`` (the band's sd per DOF, one error
 of one sign over the part) or ``'measured'`` (the band's signed leave-one-out error shapes,
-:func:`tpdmp.estimators._calibration.error_shapes`), each times ``MODEL_SCALE`` in 1, 1.5, 2, 3, 4. The
+:func:`tpdmp.estimators._calibration.error_shapes`), each times a scale in 1, 1.5, 2, 3, 4 (the
+settings ``shapes`` and ``scale``, :func:`tpdmp.estimators._infer.make_settings`). The
 coverage of a candidate is the fraction of the *identifiable* (task, dim) pairs (``sd <= 0.5``
 spreads, :data:`tpdmp.estimators._infer.IDENTIFIABLE_SD`; a dim reported as not determined makes no claim)
 with ``|T_hat - T*| <= 2 sd``, pooled over the two fractions, per set. Chosen: among the
@@ -55,7 +56,8 @@ condition, the lower 60 % sum of the two if both qualify.)
 **Identifiability** (item 2; decided on the tune halves before the validation run, after the
 first tune run showed the fallback at work on them): a direction of ``T`` counts as not
 determined when its sd exceeds 0.5 spreads (:data:`tpdmp.estimators._infer.IDENTIFIABLE_SD`, fixed a
-priori) in the covariance named by :data:`tpdmp.estimators._infer.IDENTIFY`: ``'residual'`` (white and
+priori) in the covariance named by the setting ``identify`` (default
+:data:`tpdmp.estimators._infer.IDENTIFY`): ``'residual'`` (white and
 smooth parts), ``'white'`` (the white part alone: the data's sensitivity to ``T`` against the
 sensor noise) or ``'off'`` (only the exact null space of the Jacobian). Chosen: the one with the
 lowest median error at 60 %, then at 30 %, summed over the two tune sets (scratch run, results
@@ -73,6 +75,9 @@ Usage::
 
     python benchmarks/task_inference.py [--set hand|generated|both] [--methods GMR1S,Linear2S]
         [--families a,b] [--half tune|validate] [--tune uncertainty|weights|identify]
+
+The tune mode passes each candidate as explicit settings (:class:`tpdmp.estimators._infer._Settings`,
+the private ``settings`` of :func:`tpdmp.estimators._infer.infer_task`); it changes no module state.
 
 writes ``benchmarks/results/task_inference.md`` and ``.json`` and prints the Markdown. The
 methods are fitted one after another in this process (timings are of single calls, on a shared
@@ -107,12 +112,15 @@ FRACTIONS = (0.3, 0.6)
 TARGETS = {0.3: 0.05, 0.6: 0.02}
 
 
-#: the candidates of the tune rule (docstring): (shapes, MODEL_SCALE); scale 0 is 'residual'
+#: the candidates of the tune rule (docstring): (shapes, scale) of
+#: :func:`tpdmp.estimators._infer.make_settings`; scale 0 is 'residual'
 CANDIDATES = [("residual", 0.0)] + [(v, c) for v in ("same-sign", "measured")
                                     for c in (1.0, 1.5, 2.0, 3.0, 4.0)]
 NOMINAL = 0.95
-WEIGHT_VALUES = ("none", "band", "gls")
+WEIGHT_VALUES = ("none", "band", "gls")  # the order of the tables
 IDENTIFY_VALUES = ("off", "white", "residual")
+assert set(WEIGHT_VALUES) == set(_infer.WEIGHTS_CHOICES)
+assert set(IDENTIFY_VALUES) == set(_infer.IDENTIFY_CHOICES)
 
 
 def family_set(which: str, half: str = "validate", seed: int = SEED) -> list[Family]:
@@ -141,29 +149,40 @@ def _observed(family: Family) -> Any:
             yield T, xs, frac, n, y
 
 
+def _infer_with(model: Any, times: Any, y: Any, st: Any, uncertainty: str) -> Any:
+    """``model.infer_task(times, y, uncertainty=uncertainty)`` with the settings ``st``
+    (:class:`tpdmp.estimators._infer._Settings`) instead of the defaults: the estimators'
+    ``infer_task`` (GMR1S: :meth:`tpdmp.BaseTaskDMP.infer_task`) is ``_infer.infer_task(self,
+    ...)`` with :data:`~tpdmp.estimators._infer.DEFAULT_SETTINGS`; nothing global is changed."""
+    from tpdmp.estimators.base import BaseTaskDMP
+
+    if type(model).infer_task is not BaseTaskDMP.infer_task:
+        raise ValueError(f"{type(model).__name__}.infer_task is not BaseTaskDMP's")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _infer.infer_task(model, times, y, uncertainty=uncertainty, settings=st)
+
+
 def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
     """Every candidate of :data:`CANDIDATES` on every case: errors, sd, identifiable flags."""
     rows = []
-    shapes0, scale0 = _infer.MODEL_SHAPES, _infer.MODEL_SCALE
     for family in fams:
         model, _ = fit(family, method)
         spread = np.ptp(family.task, axis=0)
         cases = []
         for T, _, frac, n, y in _observed(family):
             out = {}
-            for shapes, c in CANDIDATES:
-                _infer.MODEL_SHAPES, _infer.MODEL_SCALE = shapes, c
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    est = model.infer_task(family.truth_times[:n], y,
-                                           uncertainty="residual" if c == 0 else "calibrated")
+            for shapes, c in CANDIDATES:  # 'residual': no model error, the defaults unused
+                st = (_infer.DEFAULT_SETTINGS if c == 0
+                      else _infer.make_settings(shapes=shapes, scale=c))
+                est = _infer_with(model, family.truth_times[:n], y, st,
+                                  "residual" if c == 0 else "calibrated")
                 e = (est.task_params - T) / spread
                 out[f"{shapes}:{c:g}"] = {"err": float(np.linalg.norm(e)),
                                           "z": (np.abs(e) / (est.sd / spread)).tolist(),
                                           "sd": (est.sd / spread).tolist(),
                                           "ident": est.identifiable.tolist()}
             cases.append({"fraction": frac, "out": out})
-        _infer.MODEL_SHAPES, _infer.MODEL_SCALE = shapes0, scale0
         rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
         print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
     return rows
@@ -171,10 +190,11 @@ def tune_rows(fams: list[Family], method: str) -> list[dict[str, Any]]:
 
 def knob_rows(fams: list[Family], method: str, knob: str,
               values: tuple[str, ...]) -> list[dict[str, Any]]:
-    """The error (and identifiable flags) of every case for every value of the module constant
-    ``tpdmp.estimators._infer.<knob>`` (``WEIGHTS``, ``IDENTIFY``: the weighting and identifiability
-    rules), ``uncertainty='residual'``."""
-    rows, old = [], getattr(_infer, knob)
+    """The error (and identifiable flags) of every case for every value of one setting
+    ``knob`` (``'weights'``, ``'identify'``: the weighting and identifiability rules; the
+    others at their defaults, :func:`tpdmp.estimators._infer.make_settings`),
+    ``uncertainty='residual'``."""
+    rows = []
     for family in fams:
         model, _ = fit(family, method)
         spread = np.ptp(family.task, axis=0)
@@ -182,14 +202,11 @@ def knob_rows(fams: list[Family], method: str, knob: str,
         for T, _, frac, n, y in _observed(family):
             err, ident = {}, {}
             for v in values:
-                setattr(_infer, knob, v)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    est = model.infer_task(family.truth_times[:n], y, uncertainty="residual")
+                est = _infer_with(model, family.truth_times[:n], y,
+                                  _infer.make_settings(**{knob: v}), "residual")
                 err[v] = float(np.linalg.norm((est.task_params - T) / spread))
                 ident[v] = est.identifiable.tolist()
             cases.append({"fraction": frac, "err": err, "ident": ident})
-        setattr(_infer, knob, old)
         rows.append({"family": family.name, "set": _set_of(family), "cases": cases})
         print(f"# {family.name} {method} done", file=sys.stderr, flush=True)
     return rows
@@ -437,8 +454,8 @@ def main(argv: list[str] | None = None) -> int:
             trows = tune_rows(fams, "GMR1S")
             chosen, lines = tune_choice(trows)
         else:
-            knob, values, choose = {"weights": ("WEIGHTS", WEIGHT_VALUES, weight_choice),
-                                    "identify": ("IDENTIFY", IDENTIFY_VALUES,
+            knob, values, choose = {"weights": ("weights", WEIGHT_VALUES, weight_choice),
+                                    "identify": ("identify", IDENTIFY_VALUES,
                                                  identify_choice)}[args.tune]
             trows = knob_rows(fams, "GMR1S", knob, values)
             chosen, lines = choose(trows)

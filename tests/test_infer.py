@@ -184,6 +184,103 @@ def test_an_undetermined_direction_falls_back_to_the_demos_mean():
         assert abs(est.task_params[0] - 0.14) <= 1e-6 * 0.1
 
 
+
+@pytest.fixture(scope="module")
+def fold_part():
+    """TPDMP on the fold family and the first 40 % of a ground-truth motion plus noise (so the
+    calibrated model error, the weighting and the identifiability rule all matter)."""
+    f = get_family("fold")
+    m = _quiet_fit(TPDMP(), f.demos, f.task, f.times)
+    xs = f.truth[f.interp][2]
+    t, x = _part(f.truth_times, xs, 0.4)
+    x = x + np.random.default_rng(7).normal(0.0, 1e-3, x.shape)
+    return m, t, x
+
+
+def _same_estimate(a, b):
+    """Bit equality of every field of two TaskEstimates."""
+    for fa, fb in zip(a, b, strict=True):
+        assert np.array_equal(np.asarray(fa), np.asarray(fb))
+
+
+#: settings unlike the defaults in every field
+OTHER = _infer.make_settings(shapes="same-sign", scale=1.5, weights="band", identify="white")
+
+
+def test_settings_in_concurrent_threads_give_their_serial_results(fold_part):
+    """Two threads, each calling infer_task several times with its own settings (the default
+    and OTHER), started together: every result equals the serial one of its settings bit for
+    bit (same operations on the same inputs in one process). With the settings read from
+    module globals (the old design, a tune run assigning them) one thread's assignment would
+    change the other's results."""
+    import threading
+
+    m, t, x = fold_part
+    serial = {k: _infer.infer_task(m, t, x, settings=st)
+              for k, st in (("default", _infer.DEFAULT_SETTINGS), ("other", OTHER))}
+    assert not np.array_equal(serial["default"].sd, serial["other"].sd)  # they differ
+    assert not np.array_equal(serial["default"].task_params, serial["other"].task_params)
+    _same_estimate(serial["default"], m.infer_task(t, x))  # the public method's defaults
+    results: dict[str, list] = {"default": [], "other": []}
+    barrier = threading.Barrier(2)
+
+    def run(key, st):
+        barrier.wait()
+        for _ in range(6):
+            results[key].append(_infer.infer_task(m, t, x, settings=st))
+
+    threads = [threading.Thread(target=run, args=("default", _infer.DEFAULT_SETTINGS)),
+               threading.Thread(target=run, args=("other", OTHER))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for key, out in results.items():
+        assert len(out) == 6
+        for est in out:
+            _same_estimate(est, serial[key])
+
+
+def test_the_module_constants_are_not_read_at_call_time(fold_part, monkeypatch):
+    """The defaults are read once into DEFAULT_SETTINGS: reassigning the documented names
+    changes no result (it did when they were the switches)."""
+    m, t, x = fold_part
+    before = m.infer_task(t, x)
+    for name, value in zip(("MODEL_SHAPES", "MODEL_SCALE", "WEIGHTS", "IDENTIFY"), OTHER,
+                           strict=True):
+        monkeypatch.setattr(_infer, name, value)
+    _same_estimate(m.infer_task(t, x), before)
+    assert _infer.DEFAULT_SETTINGS == ("measured", 4.0, "none", "residual")
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"shapes": "same"}, r"settings\.shapes must be one of"),
+    ({"weights": None}, r"settings\.weights must be one of"),
+    ({"identify": "all"}, r"settings\.identify must be one of"),
+    ({"scale": -1.0}, r"settings\.scale must be finite and >= 0"),
+    ({"scale": np.inf}, r"settings\.scale must be finite and >= 0"),
+    ({"scale": "4"}, r"settings\.scale must be a number"),
+    ({"scale": True}, r"settings\.scale must be a number"),
+])
+def test_invalid_settings_name_the_field(fold_part, kwargs, match):
+    """make_settings refuses a bad value; infer_task refuses a hand-built _Settings with it
+    (and anything that is not a _Settings) before any work."""
+    m, t, x = fold_part
+    with pytest.raises(ValueError, match=match):
+        _infer.make_settings(**kwargs)
+    bad = _infer.DEFAULT_SETTINGS._replace(**kwargs)
+    with pytest.raises(ValueError, match=match):
+        _infer.infer_task(m, t, x, settings=bad)
+
+
+def test_settings_must_be_a_settings_tuple(fold_part):
+    m, t, x = fold_part
+    with pytest.raises(ValueError, match="settings must be a _Settings"):
+        _infer.infer_task(m, t, x, settings=tuple(_infer.DEFAULT_SETTINGS))
+    with pytest.raises(ValueError, match="settings must be a _Settings"):
+        _infer.infer_task(m, t, x, settings={"scale": 4.0})
+
+
 def test_error_shapes_have_the_band_as_pointwise_sd():
     """The model error as shapes (the leave-one-out errors, one same-sign shape per DOF for
     the own error and noise) has the calibrated band as its pointwise sd on the calibration's

@@ -75,6 +75,12 @@ the estimate under-states the error that matters here: the band is calibrated on
 and inside the demonstrated set holds less than its nominal rate (87.6 % sealed, the uncertainty
 page).
 
+Settings. The tuned choices (the model error's correlation and multiplier, the weighting, the
+identifiability rule) are one immutable :class:`_Settings`, :data:`DEFAULT_SETTINGS` unless
+another is passed to :func:`infer_task` (its private ``settings``; the benchmark's tune mode
+does): nothing is read from module state at call time, so calls in concurrent threads with
+different settings give each its own serial result.
+
 Directions the part does not determine. Where ``J`` has rank below ``n_task_dims`` (singular
 values below :data:`RANK_RTOL` of the largest), or the residual's covariance (white and smooth
 parts, without the model error) gives a direction an sd above :data:`IDENTIFIABLE_SD` spreads,
@@ -138,7 +144,14 @@ FD_STEP = 1e-6
 CHECK_RTOL = 1e-8
 #: the choices of ``uncertainty``
 UNCERTAINTIES = ("calibrated", "residual")
-#: multiplier of the calibrated band's model error in ``cov`` (``uncertainty='calibrated'``)
+#: the choices of :attr:`_Settings.shapes`, :attr:`_Settings.weights`, :attr:`_Settings.identify`
+SHAPES_CHOICES = ("measured", "same-sign")
+WEIGHTS_CHOICES = ("none", "band", "gls")
+IDENTIFY_CHOICES = ("residual", "white", "off")
+#: The default settings (:data:`DEFAULT_SETTINGS`), one name each for the documentation; the
+#: library reads them only once, here: reassigning a name changes nothing (give another
+#: :class:`_Settings` to :func:`infer_task` instead). Multiplier of the calibrated band's model
+#: error in ``cov`` (``uncertainty='calibrated'``):
 MODEL_SCALE = 4.0
 #: how that model error is correlated: ``'measured'``, the band's leave-one-out error shapes
 #: (:func:`tpdmp.estimators._calibration.error_shapes`), or ``'same-sign'``, the band's sd as one error of
@@ -157,6 +170,74 @@ IDENTIFY = "residual"
 IDENTIFIABLE_SD = 0.5
 #: singular values of the Jacobian below this fraction of the largest count as zero
 RANK_RTOL = 1e-10
+
+
+class _Settings(NamedTuple):
+    """The tuned choices of :func:`infer_task`, immutable and passed down explicitly (no module
+    state is read at call time, so concurrent calls with different settings do not interact).
+    Build one with :func:`make_settings` (validated); :data:`DEFAULT_SETTINGS` holds the defaults.
+
+    Attributes
+    ----------
+    shapes : {'measured', 'same-sign'}
+        Correlation of the calibrated model error (:data:`MODEL_SHAPES`).
+    scale : float
+        Its multiplier, finite and >= 0 (:data:`MODEL_SCALE`).
+    weights : {'none', 'band', 'gls'}
+        Weighting of the residuals (:data:`WEIGHTS`).
+    identify : {'residual', 'white', 'off'}
+        The covariance that decides ``identifiable`` (:data:`IDENTIFY`).
+    """
+
+    shapes: str
+    scale: float
+    weights: str
+    identify: str
+
+
+def make_settings(shapes: Any = MODEL_SHAPES, scale: Any = MODEL_SCALE, weights: Any = WEIGHTS,
+             identify: Any = IDENTIFY) -> _Settings:
+    """Validated :class:`_Settings` (the defaults for what is not given).
+
+    Parameters
+    ----------
+    shapes : {'measured', 'same-sign'}
+    scale : float
+        Finite, >= 0.
+    weights : {'none', 'band', 'gls'}
+    identify : {'residual', 'white', 'off'}
+
+    Returns
+    -------
+    _Settings
+
+    Raises
+    ------
+    ValueError
+        A value not among its choices, or ``scale`` not a finite number >= 0 (named).
+    """
+    for name, value, choices in (("shapes", shapes, SHAPES_CHOICES),
+                                 ("weights", weights, WEIGHTS_CHOICES),
+                                 ("identify", identify, IDENTIFY_CHOICES)):
+        if not isinstance(value, str) or value not in choices:
+            raise ValueError(f"settings.{name} must be one of {choices}, got {value!r}")
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating, np.integer)):
+        raise ValueError(f"settings.scale must be a number, got {scale!r}")
+    if not (math.isfinite(float(scale)) and float(scale) >= 0.0):
+        raise ValueError(f"settings.scale must be finite and >= 0, got {scale!r}")
+    return _Settings(shapes, float(scale), weights, identify)
+
+
+def _check_settings(value: Any) -> _Settings:
+    """``value`` if it is a valid :class:`_Settings` (ValueError naming ``settings``)."""
+    if not isinstance(value, _Settings):
+        raise ValueError(f"settings must be a _Settings (tpdmp.estimators._infer.make_settings), "
+                         f"got {type(value).__name__}")
+    return make_settings(*value)
+
+
+#: the settings :func:`infer_task` uses unless given others (the tuned choices above)
+DEFAULT_SETTINGS = make_settings()
 
 
 class TaskEstimate(NamedTuple):
@@ -501,28 +582,35 @@ class _Cov(NamedTuple):
             cov[np.ix_(reach, reach)] = np.inf
         return cov
 
-    def unidentified(self) -> FloatArray:
+    def basis(self, identify: str) -> FloatArray:
+        """The covariance that decides identifiability (:attr:`_Settings.identify`; 'off':
+        ``residual``, unused)."""
+        return self.white if identify == "white" else self.residual
+
+    def unidentified(self, identify: str) -> FloatArray:
         """Orthonormal directions (k, D): the null space and the eigenvectors of the
         residual's covariance on the rest whose sd exceeds :data:`IDENTIFIABLE_SD` spreads
-        (what the observed part determines; the model error is not a lack of data)."""
+        (what the observed part determines; the model error is not a lack of data);
+        ``identify`` as :attr:`_Settings.identify`."""
         D = self.finite.shape[0]
         if self.null.shape[0] == D:
             return self.null
         rest = _complement(self.null, D)  # (D - k, D)
-        if IDENTIFY == "off":
+        if identify == "off":
             return self.null
-        basis = self.white if IDENTIFY == "white" else self.residual
+        basis = self.basis(identify)
         w, Q = np.linalg.eigh(rest @ basis @ rest.T)
         bad = (Q.T @ rest)[np.sqrt(np.maximum(w, 0.0)) > IDENTIFIABLE_SD]
         return np.vstack([self.null, bad])
 
 
-    def undetermined(self, V: FloatArray) -> bool:
+    def undetermined(self, V: FloatArray, identify: str) -> bool:
         """Whether every direction of ``V`` (k, D) has a residual sd above
-        :data:`IDENTIFIABLE_SD` spreads (infinite where it reaches the null space)."""
-        if IDENTIFY == "off":
+        :data:`IDENTIFIABLE_SD` spreads (infinite where it reaches the null space);
+        ``identify`` as :attr:`_Settings.identify`."""
+        if identify == "off":
             return True
-        basis = self.white if IDENTIFY == "white" else self.residual
+        basis = self.basis(identify)
         if self.null.shape[0]:
             reach = np.abs(V @ self.null.T).max(axis=1) > RANK_RTOL
         else:
@@ -602,21 +690,22 @@ def _search(p: _Problem) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
     return best
 
 
-def _model_shapes(p: _Problem, T: FloatArray, distance: float) -> FloatArray:
+def _model_shapes(p: _Problem, T: FloatArray, distance: float, shapes: str,
+                  scale: float) -> FloatArray:
     """The calibrated band's model error at ``T`` on the observed part as shapes (k, n, B),
     weighted like the residuals (:func:`tpdmp.estimators._calibration.error_shapes`, times
-    :data:`MODEL_SCALE`)."""
+    ``scale``); ``shapes`` as :attr:`_Settings.shapes`."""
     from ._calibration import GROWTH_POWER, calibrated_sd, error_shapes
 
     given = p.frame.goal is not None
     with quiet():  # the calibration's refits and generates
-        if MODEL_SHAPES == "measured":
+        if shapes == "measured":
             S = error_shapes(p.model, T, p.u, p.tau, given, outside=distance, power=GROWTH_POWER)
         else:
             m = calibrated_sd(p.model, T, p.u, p.tau, given, outside=distance, power=GROWTH_POWER)
             S = np.zeros((p.B,) + m.shape)
             S[np.arange(p.B), :, np.arange(p.B)] = m.T
-    return MODEL_SCALE * S / p.ranges
+    return scale * S / p.ranges
 
 
 def _band(p: _Problem, T: FloatArray) -> FloatArray:
@@ -647,7 +736,7 @@ def _fallback(p: _Problem, z: FloatArray, bad: FloatArray,
 def infer_task(
     model: Any, times: Any, positions: Any, duration: Any = None, goal: Any = None,
     widen: Any = WIDEN, uncertainty: str = "calibrated", frame: Any = None,
-    direct: Any = None,
+    direct: Any = None, settings: Any = DEFAULT_SETTINGS,
 ) -> TaskEstimate:
     """The task parameters of a motion in progress (see the module docstring).
 
@@ -677,6 +766,9 @@ def infer_task(
     direct : callable, optional
         ``direct(T, X0, goals, u, tau) -> (G, n, n_dofs)``: the estimator's motions at the
         observed times, for an estimator that is not a DMP (TP-GMM).
+    settings : _Settings
+        The tuned choices (private: the estimators' ``infer_task`` always give
+        :data:`DEFAULT_SETTINGS`; benchmarks/task_inference.py's tune mode gives others).
 
     Returns
     -------
@@ -691,6 +783,7 @@ def infer_task(
         raise ValueError(f"widen must be at most 1e6 spreads, got {widen!r}")
     if uncertainty not in UNCERTAINTIES:
         raise ValueError(f"uncertainty must be one of {UNCERTAINTIES}, got {uncertainty!r}")
+    st = _check_settings(settings)
     if frame is None:
         g = None if goal is None else check_vector(goal, model.n_dofs_, "goal")
         u, Y = check_observation(times, positions, model.n_dofs_, tau)
@@ -706,19 +799,20 @@ def infer_task(
     def covariance(z: FloatArray, r: FloatArray, J: FloatArray) -> tuple[_Cov, float]:
         T = p.task(z)
         distance = float(model.task_distance(T))
-        shapes = _model_shapes(p, T, distance) if uncertainty == "calibrated" else None
+        shapes = (_model_shapes(p, T, distance, st.shapes, st.scale)
+                  if uncertainty == "calibrated" else None)
         if shapes is not None:
             shapes = p.weigh(shapes).reshape(shapes.shape)
         return _covariance(r, J, n, p.B, shapes), distance
 
-    if WEIGHTS == "band":  # refit with the residuals divided by the band (module docstring)
+    if st.weights == "band":  # refit with the residuals divided by the band (module docstring)
         R = r.reshape(n, p.B)
         white = _white(R)
         m2 = _band(p, p.task(z)) ** 2  # (n, B): the band's variance, weighted like r
         floor = (0.1 * np.sqrt(m2).mean(axis=0)) ** 2
         p.weights = 1.0 / np.sqrt(white + m2 + floor + 1e-300)
         z, r, J, converged = _lm(p, z)
-    elif WEIGHTS == "gls":  # generalized least squares with the measured model-error shapes
+    elif st.weights == "gls":  # generalized least squares with the measured model-error shapes
         from ._calibration import GROWTH_POWER, error_shapes
 
         R = r.reshape(n, p.B)
@@ -735,17 +829,17 @@ def infer_task(
         z, r, J, converged = _lm(p, z)
 
     cov, distance = covariance(z, r, J)
-    bad = cov.unidentified()
+    bad = cov.unidentified(st.identify)
     if bad.shape[0]:
         fb = _fallback(p, z, bad)
         cov_fb, distance_fb = covariance(*fb[:3])
-        if cov_fb.undetermined(bad):  # else the data tell the mean from the estimate: keep it
+        if cov_fb.undetermined(bad, st.identify):  # else the data tell the mean from the estimate: keep it
             z, r, J, converged = fb
             cov, distance = cov_fb, distance_fb
     full = cov.full() * np.outer(p.spread, p.spread)
     sd = np.sqrt(np.diag(full))
-    basis = cov.white if IDENTIFY == "white" else cov.residual
-    known = np.sqrt(np.diag(cov._replace(finite=basis).full())) <= IDENTIFIABLE_SD
+    known = (np.sqrt(np.diag(cov._replace(finite=cov.basis(st.identify)).full()))
+             <= IDENTIFIABLE_SD)
     rms = np.sqrt(np.mean((r.reshape(n, p.B) * p.ranges) ** 2, axis=0))
     return TaskEstimate(p.task(z), full, sd, rms, n, converged,
                         "generate" if p.generated else "prefix", distance, known)
