@@ -18,7 +18,16 @@ family and fraction:
   judged on all cases). Targets (issue 19): <= 5 % at 30 %, <= 2 % at 60 %;
 * **coverage**: the fraction of (task, dimension) pairs with ``|T_hat - T*| <= 2 sd`` (nominal
   95.4 % for a Gaussian error), of all pairs, of the identifiable ones, and with
-  ``uncertainty='residual'``;
+  ``uncertainty='residual'``, pooled over the pairs of the set. The pairs are not independent:
+  a family's cases share its model and its misfit, and miss together (target3 misses 7 of 21
+  pairs at once). So each pooled coverage comes with a 95 % **family-cluster bootstrap
+  interval** (:func:`coverage_interval`: the set's families resampled with replacement,
+  :data:`BOOT_DRAWS` draws, seed :data:`BOOT_SEED`, the pooled coverage of each draw, its 2.5 and
+  97.5 % quantiles). *This interval is the one to judge "covers the truth at the stated rate"
+  against*: the nominal 95.4 % inside it is consistent with the stated rate given how few
+  families there are; the pooled point value alone is not. Also reported, clearly labelled:
+  the pooled coverage of all pairs over all families but the worst one (the family of the
+  lowest coverage at that fraction), to show how much one family carries;
 * **sd**: the median stated sd in % of the spread;
 * **cost**: the median CPU time of one default call after the model's calibration (its
   leave-one-out refits, once per model, are done before the first timed call; target < 10 ms
@@ -117,6 +126,9 @@ TARGETS = {0.3: 0.05, 0.6: 0.02}
 CANDIDATES = [("residual", 0.0)] + [(v, c) for v in ("same-sign", "measured")
                                     for c in (1.0, 1.5, 2.0, 3.0, 4.0)]
 NOMINAL = 0.95
+#: the family-cluster bootstrap of the coverage intervals (docstring)
+BOOT_DRAWS = 2000
+BOOT_SEED = 19
 WEIGHT_VALUES = ("none", "band", "gls")  # the order of the tables
 IDENTIFY_VALUES = ("off", "white", "residual")
 assert set(WEIGHT_VALUES) == set(_infer.WEIGHTS_CHOICES)
@@ -349,6 +361,83 @@ def summary(rows: list[dict[str, Any]], frac: float) -> dict[str, float]:
             "n": len(cs)}
 
 
+def _family_counts(rows: list[dict[str, Any]], frac: float, key: str,
+                   ident: bool) -> tuple[Any, Any]:
+    """Covered and total (task, dim) pairs per row (family) at ``frac``: arrays (F,), of the
+    pairs of ``key`` ('covered' or 'covered_res'), only the identifiable ones if ``ident``."""
+    k, n = [], []
+    for r in rows:
+        v = [c_ for c in r["cases"] if c["fraction"] == frac
+             for c_, ok in zip(c[key], c["ident"], strict=True) if ok or not ident]
+        k.append(sum(v))
+        n.append(len(v))
+    return np.array(k, dtype=float), np.array(n, dtype=float)
+
+
+def coverage_interval(rows: list[dict[str, Any]], frac: float, key: str = "covered",
+                      ident: bool = False, draws: int = BOOT_DRAWS,
+                      seed: int = BOOT_SEED) -> tuple[float, float]:
+    """95 % family-cluster bootstrap interval of the pooled coverage (docstring): the rows
+    (one family each) resampled with replacement ``draws`` times, the pooled coverage
+    ``sum covered / sum pairs`` of each draw (draws without a pair left out), its 2.5 and
+    97.5 % quantiles; (nan, nan) without pairs."""
+    k, n = _family_counts(rows, frac, key, ident)
+    if n.sum() == 0:
+        return float("nan"), float("nan")
+    idx = np.random.default_rng(seed).integers(0, len(rows), (draws, len(rows)))
+    ks, ns = k[idx].sum(axis=1), n[idx].sum(axis=1)
+    lo, hi = np.quantile(ks[ns > 0] / ns[ns > 0], [0.025, 0.975])
+    return float(lo), float(hi)
+
+
+def coverage_without_worst(rows: list[dict[str, Any]], frac: float) -> tuple[float, str]:
+    """The pooled coverage of all pairs without the family of the lowest coverage at
+    ``frac`` (the first of equal ones), and that family's name."""
+    k, n = _family_counts(rows, frac, "covered", False)
+    share = np.where(n > 0, k / np.maximum(n, 1.0), np.inf)
+    w = int(np.argmin(share))
+    keep = np.arange(len(rows)) != w
+    rest = float(k[keep].sum() / n[keep].sum()) if n[keep].sum() else float("nan")
+    return rest, rows[w]["family"]
+
+
+def coverage_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[dict[str, Any]]]:
+    """The coverage of every set and method with its bootstrap intervals (docstring)."""
+    lines = ["Coverage with its sampling uncertainty: the pooled coverage and its 95 % "
+             f"family-cluster bootstrap interval ({BOOT_DRAWS} draws of the set's families with "
+             f"replacement, seed {BOOT_SEED}; judge the nominal 95.4 % against the interval); "
+             "*w/o worst*: all pairs, all families but the one of the lowest coverage at that "
+             "fraction (named, its coverage):", "",
+             "| set | method | fraction | families | cov [95 % CI] | cov ident. [95 % CI] | "
+             "cov res. [95 % CI] | w/o worst family: cov (family, its cov) |",
+             "|---|---|---|---|---|---|---|---|"]
+    out = []
+    for st in ("hand", "generated"):
+        for meth in dict.fromkeys(r["method"] for r in rows):
+            rs = [r for r in rows if r["set"] == st and r["method"] == meth]
+            if not rs:
+                continue
+            for f in FRACTIONS:
+                sm = summary(rs, f)
+                cells, rec = [], {"set": st, "method": meth, "fraction": f}
+                for name, key, ident in (("coverage", "covered", False),
+                                         ("coverage_ident", "covered", True),
+                                         ("coverage_res", "covered_res", False)):
+                    lo, hi = coverage_interval(rs, f, key, ident)
+                    rec[name] = [sm[name], lo, hi]
+                    cells.append("-" if not np.isfinite(sm[name]) else
+                                 f"{100 * sm[name]:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
+                rest, worst = coverage_without_worst(rs, f)
+                k, n = _family_counts([r for r in rs if r["family"] == worst], f, "covered",
+                                      False)
+                rec["without_worst"] = [rest, worst]
+                out.append(rec)
+                lines.append(f"| {st} | {meth} | {100 * f:.0f} % | {len(rs)} | "
+                             + " | ".join(cells) + f" | {100 * rest:.1f} ({worst}, "
+                             f"{100 * k.sum() / max(n.sum(), 1.0):.0f} %) |")
+    return lines, out
+
+
 def _pct(v: float) -> str:
     return f"{100 * v:.2f}"
 
@@ -421,7 +510,7 @@ def markdown(rows: list[dict[str, Any]], command: str, wall: float,
                 f"{pair(rs, 'coverage_res', fmt='.1f')} | {1e3 * ms1:.1f} | "
                 f"{1e3 * float(np.median(allc)):.1f} | "
                 f"{'met' if not missed else 'missed: ' + ', '.join(missed)} |")
-    out.append("")
+    out += ["", *coverage_table(rows)[0], ""]
     return "\n".join(out)
 
 
@@ -487,8 +576,8 @@ def main(argv: list[str] | None = None) -> int:
         f"_{args.half}" if args.seed != SEED else "_tune" if args.half == "tune" else "")
     (RESULTS / f"{stem}.md").write_text(md)
     (RESULTS / f"{stem}.json").write_text(json.dumps(
-        {"command": command, "commit": _commit(), "wall_s": wall, "load": load, "rows": rows},
-        separators=(",", ":")) + "\n")
+        {"command": command, "commit": _commit(), "wall_s": wall, "load": load, "rows": rows,
+         "coverage": coverage_table(rows)[1]}, separators=(",", ":")) + "\n")
     print(md)
     return 0
 
