@@ -23,7 +23,7 @@ from tpdmp import PAPER_MODEL, TPDMP
 from tpdmp.core import dmp
 from tpdmp.core.gmm import condition, conditional_terms, gmr
 from tpdmp.estimators.base import _fast_query_task, _step_kernel
-from tpdmp.forcing import _predict, _prior
+from tpdmp.forcing import _predict, _prior, _term
 
 RTOL = 1e-10
 
@@ -1316,4 +1316,8 @@ def test_batched_goal_gives_the_bits_of_the_step_goal(kind):
     got = ft.goal(T)
     ref = np.array([ft.goal_point(t) for t in T])
     np.testing.assert_array_equal(got, ref)
+    for idx in ([0, 600], [1, 601, 602, 2][:_term.GOAL_POINT_ROWS]):  # a few rows (each by
+        # goal_point's computation) have the bits of the vectorized pass over many
+        assert 1 < len(idx) <= _term.GOAL_POINT_ROWS < T.shape[0]
+        np.testing.assert_array_equal(ft.goal(T[idx]), got[idx])
     assert kind not in ("blendgoal", "1dof") or not ft.identity  # beyond the box: blended

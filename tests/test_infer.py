@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -279,6 +280,75 @@ def test_settings_must_be_a_settings_tuple(fold_part):
         _infer.infer_task(m, t, x, settings=tuple(_infer.DEFAULT_SETTINGS))
     with pytest.raises(ValueError, match="settings must be a _Settings"):
         _infer.infer_task(m, t, x, settings={"scale": 4.0})
+
+
+
+def _problem(m, t, x):
+    """The search problem of infer_task on the part (t, x) of model m (defaults)."""
+    u = np.asarray(t, dtype=float) - t[0]
+    return _infer._Problem(m, u, _infer.Frame(m, np.asarray(x, dtype=float), None),
+                           m.duration_, _infer.WIDEN)
+
+
+#: the search before the first damping of 1e-6, the rounding stop and the held bounds
+REFERENCE = {"lam0": 1e-3, "floor": 0.0, "project": False}
+
+
+@pytest.mark.parametrize("frac, noise", [(0.3, 1e-3), (0.6, 1e-3), (0.4, 0.0), (0.8, 3e-3)])
+def test_search_ends_where_the_reference_search_does(fold_part, frac, noise):
+    """Inside the box the faster search (LM_LAMBDA0, COST_FLOOR) ends at the reference's
+    point to rounding. Both stop near the same stationary point z* of the cost: the reference
+    when a step is below XTOL, the new one either so or when the predicted decrease |J d|^2 of
+    a step is below 2 COST_FLOOR eps sqrt(N) |r|; a step d of damping lam at most 100 (ten
+    rejections from 1e-6 at most before the floor stops it) has |J d|^2 >= sigma_min(J)^2 |d_GN|^2
+    / (1 + lam), so |z - z*| <= XTOL + sqrt(101 * 2 COST_FLOOR eps sqrt(N) |r|) / sigma_min(J)
+    for each; the bound is twice that."""
+    m, _, _ = fold_part
+    f = get_family("fold")
+    xs = f.truth[f.interp][5]
+    t, x = _part(f.truth_times, xs, frac)
+    x = x + np.random.default_rng(int(100 * frac)).normal(0.0, noise, x.shape) * (noise > 0)
+    p = _problem(m, t, x)
+    for z0 in _infer._starts(p):
+        z_new, r_new, J_new, conv_new = _infer._lm(p, z0)
+        z_ref, r_ref, J_ref, conv_ref = _infer._lm(p, z0, **REFERENCE)
+        assert conv_new and conv_ref
+        assert np.all((z_ref > p.z_lo) & (z_ref < p.z_hi))  # inside the box
+        sv = np.linalg.svd(J_ref, compute_uv=False).min()
+        rho = math.sqrt(101 * 2 * _infer.COST_FLOOR * np.finfo(float).eps
+                        * math.sqrt(r_ref.size) * float(np.linalg.norm(r_ref))) / sv
+        assert np.max(np.abs(z_new - z_ref)) <= 2 * (_infer.XTOL + rho)
+        assert float(r_new @ r_new) <= float(r_ref @ r_ref) * (1 + 1e-12)
+
+
+def test_search_at_a_bound_holds_that_coordinate():
+    """A 2-D task whose motion depends on both dims, observed at a T beyond the widened box in
+    T[0]: the minimum over the box lies on its bound in T[0]. The reference solves the coupled
+    step and clips it: mostly outwards, it is clipped to below XTOL and the reference stops
+    short, at a higher cost (elsewhere, g05 of the benchmark, it crawls along the bound for
+    MAX_ITER iterations). The search that holds T[0] at the bound converges to a lower cost,
+    where the cost's derivative in T[1] is zero (to the precision of the stop) and points out
+    of the box in T[0]."""
+    u = np.linspace(0.0, 1.0, 101)
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    task = np.array([[0.1, 0.0], [0.2, 0.0], [0.1, 1.0], [0.2, 1.0]])
+    demos = [np.stack([0.5 * mj + 0.2 * T[1] * np.sin(np.pi * mj),
+                       T[0] * np.sin(np.pi * mj) ** 2 + 0.05 * T[1] * mj], axis=1)
+             for T in task]
+    m = _quiet_fit(Linear2S(), demos, task)
+    t, x = m.generate([0.32, 0.4])  # 0.7 spreads beyond the box in T[0]: past the widening
+    t, x = _part(t, x, 0.5)
+    x = x + 0.01 * np.sin(7 * t)[:, None]  # a misfit: the cost is not 0 at the bound
+    p = _problem(m, t, x)
+    z0 = _infer._starts(p)[0]
+    z_new, r_new, J_new, conv_new = _infer._lm(p, z0)
+    z_ref, r_ref, _, _ = _infer._lm(p, z0, **REFERENCE)
+    assert conv_new
+    assert z_new[0] == p.z_hi[0] == z_ref[0]  # both at the bound
+    assert float(r_new @ r_new) < 0.999 * float(r_ref @ r_ref)  # the reference stopped short
+    g = J_new.T @ r_new
+    assert g[0] < 0  # the cost falls outwards in T[0]
+    assert abs(g[1]) <= 1e-6 * float(np.linalg.norm(J_new[:, 1]) * np.linalg.norm(r_new))
 
 
 def test_error_shapes_have_the_band_as_pointwise_sd():

@@ -23,11 +23,13 @@ demos' task values per dimension, :func:`tpdmp.estimators._distance.task_spread`
 2. Levenberg-Marquardt from each of the best :data:`MAX_STARTS` local minima of the grid (no
    axis neighbour costs less) whose cost is within :data:`START_RATIO` times the best, on the
    model's own time grid, with a forward-difference Jacobian (step :data:`FD_STEP` spreads),
-   the iterate clipped to the widened box, until a step is below :data:`XTOL` spreads; the
-   lowest cost wins.
+   first damping :data:`LM_LAMBDA0`, the iterate clipped to the widened box (a coordinate at a
+   bound where the cost falls outwards is held there and the step solved for the others),
+   until a step is below :data:`XTOL` spreads or no decrease of the cost is resolvable from
+   rounding (:data:`COST_FLOOR`); the lowest cost wins.
 
 The motion of a candidate ``T`` is computed on the observed part only, for a whole batch of
-candidates at once: the forcing term from ``predict_forcing`` at the phases of the part, the goal
+candidates at once: the forcing term of ``predict_forcing`` at the phases of the part, the goal
 as ``generate`` aims at it, and :func:`tpdmp.core.dmp.rollout` (the DMP is independent per DOF, so the
 candidates are stacked as extra DOFs), read at the observed times by cubic Hermite interpolation
 from the positions and velocities on the grid (exact at grid points). This is ``generate``'s own
@@ -116,7 +118,14 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..core import dmp
-from ..core.validation import FloatArray, as_finite_array, as_seconds, check_max_abs, check_vector
+from ..core.validation import (
+    FloatArray,
+    as_finite_array,
+    as_seconds,
+    check_finite_result,
+    check_max_abs,
+    check_vector,
+)
 from ._distance import quiet, task_spread
 
 #: fewest observed samples :func:`infer_task` accepts
@@ -137,11 +146,24 @@ TIE_BREAK = 1e-9
 XTOL = 1e-9
 #: most Levenberg-Marquardt iterations
 MAX_ITER = 50
+#: Levenberg-Marquardt's first damping (relative to ``diag(J^T J)``). The search starts at a
+#: grid point near a minimum, where the Gauss-Newton step is good and damping only slows it:
+#: ``lam`` shortens a step by about ``lam / (1 + lam)``, so from ``1e-3`` (divided by 10 per
+#: accepted step) an affine model took three evaluations to go below XTOL, from ``1e-6`` two
+#: (it is multiplied by 10 after a rejected step as before)
+LM_LAMBDA0 = 1e-6
+#: a rejected step whose predicted decrease of the cost (the linear model's, ``|r|^2 - |r + J
+#: step|^2``) is below ``2 COST_FLOOR eps sqrt(N) |r|`` ends the search as converged: every
+#: residual is computed to a few ``eps`` of its DOF's range, which puts the cost's rounding at
+#: ``2 eps |r| sqrt(N)`` times a few, so no decrease is resolvable from there (before, the damping
+#: was raised by 10 per rejection until a step fell below XTOL, up to 12 evaluations of noise)
+COST_FLOOR = 16.0
 #: forward-difference step of the Jacobian, in spreads (the prefix is smooth in T; the
 #: difference quotient's truncation error is O(FD_STEP), its rounding error O(1e-16 / FD_STEP))
 FD_STEP = 1e-6
 #: the batched prefix must equal generate's at the estimate to this fraction of each DOF's range
 CHECK_RTOL = 1e-8
+_EPS = float(np.finfo(float).eps)
 #: the choices of ``uncertainty``
 UNCERTAINTIES = ("calibrated", "residual")
 #: the choices of :attr:`_Settings.shapes`, :attr:`_Settings.weights`, :attr:`_Settings.identify`
@@ -257,7 +279,9 @@ class TaskEstimate(NamedTuple):
     n_used : int
         Observed samples used (all of them).
     converged : bool
-        The last Levenberg-Marquardt step was below :data:`XTOL` spreads.
+        The last Levenberg-Marquardt step was below :data:`XTOL` spreads, or no decrease of
+        the cost was resolvable from its rounding (:data:`COST_FLOOR`), or every coordinate
+        was held at a bound.
     path : str
         ``'prefix'`` (the batched rollout of the observed part) or ``'generate'`` (one
         ``generate`` per candidate, where the batched one differed from it).
@@ -478,8 +502,11 @@ class _Problem:
                  m: int) -> FloatArray:
         model, G, B = self.model, T.shape[0], self.B
         s = dmp.phase(h * np.arange(m + 1, dtype=float), self.tau, model.alpha_s)
-        with quiet():
-            F = model.predict_forcing(np.tile(s, G), np.repeat(T, m + 1, axis=0))
+        # predict_forcing's own computation without its checks of what is valid here by
+        # construction (phases in [0, 1], finite T) and its extrapolation distance (quiet)
+        Tr = model._check_task_range(np.repeat(T, m + 1, axis=0))
+        F = check_finite_result(model._predict_forcing(np.tile(s, G), Tr),
+                                "the predicted forcing term")
         F = F.reshape(G, m + 1, B).transpose(1, 0, 2).reshape(m + 1, G * B)
         with np.errstate(over="ignore", invalid="ignore"):
             x, xd = dmp.rollout(F[:-1], F[1:], X0.reshape(-1), goals.reshape(-1), self.tau, h,
@@ -532,18 +559,30 @@ def _jacobian(p: Any, z: FloatArray, intervals: int) -> tuple[FloatArray, FloatA
     return R[0], (R[1:] - R[0]).T / h
 
 
-def _lm(p: Any, z: FloatArray, intervals: int = 0,
+def _lm(p: Any, z: FloatArray, intervals: int = 0, lam0: float = LM_LAMBDA0,
+        floor: float = COST_FLOOR, project: bool = True,
         ) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
     """Levenberg-Marquardt from ``z`` (clipped to the box): z, r, J, converged; ``intervals``
-    as in :meth:`_Problem.motions`."""
+    as in :meth:`_Problem.motions`; first damping ``lam0`` (:data:`LM_LAMBDA0`), the rounding
+    stop ``floor`` (:data:`COST_FLOOR`; 0: none), coordinates held at a bound where the cost
+    falls outwards if ``project`` (``lam0=1e-3, floor=0, project=False`` is the search before
+    all three, the reference of tests/test_infer.py)."""
     r, J = _jacobian(p, z, intervals)
-    cost, lam, converged = float(r @ r), 1e-3, False
+    cost, lam, converged = float(r @ r), lam0, False
     for _ in range(MAX_ITER):
         A = J.T @ J
         g = J.T @ r
         damp = lam * np.maximum(np.diag(A), 1e-300 + 1e-12 * float(np.trace(A)))
+        # at a bound of the box with the cost falling outwards the coordinate is held (the
+        # step solved on the others: a clipped coupled step would misdirect them)
+        free = ~(((z <= p.z_lo) & (g > 0.0)) | ((z >= p.z_hi) & (g < 0.0))) if project \
+            else np.ones(z.shape[0], dtype=bool)
+        if not free.any():
+            converged = True  # a corner of the box where the cost falls outwards in every dim
+            break
+        step = np.zeros_like(z)
         try:
-            step = -np.linalg.solve(A + np.diag(damp), g)
+            step[free] = -np.linalg.solve((A + np.diag(damp))[np.ix_(free, free)], g[free])
         except np.linalg.LinAlgError:
             break
         zn = np.clip(z + step, p.z_lo, p.z_hi)
@@ -559,6 +598,10 @@ def _lm(p: Any, z: FloatArray, intervals: int = 0,
                 converged = True
                 break
         else:
+            if floor and cost - float(np.sum((r + J @ step) ** 2)) <= (
+                    2.0 * floor * _EPS * math.sqrt(r.size * cost)):
+                converged = True  # no decrease resolvable from here: a minimum to rounding
+                break
             lam *= 10.0
             if lam > 1e12:
                 converged = True  # no descent from here: a minimum to the step's precision

@@ -44,6 +44,10 @@ from . import _predict, _prior
 
 #: ``(z, coefficients)`` of a task value and, beyond the demonstrated box, of its box point
 Points = list[tuple[list[float], FloatArray | None]]
+#: :meth:`ForcingTerm.goal` of at most this many rows computes each as :meth:`ForcingTerm.goal_point`
+#: (the same bits, tests/test_fastpaths.py; about 25 us a row against about 100 us for the
+#: vectorized pass of :func:`_goal_rows`: infer_task's Jacobian batches of ``n_task_dims + 1``)
+GOAL_POINT_ROWS = 4
 #: DMP constants ``(k, d, alpha_s, gating)`` of a terminal correction
 DMPConstants = tuple[float, float, float, bool]
 
@@ -317,10 +321,13 @@ class ForcingTerm:
         key = T.tolist()
         cache = self._points_cache  # read once: another thread may replace it
         if cache[0] != key:
-            cache = self._points_cache = (key, _points(
-                key, self._point_consts, not self.identity, self.tables, self.correction,
-                self.n_demos))
+            cache = self._points_cache = (key, self._points_of(key))
         return cache[1]
+
+    def _points_of(self, key: list[float]) -> Points:
+        """:meth:`points` of the task value ``key`` (D_T floats), not cached."""
+        return _points(key, self._point_consts, not self.identity, self.tables, self.correction,
+                       self.n_demos)
 
     def point(self, s0: float, s1: float, T: FloatArray) -> FloatArray:
         """Forcing term (2, B) at the phases ``s0, s1`` of one control period and ``T`` (D_T,):
@@ -344,8 +351,13 @@ class ForcingTerm:
         """Goal (B,) at ``T`` (D_T,), blended beyond the box: the one goal computation."""
         if self.gmr.goal is None:  # callers check learns_goal first
             raise ValueError("goals were not learned as task variables")
-        g = [_goal_at(self.gmr.goal, self.goal_table, self._goal_scale_list, z, coef)
-             for z, coef in self.points(T)]
+        return self._goal_of(self.points(T))
+
+    def _goal_of(self, pts: Points) -> FloatArray:
+        """:meth:`goal_point` from the task value's :meth:`points` (goals learned)."""
+        goal = self.gmr.goal
+        assert goal is not None  # the callers checked
+        g = [_goal_at(goal, self.goal_table, self._goal_scale_list, z, coef) for z, coef in pts]
         return np.array(g[0] if len(g) == 1 else _prior.blend(g[0], g[1], *self._point_blend))
 
     def goal(self, T: FloatArray) -> FloatArray:
@@ -355,6 +367,9 @@ class ForcingTerm:
             return self.goal_point(T[0])[None]
         if self.gmr.goal is None:  # callers check learns_goal first
             raise ValueError("goals were not learned as task variables")
+        if T.shape[0] <= GOAL_POINT_ROWS:  # a few rows: goal_point's computation on each (the
+            # same bits; the vectorized pass costs more below this), not through its cache
+            return np.array([self._goal_of(self._points_of(t)) for t in T.tolist()])
         uniq, inv = np.unique(T, axis=0, return_inverse=True)
         Z = self.standardized(uniq)
         G = _goal_rows(self, Z)
