@@ -519,6 +519,9 @@ def test_infer_leaves_the_model_unchanged(obstacle):
     ({"widen": -0.1}, "widen"),
     ({"widen": 1e7}, "widen must be at most"),
     ({"uncertainty": "gmr"}, "uncertainty must be one of"),
+    # a part denser than MAX_SAMPLES is refused before any array of n x candidates is made
+    ({"times": np.linspace(0.0, 0.3, _infer.MAX_SAMPLES + 1),
+      "positions": np.zeros((_infer.MAX_SAMPLES + 1, 2))}, "times must have at most 262144"),
 ])
 def test_invalid_input_names_the_argument(obstacle, kwargs, match):
     m = obstacle["TPDMP"]
@@ -527,6 +530,22 @@ def test_invalid_input_names_the_argument(obstacle, kwargs, match):
     times, positions = args.pop("times"), args.pop("positions")
     with pytest.raises(ValueError, match=match):
         m.infer_task(times, positions, **args)
+
+
+def test_the_coarse_grid_in_blocks_gives_the_same_estimate(obstacle, monkeypatch):
+    """The grid's residuals are evaluated GRID_BLOCK floats at a time (memory bounded for dense
+    parts): one candidate per block must give the estimate of one block for all. The per
+    candidate operations are the same (the rollout and the Hermite reading are per column), so
+    the grid's costs and hence the starts agree; the estimates then agree to the search's
+    tolerance (XTOL spreads) at most."""
+    m = obstacle["TPDMP"]
+    t, x = m.generate([0.13])
+    whole = m.infer_task(t[:70], x[:70], uncertainty="residual")
+    monkeypatch.setattr(_infer, "GRID_BLOCK", 1)  # 1 // (n * B) -> one candidate per block
+    blocks = m.infer_task(t[:70], x[:70], uncertainty="residual")
+    spread = float(np.ptp(m.task_params_))
+    assert abs(blocks.task_params[0] - whole.task_params[0]) <= _infer.XTOL * spread
+    assert abs(whole.task_params[0] - 0.13) <= 1e-6 * spread
 
 
 def test_unfitted_model_is_refused():

@@ -130,6 +130,16 @@ from ._distance import quiet, task_spread
 
 #: fewest observed samples :func:`infer_task` accepts
 MIN_SAMPLES = 5
+#: most observed samples it accepts (2**18: 26 s at 10 kHz). The residual, its Jacobian and the
+#: model-error shapes are arrays of ``n * n_dofs`` per task dim or demo (at this cap, 7 DOFs and
+#: a 3-D task about 45 MB each); a longer part is refused with a ValueError naming ``times``
+#: rather than growing without bound (decimate it: every k-th sample keeps its information but
+#: for the averaging of sensor noise)
+MAX_SAMPLES = 1 << 18
+#: floats per block of the coarse grid's residuals (32 MB): the grid's candidates are
+#: evaluated this many samples x DOFs at a time (all at once for parts of up to 2**22 / 125
+#: values, every part of the benchmark), so the grid's memory does not grow with its size
+GRID_BLOCK = 1 << 22
 #: default widening of the searched box beyond the demonstrated one, in spreads per side
 WIDEN = 0.5
 #: coarse-grid points per task dimension, for 1, 2, 3 task dimensions (3 beyond)
@@ -313,8 +323,8 @@ def check_observation(
     Parameters
     ----------
     times : array_like, shape (n,)
-        Time stamps (seconds, or ``datetime64`` / ``timedelta64``), strictly increasing; the
-        motion starts at ``times[0]``.
+        Time stamps (seconds, or ``datetime64`` / ``timedelta64``), strictly increasing,
+        :data:`MIN_SAMPLES` to :data:`MAX_SAMPLES` of them; the motion starts at ``times[0]``.
     positions : array_like, shape (n, n_dofs)
         Positions at those times (shape (n,) for one DOF); ``positions[0]`` is the start.
     n_dofs : int
@@ -335,6 +345,10 @@ def check_observation(
         Y = Y[:, None]
     if t.shape[0] < MIN_SAMPLES:
         raise ValueError(f"times must have at least {MIN_SAMPLES} samples, got {t.shape[0]}")
+    if t.shape[0] > MAX_SAMPLES:
+        raise ValueError(f"times must have at most {MAX_SAMPLES} samples (MAX_SAMPLES), got "
+                         f"{t.shape[0]}: decimate the observed part (e.g. every "
+                         f"{math.ceil(t.shape[0] / MAX_SAMPLES)}th sample)")
     if Y.shape != (t.shape[0], n_dofs):
         raise ValueError(f"positions must have shape (len(times), n_dofs) = "
                          f"{(t.shape[0], n_dofs)}, got {Y.shape}")
@@ -708,8 +722,11 @@ def _starts(p: _Problem) -> FloatArray:
     k = GRID_POINTS[D - 1] if D <= len(GRID_POINTS) else 3
     axes = [np.linspace(lo, hi, k) for lo, hi in zip(p.z_lo, p.z_hi, strict=True)]
     Z = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, D)
-    R = p.residuals(Z, COARSE_INTERVALS)
-    cost = np.einsum("gn,gn->g", R, R)
+    per = max(1, GRID_BLOCK // (p.u.shape[0] * p.B))  # candidates per block
+    cost = np.empty(Z.shape[0])
+    for i in range(0, Z.shape[0], per):
+        R = p.residuals(Z[i:i + per], COARSE_INTERVALS)
+        cost[i:i + per] = np.einsum("gn,gn->g", R, R)
     cost = (cost + TIE_BREAK * float(cost.min()) * np.einsum("gd,gd->g", Z, Z)).reshape((k,) * D)
     pad = np.pad(cost, 1, constant_values=np.inf)
     inner = tuple(slice(1, -1) for _ in range(D))
@@ -788,8 +805,8 @@ def infer_task(
     model : BaseTaskDMP or TPGMM
         A fitted estimator.
     times : array_like, shape (n,)
-        Time stamps of the observed part, strictly increasing, ``n >= MIN_SAMPLES``; the motion
-        starts at ``times[0]``.
+        Time stamps of the observed part, strictly increasing, ``MIN_SAMPLES <= n <=
+        MAX_SAMPLES``; the motion starts at ``times[0]``.
     positions : array_like, shape (n, n_dofs)
         Observed positions; ``positions[0]`` is the start of the motion.
     duration : float, optional

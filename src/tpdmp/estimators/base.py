@@ -287,8 +287,9 @@ class DemoChecks(SharedModel):
         ----------
         times : array_like, shape (n,)
             Time stamps of the observed part (s), strictly increasing, at least
-            :data:`tpdmp.estimators._infer.MIN_SAMPLES`; the motion starts at ``times[0]``, and the part
-            is at most ``duration`` long.
+            :data:`tpdmp.estimators._infer.MIN_SAMPLES` and at most
+            :data:`tpdmp.estimators._infer.MAX_SAMPLES`; the motion starts at ``times[0]``, and
+            the part is at most ``duration`` long.
         positions : array_like, shape (n, n_dofs)
             Observed positions (shape (n,) for one DOF); ``positions[0]`` is the start.
         duration : float, optional
