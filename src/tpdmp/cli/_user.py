@@ -211,10 +211,14 @@ def _names(model: Any) -> list[str]:
 
 
 def _dof_headers(model: Any, prefix: str, rot: str) -> list[str]:
-    """Headers of per-DOF columns (velocities, sd): ``PREFIX_NAME`` per linear DOF; for a
-    PoseDMP's quaternion three ``ROT[b]_x, _y, _z`` (angular velocity or rotation sd, rad)."""
+    """Headers of per-DOF columns (velocities, sd): ``PREFIX_NAME`` per linear DOF (``NAME``
+    for an empty prefix); for a PoseDMP's quaternion three ``ROT[b]_x, _y, _z`` (angular
+    velocity or rotation sd, rad)."""
+    def head(name: str) -> str:
+        return f"{prefix}_{name}" if prefix else name
+
     if not is_pose(model):
-        return [f"{prefix}_{n}" for n in _names(model)]
+        return [head(n) for n in _names(model)]
     n_q = sum(k == "quaternion" for k in model.kinds_)
     out, b = [], 0
     for k, cols in zip(model.kinds_, _quaternion_groups(model), strict=True):
@@ -222,18 +226,17 @@ def _dof_headers(model: Any, prefix: str, rot: str) -> list[str]:
             out += [f"{rot}{'' if n_q == 1 else b}_{a}" for a in "xyz"]
             b += 1
         else:
-            out.append(f"{prefix}_{cols[0]}")
+            out.append(head(cols[0]))
     return out
 
 
 def _residual_labels(model: Any) -> tuple[list[str], list[str]]:
     """Names and units of ``infer_task``'s per-DOF residual: the column names; for a PoseDMP's
     quaternion ``rot_x, rot_y, rot_z`` (the rotation's components, rad)."""
-    if not is_pose(model):
-        return _names(model), [""] * len(_names(model))
     heads = _dof_headers(model, "", "rot")
-    return ([h[1:] if h.startswith("_") else h for h in heads],
-            [" rad" if h.startswith("rot") else "" for h in heads])
+    if not is_pose(model):
+        return heads, [""] * len(heads)
+    return heads, [" rad" if h.startswith("rot") else "" for h in heads]
 
 
 def _named(v: Any) -> Any:
@@ -307,21 +310,13 @@ def describe_demos(ds: Any) -> dict[str, Any]:
     }
 
 
-def load_cli_model(path: str) -> Any:
-    """:func:`tpdmp.load` (estimators and :class:`tpdmp.estimators.pose.PoseDMP` files: every
-    verb handles both)."""
-    from ..io import load
-
-    return load(path)
-
-
 def load_model_or_demos(path: str) -> tuple[Any, Any]:
     """``(model, None)`` for a model file, ``(None, DemoSet)`` for a demo file (``.npz`` without
     tpdmp metadata, or CSV); the model file's error for a broken model file."""
-    from ..io import ModelFileError, read_demos
+    from ..io import ModelFileError, load, read_demos
 
     try:
-        return load_cli_model(path), None
+        return load(path), None
     except ModelFileError as exc:
         if "no tpdmp metadata" not in str(exc) and "not an .npz" not in str(exc):
             raise
@@ -716,8 +711,10 @@ def _add_generate(cli: Any, kit: _Kit) -> None:
             if with_sd and t_end is not None:
                 raise CLIError("--sd covers the motion up to its duration: it cannot be combined "
                                "with --t-end")
+            from ..io import load
+
             T = parse_numbers(task[0], "--task")
-            model = load_cli_model(model_path)
+            model = load(model_path)
             if with_sd:
                 from ..estimators.uncertainty import check_supported
 
@@ -792,7 +789,9 @@ def _add_infer(cli: Any, kit: _Kit) -> None:
     def infer_cmd(model_path: str, motion_path: str, duration: float | None, goal: str | None,
                   widen: float, uncertainty: str, as_json: bool) -> None:
         def go() -> None:
-            model = load_cli_model(model_path)
+            from ..io import load
+
+            model = load(model_path)
             if not hasattr(model, "infer_task"):
                 raise CLIError(f"{_METHOD_OF.get(type(model).__name__, type(model).__name__)} "
                                "models do not infer task parameters (the DMP estimators do)")

@@ -269,6 +269,7 @@ class PoseDMP(Saveable):
     dof_names_: list[str]
     q_ref_: FloatArray
     start_: FloatArray
+    goal_: FloatArray
     _layout: _Layout
     _q_ref_list: list[list[float]]
 
@@ -448,9 +449,10 @@ class PoseDMP(Saveable):
         start = starts.mean(axis=0)
         for c, _ in lay.quats:
             start[c:c + 4] = qt.normalize(start[c:c + 4])
+        goal = self_like._to_pose(est.goal_[None], est.goal_[None])[0][0]
+        # one update: a thread reading the model sees the old fitted state or all of the new
         self.__dict__.update(estimator_=est, kinds_=kinds, q_ref_=q_ref, start_=start,
-                             _layout=lay, _q_ref_list=q_ref.tolist())
-        self.goal_ = self._to_pose(est.goal_[None], est.goal_[None])[0][0]
+                             goal_=goal, _layout=lay, _q_ref_list=q_ref.tolist())
         return self
 
     def _column_names(self, kinds: tuple[str, ...]) -> list[str]:
